@@ -1,0 +1,370 @@
+"""Run a scene: seeded reset, 40 ms control steps, observations, ground truth.
+
+:class:`Simulation` is the robot interface ``servo`` talks to (through
+:class:`servo.interfaces.Observation` and :class:`servo.interfaces.Command`)
+plus the ground truth that only oracles and evaluation may read.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+
+from envs import rendering
+from envs.cameras import camera_id, camera_model, camera_pose_world
+from envs.config import SceneConfig, footprint_radius
+from envs.robot import (
+    GRIPPER_DEFAULT_FORCE,
+    GRIPPER_MAX_CLOSURE,
+    GRIPPER_MAX_FORCE,
+    POSTURES,
+    ArmVelocityController,
+)
+from envs.scene import Scene, build_scene
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import invert, transform
+from servo.interfaces import CameraFrame, Command, Observation, TwistFrame
+
+SETTLE_TIME_S = 0.2  # physics run after placing the props, before t = 0
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def planar_transform(x: float, y: float, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return transform(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array([x, y, 0.0]))
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One active contact (ground truth): geom names, world position [m], normal force [N]."""
+
+    geom1: str
+    geom2: str
+    pos: np.ndarray
+    normal_force: float
+
+
+class Simulation:
+    """A seeded scene the robot acts in.
+
+    Args:
+        config: the scene; SceneConfig() is the living room.
+        observe_cameras: cameras rendered into each Observation; default the
+            hand camera (living room) or the stand-alone camera (pedestal).
+    """
+
+    def __init__(
+        self, config: SceneConfig | None = None, observe_cameras: tuple[str, ...] | None = None
+    ) -> None:
+        self.config = config or SceneConfig()
+        self.scene: Scene = build_scene(self.config)
+        self.physics = self.scene.physics
+        self.model: mujoco.MjModel = self.physics.model.ptr
+        self.data: mujoco.MjData = self.physics.data.ptr
+        m = self.model
+        if observe_cameras is None:
+            observe_cameras = ("hand",) if self.scene.mobile else ("standalone",)
+        for name in observe_cameras:
+            self._check_camera(name)
+        self.observe_cameras = tuple(observe_cameras)
+        self.camera_ids = {k: camera_id(m, v) for k, v in self.scene.cameras.items()}
+        r = self.scene.robot
+        self.arm = ArmVelocityController(m, self.data, r.arm_joints, r.arm_actuators)
+        self._base_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in r.base_joints], int)
+        self._base_dadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in r.base_joints], int)
+        self._base_act = np.array([m.actuator(a).id for a in r.base_actuators], int)
+        self._finger_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in r.finger_joints])
+        self._grip_act = m.actuator(r.gripper_actuator).id
+        self._tcp_site = m.site(r.tcp_site).id
+        self._base_body = m.body(r.base_body).id
+        self._prop_body = {n: m.body(h.body).id for n, h in self.scene.props.items()}
+        self._prop_qadr = {n: m.jnt_qposadr[m.body_jntadr[b]] for n, b in self._prop_body.items()}
+        self._prop_geoms = {
+            n: (m.geom(h.visual_geom).id, m.geom(h.collision_geom).id)
+            for n, h in self.scene.props.items()
+        }
+        self._prop_tex = {n: m.texture(h.texture).id for n, h in self.scene.props.items()}
+        self._tex_original = {n: self._texture_view(t).copy() for n, t in self._prop_tex.items()}
+        self._light_diffuse = m.light_diffuse.copy()
+        self._table_top_z = float(self.physics.named.data.site_xpos["table_top"][2])
+        self._table_xy = self.physics.named.data.site_xpos["table_top"][:2].copy()
+        self._renderers = rendering.RendererPool(m)
+        self._scratch = mujoco.MjData(m)
+        self._noise_rng = np.random.default_rng(0)
+        self._T_world_odom = np.eye(4)
+        self.reset(0)
+
+    # ------------------------------------------------------------------ setup
+    def _check_camera(self, name: str) -> None:
+        if name not in self.scene.cameras:
+            raise ConfigError(f"unknown camera '{name}'; cameras: {', '.join(self.scene.cameras)}")
+
+    def _texture_view(self, tex_id: int) -> np.ndarray:
+        m = self.model
+        h, w, c = m.tex_height[tex_id], m.tex_width[tex_id], m.tex_nchannel[tex_id]
+        adr = m.tex_adr[tex_id]
+        return m.tex_data[adr : adr + h * w * c].reshape(h, w, c)
+
+    def _sample_prop_poses(self, rng: np.random.Generator) -> dict[str, tuple[float, float, float]]:
+        """Jittered (x, y, yaw) per prop on the table, resampled until none overlap."""
+        rnd = self.config.randomization
+        poses: dict[str, tuple[float, float, float]] = {}
+        for _attempt in range(200):
+            poses.clear()
+            for p in self.config.props:
+                dx, dy = rng.uniform(-rnd.prop_xy, rnd.prop_xy, 2) if rnd.prop_xy else (0, 0)
+                dyaw = rng.uniform(-rnd.prop_yaw, rnd.prop_yaw) if rnd.prop_yaw else 0.0
+                poses[p.name] = (p.x + dx, p.y + dy, p.yaw + dyaw)
+            if self._placement_valid(poses):
+                return poses
+        raise ConfigError(
+            "could not place the props without overlap: reduce "
+            "Randomization.prop_xy or the number of props"
+        )
+
+    @staticmethod
+    def _placement_valid(poses) -> bool:
+        from envs.config import TABLE_HALF_X_M, TABLE_HALF_Y_M
+
+        names = list(poses)
+        for i, a in enumerate(names):
+            ra = footprint_radius(a)
+            xa, ya, _ = poses[a]
+            if abs(xa) > TABLE_HALF_X_M - ra or abs(ya) > TABLE_HALF_Y_M - ra:
+                return False
+            for b in names[i + 1 :]:
+                xb, yb, _ = poses[b]
+                if math.hypot(xa - xb, ya - yb) < ra + footprint_radius(b) + 0.01:
+                    return False
+        return True
+
+    def reset(self, seed: int) -> Observation:
+        """Restart the scene; everything random is drawn from ``seed``."""
+        rng = np.random.default_rng(seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        rnd = self.config.randomization
+        # Robot.
+        if self.scene.mobile:
+            d.qpos[self._base_qadr] = self.config.robot_start
+            self._T_world_odom = planar_transform(*self.config.robot_start)
+        d.qpos[self.arm.qpos_adr] = POSTURES["carry" if self.scene.mobile else "pedestal_ready"]
+        d.ctrl[self._grip_act] = 0.0
+        m.actuator_forcerange[self._grip_act] = (-GRIPPER_DEFAULT_FORCE, GRIPPER_DEFAULT_FORCE)
+        # Props, upright on the table.
+        for name, (x, y, yaw) in self._sample_prop_poses(rng).items():
+            adr = self._prop_qadr[name]
+            z = self._table_top_z + self.scene.props[name].half_height + 5e-4
+            d.qpos[adr : adr + 3] = (self._table_xy[0] + x, self._table_xy[1] + y, z)
+            d.qpos[adr + 3 : adr + 7] = _yaw_quat(yaw)
+        # Lights and textures.
+        scale = 1.0 + (rng.uniform(-rnd.light, rnd.light, m.nlight) if rnd.light else 0.0)
+        m.light_diffuse[:] = self._light_diffuse * np.asarray(scale).reshape(-1, 1)
+        for name, tex_id in self._prop_tex.items():
+            shift = rng.uniform(-rnd.texture_hue, rnd.texture_hue) if rnd.texture_hue else 0.0
+            self._set_texture_hue(name, tex_id, shift)
+        self._noise_rng = np.random.default_rng(rng.integers(2**63))
+        mujoco.mj_forward(m, d)
+        self.arm.reset()
+        # Let the props settle on the table, then start the clock.
+        for _ in range(int(round(SETTLE_TIME_S / m.opt.timestep))):
+            self.arm.apply(np.zeros(6), m.opt.timestep)
+            mujoco.mj_step(m, d)
+        d.time = 0.0
+        d.qvel[self.arm.dof_adr] = 0.0
+        self.arm.reset()
+        mujoco.mj_forward(m, d)
+        return self.observe()
+
+    def _set_texture_hue(self, name: str, tex_id: int, shift_deg: float) -> None:
+        original = self._tex_original[name]
+        if shift_deg == 0.0:
+            shifted = original
+        else:
+            hsv = cv2.cvtColor(np.ascontiguousarray(original[..., :3]), cv2.COLOR_RGB2HSV)
+            hsv[..., 0] = (hsv[..., 0].astype(int) + int(round(shift_deg / 2))) % 180
+            shifted = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+        view = self._texture_view(tex_id)
+        if not np.array_equal(view[..., :3], shifted[..., :3]):
+            view[..., :3] = shifted[..., :3]
+            self._renderers.upload_texture(tex_id)
+
+    # ------------------------------------------------------------------- step
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def step(self, command: Command) -> Observation:
+        """Apply ``command`` for one control period, then observe.
+
+        The arm's Cartesian velocity controller runs at the physics rate (like a
+        real arm's internal servo loop): the joint velocities that realise the
+        commanded twist are recomputed from the current Jacobian every
+        physics step, so a constant twist integrates to the screw motion it
+        describes.
+        """
+        self.apply(command)
+        m, d = self.model, self.data
+        h = m.opt.timestep
+        zero = not np.any(command.arm_twist)
+        for _ in range(self.config.n_substeps):
+            qd = np.zeros(6) if zero else self._arm_joint_velocities(command, h)
+            self.arm.apply(qd, h)
+            mujoco.mj_step(m, d)
+        return self.observe()
+
+    def _arm_joint_velocities(self, command: Command, dt: float) -> np.ndarray:
+        frame = (
+            ("camera", self.camera_ids["hand"])
+            if command.arm_frame is TwistFrame.CAMERA
+            else ("site", self._tcp_site)
+        )
+        return self.arm.joint_velocities(command.arm_twist, frame, dt)
+
+    def apply(self, command: Command) -> None:
+        """Set base and gripper controls from a Command (the arm is servoed in step)."""
+        if not isinstance(command, Command):
+            raise ConfigError(f"step() needs a servo.interfaces.Command, got {type(command)}")
+        m, d = self.model, self.data
+        if self.scene.mobile:
+            vx, vy, wz = command.base_twist
+            yaw = d.qpos[self._base_qadr[2]]
+            c, s = math.cos(yaw), math.sin(yaw)
+            d.ctrl[self._base_act] = (c * vx - s * vy, s * vx + c * vy, wz)
+        elif np.any(command.base_twist):
+            raise ConfigError("Command.base_twist must be zero on the pedestal scene")
+        if command.gripper_closure is not None:
+            d.ctrl[self._grip_act] = command.gripper_closure * GRIPPER_MAX_CLOSURE
+        if command.grip_force is not None:
+            f = min(command.grip_force, GRIPPER_MAX_FORCE)
+            m.actuator_forcerange[self._grip_act] = (-f, f)
+
+    # ---------------------------------------------------------------- observe
+    def camera_model(
+        self, name: str, width: int | None = None, height: int | None = None
+    ) -> CameraModel:
+        self._check_camera(name)
+        w, h = self._image_size(name, width, height)
+        return camera_model(self.model, self.camera_ids[name], w, h)
+
+    def _image_size(self, name: str, width: int | None, height: int | None) -> tuple[int, int]:
+        if name == "external":
+            dw, dh = self.config.external_width, self.config.external_height
+        else:
+            dw, dh = self.config.camera_width, self.config.camera_height
+        return int(width or dw), int(height or dh)
+
+    def render(
+        self, name: str, width: int | None = None, height: int | None = None, noise: bool = True
+    ) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image of camera ``name``; pixel noise if configured."""
+        self._check_camera(name)
+        w, h = self._image_size(name, width, height)
+        img = self._renderers.render(self.data, self.camera_ids[name], w, h)
+        std = self.config.randomization.camera_noise
+        if noise and std > 0:
+            img = np.clip(img + self._noise_rng.normal(0.0, std, img.shape), 0, 255)
+            img = img.astype(np.uint8)
+        return img
+
+    def observe(self, cameras: tuple[str, ...] | None = None) -> Observation:
+        """The robot's sensing now: images of ``cameras`` (default observe_cameras)."""
+        d = self.data
+        cams = self.observe_cameras if cameras is None else cameras
+        T_world_base = self.T_world_base()
+        T_base_world = invert(T_world_base)
+        frames = {}
+        for name in cams:
+            img = self.render(name)
+            frames[name] = CameraFrame(
+                name,
+                img,
+                self.camera_model(name),
+                T_base_world @ self.T_world_camera(name),
+                self.time,
+            )
+        q_f = d.qpos[self._finger_qadr]
+        T_world_ee = transform(
+            d.site_xmat[self._tcp_site].reshape(3, 3), d.site_xpos[self._tcp_site]
+        )
+        return Observation(
+            t=self.time,
+            frames=frames,
+            arm_q=self.arm.q,
+            arm_qd=d.qvel[self.arm.dof_adr].copy(),
+            gripper_opening=float(GRIPPER_MAX_CLOSURE - q_f.sum()),
+            gripper_force=float(d.actuator_force[self._grip_act]),
+            T_odom_base=invert(self._T_world_odom) @ T_world_base,
+            T_base_ee=T_base_world @ T_world_ee,
+        )
+
+    # ----------------------------------------------------------- ground truth
+    def T_world_base(self) -> np.ndarray:
+        b = self._base_body
+        return transform(self.data.xmat[b].reshape(3, 3), self.data.xpos[b])
+
+    def T_world_camera(self, name: str) -> np.ndarray:
+        """Ground-truth OpenCV camera pose (4, 4) in the world."""
+        self._check_camera(name)
+        return camera_pose_world(self.data, self.camera_ids[name])
+
+    def T_world_prop(self, name: str) -> np.ndarray:
+        """Ground-truth pose (4, 4) of a prop's object frame in the world."""
+        if name not in self._prop_body:
+            raise ConfigError(
+                f"unknown prop '{name}' in this scene; props: {', '.join(self._prop_body)}"
+            )
+        b = self._prop_body[name]
+        return transform(self.data.xmat[b].reshape(3, 3), self.data.xpos[b])
+
+    def T_world_tcp(self) -> np.ndarray:
+        s = self._tcp_site
+        return transform(self.data.site_xmat[s].reshape(3, 3), self.data.site_xpos[s])
+
+    @property
+    def prop_names(self) -> tuple[str, ...]:
+        return tuple(self._prop_body)
+
+    def segmentation(
+        self, name: str, width: int | None = None, height: int | None = None
+    ) -> np.ndarray:
+        """(H, W) int: index into prop_names of the prop seen at each pixel, -1 elsewhere."""
+        self._check_camera(name)
+        w, h = self._image_size(name, width, height)
+        seg = self._renderers.render(self.data, self.camera_ids[name], w, h, segmentation=True)
+        geom_ids, obj_types = seg[..., 0], seg[..., 1]
+        lut = np.full(self.model.ngeom + 1, -1, dtype=np.int32)
+        for i, name_ in enumerate(self.prop_names):
+            lut[list(self._prop_geoms[name_])] = i
+        labels = lut[np.where(obj_types == int(mujoco.mjtObj.mjOBJ_GEOM), geom_ids, -1)]
+        return labels
+
+    def contacts(self) -> list[Contact]:
+        """Active contacts now (ground truth).
+
+        mj_step leaves no contact list behind, so they are recomputed on a
+        scratch copy of the state: querying never perturbs the trajectory.
+        """
+        m, d = self.model, self._scratch
+        mujoco.mj_copyData(d, m, self.data)
+        mujoco.mj_forward(m, d)
+        out = []
+        force = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            mujoco.mj_contactForce(m, d, i, force)
+            out.append(
+                Contact(m.geom(c.geom1).name, m.geom(c.geom2).name, c.pos.copy(), float(force[0]))
+            )
+        return out
+
+    def close(self) -> None:
+        self._renderers.close()

@@ -1,0 +1,119 @@
+"""SE(3) and SO(3): exponential and logarithm maps, adjoint, small helpers.
+
+Conventions (DESIGN.md): ``T_a_b`` is the 4x4 pose of frame b in frame a and
+maps points from b to a. A twist is ``(v, w)``: linear velocity [m/s] then
+angular velocity [rad/s]. ``se3_exp(xi)`` is the displacement reached by
+holding the body twist ``xi`` for unit time, so a frame moving with constant
+body twist ``xi`` for ``t`` seconds ends at ``T0 @ se3_exp(t * xi)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_EPS = 1e-9
+
+
+def hat(w: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix (3, 3) of w (3,): ``hat(w) @ p == cross(w, p)``."""
+    wx, wy, wz = np.asarray(w, dtype=float)
+    return np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of the rotation vector w (3,) [rad] (Rodrigues)."""
+    w = np.asarray(w, dtype=float)
+    theta = float(np.linalg.norm(w))
+    K = hat(w)
+    if theta < _EPS:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * K @ K
+
+
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector theta*u (3,) [rad] of a rotation matrix R (3, 3), theta in [0, pi]."""
+    R = np.asarray(R, dtype=float)
+    cos_theta = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    theta = float(np.arccos(cos_theta))
+    if theta < 1e-6:
+        return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if np.pi - theta < 1e-4:
+        # Near pi: axis from the symmetric part, R = 2 u u^T - I.
+        B = (R + np.eye(3)) / 2.0
+        i = int(np.argmax(np.diag(B)))
+        u = B[:, i] / np.sqrt(max(B[i, i], _EPS))
+        u = u / np.linalg.norm(u)
+        # Fix the sign with the antisymmetric part (zero exactly at pi).
+        s = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+        if s @ u < 0:
+            u = -u
+        return theta * u
+    return (
+        theta
+        / (2.0 * np.sin(theta))
+        * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    )
+
+
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    theta = float(np.linalg.norm(w))
+    K = hat(w)
+    if theta < _EPS:
+        return np.eye(3) + 0.5 * K + K @ K / 6.0
+    return (
+        np.eye(3)
+        + (1.0 - np.cos(theta)) / theta**2 * K
+        + (theta - np.sin(theta)) / theta**3 * K @ K
+    )
+
+
+def se3_exp(xi: np.ndarray) -> np.ndarray:
+    """Homogeneous transform (4, 4) of the twist xi = (v [m], w [rad]) (6,)."""
+    xi = np.asarray(xi, dtype=float)
+    if xi.shape != (6,):
+        raise ValueError(f"twist must have shape (6,), got {xi.shape}")
+    v, w = xi[:3], xi[3:]
+    T = np.eye(4)
+    T[:3, :3] = so3_exp(w)
+    T[:3, 3] = _left_jacobian(w) @ v
+    return T
+
+
+def se3_log(T: np.ndarray) -> np.ndarray:
+    """Twist (6,) = (v, w) with ``se3_exp(se3_log(T)) == T`` (rotation angle < pi)."""
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"transform must have shape (4, 4), got {T.shape}")
+    w = so3_log(T[:3, :3])
+    v = np.linalg.solve(_left_jacobian(w), T[:3, 3])
+    return np.concatenate([v, w])
+
+
+def adjoint(T_a_b: np.ndarray) -> np.ndarray:
+    """Adjoint (6, 6) mapping a twist in frame b to frame a: ``xi_a = Ad @ xi_b``."""
+    R, t = T_a_b[:3, :3], T_a_b[:3, 3]
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[:3, 3:] = hat(t) @ R
+    Ad[3:, 3:] = R
+    return Ad
+
+
+def transform(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Homogeneous transform (4, 4) from R (3, 3) and t (3,) [m]."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
+
+
+def invert(T_a_b: np.ndarray) -> np.ndarray:
+    """``T_b_a`` from ``T_a_b`` (4, 4), without a general matrix inverse."""
+    R, t = T_a_b[:3, :3], T_a_b[:3, 3]
+    return transform(R.T, -R.T @ t)
+
+
+def transform_points(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
+    """Points (N, 3) in frame b -> (N, 3) in frame a [m]."""
+    points_b = np.asarray(points_b, dtype=float)
+    return points_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
