@@ -87,15 +87,17 @@ class PropPlacement:
         object.__setattr__(self, "yaw", _finite(f"PropPlacement({self.name}).yaw", self.yaw))
 
 
+# Boxes turned (yaw about -90 deg) so that their printed front faces the robot,
+# which approaches from -x.
 DEFAULT_PROPS = (
-    PropPlacement("rice_package", -0.18, 0.02, 0.0),
-    PropPlacement("raisin_box", -0.16, 0.30, 0.3),
+    PropPlacement("rice_package", -0.18, 0.02, -1.5708),
+    PropPlacement("raisin_box", -0.16, 0.30, -1.2708),
     PropPlacement("soda_can", -0.20, -0.22, 0.0),
     PropPlacement("cup", 0.05, -0.38, 0.0),
-    PropPlacement("cleaner_bottle", 0.12, 0.12, -0.4),
+    PropPlacement("cleaner_bottle", 0.12, 0.12, -1.9708),
     PropPlacement("soup_can", 0.08, -0.12, 0.0),
     PropPlacement("fruit_can", 0.20, 0.40, 0.0),
-    PropPlacement("pasta_box", 0.25, -0.10, 0.5),
+    PropPlacement("pasta_box", 0.25, -0.10, -1.0708),
 )
 
 

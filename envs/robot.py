@@ -3,8 +3,9 @@ parallel-jaw gripper and hand camera, on a holonomic mobile base or a fixed
 pedestal; and its Cartesian velocity interface.
 
 Arm actuation: velocity servos (kv = 500, the Jaco's torque limits, as
-dm_control's JacoArm), gravity-compensated links, and joint velocity limits of
-36 deg/s (joints 1-3) and 48 deg/s (joints 4-6). A joint-space reference
+dm_control's JacoArm), gravity-compensated links, rotor armatures of 0.5 and
+0.2 kg m^2, and joint velocity limits of 36 deg/s (joints 1-3) and 48 deg/s
+(joints 4-6). A joint-space reference
 integrated from the commanded velocities holds the arm still under load.
 """
 
@@ -20,23 +21,27 @@ from dm_control.entities.manipulators.kinova import assets_path
 
 from envs.assets import model_path
 from envs.cameras import camera_pose_world
+from servo.geometry.se3 import se3_log, transform
 
 ARM_JOINTS = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
 ARM_MAX_VELOCITY = np.deg2rad([36.0, 36.0, 36.0, 48.0, 48.0, 48.0])  # [rad/s]
 ARM_MAX_TORQUE = np.array([30.5, 30.5, 30.5, 6.8, 6.8, 6.8])  # [N m]
 ARM_VELOCITY_GAIN = 500.0
+ARM_ARMATURE = (0.5, 0.2)  # [kg m^2] large (1-3) and small (4-6) joints
 GRIPPER_MAX_CLOSURE = 0.12  # [m] finger travel summed over both fingers
 GRIPPER_MAX_FORCE = 100.0  # [N]
 GRIPPER_DEFAULT_FORCE = 40.0  # [N]
 
-# Joint angles [rad] of named arm postures (found once with solve_posture below).
-# "carry": tool centre point 0.45 m ahead of the base centre at 1.1 m height,
-# pointing forward and 15 deg down, so the hand camera looks ahead over the
-# table while the base drives.
+# Joint angles [rad] of named arm postures, found once with solve_posture below
+# as the best-conditioned solution (largest smallest singular value of the
+# tool Jacobian) among random restarts with joint_3 in (1.2, 5.1) rad.
+# "carry": tool centre point 0.7 m ahead of the base centre at 1.15 m height,
+# pointing forward and 15 deg down, elbow well open (no self-contact nearby),
+# so the hand camera looks ahead over the table while the base drives.
 POSTURES = {
-    "carry": np.array([5.7678, 2.8905, 5.8373, 2.97, 4.9365, 3.6263]),
+    "carry": np.array([2.9906, 3.6499, 1.3739, 6.088, 5.7475, 3.5375]),
     # "pedestal_ready": pointing 60 deg down over the near half of the table.
-    "pedestal_ready": np.array([3.3227, 3.5213, 0.9937, 2.4314, 6.1299, 0.9399]),
+    "pedestal_ready": np.array([2.9893, 3.6265, 1.2906, 0.1759, 0.3431, 2.6717]),
 }
 
 
@@ -46,6 +51,11 @@ def build_arm() -> mjcf.RootElement:
     arm.model = "arm"
     for body in arm.find_all("body"):
         body.gravcomp = 1.0
+    # dm_control's armatures (4 and 2 kg m^2) make the wrist accelerate at only
+    # ~3 rad/s^2 within its torque limit; reflected rotor inertias of a geared
+    # arm like the Jaco are far smaller.
+    arm.default.default["large_joint"].joint.armature = ARM_ARMATURE[0]
+    arm.default.default["small_joint"].joint.armature = ARM_ARMATURE[1]
     for name, vmax, tmax in zip(ARM_JOINTS, ARM_MAX_VELOCITY, ARM_MAX_TORQUE, strict=True):
         joint = arm.find("joint", name)
         arm.actuator.add(
@@ -246,15 +256,13 @@ def solve_posture(
 
     Development helper used to find :data:`POSTURES`; leaves data modified.
     """
-    from servo.geometry.se3 import se3_log, transform
-
     for _ in range(iterations):
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         T = transform(data.site_xmat[site_id].reshape(3, 3), data.site_xpos[site_id])
         err_site = se3_log(np.linalg.inv(T) @ T_world_target)
         R = T[:3, :3]
-        J = controller.frame_jacobian(data.site_xpos[site_id], model.site_bodyid[site_id])
+        J = controller.frame_jacobian(data.site_xpos[site_id], model.site_bodyid[site_id], data)
         err_world = np.concatenate([R @ err_site[:3], R @ err_site[3:]])
         dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err_world)
         data.qpos[controller.qpos_adr] = np.clip(

@@ -360,10 +360,10 @@ def prop_xml(name: str, spec: dict) -> str:
 """
 
 
-def generate_prop(name: str, spec: dict) -> dict:
+def generate_prop(name: str, spec: dict, root: Path = HERE) -> dict:
     rng = np.random.default_rng(spec["seed"])
-    out = HERE / name
-    out.mkdir(exist_ok=True)
+    out = root / name
+    out.mkdir(parents=True, exist_ok=True)
     if spec["shape"] == "box":
         w, d, h = (int(round(PX_PER_M * s)) for s in spec["size"])
         atlas = np.zeros((h + d, 2 * (w + d), 3), np.uint8)
@@ -411,10 +411,21 @@ def generate_prop(name: str, spec: dict) -> dict:
     }
 
 
+def generate_all(root: Path = HERE) -> dict[str, dict]:
+    """Write every prop and the catalogue under ``root``; return the catalogue."""
+    catalog = {name: generate_prop(name, spec, root) for name, spec in PROPS.items()}
+    (root / "catalog.json").write_text(json.dumps(catalog, indent=2) + "\n")
+    return catalog
+
+
 def main() -> None:
-    catalog = {name: generate_prop(name, spec) for name, spec in PROPS.items()}
-    (HERE / "catalog.json").write_text(json.dumps(catalog, indent=2) + "\n")
-    print(f"wrote {len(catalog)} props to {HERE}")
+    import argparse
+
+    ap = argparse.ArgumentParser(description="regenerate the prop assets")
+    ap.add_argument("--out", type=Path, default=HERE, help="output folder (default: here)")
+    args = ap.parse_args()
+    catalog = generate_all(args.out)
+    print(f"wrote {len(catalog)} props to {args.out}")
 
 
 if __name__ == "__main__":

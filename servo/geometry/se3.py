@@ -38,8 +38,8 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     if theta < 1e-6:
         return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     if np.pi - theta < 1e-4:
-        # Near pi: axis from the symmetric part, R = 2 u u^T - I.
-        B = (R + np.eye(3)) / 2.0
+        # Near pi: axis from the symmetric part, (R + R^T)/2 ~ 2 u u^T - I.
+        B = ((R + R.T) / 2.0 + np.eye(3)) / 2.0
         i = int(np.argmax(np.diag(B)))
         u = B[:, i] / np.sqrt(max(B[i, i], _EPS))
         u = u / np.linalg.norm(u)

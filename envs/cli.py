@@ -1,0 +1,141 @@
+"""The ``servo`` command line: scenes, render, demo.
+
+servo scenes
+servo render --scene living_room --camera hand --seed 0 --out hand.png
+servo demo --seed 0 --out demo.mp4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from envs import _gl  # noqa: F401  (chooses the GL backend before mujoco loads)
+from envs.assets import prop_catalog
+from envs.config import SCENES, Randomization, SceneConfig
+from servo.errors import ServoError
+
+CAMERAS = ("hand", "standalone", "external")
+DEMO_RANDOMIZATION = Randomization(
+    prop_xy=0.03, prop_yaw=0.3, light=0.2, texture_hue=0.0, camera_noise=0.0
+)
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    print("scenes:")
+    print("  living_room  mobile manipulator (eye-in-hand) in a living room with a dinner table")
+    print("  pedestal     the arm on a fixed pedestal beside a table, stand-alone camera")
+    print(f"cameras: {', '.join(CAMERAS)}")
+    print("props:")
+    for name, spec in prop_catalog().items():
+        size = " x ".join(f"{s * 100:.1f}" for s in spec["size_m"])
+        dims = "w x d x h" if spec["shape"] == "box" else "r x h"
+        print(
+            f"  {name:15s} {spec['shape']:8s} {size:>18s} cm ({dims})  "
+            f"{spec['mass_kg']:.2f} kg  {spec['role']}"
+        )
+    return 0
+
+
+def _make_config(args: argparse.Namespace, **extra) -> SceneConfig:
+    rnd = DEMO_RANDOMIZATION if getattr(args, "randomize", False) else Randomization()
+    return SceneConfig(scene=args.scene, shadows=args.shadows, randomization=rnd, **extra)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    import cv2
+
+    from envs.sim import Simulation
+
+    if args.camera not in CAMERAS:
+        raise ServoError(f"unknown camera '{args.camera}'; cameras: {', '.join(CAMERAS)}")
+    extra = {}
+    if args.robot_start is not None:
+        try:
+            extra["robot_start"] = tuple(float(v) for v in args.robot_start.split(","))
+        except ValueError as exc:
+            raise ServoError(
+                f"--robot-start must be 'x,y,yaw' in metres and radians, got '{args.robot_start}'"
+            ) from exc
+    sim = Simulation(_make_config(args, **extra), observe_cameras=())
+    sim.reset(args.seed)
+    img = sim.render(args.camera, args.width, args.height)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    print(
+        f"wrote {out} ({img.shape[1]}x{img.shape[0]}, camera {args.camera}, "
+        f"scene {args.scene}, seed {args.seed})"
+    )
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from envs.demo import scripted_approach
+
+    args.scene = "living_room"
+    t0 = time.perf_counter()
+    result = scripted_approach(
+        _make_config(args), seed=args.seed, out=args.out, duration=args.duration
+    )
+    result["wall_time_s"] = round(time.perf_counter() - t0, 2)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="servo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("scenes", help="list scenes, cameras and props").set_defaults(func=_cmd_scenes)
+
+    def scene_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--shadows", action="store_true", help="lights cast shadows (slow)")
+        p.add_argument(
+            "--randomize",
+            action="store_true",
+            help="randomise prop poses and lighting from the seed",
+        )
+
+    r = sub.add_parser("render", help="write one camera's image as a PNG")
+    r.add_argument("--scene", default="living_room")
+    r.add_argument("--camera", default="hand")
+    r.add_argument("--out", required=True)
+    r.add_argument("--width", type=int, default=None)
+    r.add_argument("--height", type=int, default=None)
+    r.add_argument(
+        "--robot-start",
+        default=None,
+        metavar="X,Y,YAW",
+        help="mobile base pose in the living room [m, m, rad]",
+    )
+    scene_args(r)
+    r.set_defaults(func=_cmd_render)
+
+    d = sub.add_parser("demo", help="one episode with video (hand camera | external view)")
+    d.add_argument("--out", default="demo.mp4")
+    d.add_argument("--duration", type=float, default=12.0, help="seconds of simulated time")
+    scene_args(d)
+    d.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "scene", None) is not None and args.scene not in SCENES:
+        parser.error(f"unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}")
+    try:
+        return int(args.func(args) or 0)
+    except ServoError as exc:
+        print(f"servo: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from servo.geometry.se3 import (
+    adjoint,
+    hat,
+    invert,
+    se3_exp,
+    se3_log,
+    so3_exp,
+    so3_log,
+    transform_points,
+)
+
+
+def random_twists(rng, n, max_angle=3.0):
+    v = rng.normal(size=(n, 3)) * 0.5
+    w = rng.normal(size=(n, 3))
+    w *= (rng.uniform(0, max_angle, n) / np.linalg.norm(w, axis=1))[:, None]
+    return np.hstack([v, w])
+
+
+def test_exp_log_round_trip(rng):
+    for xi in random_twists(rng, 200):
+        T = se3_exp(xi)
+        np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(se3_log(T), xi, atol=1e-8)
+
+
+def test_so3_log_near_pi_and_identity(rng):
+    for angle in (0.0, 1e-9, 1e-5, np.pi - 1e-6, np.pi - 1e-3):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        R = so3_exp(angle * u)
+        np.testing.assert_allclose(so3_exp(so3_log(R)), R, atol=1e-7)
+
+
+def test_exp_matches_numerical_matrix_exponential(rng):
+    from scipy.linalg import expm
+
+    for xi in random_twists(rng, 20):
+        M = np.zeros((4, 4))
+        M[:3, :3] = hat(xi[3:])
+        M[:3, 3] = xi[:3]
+        np.testing.assert_allclose(se3_exp(xi), expm(M), atol=1e-10)
+
+
+def test_adjoint_maps_twists_between_frames(rng):
+    # T exp(xi) T^-1 == exp(Ad_T xi)
+    for xi, eta in zip(random_twists(rng, 20), random_twists(rng, 20), strict=True):
+        T = se3_exp(eta)
+        np.testing.assert_allclose(
+            T @ se3_exp(0.3 * xi) @ invert(T), se3_exp(adjoint(T) @ (0.3 * xi)), atol=1e-10
+        )
+
+
+def test_invert_and_transform_points(rng):
+    T = se3_exp(random_twists(rng, 1)[0])
+    np.testing.assert_allclose(invert(T) @ T, np.eye(4), atol=1e-12)
+    p = rng.normal(size=(5, 3))
+    np.testing.assert_allclose(transform_points(invert(T), transform_points(T, p)), p, atol=1e-12)
+
+
+def test_bad_shapes_are_rejected():
+    with pytest.raises(ValueError, match=r"\(6,\)"):
+        se3_exp(np.zeros(5))
+    with pytest.raises(ValueError, match=r"\(4, 4\)"):
+        se3_log(np.eye(3))
