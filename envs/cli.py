@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,7 +20,7 @@ from envs.config import SCENES, Randomization, SceneConfig
 from servo.errors import ServoError
 
 CAMERAS = ("hand", "standalone", "external")
-DEMO_RANDOMIZATION = Randomization(
+RENDER_RANDOMIZATION = Randomization(
     prop_xy=0.03, prop_yaw=0.3, light=0.2, texture_hue=0.0, camera_noise=0.0
 )
 
@@ -41,7 +42,7 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 
 def _make_config(args: argparse.Namespace, **extra) -> SceneConfig:
-    rnd = DEMO_RANDOMIZATION if getattr(args, "randomize", False) else Randomization()
+    rnd = RENDER_RANDOMIZATION if getattr(args, "randomize", False) else Randomization()
     return SceneConfig(scene=args.scene, shadows=args.shadows, randomization=rnd, **extra)
 
 
@@ -73,16 +74,47 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from envs.demo import scripted_approach
+def _task(args: argparse.Namespace):
+    from envs.tasks.fetch import FetchTaskConfig
 
-    args.scene = "living_room"
+    return FetchTaskConfig(target=args.target)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from envs.episode import run_episode
+
     t0 = time.perf_counter()
-    result = scripted_approach(
-        _make_config(args), seed=args.seed, out=args.out, duration=args.duration
+    record = run_episode(_task(args), args.seed, args.perception, video=args.out)
+    record["video"] = args.out
+    record["wall_time_s"] = round(time.perf_counter() - t0, 2)
+    print(json.dumps(record, indent=2))
+    return 0 if record["success"] else 1
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from envs.evaluate import MISSIONS, baseline_gate, evaluate, format_summary
+
+    if args.mission not in MISSIONS:
+        raise ServoError(f"unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}")
+    summary = evaluate(
+        args.out,
+        args.episodes,
+        args.seed_start,
+        args.workers,
+        args.backend,
+        args.perception,
+        _task(args),
+        args.ray_address,
+        progress=not args.no_progress,
     )
-    result["wall_time_s"] = round(time.perf_counter() - t0, 2)
-    print(json.dumps(result, indent=2))
+    print(format_summary(summary))
+    print(
+        f"records: {Path(args.out) / 'episodes.jsonl'}; summary: {Path(args.out) / 'summary.json'}"
+    )
+    if args.baseline:
+        passed, message = baseline_gate(summary, args.baseline)
+        print(message)
+        return 0 if passed else 1
     return 0
 
 
@@ -117,11 +149,33 @@ def build_parser() -> argparse.ArgumentParser:
     scene_args(r)
     r.set_defaults(func=_cmd_render)
 
-    d = sub.add_parser("demo", help="one episode with video (hand camera | external view)")
+    def mission_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--target", default="rice_package", help="prop to fetch")
+        p.add_argument(
+            "--perception",
+            default="oracle",
+            help="oracle, vision, or e.g. tracker=vision,pose_init=oracle over "
+            "detector, tracker, pose_init, model_tracker, slip",
+        )
+
+    d = sub.add_parser("demo", help="one fetch episode with video (hand camera | external view)")
     d.add_argument("--out", default="demo.mp4")
-    d.add_argument("--duration", type=float, default=12.0, help="seconds of simulated time")
-    scene_args(d)
+    d.add_argument("--seed", type=int, default=0, help="the seed servo eval ran")
+    mission_args(d)
     d.set_defaults(func=_cmd_demo)
+
+    e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
+    e.add_argument("mission", help="fetch")
+    e.add_argument("--episodes", type=int, default=20)
+    e.add_argument("--seed-start", type=int, default=0)
+    e.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)))
+    e.add_argument("--backend", choices=("local", "ray"), default="local")
+    e.add_argument("--ray-address", default=None, help="an existing Ray cluster")
+    e.add_argument("--out", required=True, help="run folder (resumable)")
+    e.add_argument("--baseline", default=None, help="earlier summary.json: fail if worse")
+    e.add_argument("--no-progress", action="store_true")
+    mission_args(e)
+    e.set_defaults(func=_cmd_eval)
     return parser
 
 

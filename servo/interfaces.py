@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -124,3 +125,117 @@ class Command:
             np.isfinite(self.grip_force) and self.grip_force > 0
         ):
             raise ConfigError(f"Command.grip_force must be > 0 [N], got {self.grip_force}")
+
+
+# --------------------------------------------------------------------------
+# Perception results and the Protocols every perception module implements.
+# Each has a vision implementation in servo and an oracle in envs.oracles.
+
+
+class TrackStatus(enum.Enum):
+    """State of a tracker after an update (a lost track is a status, not an error)."""
+
+    OK = "ok"
+    LOST = "lost"
+    REACQUIRED = "reacquired"
+
+
+@dataclass(frozen=True)
+class Detection:
+    """An object found in an image.
+
+    Attributes:
+        label: prop name.
+        window: (u0, v0, width, height) [px], the window of attention.
+        confidence: > 1 positive, < 1 uncertain (SVM distance over margin, Fig. 2).
+    """
+
+    label: str
+    window: tuple[float, float, float, float]
+    confidence: float
+
+    @property
+    def centre(self) -> np.ndarray:
+        u0, v0, w, h = self.window
+        return np.array([u0 + w / 2.0, v0 + h / 2.0])
+
+
+@dataclass(frozen=True)
+class Track2D:
+    """2-D tracking result: image position (2,) [px], velocity (2,) [px/frame], window."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    window: tuple[float, float, float, float]
+    status: TrackStatus
+
+
+@dataclass(frozen=True)
+class ModelTrack:
+    """Model-based tracking result: T_cam_obj (4, 4), covariance (6, 6) of (t, theta u)."""
+
+    T_cam_obj: np.ndarray
+    covariance: np.ndarray
+    status: TrackStatus
+
+
+@dataclass(frozen=True)
+class SlipState:
+    """Slip monitor output: whether the object slips, and T_hand_obj's change since grasp."""
+
+    slipping: bool
+    dT_hand_obj: np.ndarray  # (4, 4): inv(T_hand_obj at grasp) @ T_hand_obj now
+
+
+@dataclass(frozen=True)
+class HumanPose:
+    """Human tracker output: joint angles (J,) [rad], 3-D joint positions (K, 3) [m]."""
+
+    joint_angles: np.ndarray
+    joint_positions: np.ndarray
+    status: TrackStatus
+
+
+@runtime_checkable
+class ObjectDetector(Protocol):
+    def detect(self, frame: CameraFrame, label: str) -> Detection | None:
+        """The best detection of ``label`` in the frame, or None ("not found")."""
+
+
+@runtime_checkable
+class Tracker2D(Protocol):
+    def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
+        """Initialise on a detection."""
+
+    def update(self, frame: CameraFrame) -> Track2D:
+        """Track into a new frame; status LOST when the target is not found."""
+
+
+@runtime_checkable
+class PoseInitializer(Protocol):
+    def initialize(self, frame: CameraFrame, detection: Detection) -> np.ndarray | None:
+        """T_cam_obj (4, 4) of the detected object, or None when it cannot tell."""
+
+
+@runtime_checkable
+class ModelTracker(Protocol):
+    def start(self, frame: CameraFrame, label: str, T_cam_obj: np.ndarray) -> ModelTrack:
+        """Initialise from a pose (typically the PoseInitializer's)."""
+
+    def update(self, frame: CameraFrame) -> ModelTrack:
+        """Track the object's pose into a new frame."""
+
+
+@runtime_checkable
+class SlipMonitor(Protocol):
+    def start(self, T_hand_obj: np.ndarray) -> None:
+        """Remember the grasp: T_hand_obj (4, 4) right after closing."""
+
+    def update(self, T_hand_obj: np.ndarray) -> SlipState:
+        """Compare the current (estimated) T_hand_obj with the grasp's."""
+
+
+@runtime_checkable
+class HumanTracker(Protocol):
+    def update(self, frames: dict[str, CameraFrame]) -> HumanPose:
+        """Estimate the person's pose from synchronised calibrated views."""

@@ -39,7 +39,7 @@ def servo_tcp(sim, T_world_target, closure, max_steps=250):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["rice_package", "soda_can", "fruit_can"])
+@pytest.mark.parametrize("name", sorted(prop_catalog()))
 def test_gripper_lifts_a_prop_by_friction_and_drops_it_when_opened(name):
     sim = Simulation(
         SceneConfig(scene="pedestal", props=(PropPlacement(name, -0.05, 0, 0),)), observe_cameras=()

@@ -1,0 +1,221 @@
+"""One seeded episode: observe -> mission -> command -> step, judged from ground truth.
+
+``run_episode(task, seed, perception)`` is what ``servo eval`` runs for each
+seed and what ``servo demo --seed S`` replays (with a video): an episode is
+fully determined by (task config, seed, perception spec).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from dataclasses import asdict
+
+import numpy as np
+
+from envs import oracles
+from envs.sim import Simulation
+from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
+from servo.errors import ConfigError
+from servo.geometry.se3 import invert, so3_log
+from servo.interfaces import TrackStatus
+from servo.mission.fetch import FetchMission, Phase
+
+MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
+SOURCES = ("oracle", "vision")
+
+
+def parse_perception(spec: str) -> dict[str, str]:
+    """``oracle``, ``vision`` or e.g. ``tracker=vision,pose_init=oracle`` -> module -> source.
+
+    Modules not named in a comma list are oracles.
+    """
+    spec = spec.strip()
+    if spec in SOURCES:
+        return dict.fromkeys(MODULES, spec)
+    out = dict.fromkeys(MODULES, "oracle")
+    for item in spec.split(","):
+        if "=" not in item:
+            raise ConfigError(
+                f"perception spec item '{item}' must be MODULE=SOURCE; modules: "
+                f"{', '.join(MODULES)}; sources: {', '.join(SOURCES)}"
+            )
+        module, source = (s.strip() for s in item.split("=", 1))
+        if module not in MODULES:
+            raise ConfigError(
+                f"unknown perception module '{module}'; modules: {', '.join(MODULES)}"
+            )
+        if source not in SOURCES:
+            raise ConfigError(
+                f"unknown perception source '{source}' for {module}; sources: {', '.join(SOURCES)}"
+            )
+        out[module] = source
+    return out
+
+
+def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
+    """The perception modules of an episode (oracles seeded from the episode seed)."""
+    vision = [m for m, s in spec.items() if s == "vision"]
+    if vision:
+        raise ConfigError(
+            f"no vision implementation yet for: {', '.join(vision)}; "
+            "use the oracle for these modules"
+        )
+    rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(4)
+    return {
+        "detector": oracles.OracleDetector(sim, rng=rngs[0]),
+        "tracker": oracles.OracleTracker2D(sim, rng=rngs[1]),
+        "pose_init": oracles.OraclePoseInitializer(sim, rng=rngs[2]),
+        "model_tracker": oracles.OracleModelTracker(sim, rng=rngs[3]),
+    }
+
+
+def _object_pose_error(sim: Simulation, mission: FetchMission) -> tuple[float, float]:
+    """Error (m, deg) of the mission's object pose estimate against the truth, now."""
+    T_true = invert(sim.T_world_camera("hand")) @ sim.T_world_prop(mission.target)
+    dT = invert(T_true) @ mission.T_cam_obj
+    return float(np.linalg.norm(dT[:3, 3])), float(np.rad2deg(np.linalg.norm(so3_log(dT[:3, :3]))))
+
+
+def _pose_errors(mission: FetchMission, object_error: tuple[float, float] | None) -> dict:
+    """Last errors of the object pose estimate and of the servo."""
+    out = {}
+    if object_error is not None:
+        out["object_pose_error_m"], out["object_pose_error_deg"] = object_error
+    if mission.pose_error is not None:
+        out["servo_error_m"] = float(np.linalg.norm(mission.pose_error[:3]))
+        out["servo_error_deg"] = float(np.rad2deg(np.linalg.norm(mission.pose_error[3:])))
+    return out
+
+
+def run_episode(
+    task: FetchTaskConfig, seed: int, perception: str = "oracle", video: str | None = None
+) -> dict:
+    """Run one fetch episode; return its record (JSON-serialisable)."""
+    t_wall = time.perf_counter()
+    spec = parse_perception(perception)
+    scene = fetch_scene(task, seed)
+    sim = Simulation(scene, observe_cameras=("hand",))
+    obs = sim.reset(seed)
+    modules = build_perception(sim, spec, seed)
+    mission = FetchMission(
+        task.target,
+        modules["detector"],
+        modules["tracker"],
+        modules["pose_init"],
+        modules["model_tracker"],
+    )
+    judge = FetchJudge(sim, task)
+    writer = None
+    if video is not None:
+        from envs.video import Mp4Writer
+
+        writer = Mp4Writer(video, fps=1.0 / scene.control_period)
+    try:
+        object_error = None
+        while sim.time < task.time_limit and not mission.finished:
+            command = mission.step(obs)
+            if mission.phase is Phase.ALIGN and mission.T_cam_obj is not None:
+                object_error = _object_pose_error(sim, mission)  # estimate vs truth, same time
+            obs = sim.step(command)
+            judge.update()
+            if writer is not None:
+                writer.write(_video_frame(sim, obs, mission))
+        # Let a finished mission's last state count (e.g. the hold while parked).
+        for _ in range(int(round(0.5 / scene.control_period))):
+            if judge.success() or mission.phase is Phase.FAILED:
+                break
+            obs = sim.step(mission.step(obs))
+            judge.update()
+    finally:
+        if writer is not None:
+            writer.close()
+    success = judge.success()
+    status = mission.status()
+    failure = (
+        None
+        if success
+        else (
+            status.failure.value
+            if status.failure
+            else (
+                "knocked_off_prop"
+                if judge.knocked_off()
+                else "time_limit"
+                if not mission.finished
+                else "not_held"
+            )
+        )
+    )
+    record = {
+        "seed": seed,
+        "task": "fetch",
+        "config": {
+            "target": task.target,
+            "perception": perception,
+            "robot_start": list(scene.robot_start),
+            "props": [asdict(p) for p in scene.props],
+        },
+        "success": bool(success),
+        "failure": failure,
+        "failure_phase": (
+            status.failure_phase.value
+            if status.failure_phase
+            else (None if success else status.phase.value)
+        ),
+        "final_phase": status.phase.value,
+        "phase_durations_s": status.phase_durations,
+        "grasp": status.grasp,
+        "hold_time_s": round(judge.best_hold, 3),
+        "drive_distance_m": round(judge.best_drive, 3),
+        "knocked_off": judge.knocked_off(),
+        "sim_time_s": round(sim.time, 3),
+        "wall_time_s": round(time.perf_counter() - t_wall, 3),
+    }
+    record.update({k: round(v, 5) for k, v in _pose_errors(mission, object_error).items()})
+    sim.close()
+    return record
+
+
+def run_episode_safe(task: FetchTaskConfig, seed: int, perception: str = "oracle") -> dict:
+    """run_episode, but an exception becomes a failed record with its traceback."""
+    t0 = time.perf_counter()
+    try:
+        return run_episode(task, seed, perception)
+    except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
+        return {
+            "seed": seed,
+            "task": "fetch",
+            "success": False,
+            "failure": "exception",
+            "failure_phase": None,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "config": {"target": task.target, "perception": perception},
+            "wall_time_s": round(time.perf_counter() - t0, 3),
+            "sim_time_s": math.nan,
+        }
+
+
+def _video_frame(sim: Simulation, obs, mission: FetchMission) -> np.ndarray:
+    import cv2
+
+    from envs.video import label, side_by_side
+
+    hand = obs.frames["hand"].image.copy()
+    track = mission.track
+    if (
+        track is not None
+        and mission.phase is Phase.TRANSPORT
+        and track.status is not TrackStatus.LOST
+    ):
+        u0, v0, w, h = (int(round(x)) for x in track.window)
+        cv2.rectangle(hand, (u0, v0), (u0 + w, v0 + h), (0, 255, 0), 1)
+    lines = [f"phase: {mission.phase.value}", f"t = {obs.t:5.2f} s"]
+    if mission.pose_error is not None:
+        e = mission.pose_error
+        lines.append(
+            f"|e| {1000 * np.linalg.norm(e[:3]):.1f} mm {np.rad2deg(np.linalg.norm(e[3:])):.1f} deg"
+        )
+    return side_by_side(label(hand, lines), label(sim.render("external"), ["external view"]))

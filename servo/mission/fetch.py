@@ -1,0 +1,330 @@
+"""The fetch mission of paper 004 §2 and §6.1 as a state machine.
+
+recognise -> transport -> initialise pose -> align (PBVS to the pre-grasp)
+-> grasp (approach, close) -> lift -> drive away -> done.
+
+Each phase has a timeout and each failure a reason, so an evaluation can say
+why an episode failed. A lost 2-D track during transport is a status: the
+robot stops, searches by turning the base and re-detects (paper 004 §4.4.1).
+The mission sees only Observations (images with calibration, joints,
+odometry) and the object model; its perception modules come in behind the
+Protocols of servo.interfaces.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from servo.control.coarse import TransportGains, transport_command
+from servo.control.law import Convergence
+from servo.control.pbvs import PbvsGains, desired_ee_pose, pbvs_twist
+from servo.geometry.se3 import invert
+from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
+from servo.interfaces import (
+    Command,
+    Detection,
+    ModelTracker,
+    ObjectDetector,
+    Observation,
+    PoseInitializer,
+    Track2D,
+    Tracker2D,
+    TrackStatus,
+    TwistFrame,
+)
+from servo.objects import object_model
+
+
+class Phase(enum.Enum):
+    RECOGNISE = "recognise"
+    TRANSPORT = "transport"
+    INIT_POSE = "init_pose"
+    ALIGN = "align"
+    GRASP = "grasp"
+    LIFT = "lift"
+    DRIVE_AWAY = "drive_away"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class FailureReason(enum.Enum):
+    NOT_FOUND = "not_found"  # the target was never recognised
+    LOST_TRACK = "lost_track"  # lost during transport and not re-detected in time
+    POSE_INIT_FAILED = "pose_init_failed"
+    NO_FEASIBLE_GRASP = "no_feasible_grasp"
+    TRACK_LOST_IN_ALIGN = "track_lost_in_align"
+    GRASP_MISSED = "grasp_missed"  # the fingers closed on nothing
+    DROPPED = "dropped"  # the object left the hand while lifting or driving
+    TIMEOUT = "timeout"  # a phase exceeded its time budget
+
+
+@dataclass(frozen=True)
+class FetchConfig:
+    """Mission parameters (timeouts in seconds of mission time)."""
+
+    timeouts: dict = field(
+        default_factory=lambda: {
+            Phase.RECOGNISE: 25.0,
+            Phase.TRANSPORT: 45.0,
+            Phase.INIT_POSE: 4.0,
+            Phase.ALIGN: 25.0,
+            Phase.GRASP: 12.0,
+            Phase.LIFT: 8.0,
+            Phase.DRIVE_AWAY: 10.0,
+        }
+    )
+    transport: TransportGains = TransportGains()
+    pbvs: PbvsGains = PbvsGains()
+    align_convergence: Convergence = Convergence(2e-3, math.radians(1.0))
+    approach_convergence: Convergence = Convergence(1.5e-3, math.radians(1.0))
+    lift_height: float = 0.15  # [m]
+    drive_away_distance: float = 0.6  # [m]
+    drive_away_speed: float = 0.2  # [m/s]
+    search_turn_rate: float = 0.35  # [rad/s] while searching for the target
+    grip_force: float = 40.0  # [N]
+    missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
+
+
+@dataclass
+class FetchStatus:
+    phase: Phase
+    failure: FailureReason | None
+    failure_phase: Phase | None
+    phase_durations: dict[str, float]
+    detection: Detection | None
+    track: Track2D | None
+    T_cam_obj: np.ndarray | None
+    pose_error: np.ndarray | None  # last PBVS error (6,)
+    grasp: str | None
+
+
+class FetchMission:
+    """Fetch ``target`` with the given perception modules; call step(obs) every period.
+
+    Args:
+        target: prop name (its object model gives size and grasps).
+        detector, tracker, pose_initializer, model_tracker: perception modules.
+        camera: name of the eye-in-hand camera in the observations.
+    """
+
+    def __init__(
+        self,
+        target: str,
+        detector: ObjectDetector,
+        tracker: Tracker2D,
+        pose_initializer: PoseInitializer,
+        model_tracker: ModelTracker,
+        config: FetchConfig | None = None,
+        camera: str = "hand",
+    ) -> None:
+        self.target = target
+        self.model = object_model(target)
+        self.grasps = predefined_grasps(self.model)
+        self.detector, self.tracker = detector, tracker
+        self.pose_initializer, self.model_tracker = pose_initializer, model_tracker
+        self.config = config or FetchConfig()
+        self.camera = camera
+        self.phase = Phase.RECOGNISE
+        self.failure: FailureReason | None = None
+        self.failure_phase: Phase | None = None
+        self._phase_start = 0.0
+        self._t = 0.0
+        self.durations: dict[str, float] = {}
+        self.detection: Detection | None = None
+        self.track: Track2D | None = None
+        self.T_cam_obj: np.ndarray | None = None
+        self.pose_error: np.ndarray | None = None
+        self.grasp: Grasp | None = None
+        self._T_base_obj: np.ndarray | None = None
+        self._T_odom_base_lift: np.ndarray | None = None
+        self._tracking = False
+        self._closing_since: float | None = None
+        self._opening_history: list[float] = []
+
+    # --------------------------------------------------------------- control
+    @property
+    def finished(self) -> bool:
+        return self.phase in (Phase.DONE, Phase.FAILED)
+
+    def status(self) -> FetchStatus:
+        return FetchStatus(
+            self.phase,
+            self.failure,
+            self.failure_phase,
+            dict(self.durations),
+            self.detection,
+            self.track,
+            self.T_cam_obj,
+            self.pose_error,
+            None if self.grasp is None else self.grasp.name,
+        )
+
+    def _enter(self, phase: Phase) -> None:
+        self.durations[self.phase.value] = round(
+            self.durations.get(self.phase.value, 0.0) + self._t - self._phase_start, 3
+        )
+        self.phase = phase
+        self._phase_start = self._t
+
+    def _fail(self, reason: FailureReason) -> Command:
+        self.failure, self.failure_phase = reason, self.phase
+        self._enter(Phase.FAILED)
+        return Command(gripper_closure=None)
+
+    def step(self, obs: Observation) -> Command:
+        """The command for this control period."""
+        self._t = obs.t
+        if self.finished:
+            return Command()
+        budget = self.config.timeouts.get(self.phase)
+        if budget is not None and self._t - self._phase_start > budget:
+            reason = {
+                Phase.RECOGNISE: FailureReason.NOT_FOUND,
+                Phase.TRANSPORT: FailureReason.LOST_TRACK
+                if not self._tracking
+                else FailureReason.TIMEOUT,
+            }.get(self.phase, FailureReason.TIMEOUT)
+            return self._fail(reason)
+        handler = {
+            Phase.RECOGNISE: self._recognise,
+            Phase.TRANSPORT: self._transport,
+            Phase.INIT_POSE: self._init_pose,
+            Phase.ALIGN: self._align,
+            Phase.GRASP: self._grasp,
+            Phase.LIFT: self._lift,
+            Phase.DRIVE_AWAY: self._drive_away,
+        }[self.phase]
+        return handler(obs)
+
+    # ---------------------------------------------------------------- phases
+    def _search(self) -> Command:
+        return Command(
+            base_twist=np.array([0.0, 0.0, self.config.search_turn_rate]), gripper_closure=0.0
+        )
+
+    def _recognise(self, obs: Observation) -> Command:
+        frame = obs.frames[self.camera]
+        detection = self.detector.detect(frame, self.target)
+        if detection is None:
+            return self._search()
+        self.detection = detection
+        self.tracker.start(frame, detection)
+        self._tracking = True
+        self._enter(Phase.TRANSPORT)
+        return Command(gripper_closure=0.0)
+
+    def _transport(self, obs: Observation) -> Command:
+        frame = obs.frames[self.camera]
+        if not self._tracking:  # searching after a loss: re-detect
+            detection = self.detector.detect(frame, self.target)
+            if detection is None:
+                return self._search()
+            self.detection = detection
+            self.tracker.start(frame, detection)
+            self._tracking = True
+        track = self.tracker.update(frame)
+        self.track = track
+        if track.status is TrackStatus.LOST:
+            self._tracking = False
+            return self._search()
+        base, cam_twist, done, _ = transport_command(
+            frame.camera,
+            frame.T_base_cam,
+            track.position,
+            track.window[3],
+            self.model.height,
+            self.config.transport,
+        )
+        if done:
+            self.detection = Detection(self.target, track.window, 1.0)
+            self._enter(Phase.INIT_POSE)
+            return Command(gripper_closure=0.0)
+        return Command(
+            base_twist=base, arm_twist=cam_twist, arm_frame=TwistFrame.CAMERA, gripper_closure=0.0
+        )
+
+    def _init_pose(self, obs: Observation) -> Command:
+        frame = obs.frames[self.camera]
+        detection = self.detector.detect(frame, self.target) or self.detection
+        T_cam_obj = self.pose_initializer.initialize(frame, detection)
+        if T_cam_obj is None:
+            return Command(gripper_closure=0.0)  # retried until the phase times out
+        track = self.model_tracker.start(frame, self.target, T_cam_obj)
+        self.T_cam_obj = track.T_cam_obj
+        T_base_obj = frame.T_base_cam @ track.T_cam_obj
+        self.grasp = choose_grasp(self.grasps, T_base_obj, obs.T_base_ee)
+        if self.grasp is None:
+            return self._fail(FailureReason.NO_FEASIBLE_GRASP)
+        self._enter(Phase.ALIGN)
+        return Command(gripper_closure=0.0)
+
+    def _align(self, obs: Observation) -> Command:
+        """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37)."""
+        frame = obs.frames[self.camera]
+        track = self.model_tracker.update(frame)
+        if track.status is TrackStatus.LOST:
+            return self._fail(FailureReason.TRACK_LOST_IN_ALIGN)
+        self.T_cam_obj = track.T_cam_obj
+        target = desired_ee_pose(frame.T_base_cam, track.T_cam_obj, self.grasp.T_obj_pregrasp)
+        twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
+        self.pose_error = e
+        if self.config.align_convergence.reached(e):
+            # Look, then move: the object is static, so the last estimate fixes
+            # the approach in the base frame (the hand camera is too close to
+            # see the whole object from the grasp pose).
+            self._T_base_obj = frame.T_base_cam @ track.T_cam_obj
+            self._enter(Phase.GRASP)
+        return Command(arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=0.0)
+
+    def _grasp(self, obs: Observation) -> Command:
+        target = self._T_base_obj @ self.grasp.T_obj_ee
+        twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
+        self.pose_error = e
+        if self._closing_since is None:
+            if self.config.approach_convergence.reached(e):
+                self._closing_since = self._t
+            return Command(
+                arm_twist=twist,
+                arm_frame=TwistFrame.EE,
+                gripper_closure=0.0,
+                grip_force=self.config.grip_force,
+            )
+        self._opening_history.append(obs.gripper_opening)
+        settled = (
+            self._t - self._closing_since > 0.6
+            and len(self._opening_history) > 5
+            and np.ptp(self._opening_history[-5:]) < 5e-4
+        )
+        if settled:
+            if obs.gripper_opening < self.config.missed_opening:
+                return self._fail(FailureReason.GRASP_MISSED)
+            self._enter(Phase.LIFT)
+        return Command(gripper_closure=1.0, grip_force=self.config.grip_force)
+
+    def _lift(self, obs: Observation) -> Command:
+        target = self._T_base_obj @ self.grasp.T_obj_ee
+        target = target.copy()
+        target[2, 3] += self.config.lift_height
+        twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
+        self.pose_error = e
+        if obs.gripper_opening < self.config.missed_opening:
+            return self._fail(FailureReason.DROPPED)
+        if np.linalg.norm(e[:3]) < 5e-3:
+            self._T_odom_base_lift = obs.T_odom_base
+            self._enter(Phase.DRIVE_AWAY)
+        return Command(arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=1.0)
+
+    def _drive_away(self, obs: Observation) -> Command:
+        if obs.gripper_opening < self.config.missed_opening:
+            return self._fail(FailureReason.DROPPED)
+        moved = invert(self._T_odom_base_lift) @ obs.T_odom_base
+        if np.linalg.norm(moved[:2, 3]) >= self.config.drive_away_distance:
+            self._enter(Phase.DONE)
+            return Command(gripper_closure=1.0)
+        return Command(
+            base_twist=np.array([-self.config.drive_away_speed, 0.0, 0.0]), gripper_closure=1.0
+        )

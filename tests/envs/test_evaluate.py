@@ -1,0 +1,143 @@
+"""servo eval: records, resume, kills, errors, Ray, the baseline gate."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from envs import evaluate as ev
+from envs.tasks.fetch import FetchTaskConfig
+
+
+def fake_run(args):
+    """A fast stand-in for an episode: success on even seeds; seed 3 raises."""
+    from envs.episode import run_episode_safe
+
+    task, seed, perception = args
+    if seed == 3:
+        import envs.episode
+
+        original = envs.episode.run_episode
+        envs.episode.run_episode = lambda *a, **k: 1 / 0
+        try:
+            return run_episode_safe(task, seed, perception)
+        finally:
+            envs.episode.run_episode = original
+    return {
+        "seed": seed,
+        "success": seed % 2 == 0,
+        "failure": None if seed % 2 == 0 else "timeout",
+        "failure_phase": None if seed % 2 == 0 else "align",
+        "wall_time_s": 0.01,
+        "sim_time_s": 1.0,
+    }
+
+
+def test_an_episode_that_raises_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
+    monkeypatch.setattr(ev, "_run", fake_run)
+    summary = ev.evaluate(tmp_path, 6, progress=False)
+    records = ev.read_records(tmp_path / ev.RECORDS)
+    assert sorted(r["seed"] for r in records) == list(range(6))
+    crashed = next(r for r in records if r["seed"] == 3)
+    assert crashed["failure"] == "exception" and "ZeroDivisionError" in crashed["traceback"]
+    assert summary["episodes"] == 6 and summary["successes"] == 3
+    assert summary["failures"] == {"exception": 1, "timeout": 2}
+    lo, hi = summary["ci95"]
+    assert lo < 0.5 < hi
+    assert json.loads((tmp_path / ev.SUMMARY).read_text())["successes"] == 3
+    assert (tmp_path / "outcomes.png").stat().st_size > 1000
+
+
+def test_resume_skips_finished_seeds_and_drops_a_torn_line(tmp_path, monkeypatch):
+    monkeypatch.setattr(ev, "_run", fake_run)
+    ev.evaluate(tmp_path, 4, progress=False)
+    path = tmp_path / ev.RECORDS
+    with open(path, "ab") as f:
+        f.write(b'{"seed": 4, "succ')  # killed in the middle of a write
+    calls = []
+    monkeypatch.setattr(ev, "_run", lambda a: calls.append(a[1]) or fake_run(a))
+    summary = ev.evaluate(tmp_path, 8, progress=False)
+    assert calls == [4, 5, 6, 7]
+    seeds = [r["seed"] for r in ev.read_records(path)]
+    assert sorted(seeds) == list(range(8)) and summary["episodes"] == 8
+
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from envs import evaluate as ev
+
+    def slow(args):
+        time.sleep(0.3)
+        return {"seed": args[1], "success": True, "failure": None, "failure_phase": None,
+                "wall_time_s": 0.3, "sim_time_s": 1.0}
+
+    ev._run = slow
+    ev.evaluate(sys.argv[1], 40, progress=False)
+""")
+
+
+def test_killing_the_run_loses_no_finished_episode(tmp_path):
+    out = tmp_path / "run"
+    script = tmp_path / "kill_me.py"
+    script.write_text(KILL_SCRIPT)
+    proc = subprocess.Popen([sys.executable, str(script), str(out)])
+    records = out / ev.RECORDS
+    deadline = time.time() + 60
+    while time.time() < deadline and (
+        not records.exists() or records.read_bytes().count(b"\n") < 3
+    ):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = ev.read_records(records)
+    assert len(before) >= 3
+    subprocess.run([sys.executable, str(script), str(out)], check=True, timeout=120)
+    after = ev.read_records(records)
+    seeds = [r["seed"] for r in after]
+    assert sorted(seeds) == list(range(40))  # each seed exactly once
+    assert [r["seed"] for r in after[: len(before)]] == [r["seed"] for r in before]
+
+
+def test_baseline_gate(tmp_path):
+    good = {"episodes": 100, "successes": 98}
+    (tmp_path / "base.json").write_text(json.dumps(good))
+    passed, _ = ev.baseline_gate({"episodes": 100, "successes": 98}, tmp_path / "base.json")
+    assert passed
+    passed, msg = ev.baseline_gate({"episodes": 100, "successes": 85}, tmp_path / "base.json")
+    assert not passed and "REGRESSION" in msg
+    # A small drop within noise passes.
+    assert ev.baseline_gate({"episodes": 100, "successes": 96}, tmp_path / "base.json")[0]
+
+
+def test_wilson_interval_known_values():
+    lo, hi = ev.wilson_interval(98, 100)
+    assert lo == pytest.approx(0.9300, abs=1e-3) and hi == pytest.approx(0.9945, abs=1e-3)
+    assert ev.wilson_interval(0, 0) == (0.0, 1.0)
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_ray_and_local_give_the_same_outcomes(tmp_path):
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'servo-testbed[ray]')")
+    task = FetchTaskConfig()
+    local = ev.evaluate(tmp_path / "local", 4, seed_start=200, workers=2, task=task, progress=False)
+    remote = ev.evaluate(
+        tmp_path / "ray", 4, seed_start=200, workers=2, backend="ray", task=task, progress=False
+    )
+    assert local["successes"] == 4  # the CI regression: 4 seeded episodes succeed
+    assert remote["successes"] == local["successes"]
+
+    def by_seed(d):
+        return {r["seed"]: r for r in ev.read_records(Path(d) / ev.RECORDS)}
+
+    a, b = by_seed(tmp_path / "local"), by_seed(tmp_path / "ray")
+    assert set(a) == set(b) == {200, 201, 202, 203}
+    for seed in a:
+        for key in ("success", "failure", "phase_durations_s", "sim_time_s", "hold_time_s"):
+            assert a[seed][key] == b[seed][key], (seed, key)

@@ -1,0 +1,63 @@
+"""The fetch state machine with scripted perception (no simulator)."""
+
+import numpy as np
+
+from servo.geometry.camera import CameraModel
+from servo.interfaces import CameraFrame, Detection, Observation, Track2D, TrackStatus
+from servo.mission.fetch import FailureReason, FetchMission, Phase
+
+CAM = CameraModel.from_fovy(1.0, 320, 240)
+
+
+def obs(t):
+    frame = CameraFrame("hand", np.zeros((240, 320, 3), np.uint8), CAM, np.eye(4), t)
+    return Observation(t, {"hand": frame}, np.zeros(6), np.zeros(6), 0.1, 0.0, np.eye(4), np.eye(4))
+
+
+class NeverFinds:
+    def detect(self, frame, label):
+        return None
+
+
+class FindsOnce:
+    def __init__(self):
+        self.calls = 0
+
+    def detect(self, frame, label):
+        self.calls += 1
+        return Detection(label, (150, 110, 20, 20), 2.0) if self.calls == 1 else None
+
+
+class LosesTrack:
+    def start(self, frame, detection):
+        return self.update(frame)
+
+    def update(self, frame):
+        return Track2D(np.full(2, np.nan), np.zeros(2), (0, 0, 0, 0), TrackStatus.LOST)
+
+
+def test_target_never_seen_fails_as_not_found_after_searching():
+    m = FetchMission("rice_package", NeverFinds(), LosesTrack(), None, None)
+    turns = []
+    t = 0.0
+    while not m.finished and t < 100:
+        cmd = m.step(obs(t))
+        turns.append(cmd.base_twist[2])
+        t += 0.04
+    assert m.phase is Phase.FAILED and m.failure is FailureReason.NOT_FOUND
+    assert m.failure_phase is Phase.RECOGNISE
+    assert t < m.config.timeouts[Phase.RECOGNISE] + 0.5
+    assert min(turns[:-1]) > 0  # it searched by turning the base
+
+
+def test_lost_track_searches_then_fails_with_lost_track():
+    m = FetchMission("rice_package", FindsOnce(), LosesTrack(), None, None)
+    m.step(obs(0.0))
+    assert m.phase is Phase.TRANSPORT
+    t = 0.04
+    while not m.finished and t < 100:
+        cmd = m.step(obs(t))
+        t += 0.04
+    assert m.failure is FailureReason.LOST_TRACK and m.failure_phase is Phase.TRANSPORT
+    assert "transport" in m.status().phase_durations
+    assert cmd.base_twist is not None
