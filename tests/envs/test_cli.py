@@ -46,15 +46,3 @@ def test_render_writes_the_image_of_the_requested_camera(tmp_path):
     )
     img = cv2.imread(str(out))
     assert img.shape == (120, 160, 3) and img.std() > 10
-
-
-@pytest.mark.render
-@pytest.mark.slow
-def test_demo_writes_a_video_of_the_approach(tmp_path, capsys):
-    out = tmp_path / "demo.mp4"
-    assert main(["demo", "--out", str(out), "--duration", "2"]) == 0
-    cap = cv2.VideoCapture(str(out))
-    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 50
-    ok, frame = cap.read()
-    assert ok and frame.shape[1] > frame.shape[0]  # hand | external side by side
-    assert '"frames": 50' in capsys.readouterr().out

@@ -30,11 +30,46 @@ def test_perception_specs():
         parse_perception("oracle,vision")
 
 
+@pytest.fixture(scope="module")
+def records():
+    """Seeded episodes, run once per test session."""
+    cache = {}
+
+    def get(seed):
+        if seed not in cache:
+            cache[seed] = run_episode(FetchTaskConfig(), seed, "oracle")
+        return cache[seed]
+
+    return get
+
+
 @pytest.mark.parametrize("seed", [100, 101, 102])
-def test_seeded_fetch_episodes_succeed(seed):
-    record = run_episode(FetchTaskConfig(), seed, "oracle")
+def test_seeded_fetch_episodes_succeed(records, seed):
+    record = records(seed)
     assert record["success"], record
     assert record["hold_time_s"] >= 2.0 and record["drive_distance_m"] >= 0.5
     assert record["knocked_off"] == []
     assert record["object_pose_error_m"] < 1e-9  # exact oracle
     assert set(record["phase_durations_s"]) >= {"transport", "align", "grasp", "lift", "drive_away"}
+
+
+def test_demo_replays_the_episode_eval_ran(records, tmp_path, capsys):
+    import json
+
+    import cv2
+
+    from envs.cli import main
+
+    video = tmp_path / "demo.mp4"
+    assert main(["demo", "--seed", "100", "--out", str(video)]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    evaluated = records(100)
+    for key in ("success", "phase_durations_s", "sim_time_s", "hold_time_s", "grasp",
+                "config"):
+        assert shown[key] == evaluated[key], key
+    cap = cv2.VideoCapture(str(video))
+    frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    mission_time = sum(evaluated["phase_durations_s"].values())
+    assert abs(frames - mission_time / 0.04) <= 2  # one frame per control step
+    ok, frame = cap.read()
+    assert ok and frame.shape[1] > frame.shape[0]  # hand camera | external view

@@ -1,0 +1,78 @@
+"""Wall time of fetch episodes on one core (oracle perception), printed as JSON.
+
+    python experiments/bench_fetch.py [--episodes 5] [--seed-start 0]
+
+Pins the process to one CPU and Mesa's rasteriser to one thread
+(LP_NUM_THREADS=1), then runs the episodes one after another and reports the
+wall time per episode (median, max), the simulated time, and the share of
+wall time spent stepping physics and rendering the hand camera.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("LP_NUM_THREADS", "1")  # before Mesa loads
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--seed-start", type=int, default=0)
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+    import envs.sim
+    from envs.episode import run_episode
+    from envs.tasks.fetch import FetchTaskConfig
+
+    # Time the two floors of an episode: physics steps and hand-camera renders.
+    spent = {"render_s": 0.0, "step_s": 0.0}
+    render, step = envs.sim.Simulation.render, envs.sim.Simulation.step
+
+    def timed_render(self, *a, **k):
+        t0 = time.perf_counter()
+        try:
+            return render(self, *a, **k)
+        finally:
+            spent["render_s"] += time.perf_counter() - t0
+
+    def timed_step(self, *a, **k):
+        t0 = time.perf_counter()
+        try:
+            return step(self, *a, **k)
+        finally:
+            spent["step_s"] += time.perf_counter() - t0
+
+    envs.sim.Simulation.render, envs.sim.Simulation.step = timed_render, timed_step
+    walls, sims, successes = [], [], 0
+    for seed in range(args.seed_start, args.seed_start + args.episodes):
+        t0 = time.perf_counter()
+        record = run_episode(FetchTaskConfig(), seed, "oracle")
+        walls.append(time.perf_counter() - t0)
+        sims.append(record["sim_time_s"])
+        successes += record["success"]
+    total = sum(walls)
+    print(json.dumps({
+        "episodes": args.episodes,
+        "successes": successes,
+        "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "LP_NUM_THREADS": os.environ["LP_NUM_THREADS"],
+        "wall_time_s": {"median": round(float(np.median(walls)), 2),
+                        "max": round(float(np.max(walls)), 2)},
+        "sim_time_s_median": round(float(np.median(sims)), 2),
+        "realtime_factor": round(sum(sims) / total, 2),
+        "share_render_hand": round(spent["render_s"] / total, 3),
+        "share_step_incl_render": round(spent["step_s"] / total, 3),
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
