@@ -60,18 +60,25 @@ def main() -> None:
         sims.append(record["sim_time_s"])
         successes += record["success"]
     total = sum(walls)
-    print(json.dumps({
-        "episodes": args.episodes,
-        "successes": successes,
-        "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "LP_NUM_THREADS": os.environ["LP_NUM_THREADS"],
-        "wall_time_s": {"median": round(float(np.median(walls)), 2),
-                        "max": round(float(np.max(walls)), 2)},
-        "sim_time_s_median": round(float(np.median(sims)), 2),
-        "realtime_factor": round(sum(sims) / total, 2),
-        "share_render_hand": round(spent["render_s"] / total, 3),
-        "share_step_incl_render": round(spent["step_s"] / total, 3),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "episodes": args.episodes,
+                "successes": successes,
+                "cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+                "LP_NUM_THREADS": os.environ["LP_NUM_THREADS"],
+                "wall_time_s": {
+                    "median": round(float(np.median(walls)), 2),
+                    "max": round(float(np.max(walls)), 2),
+                },
+                "sim_time_s_median": round(float(np.median(sims)), 2),
+                "realtime_factor": round(sum(sims) / total, 2),
+                "share_render_hand": round(spent["render_s"] / total, 3),
+                "share_step_incl_render": round(spent["step_s"] / total, 3),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -64,8 +64,7 @@ def test_demo_replays_the_episode_eval_ran(records, tmp_path, capsys):
     assert main(["demo", "--seed", "100", "--out", str(video)]) == 0
     shown = json.loads(capsys.readouterr().out)
     evaluated = records(100)
-    for key in ("success", "phase_durations_s", "sim_time_s", "hold_time_s", "grasp",
-                "config"):
+    for key in ("success", "phase_durations_s", "sim_time_s", "hold_time_s", "grasp", "config"):
         assert shown[key] == evaluated[key], key
     cap = cv2.VideoCapture(str(video))
     frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
