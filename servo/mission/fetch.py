@@ -206,26 +206,27 @@ class FetchMission:
             base_twist=np.array([0.0, 0.0, self.config.search_turn_rate]), gripper_closure=0.0
         )
 
-    def _recognise(self, obs: Observation) -> Command:
-        frame = obs.frames[self.camera]
+    def _acquire(self, frame) -> bool:
+        """Detect the target and (re)start the 2-D tracker on it; False if not seen."""
         detection = self.detector.detect(frame, self.target)
         if detection is None:
-            return self._search()
+            return False
         self.detection = detection
         self.tracker.start(frame, detection)
         self._tracking = True
+        return True
+
+    def _recognise(self, obs: Observation) -> Command:
+        if not self._acquire(obs.frames[self.camera]):
+            return self._search()
         self._enter(Phase.TRANSPORT)
         return Command(gripper_closure=0.0)
 
     def _transport(self, obs: Observation) -> Command:
         frame = obs.frames[self.camera]
-        if not self._tracking:  # searching after a loss: re-detect
-            detection = self.detector.detect(frame, self.target)
-            if detection is None:
-                return self._search()
-            self.detection = detection
-            self.tracker.start(frame, detection)
-            self._tracking = True
+        # After a loss the robot has stopped to search: re-detect first.
+        if not self._tracking and not self._acquire(frame):
+            return self._search()
         track = self.tracker.update(frame)
         self.track = track
         if track.status is TrackStatus.LOST:
