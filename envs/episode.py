@@ -21,8 +21,11 @@ from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
+from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
+# Vision implementations available so far, by module.
+VISION = {"tracker": lambda: CueTracker("RF", "texture")}
 SOURCES = ("oracle", "vision")
 
 
@@ -56,16 +59,20 @@ def parse_perception(spec: str) -> dict[str, str]:
 
 def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
     """The perception modules of an episode (oracles seeded from the episode seed)."""
-    vision = [m for m, s in spec.items() if s == "vision"]
-    if vision:
+    missing = [m for m, s in spec.items() if s == "vision" and m not in VISION]
+    if missing:
         raise ConfigError(
-            f"no vision implementation yet for: {', '.join(vision)}; "
+            f"no vision implementation yet for: {', '.join(missing)}; "
             "use the oracle for these modules"
         )
     rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(4)
     return {
         "detector": oracles.OracleDetector(sim, rng=rngs[0]),
-        "tracker": oracles.OracleTracker2D(sim, rng=rngs[1]),
+        "tracker": (
+            VISION["tracker"]()
+            if spec["tracker"] == "vision"
+            else oracles.OracleTracker2D(sim, rng=rngs[1])
+        ),
         "pose_init": oracles.OraclePoseInitializer(sim, rng=rngs[2]),
         "model_tracker": oracles.OracleModelTracker(sim, rng=rngs[3]),
     }

@@ -1,0 +1,280 @@
+"""Paper 004 §4.5 in simulation: Tables 1-2 and Fig. 8 for the voting tracker.
+
+    python experiments/tracking_cues.py --out runs/tracking [--runs 30] [--quick]
+
+Renders seeded sequences of the three sensor/object configurations
+(envs.tasks.tracking: occlusion, a same-coloured distractor, the target
+leaving the view) and runs on the same frames: response fusion (RF), action
+fusion (AF), the single cues colour, differencing and SSD (texture-based
+weighting for the fusions, as in the paper), and OpenCV's TrackerMIL (plus
+CSRT and KCF when opencv-contrib is importable). Writes to --out:
+
+- table1.md / table1.csv: RMS error ("mse") and its standard deviation [px]
+  per method and configuration, over frames where the target is in view;
+- table2.md / table2.csv: success count and % over all runs: the target's
+  centre stays inside the window of attention in every frame it is in view
+  (frames within 10 of its re-entry into view excepted: time to reacquire);
+- fig8.png: error against frame for each method on one occlusion sequence;
+- timings.json: per-frame update time (median, p95) per method;
+- otb_deer.md: centre error and success on ../shared/data/otb/deer (skipped
+  with a reason when absent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from servo.geometry.camera import CameraModel
+from servo.interfaces import CameraFrame, Detection, TrackStatus
+from servo.tracking import CueTracker
+
+METHODS = ("RF", "AF", "colour", "motion", "ssd")
+LABELS = {"RF": "RF", "AF": "AF", "colour": "Color", "motion": "Diff", "ssd": "SSD"}
+ATTENTION = 1.5  # window of attention = reported box x this (the CueTracker's margin)
+GRACE_FRAMES = 10
+
+
+def opencv_peers() -> dict:
+    peers = {"MIL": cv2.TrackerMIL_create}
+    legacy = getattr(cv2, "legacy", None)
+    for name in ("CSRT", "KCF"):
+        make = getattr(cv2, f"Tracker{name}_create", None) or getattr(
+            legacy, f"Tracker{name}_create", None
+        )
+        if make is not None:
+            peers[name] = make
+    return peers
+
+
+def frame_of(image: np.ndarray, t: float) -> CameraFrame:
+    h, w = image.shape[:2]
+    return CameraFrame("hand", image, CameraModel.from_fovy(1.0, w, h), np.eye(4), t)
+
+
+def run_cue_tracker(method: str, frames, box0, weighting: str = "texture"):
+    """Positions (N, 2), boxes (N, 4) and per-frame update times [s]."""
+    tracker = CueTracker(method, weighting)
+    track = tracker.start(frame_of(frames[0], 0.0), Detection("target", tuple(box0), 2.0))
+    pos, boxes, times = [track.position], [track.window], []
+    for k in range(1, len(frames)):
+        f = frame_of(frames[k], 0.04 * k)
+        t0 = time.perf_counter()
+        track = tracker.update(f)
+        times.append(time.perf_counter() - t0)
+        pos.append(track.position if track.status is not TrackStatus.LOST else np.full(2, np.nan))
+        boxes.append(track.window)
+    return np.array(pos), np.array(boxes, float), np.array(times)
+
+
+def run_opencv(make, frames, box0):
+    tracker = make()
+    bgr = [np.ascontiguousarray(f[..., ::-1]) for f in frames]
+    tracker.init(bgr[0], tuple(int(round(v)) for v in box0))
+    pos, boxes, times = [], [], []
+    x, y, w, h = box0
+    pos.append([x + w / 2, y + h / 2])
+    boxes.append(list(box0))
+    for k in range(1, len(frames)):
+        t0 = time.perf_counter()
+        ok, b = tracker.update(bgr[k])
+        times.append(time.perf_counter() - t0)
+        if ok:
+            x, y, w, h = b
+            pos.append([x + w / 2, y + h / 2])
+            boxes.append([x, y, w, h])
+        else:
+            pos.append([np.nan, np.nan])
+            boxes.append(boxes[-1])
+    return np.array(pos, float), np.array(boxes, float), np.array(times)
+
+
+def score(pos, boxes, centre, visible):
+    """(rms error, error std, success, per-frame error) over the frames in view."""
+    err = np.linalg.norm(pos - centre, axis=1)
+    err_in_view = np.where(visible, err, np.nan)
+    # Window of attention test, except just after the target re-enters the view.
+    reentry = np.zeros(len(visible), bool)
+    for k in range(1, len(visible)):
+        if visible[k] and not visible[k - 1]:
+            reentry[k : k + GRACE_FRAMES] = True
+    c = boxes[:, :2] + boxes[:, 2:] / 2
+    half = ATTENTION * boxes[:, 2:] / 2
+    inside = np.all(np.abs(centre - c) <= half, axis=1)
+    judged = visible & ~reentry
+    success = bool(np.all(inside[judged]))
+    e = err_in_view[np.isfinite(err_in_view)]
+    lost_share = float(np.mean(~np.isfinite(err_in_view[visible])))
+    rms = float(np.sqrt(np.mean(e**2))) if len(e) else np.nan
+    return rms, float(np.std(e)) if len(e) else np.nan, success, err_in_view, lost_share
+
+
+def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
+    from envs.tasks.tracking import CONFIGURATIONS, render_sequence
+
+    peers = opencv_peers()
+    methods = list(METHODS) + list(peers)
+    results = {c: {m: [] for m in methods} for c in CONFIGURATIONS}
+    times = {m: [] for m in methods}
+    example = None
+    for i in range(runs):
+        config = CONFIGURATIONS[i % len(CONFIGURATIONS)]
+        seq = render_sequence(config, seed=i, n_frames=n_frames)
+        box0 = seq.target_box[0]
+        curves = {}
+        for m in methods:
+            if m in peers:
+                pos, boxes, t = run_opencv(peers[m], seq.frames, box0)
+            else:
+                pos, boxes, t = run_cue_tracker(m, seq.frames, box0)
+            rms, std, ok, err, lost = score(pos, boxes, seq.centre, seq.visible)
+            results[config][m].append(
+                {"seed": i, "rms": rms, "std": std, "success": ok, "lost_share": lost}
+            )
+            times[m].extend(t.tolist())
+            curves[m] = err
+        if example is None and config == "static_sensor":
+            example = (seq, curves)
+        print(
+            f"run {i + 1}/{runs} {config}: "
+            + " ".join(
+                f"{m}={'ok' if results[config][m][-1]['success'] else 'fail'}" for m in methods
+            ),
+            flush=True,
+        )
+    return {"results": results, "times": times, "example": example, "methods": methods}
+
+
+def write_tables(data: dict, out: Path) -> dict:
+    results, methods = data["results"], data["methods"]
+    configs = list(results)
+    rows1 = []
+    for m in methods:
+        row = {"method": LABELS.get(m, m)}
+        for c in configs:
+            rms = [r["rms"] for r in results[c][m] if np.isfinite(r["rms"])]
+            std = [r["std"] for r in results[c][m] if np.isfinite(r["std"])]
+            row[f"{c} mse"] = round(float(np.mean(rms)), 1) if rms else "failed"
+            row[f"{c} std"] = round(float(np.mean(std)), 1) if std else "failed"
+        rows1.append(row)
+    rows2 = []
+    for m in methods:
+        runs = [r for c in configs for r in results[c][m]]
+        n_ok = sum(r["success"] for r in runs)
+        rows2.append(
+            {
+                "method": LABELS.get(m, m),
+                "success": n_ok,
+                "failure": len(runs) - n_ok,
+                "%": round(100.0 * n_ok / len(runs), 1),
+            }
+        )
+    rows2.sort(key=lambda r: -r["success"])
+    for name, rows in (("table1", rows1), ("table2", rows2)):
+        with open(out / f"{name}.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        keys = list(rows[0])
+        md = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+        md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+        (out / f"{name}.md").write_text("\n".join(md) + "\n")
+    timing = {
+        LABELS.get(m, m): {
+            "median_ms": round(1000 * float(np.median(t)), 3),
+            "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
+        }
+        for m, t in data["times"].items()
+        if t
+    }
+    (out / "timings.json").write_text(json.dumps(timing, indent=2) + "\n")
+    return {"table1": rows1, "table2": rows2, "timings": timing}
+
+
+def plot_example(example, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    seq, curves = example
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for m, err in curves.items():
+        ax.plot(err, label=LABELS.get(m, m), lw=1.5 if m in ("RF", "AF") else 1.0)
+    ax.set_xlabel("frame")
+    ax.set_ylabel("error [px]")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"{seq.configuration}, seed {seq.seed}: occlusion, distractor, out of view")
+    ax.legend(ncol=4)
+    fig.tight_layout()
+    fig.savefig(out / "fig8.png", dpi=100)
+    plt.close(fig)
+
+
+def otb_deer(out: Path, shared: Path) -> str:
+    folder = shared / "data" / "otb" / "deer"
+    if not folder.is_dir():
+        text = f"skipped: {folder} is absent\n"
+        (out / "otb_deer.md").write_text(text)
+        return text
+    files = sorted(p for p in folder.rglob("*.jpg"))
+    gt = np.loadtxt(folder / "groundtruth_rect.txt", delimiter=",")
+    scale = 320.0 / 704.0
+    frames = [cv2.resize(cv2.imread(str(p))[..., ::-1], (320, round(400 * scale))) for p in files]
+    gt = gt * scale
+    centre = gt[:, :2] + gt[:, 2:] / 2
+    visible = np.ones(len(frames), bool)
+    lines = [
+        "| method | mean centre error [px] | success (centre in window, all frames) | "
+        "median ms/frame |",
+        "|---|---|---|---|",
+    ]
+    peers = opencv_peers()
+    for m in list(METHODS) + list(peers):
+        if m in peers:
+            pos, boxes, t = run_opencv(peers[m], frames, gt[0])
+        else:
+            pos, boxes, t = run_cue_tracker(m, frames, gt[0])
+        rms, _, ok, err, _ = score(pos, boxes, centre, visible)
+        mean_err = float(np.nanmean(err))
+        lines.append(
+            f"| {LABELS.get(m, m)} | {mean_err:.1f} | {'yes' if ok else 'no'} | "
+            f"{1000 * np.median(t):.2f} |"
+        )
+    text = f"OTB Deer, {len(frames)} frames resized to 320 wide\n\n" + "\n".join(lines) + "\n"
+    (out / "otb_deer.md").write_text(text)
+    return text
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", default="runs/tracking")
+    ap.add_argument("--runs", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=150)
+    ap.add_argument("--quick", action="store_true", help="3 runs of 90 frames (CI size)")
+    ap.add_argument("--shared", default=str(Path(__file__).resolve().parents[2] / "shared"))
+    args = ap.parse_args()
+    if args.quick:
+        args.runs, args.frames = 3, 90
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = evaluate_sequences(args.runs, args.frames, out)
+    tables = write_tables(data, out)
+    if data["example"] is not None:
+        plot_example(data["example"], out)
+    print((out / "table1.md").read_text())
+    print((out / "table2.md").read_text())
+    print(json.dumps(tables["timings"], indent=2))
+    print(otb_deer(out, Path(args.shared)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,223 @@
+"""Visual cues of the voting tracker, paper 004 §4.2 and §4.4.2.
+
+Each cue maps the window of attention to a response in [0, 255] per pixel
+(the action space of response fusion) and to a position estimate (the first
+moment of its response, or the SSD minimum). Inputs are RGB uint8 images and
+float32 grey images; windows are :class:`servo.tracking.window.Window`.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from servo.tracking.window import Window
+
+MOTION_THRESHOLD_G = 10  # eq. (8): grey-level change that counts as motion
+SSD_SIGMA_PX = 5.0  # eq. (16): s
+TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed every 25 frames
+VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
+TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
+
+
+def chromaticity(rgb: np.ndarray) -> np.ndarray:
+    """(..., 2) chromatic coordinates (r, g) = (R, G) / (R + G + B) of RGB pixels (§4.2)."""
+    rgb = rgb.astype(np.float32)
+    s = rgb.sum(axis=-1, keepdims=True) + 1.0
+    return rgb[..., :2] / s
+
+
+def first_moment(response: np.ndarray, window: Window, min_mass: float = 255.0 * 4):
+    """Response-weighted mean pixel (u, v) in image coordinates, or None when too weak."""
+    mass = float(response.sum())
+    if mass < min_mass:
+        return None
+    u, v = window.grid()
+    return np.array([(response * u).sum() / mass, (response * v).sum() / mass])
+
+
+class ColourCue:
+    """Colour clusters in chromatic space trained on the target's region (eq. 14).
+
+    Up to two clusters (k-means on (r, g)) that each hold a quarter of the
+    target's pixels; a pixel's response falls from 255 at a cluster centre to
+    0 at a Mahalanobis distance of 3.
+    """
+
+    name = "colour"
+
+    def __init__(self) -> None:
+        self.means: list[np.ndarray] = []
+        self.inv_covs: list[np.ndarray] = []
+
+    def train(self, rgb: np.ndarray, target: Window) -> None:
+        """Cluster the target's chromaticity; keep the clusters that tell it from
+        its surroundings (a ring around the target matches them little)."""
+        h, w = target.shape
+        core = Window(
+            target.u0 + w // 5, target.v0 + h // 5, target.u1 - w // 5, target.v1 - h // 5
+        )
+        rg = chromaticity(rgb[core.slices]).reshape(-1, 2)
+        k = min(3, max(1, len(rg) // 20))
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1e-4)
+        _, labels, centres = cv2.kmeans(
+            rg.astype(np.float32), k, None, criteria, 3, cv2.KMEANS_PP_CENTERS
+        )
+        counts = np.bincount(labels.ravel(), minlength=k)
+        H, W = rgb.shape[:2]
+        ring = Window.around(
+            ((target.u0 + target.u1) / 2, (target.v0 + target.v1) / 2), (3 * w, 3 * h), W, H
+        )
+        outside = np.ones(ring.shape, bool)
+        outside[
+            target.v0 - ring.v0 : target.v1 - ring.v0, target.u0 - ring.u0 : target.u1 - ring.u0
+        ] = 0
+        candidates = []
+        for c in np.argsort(-counts):
+            if counts[c] < 0.2 * len(rg):
+                continue
+            pts = rg[labels.ravel() == c]
+            cov = np.cov(pts.T) + np.eye(2) * 1e-4  # floor: sensor noise, texture hue
+            self.means, self.inv_covs = [centres[c].astype(np.float64)], [np.linalg.inv(cov)]
+            clutter = float((self.response_of(rgb[ring.slices])[outside] > 128).mean())
+            candidates.append((clutter, counts[c], self.means[0], self.inv_covs[0]))
+        candidates.sort(key=lambda c: (c[0] > 0.05, -c[1]))  # distinctive first, then big
+        kept = [c for c in candidates if c[0] <= 0.05][:2] or candidates[:1]
+        self.means = [c[2] for c in kept]
+        self.inv_covs = [c[3] for c in kept]
+
+    def response_of(self, rgb: np.ndarray) -> np.ndarray:
+        """Response (H, W) float32 in [0, 255] for every pixel of ``rgb``."""
+        rg = chromaticity(rgb)
+        out = np.zeros(rg.shape[:2], np.float32)
+        for mean, inv in zip(self.means, self.inv_covs, strict=True):
+            d = rg - mean.astype(np.float32)
+            m2 = d[..., 0] * (inv[0, 0] * d[..., 0] + inv[0, 1] * d[..., 1]) + d[..., 1] * (
+                inv[1, 0] * d[..., 0] + inv[1, 1] * d[..., 1]
+            )
+            out = np.maximum(out, 255.0 * np.clip(1.0 - np.sqrt(m2) / 3.0, 0.0, 1.0))
+        return out
+
+    def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
+        return self.response_of(rgb[window.slices])
+
+    def estimate(self, response: np.ndarray, window: Window):
+        return first_moment(response, window)
+
+
+class MotionCue:
+    """Temporal differencing with a fixed threshold G = 10, eqs. (8), (9), (15)."""
+
+    name = "motion"
+
+    def train(self, rgb: np.ndarray, target: Window) -> None:
+        pass
+
+    def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
+        if prev_gray is None:
+            return np.zeros(window.shape, np.float32)
+        diff = np.abs(gray[window.slices] - prev_gray[window.slices])
+        return np.where(diff > MOTION_THRESHOLD_G, 255.0, 0.0).astype(np.float32)
+
+    def estimate(self, response: np.ndarray, window: Window):
+        return first_moment(response, window)
+
+
+class SsdCue:
+    """Correlation: SSD against a grey template (eq. 7), Gaussian response (eq. 16).
+
+    The search area around the prediction grows with the estimated velocity;
+    the template is renewed every 25 frames at the tracked position.
+    """
+
+    name = "ssd"
+
+    def __init__(self) -> None:
+        self.template: np.ndarray | None = None
+        self.peak: np.ndarray | None = None
+        self.score = np.inf
+        self.frames = 0
+
+    def train(self, rgb: np.ndarray, target: Window, gray: np.ndarray | None = None) -> None:
+        if gray is None:
+            gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        self.template = gray[target.slices].copy()
+        self.frames = 0
+
+    def maybe_update(self, gray: np.ndarray, position, size) -> None:
+        self.frames += 1
+        if self.frames >= TEMPLATE_UPDATE_FRAMES:
+            h, w = self.template.shape
+            win = Window.around(position, (w - 1, h - 1), gray.shape[1], gray.shape[0])
+            if win.shape == (h, w):
+                self.template = gray[win.slices].copy()
+            self.frames = 0
+
+    def locate(self, gray: np.ndarray, predicted, velocity):
+        """SSD minimum (u, v) [px] in a search area around the prediction, and its score."""
+        h, w = self.template.shape
+        margin = 6 + 2.0 * float(np.linalg.norm(velocity))
+        area = Window.around(
+            predicted, (w + 2 * margin, h + 2 * margin), gray.shape[1], gray.shape[0]
+        )
+        search = gray[area.slices]
+        if search.shape[0] < h or search.shape[1] < w:
+            return None, np.inf
+        ssd = cv2.matchTemplate(search, self.template, cv2.TM_SQDIFF)
+        _, _, (mu, mv), _ = cv2.minMaxLoc(ssd)  # the minimum of the SSD surface
+        peak = np.array([area.u0 + mu + (w - 1) / 2.0, area.v0 + mv + (h - 1) / 2.0])
+        return peak, float(ssd[mv, mu]) / (h * w)
+
+    def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
+        self.peak, self.score = self.locate(gray, predicted, velocity)
+        if self.peak is None:
+            return np.zeros(window.shape, np.float32)
+        u, v = window.grid()
+        d2 = (u - self.peak[0]) ** 2 + (v - self.peak[1]) ** 2
+        return (255.0 * np.exp(-d2 / (2 * SSD_SIGMA_PX**2))).astype(np.float32)
+
+    def estimate(self, response: np.ndarray, window: Window):
+        return None if self.peak is None else self.peak.copy()
+
+
+def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
+    """Per-pixel variance of the m x m block each pixel falls in (eq. 10)."""
+    h, w = gray.shape
+    H, W = -(-h // m) * m, -(-w // m) * m
+    padded = np.pad(gray, ((0, H - h), (0, W - w)), mode="edge")
+    blocks = padded.reshape(H // m, m, W // m, m)
+    var = blocks.var(axis=(1, 3))
+    return np.repeat(np.repeat(var, m, axis=0), m, axis=1)[:h, :w]
+
+
+class VariationCue:
+    """Intensity variation of m x m sub-regions (eqs. 10, 17), m = 0.2 x window size.
+
+    A textured target expects large variation (response grows with the
+    variance); a uniform one expects little (response 255 minus it). The
+    texture level is judged once, on the target's first appearance.
+    """
+
+    name = "variation"
+
+    def __init__(self) -> None:
+        self.textured = True
+        self.reference = 1.0
+
+    def _m(self, window: Window) -> int:
+        return max(2, int(round(VARIATION_BLOCK_RATIO * min(window.shape))))
+
+    def train(self, rgb: np.ndarray, target: Window, gray: np.ndarray | None = None) -> None:
+        if gray is None:
+            gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        var = block_variance(gray[target.slices], self._m(target))
+        self.textured = float(np.sqrt(var).mean()) > TEXTURED_STD
+        self.reference = max(float(np.median(var)), 1.0)
+
+    def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
+        var = block_variance(gray[window.slices], self._m(window))
+        level = np.clip(var / self.reference, 0.0, 1.0) * 255.0
+        return (level if self.textured else 255.0 - level).astype(np.float32)
+
+    def estimate(self, response: np.ndarray, window: Window):
+        return first_moment(response, window)

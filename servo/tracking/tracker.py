@@ -1,0 +1,260 @@
+"""The detect-match-update-predict loop of paper 004 §4 (Fig. 3), with recovery.
+
+:class:`CueTracker` implements ``servo.interfaces.Tracker2D``. Per frame: the
+alpha-beta filter predicts the target's image position; the window of
+attention is placed there, sized from the target and its speed; every cue
+responds inside it; the weighting scheme weighs them; response fusion (RF),
+action fusion (AF) or a single cue gives the measurement; the filter
+updates. The target's size follows the spread of its colour response.
+
+Loss and recovery (§4.4.1): when the target's colour all but vanishes from
+the window for a few frames (it left the field of view, or is occluded), the
+track is LOST and the whole image is searched with the colour selector,
+candidates being verified against the SSD template; once the target is
+found again the track is REACQUIRED there.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
+from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, chromaticity
+from servo.tracking.filter import AlphaBetaFilter
+from servo.tracking.voting import action_fusion, response_fusion
+from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
+from servo.tracking.window import Window
+
+METHODS = ("RF", "AF", "colour", "motion", "ssd")
+ATTENTION_MARGIN = 1.5  # window of attention = target size x this, plus the speed
+LOST_SUPPORT = 0.15  # colour support below this share of the initial one ...
+LOST_FRAMES = 3  # ... for this many frames: LOST
+REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs
+LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support
+APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
+
+
+def chroma_histogram(rgb: np.ndarray) -> np.ndarray:
+    """Normalised 16 x 16 histogram (float32) of the chromatic coordinates (r, g)."""
+    rg = (chromaticity(rgb) * 16).clip(0, 15.999).astype(np.int32).reshape(-1, 2)
+    hist = np.bincount(rg[:, 0] * 16 + rg[:, 1], minlength=256).astype(np.float32)
+    return hist.reshape(16, 16) / max(hist.sum(), 1.0)
+
+
+class CueTracker:
+    """Voting-based 2-D tracker.
+
+    Args:
+        method: ``RF`` (response fusion), ``AF`` (action fusion), or a single
+            cue: ``colour``, ``motion``, ``ssd`` (the paper's baselines).
+        weighting: ``texture`` (default), ``uniform``, ``one_step``, ``history``.
+        sigma_a, sigma_z: alpha-beta filter noise [px/frame^2], [px].
+        recover: search the image for the target after a loss.
+    """
+
+    def __init__(
+        self,
+        method: str = "RF",
+        weighting: str = "texture",
+        sigma_a: float = 1.5,
+        sigma_z: float = 2.0,
+        recover: bool = True,
+    ) -> None:
+        if method not in METHODS:
+            raise ConfigError(f"unknown tracking method '{method}'; methods: {', '.join(METHODS)}")
+        if weighting not in WEIGHTINGS:
+            raise ConfigError(
+                f"unknown weighting '{weighting}'; weightings: {', '.join(WEIGHTINGS)}"
+            )
+        self.method, self.weighting_name = method, weighting
+        self.sigma_a, self.sigma_z, self.recover = sigma_a, sigma_z, recover
+        self.cues = [ColourCue(), MotionCue(), SsdCue(), VariationCue()]
+        self.names = [c.name for c in self.cues]
+        self.colour, self.ssd, self.variation = self.cues[0], self.cues[2], self.cues[3]
+        self.filter: AlphaBetaFilter | None = None
+        self.size = np.array([20.0, 20.0])
+        self.prev_gray: np.ndarray | None = None
+        self.status = TrackStatus.LOST
+        self.attention: Window | None = None
+        self._support0 = 1.0
+        self._weak_frames = 0
+
+    # ------------------------------------------------------------------ start
+    def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
+        rgb = frame.image
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        u0, v0, w, h = detection.window
+        target = Window.around((u0 + w / 2, v0 + h / 2), (w, h), rgb.shape[1], rgb.shape[0])
+        self.colour.train(rgb, target)
+        self.ssd.train(rgb, target, gray)
+        self.template0 = self.ssd.template.copy()  # for verification; SSD's is renewed
+        self.hist0 = chroma_histogram(rgb[target.slices])
+        self.variation.train(rgb, target, gray)
+        centre = np.array([(target.u0 + target.u1 - 1) / 2, (target.v0 + target.v1 - 1) / 2])
+        self.size = np.array([target.shape[1], target.shape[0]], float)
+        self.size0 = self.size.copy()
+        self.filter = AlphaBetaFilter.from_noise(centre, self.sigma_a, self.sigma_z)
+        weighting = WEIGHTINGS[self.weighting_name]
+        self.weighting = (
+            TextureWeighting(self.variation.textured)
+            if weighting is TextureWeighting
+            else weighting()
+        )
+        self._support0 = max(self._colour_support(rgb, target), 1e-3)
+        self._weak_frames = 0
+        self.prev_gray = gray
+        self.status = TrackStatus.OK
+        self.attention = target
+        return self._result()
+
+    def _colour_support(self, rgb: np.ndarray, window: Window) -> float:
+        return float((self.colour.response_of(rgb[window.slices]) > 128).mean())
+
+    def _result(self) -> Track2D:
+        c, s = self.filter.position, self.size
+        return Track2D(
+            c.copy(),
+            self.filter.velocity.copy(),
+            (float(c[0] - s[0] / 2), float(c[1] - s[1] / 2), float(s[0]), float(s[1])),
+            self.status,
+        )
+
+    # ----------------------------------------------------------------- update
+    def update(self, frame: CameraFrame) -> Track2D:
+        if self.filter is None:
+            raise ConfigError("CueTracker.update() before start()")
+        rgb = frame.image
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        H, W = gray.shape
+        try:
+            if self.status is TrackStatus.LOST:
+                if self.recover and self._reacquire(rgb, gray):
+                    self.status = TrackStatus.REACQUIRED
+                return self._result()
+            predicted = self.filter.predict()
+            speed = float(np.linalg.norm(self.filter.velocity))
+            self.attention = Window.around(
+                predicted, self.size * ATTENTION_MARGIN + 2 * speed, W, H
+            )
+            z = self._measure(rgb, gray, predicted)
+            support = self._colour_support(rgb, self.attention) / self._support0
+            # Weak: the target's colour has all but gone, or what is there does
+            # not look like the target did (a same-coloured distractor).
+            weak = support < LOST_SUPPORT or self._appearance(rgb, gray, z) < LOST_APPEARANCE
+            self._weak_frames = self._weak_frames + 1 if weak else 0
+            if self._weak_frames >= LOST_FRAMES or not self._inside(predicted, W, H):
+                self.status = TrackStatus.LOST
+                return self._result()
+            if z is not None:
+                self.filter.update(z)
+            self._update_size(rgb)
+            self.ssd.maybe_update(gray, self.filter.position, self.size)
+            self.status = TrackStatus.OK
+            return self._result()
+        finally:
+            self.prev_gray = gray
+
+    def _appearance(self, rgb: np.ndarray, gray: np.ndarray, z) -> float:
+        """How much the image around z looks like the target's first appearance, in [-1, 1]:
+        the mean of the template's best normalised correlation nearby and the
+        colour-histogram similarity (1 - Bhattacharyya distance)."""
+        if z is None:
+            return -1.0
+        template = self._scaled_template0()
+        th, tw = template.shape
+        area = Window.around(z, (tw + 8, th + 8), gray.shape[1], gray.shape[0])
+        search = gray[area.slices]
+        if search.shape[0] < th or search.shape[1] < tw:
+            return -1.0
+        ncc = float(cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED).max())
+        box = Window.around(z, (tw, th), gray.shape[1], gray.shape[0])
+        hist = chroma_histogram(rgb[box.slices])
+        similarity = 1.0 - cv2.compareHist(self.hist0, hist, cv2.HISTCMP_BHATTACHARYYA)
+        return 0.5 * (ncc + similarity)
+
+    def _scaled_template0(self) -> np.ndarray:
+        """The first appearance resized to the target's current size (approach, retreat)."""
+        scale = float(np.sqrt(np.prod(self.size / self.size0)))
+        if abs(scale - 1.0) < 0.1:
+            return self.template0
+        h, w = self.template0.shape
+        size = (max(6, int(round(w * scale))), max(6, int(round(h * scale))))
+        return cv2.resize(self.template0, size, interpolation=cv2.INTER_AREA)
+
+    @staticmethod
+    def _inside(p, W, H) -> bool:
+        return -0.5 <= p[0] <= W - 0.5 and -0.5 <= p[1] <= H - 0.5
+
+    def _measure(self, rgb, gray, predicted):
+        win, vel = self.attention, self.filter.velocity
+        if self.method == "ssd":
+            return self.ssd.locate(gray, predicted, vel)[0]
+        single = {"colour": self.colour, "motion": self.cues[1]}.get(self.method)
+        if single is not None:
+            r = single.response(rgb, gray, self.prev_gray, win, predicted, vel)
+            return single.estimate(r, win)
+        responses = [c.response(rgb, gray, self.prev_gray, win, predicted, vel) for c in self.cues]
+        estimates = [c.estimate(r, win) for c, r in zip(self.cues, responses, strict=True)]
+        weights = self.weighting.weights(self.names, estimates, predicted)
+        if self.method == "RF":
+            # Approval: a cue approves of a pixel whose response is in its upper half.
+            z, _ = response_fusion(
+                [(r > APPROVAL).astype(np.float32) for r in responses], weights, win
+            )
+            return z
+        actions = [None if e is None else e - predicted for e in estimates]
+        z, _, _ = action_fusion(actions, weights, predicted)
+        return z
+
+    def _update_size(self, rgb: np.ndarray) -> None:
+        """Follow scale changes: the target's extent from its colour response's spread."""
+        win = self.attention
+        r = self.colour.response_of(rgb[win.slices])
+        mass = r.sum()
+        if mass < 255.0 * 20:
+            return
+        u, v = win.grid()
+        cu, cv = (r * u).sum() / mass, (r * v).sum() / mass
+        su = np.sqrt((r * (u - cu) ** 2).sum() / mass)
+        sv = np.sqrt((r * (v - cv) ** 2).sum() / mass)
+        measured = np.sqrt(12.0) * np.array([su, sv])  # extent of a uniform blob
+        measured = np.clip(measured, 0.7 * self.size, 1.3 * self.size)
+        self.size = 0.8 * self.size + 0.2 * measured
+
+    def _refine(self, gray: np.ndarray, centre) -> np.ndarray:
+        """The template's best match near a candidate blob's centroid."""
+        template = self._scaled_template0()
+        th, tw = template.shape
+        area = Window.around(centre, (tw * 2, th * 2), gray.shape[1], gray.shape[0])
+        search = gray[area.slices]
+        if search.shape[0] < th or search.shape[1] < tw:
+            return np.asarray(centre, float)
+        ncc = cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED)
+        _, _, _, (mu, mv) = cv2.minMaxLoc(ncc)
+        return np.array([area.u0 + mu + (tw - 1) / 2, area.v0 + mv + (th - 1) / 2])
+
+    # --------------------------------------------------------------- recovery
+    def _reacquire(self, rgb: np.ndarray, gray: np.ndarray) -> bool:
+        """Colour selector over the whole image, candidates verified by the template."""
+        mask = (self.colour.response_of(rgb) > 128).astype(np.uint8)
+        # Join the pieces of a printed target (text, stripes) into one blob.
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        area0 = self.size[0] * self.size[1] * self._support0
+        best, best_score = None, REACQUIRE_APPEARANCE
+        for i in range(1, n):
+            if not 0.2 * area0 <= stats[i, cv2.CC_STAT_AREA] <= 4.0 * area0:
+                continue
+            score = self._appearance(rgb, gray, centroids[i])
+            if score > best_score:
+                best_score, best = score, self._refine(gray, centroids[i])
+        if best is None:
+            return False
+        self.filter.reset(best)
+        self._weak_frames = 0
+        self.attention = Window.around(
+            best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
+        )
+        return True

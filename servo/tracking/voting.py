@@ -1,0 +1,90 @@
+"""Weighted plurality approval voting and the two fusions, paper 004 §4.1, §4.4.
+
+Response fusion (eqs. 18-19): the votes d(x) = sum_i w_i O_i(x) over the
+window of attention; the pixels with the maximal vote are kept and the
+measurement is their first moment.
+
+Action fusion (eqs. 20-25): each cue votes for a direction (8 bins) and a
+speed (20 bins of 0.5 px) of the target's motion from its predicted position,
+with neighbourhood voting (half a vote to each adjacent bin); the measurement
+is the prediction moved by the winning direction at the winning speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from servo.tracking.window import Window
+
+N_DIRECTIONS = 8  # R, RU, U, LU, L, LD, D, RD (eq. 20)
+N_SPEEDS = 20
+SPEED_BIN_PX = 0.5
+NEIGHBOUR_VOTE = 0.5
+
+
+def weighted_plurality(responses: list[np.ndarray], weights) -> np.ndarray:
+    """Votes d(x) = sum_i w_i O_i(x) (eq. 5 / 18) for responses of equal shape."""
+    votes = np.zeros_like(responses[0], dtype=np.float64)
+    for w, r in zip(weights, responses, strict=True):
+        if w != 0.0:
+            votes += w * r
+    return votes
+
+
+def plurality_winners(votes: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """Boolean mask of the actions with the maximal vote (eq. 6); ties all win."""
+    top = votes.max()
+    return votes >= top - tolerance * max(1.0, abs(top))
+
+
+def response_fusion(responses: list[np.ndarray], weights, window: Window):
+    """Measurement (u, v) [px]: first moment of the maximally voted pixels (eq. 19)."""
+    votes = weighted_plurality(responses, weights)
+    if votes.max() <= 0.0:
+        return None, votes
+    winners = plurality_winners(votes)
+    u, v = window.grid()
+    return np.array([u[winners].mean(), v[winners].mean()]), votes
+
+
+def direction_bin(action: np.ndarray) -> int:
+    """Bin 0..7 of an image displacement (du, dv): 0 = right, counter-clockwise, up = 2."""
+    angle = np.arctan2(-action[1], action[0])  # image v points down
+    return int(np.round(angle / (np.pi / 4))) % N_DIRECTIONS
+
+
+def direction_vector(bin_index: int) -> np.ndarray:
+    """Unit image displacement (du, dv) of a direction bin (the S of eq. 25)."""
+    angle = bin_index * np.pi / 4
+    return np.array([np.cos(angle), -np.sin(angle)])
+
+
+def speed_bin(action: np.ndarray) -> int:
+    return int(min(N_SPEEDS - 1, np.linalg.norm(action) // SPEED_BIN_PX))
+
+
+def action_fusion(actions: list[np.ndarray | None], weights, predicted: np.ndarray):
+    """Measurement (u, v): the prediction moved by the voted direction and speed (eq. 25).
+
+    Returns (measurement or None, direction histogram (8,), speed histogram (20,)).
+    """
+    directions = np.zeros(N_DIRECTIONS)
+    speeds = np.zeros(N_SPEEDS)
+    for a, w in zip(actions, weights, strict=True):
+        if a is None or w == 0.0:
+            continue
+        d, s = direction_bin(a), speed_bin(a)
+        directions[d] += w
+        directions[(d - 1) % N_DIRECTIONS] += NEIGHBOUR_VOTE * w
+        directions[(d + 1) % N_DIRECTIONS] += NEIGHBOUR_VOTE * w
+        speeds[s] += w
+        if s > 0:
+            speeds[s - 1] += NEIGHBOUR_VOTE * w
+        if s < N_SPEEDS - 1:
+            speeds[s + 1] += NEIGHBOUR_VOTE * w
+    if speeds.sum() == 0.0:
+        return None, directions, speeds
+    d_star = int(np.argmax(directions))
+    s_star = int(np.argmax(speeds))
+    step = 0.0 if s_star == 0 else (s_star + 0.5) * SPEED_BIN_PX  # bin 0: "wait"
+    return predicted + step * direction_vector(d_star), directions, speeds

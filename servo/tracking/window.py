@@ -1,0 +1,45 @@
+"""Windows of attention: integer pixel boxes clipped to the image."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Window:
+    """A box [u0, u1) x [v0, v1) in pixels, inside an image of width x height."""
+
+    u0: int
+    v0: int
+    u1: int
+    v1: int
+
+    @classmethod
+    def around(cls, centre, size, width: int, height: int) -> Window:
+        """Box of ``size`` (w, h) [px] centred at ``centre`` (u, v), clipped to the image.
+
+        An odd size centred on a pixel is symmetric about it: size 41 at u = 150
+        spans columns 130..170.
+        """
+        w = int(np.clip(round(float(size[0])), 4, width))
+        h = int(np.clip(round(float(size[1])), 4, height))
+        u0 = int(np.floor(float(centre[0]) - (w - 1) / 2 + 0.5))
+        v0 = int(np.floor(float(centre[1]) - (h - 1) / 2 + 0.5))
+        u0 = int(np.clip(u0, 0, width - 2))
+        v0 = int(np.clip(v0, 0, height - 2))
+        return cls(u0, v0, min(u0 + w, width), min(v0 + h, height))
+
+    @property
+    def slices(self) -> tuple[slice, slice]:
+        return slice(self.v0, self.v1), slice(self.u0, self.u1)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.v1 - self.v0, self.u1 - self.u0
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (u, v), each of shape ``self.shape``."""
+        v, u = np.mgrid[self.v0 : self.v1, self.u0 : self.u1]
+        return u.astype(np.float32), v.astype(np.float32)

@@ -1,0 +1,70 @@
+import cv2
+import numpy as np
+
+from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, chromaticity
+from servo.tracking.window import Window
+
+from .conftest import H, W, compose
+
+
+def gray(img):
+    return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32)
+
+
+def test_ssd_finds_a_known_shift_within_a_pixel(scene):
+    bg, p = scene
+    c0 = np.array([150.0, 120.0])
+    cue = SsdCue()
+    img0 = compose(bg, p, c0)
+    cue.train(img0, Window.around(c0, (41, 41), W, H))
+    for shift in ([5, -3], [-4, 5], [2, -6]):  # within the 6 px search margin at rest
+        c1 = c0 + shift
+        peak, _ = cue.locate(gray(compose(bg, p, c1)), c0, np.zeros(2))
+        assert np.linalg.norm(peak - c1) <= 1.0, (shift, peak)
+    # Its response is the Gaussian of eq. (16): 255 at the peak, s = 5 px.
+    win = Window.around(c0, (60, 60), W, H)
+    r = cue.response(None, gray(compose(bg, p, c0 + [4, 0])), None, win, c0, np.zeros(2))
+    v, u = np.unravel_index(np.argmax(r), r.shape)
+    assert r.max() > 250 and abs(win.u0 + u - (c0[0] + 4)) <= 1
+    ring = r[v, min(u + 5, r.shape[1] - 1)]
+    assert abs(ring - 255 * np.exp(-0.5)) < 10
+
+
+def test_colour_cue_ignores_a_brightness_scaling(scene):
+    bg, p = scene
+    c = np.array([160.0, 120.0])
+    img = compose(bg, p, c)
+    cue = ColourCue()
+    cue.train(img, Window.around(c, (39, 39), W, H))
+    darker = (img.astype(float) * 0.6).round().astype(np.uint8)
+    a, b = cue.response_of(img), cue.response_of(darker)
+    target = np.zeros((H, W), bool)
+    target[101:140, 141:180] = True
+    assert a[target].mean() > 100 and a[~target].mean() < 5  # it finds the patch
+    assert np.abs(a - b)[target].mean() < 12  # and brightness does not matter
+    np.testing.assert_allclose(
+        chromaticity(np.array([[10, 20, 30]])), chromaticity(np.array([[20, 40, 60]])), atol=0.01
+    )
+
+
+def test_motion_cue_is_silent_on_a_static_image_and_fires_on_change(scene):
+    bg, p = scene
+    img = compose(bg, p, (160, 120))
+    cue, win = MotionCue(), Window(100, 80, 220, 160)
+    assert not cue.response(None, gray(img), gray(img), win, None, None).any()
+    moved = compose(bg, p, (166, 120))
+    r = cue.response(None, gray(moved), gray(img), win, None, None)
+    assert set(np.unique(r)) == {0.0, 255.0} and r.mean() > 10
+
+
+def test_variation_cue_expects_the_targets_texture(scene, rng):
+    bg, p = scene
+    img = compose(bg, p, (160, 120))
+    cue = VariationCue()
+    cue.train(img, Window.around((160, 120), (39, 39), W, H))
+    assert cue.textured
+    r = cue.response(None, gray(img), None, Window(100, 60, 220, 180), None, None)
+    assert r[40:80, 40:80].mean() > 2 * r[:20, :20].mean()
+    flat = np.full((H, W, 3), 120, np.uint8)
+    cue.train(flat, Window(100, 100, 140, 140))
+    assert not cue.textured

@@ -1,0 +1,50 @@
+import numpy as np
+import pytest
+
+from servo.tracking.voting import (
+    action_fusion,
+    direction_bin,
+    direction_vector,
+    plurality_winners,
+    response_fusion,
+    weighted_plurality,
+)
+from servo.tracking.window import Window
+
+
+def test_weighted_plurality_by_hand():
+    a = np.array([[1.0, 0.0], [0.0, 1.0]])
+    b = np.array([[0.0, 1.0], [0.0, 1.0]])
+    d = weighted_plurality([a, b], [0.3, 0.7])
+    np.testing.assert_allclose(d, [[0.3, 0.7], [0.0, 1.0]])
+    np.testing.assert_array_equal(plurality_winners(d), [[False, False], [False, True]])
+
+
+def test_ties_all_win_and_fusion_takes_their_first_moment():
+    a = np.zeros((3, 4))
+    a[0, 0] = a[2, 3] = 1.0  # two pixels tie for the maximum
+    z, votes = response_fusion([a], [1.0], Window(10, 20, 14, 23))
+    np.testing.assert_allclose(z, [(10 + 13) / 2, (20 + 22) / 2])
+    assert plurality_winners(votes).sum() == 2
+
+
+def test_direction_bins_follow_eq_20():
+    assert direction_bin(np.array([3.0, 0.0])) == 0  # right
+    assert direction_bin(np.array([0.0, -3.0])) == 2  # up (image v down)
+    assert direction_bin(np.array([-3.0, 0.0])) == 4  # left
+    assert direction_bin(np.array([2.0, 2.0])) == 7  # right-down
+    for k in range(8):
+        assert direction_bin(3 * direction_vector(k)) == k
+
+
+def test_action_fusion_neighbourhood_voting():
+    pred = np.array([100.0, 100.0])
+    # Two weak cues say "right, 2 px", one strong cue says "right-up, 2 px":
+    # neighbourhood votes make right win (1 + 1 + 0.5 * 1.5 > 1.5 + 0.5 + 0.5).
+    actions = [np.array([2.0, 0.0]), np.array([2.1, 0.0]), np.array([1.5, -1.5])]
+    z, dirs, speeds = action_fusion(actions, [1.0, 1.0, 1.5], pred)
+    assert np.argmax(dirs) == 0 and dirs[0] == pytest.approx(2.75)
+    np.testing.assert_allclose(z, pred + [4.5 * 0.5, 0.0])  # speed bin 4 -> 2.25 px
+    z, _, _ = action_fusion([np.array([0.1, 0.0])], [1.0], pred)
+    np.testing.assert_allclose(z, pred)  # speed bin 0: wait
+    assert action_fusion([None], [1.0], pred)[0] is None
