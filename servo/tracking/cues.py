@@ -17,7 +17,8 @@ MOTION_THRESHOLD_G = 10  # eq. (8): grey-level change that counts as motion
 SSD_SIGMA_PX = 5.0  # eq. (16): s
 TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed every 25 frames
 VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
-TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
+TEXTURED_STD = 8.0
+LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table  # mean sub-region standard deviation above which a target is textured
 
 
 def chromaticity(rgb: np.ndarray) -> np.ndarray:
@@ -79,17 +80,17 @@ class ColourCue:
             pts = rg[labels.ravel() == c]
             cov = np.cov(pts.T) + np.eye(2) * 1e-4  # floor: sensor noise, texture hue
             self.means, self.inv_covs = [centres[c].astype(np.float64)], [np.linalg.inv(cov)]
+            self._build_lut()
             clutter = float((self.response_of(rgb[ring.slices])[outside] > 128).mean())
             candidates.append((clutter, counts[c], self.means[0], self.inv_covs[0]))
         candidates.sort(key=lambda c: (c[0] > 0.05, -c[1]))  # distinctive first, then big
         kept = [c for c in candidates if c[0] <= 0.05][:2] or candidates[:1]
         self.means = [c[2] for c in kept]
         self.inv_covs = [c[3] for c in kept]
+        self._build_lut()
 
-    def response_of(self, rgb: np.ndarray) -> np.ndarray:
-        """Response (H, W) float32 in [0, 255] for every pixel of ``rgb``."""
-        rg = chromaticity(rgb)
-        out = np.zeros(rg.shape[:2], np.float32)
+    def _response_exact(self, rg: np.ndarray) -> np.ndarray:
+        out = np.zeros(rg.shape[:-1], np.float32)
         for mean, inv in zip(self.means, self.inv_covs, strict=True):
             d = rg - mean.astype(np.float32)
             m2 = d[..., 0] * (inv[0, 0] * d[..., 0] + inv[0, 1] * d[..., 1]) + d[..., 1] * (
@@ -97,6 +98,20 @@ class ColourCue:
             )
             out = np.maximum(out, 255.0 * np.clip(1.0 - np.sqrt(m2) / 3.0, 0.0, 1.0))
         return out
+
+    def _build_lut(self) -> None:
+        """Response at the centre of each of LUT_BINS x LUT_BINS chromaticity cells."""
+        c = (np.arange(LUT_BINS, dtype=np.float32) + 0.5) / LUT_BINS
+        rg = np.stack(np.meshgrid(c, c, indexing="ij"), axis=-1)
+        self.lut = self._response_exact(rg)
+
+    def response_of(self, rgb: np.ndarray) -> np.ndarray:
+        """Response (H, W) float32 in [0, 255] for every pixel of ``rgb`` (table look-up)."""
+        x = rgb.astype(np.int32)
+        s = x.sum(axis=-1) + 1
+        ri = (x[..., 0] * LUT_BINS) // s
+        gi = (x[..., 1] * LUT_BINS) // s
+        return self.lut[ri, gi]
 
     def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
         return self.response_of(rgb[window.slices])

@@ -138,8 +138,9 @@ class CueTracker:
             self.attention = Window.around(
                 predicted, self.size * ATTENTION_MARGIN + 2 * speed, W, H
             )
+            self._colour_win = self.colour.response_of(rgb[self.attention.slices])
             z = self._measure(rgb, gray, predicted)
-            support = self._colour_support(rgb, self.attention) / self._support0
+            support = float((self._colour_win > 128).mean()) / self._support0
             # Weak: the target's colour has all but gone, or what is there does
             # not look like the target did (a same-coloured distractor).
             weak = support < LOST_SUPPORT or self._appearance(rgb, gray, z) < LOST_APPEARANCE
@@ -191,7 +192,9 @@ class CueTracker:
         win, vel = self.attention, self.filter.velocity
         if self.method == "ssd":
             return self.ssd.locate(gray, predicted, vel)[0]
-        single = {"colour": self.colour, "motion": self.cues[1]}.get(self.method)
+        if self.method == "colour":
+            return self.colour.estimate(self._colour_win, win)
+        single = {"motion": self.cues[1]}.get(self.method)
         if single is not None:
             r = single.response(rgb, gray, self.prev_gray, win, predicted, vel)
             return single.estimate(r, win)
@@ -211,7 +214,7 @@ class CueTracker:
     def _update_size(self, rgb: np.ndarray) -> None:
         """Follow scale changes: the target's extent from its colour response's spread."""
         win = self.attention
-        r = self.colour.response_of(rgb[win.slices])
+        r = self._colour_win
         mass = r.sum()
         if mass < 255.0 * 20:
             return
