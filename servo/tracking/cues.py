@@ -17,8 +17,8 @@ MOTION_THRESHOLD_G = 10  # eq. (8): grey-level change that counts as motion
 SSD_SIGMA_PX = 5.0  # eq. (16): s
 TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed every 25 frames
 VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
-TEXTURED_STD = 8.0
-LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table  # mean sub-region standard deviation above which a target is textured
+TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
+LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table
 
 
 def chromaticity(rgb: np.ndarray) -> np.ndarray:
