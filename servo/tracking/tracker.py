@@ -58,7 +58,7 @@ class CueTracker:
         self,
         method: str = "RF",
         weighting: str = "texture",
-        sigma_a: float = 1.5,
+        sigma_a: float = 3.0,
         sigma_z: float = 2.0,
         recover: bool = True,
     ) -> None:
@@ -240,19 +240,27 @@ class CueTracker:
 
     # --------------------------------------------------------------- recovery
     def _reacquire(self, rgb: np.ndarray, gray: np.ndarray) -> bool:
-        """Colour selector over the whole image, candidates verified by the template."""
+        """Colour selector over the whole image, candidates verified against the
+        first appearance at several scales (the target may come back nearer or
+        farther, and the size estimate from before the loss is not trusted)."""
         mask = (self.colour.response_of(rgb) > 128).astype(np.uint8)
         # Join the pieces of a printed target (text, stripes) into one blob.
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
         n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask)
-        area0 = self.size[0] * self.size[1] * self._support0
-        best, best_score = None, REACQUIRE_APPEARANCE
+        area0 = self.size0[0] * self.size0[1] * self._support0
+        best, best_score, best_scale = None, REACQUIRE_APPEARANCE, 1.0
+        size_before = self.size.copy()
         for i in range(1, n):
-            if not 0.2 * area0 <= stats[i, cv2.CC_STAT_AREA] <= 4.0 * area0:
+            area = stats[i, cv2.CC_STAT_AREA]
+            if not 0.3 * area0 <= area <= 5.0 * area0:
                 continue
+            scale = float(np.clip(np.sqrt(area / area0), 0.7, 1.6))
+            self.size = self.size0 * scale
             score = self._appearance(rgb, gray, centroids[i])
             if score > best_score:
-                best_score, best = score, self._refine(gray, centroids[i])
+                best_score, best_scale = score, scale
+                best = self._refine(gray, centroids[i])
+        self.size = self.size0 * best_scale if best is not None else size_before
         if best is None:
             return False
         self.filter.reset(best)
