@@ -15,7 +15,7 @@ import numpy as np
 
 from envs.sim import Simulation
 from servo.errors import ConfigError
-from servo.geometry.se3 import invert, se3_exp
+from servo.geometry.se3 import invert, se3_exp, so3_log
 from servo.interfaces import (
     CameraFrame,
     Detection,
@@ -196,8 +196,6 @@ class OracleSlipMonitor(_Oracle):
         self._T0 = self._T_hand_obj()
 
     def update(self, T_hand_obj: np.ndarray | None = None) -> SlipState:
-        from servo.geometry.se3 import so3_log
-
         dT = invert(self._T0) @ self._noisy_pose(self._delayed(self._T_hand_obj()))
         slipping = (
             np.linalg.norm(dT[:3, 3]) > self.translation

@@ -16,7 +16,7 @@ import numpy as np
 
 from envs import rendering
 from envs.cameras import camera_id, camera_model, camera_pose_world
-from envs.config import SceneConfig, footprint_radius
+from envs.config import TABLE_HALF_X_M, TABLE_HALF_Y_M, SceneConfig, footprint_radius
 from envs.robot import (
     GRIPPER_DEFAULT_FORCE,
     GRIPPER_MAX_CLOSURE,
@@ -132,8 +132,6 @@ class Simulation:
 
     @staticmethod
     def _placement_valid(poses) -> bool:
-        from envs.config import TABLE_HALF_X_M, TABLE_HALF_Y_M
-
         names = list(poses)
         for i, a in enumerate(names):
             ra = footprint_radius(a)
@@ -161,10 +159,7 @@ class Simulation:
         m.actuator_forcerange[self._grip_act] = (-GRIPPER_DEFAULT_FORCE, GRIPPER_DEFAULT_FORCE)
         # Props, upright on the table.
         for name, (x, y, yaw) in self._sample_prop_poses(rng).items():
-            adr = self._prop_qadr[name]
-            z = self._table_top_z + self.scene.props[name].half_height + 5e-4
-            d.qpos[adr : adr + 3] = (self._table_xy[0] + x, self._table_xy[1] + y, z)
-            d.qpos[adr + 3 : adr + 7] = _yaw_quat(yaw)
+            self.set_prop_pose(name, (x, y), yaw, lift=3e-4)
         # Lights and textures.
         scale = 1.0 + (rng.uniform(-rnd.light, rnd.light, m.nlight) if rnd.light else 0.0)
         m.light_diffuse[:] = self._light_diffuse * np.asarray(scale).reshape(-1, 1)
@@ -305,6 +300,29 @@ class Simulation:
             T_odom_base=invert(self._T_world_odom) @ T_world_base,
             T_base_ee=T_base_world @ T_world_ee,
         )
+
+    def set_prop_pose(self, name: str, xy, yaw: float, lift: float = 0.0) -> None:
+        """Place a prop upright, at rest, ``lift`` [m] above the table top.
+
+        xy (2,) [m] in the table-top frame, yaw [rad]. For resets and for
+        kinematic movers (scripted sequences); it is not a grasp.
+        """
+        if name not in self._prop_body:
+            raise ConfigError(
+                f"unknown prop '{name}' in this scene; props: {', '.join(self._prop_body)}"
+            )
+        m, d = self.model, self.data
+        adr = self._prop_qadr[name]
+        z = self._table_top_z + self.scene.props[name].half_height + 2e-4 + lift
+        d.qpos[adr : adr + 3] = (self._table_xy[0] + xy[0], self._table_xy[1] + xy[1], z)
+        d.qpos[adr + 3 : adr + 7] = _yaw_quat(yaw)
+        dof = m.jnt_dofadr[m.body_jntadr[self._prop_body[name]]]
+        d.qvel[dof : dof + 6] = 0.0
+
+    @property
+    def table_top_z(self) -> float:
+        """Height of the dinner table's top surface [m] (ground truth)."""
+        return self._table_top_z
 
     # ----------------------------------------------------------- ground truth
     def T_world_base(self) -> np.ndarray:

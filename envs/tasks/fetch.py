@@ -137,7 +137,7 @@ class FetchJudge:
     def __init__(self, sim, task: FetchTaskConfig) -> None:
         self.sim, self.task = sim, task
         self.z_rest = sim.T_world_prop(task.target)[2, 3]
-        self.table_z = sim._table_top_z
+        self.table_z = sim.table_top_z
         self.held_since: float | None = None
         self.base_at_lift: np.ndarray | None = None
         self.best_hold = 0.0

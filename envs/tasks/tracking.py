@@ -22,6 +22,7 @@ from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
 from servo.geometry.se3 import invert
 from servo.interfaces import Command
+from servo.objects import object_model
 
 CONFIGURATIONS = ("static_sensor", "moving_sensor", "moving_both")
 TARGET, DISTRACTOR, OCCLUDER = "rice_package", "pasta_box", "cleaner_bottle"
@@ -37,15 +38,6 @@ class Sequence:
     centre: np.ndarray
     visible: np.ndarray
     target_box: np.ndarray  # (N, 4) projected bounding box (u0, v0, w, h) of the target
-
-
-def _set_pose(sim: Simulation, name: str, xy, yaw: float, lift: float = 0.0) -> None:
-    adr = sim._prop_qadr[name]
-    z = sim._table_top_z + sim.scene.props[name].half_height + 2e-4 + lift
-    sim.data.qpos[adr : adr + 3] = (sim._table_xy[0] + xy[0], sim._table_xy[1] + xy[1], z)
-    sim.data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-    dadr = sim.model.jnt_dofadr[sim.model.body_jntadr[sim._prop_body[name]]]
-    sim.data.qvel[dadr : dadr + 6] = 0.0
 
 
 def render_sequence(configuration: str, seed: int, n_frames: int = 150) -> Sequence:
@@ -77,7 +69,7 @@ def render_sequence(configuration: str, seed: int, n_frames: int = 150) -> Seque
     speed = rng.uniform(0.6, 1.0)
     frames, centre, visible, boxes = [], [], [], []
     cam = sim.camera_model("hand")
-    target_model = __import__("servo.objects", fromlist=["object_model"]).object_model(TARGET)
+    target_model = object_model(TARGET)
     for k in range(n_frames):
         t = k / n_frames
         xy, yaw, lift = target0.copy(), yaw0, 0.0
@@ -89,11 +81,11 @@ def render_sequence(configuration: str, seed: int, n_frames: int = 150) -> Seque
             if not moving_sensor:  # picked up out of view for a while, then put back
                 x = float(np.clip(1.0 - abs(k - T_out) / (0.15 * n_frames), 0.0, 1.0))
                 lift = 0.6 * min(1.0, 2.0 * x) ** 2 * (3 - 2 * min(1.0, 2.0 * x)) / 1.0
-        _set_pose(sim, TARGET, xy, yaw, lift)
+        sim.set_prop_pose(TARGET, xy, yaw, lift)
         occ_y = target0[1] - 0.35 + 0.7 * np.clip((k - occl) / (0.2 * n_frames), 0, 1)
-        _set_pose(sim, OCCLUDER, (target0[0] - 0.17, occ_y), 0.3)
+        sim.set_prop_pose(OCCLUDER, (target0[0] - 0.17, occ_y), 0.3)
         dis_y = target0[1] + 0.35 - 0.7 * np.clip((k - cross) / (0.2 * n_frames), 0, 1)
-        _set_pose(sim, DISTRACTOR, (target0[0] + 0.12, dis_y), -math.pi / 2)
+        sim.set_prop_pose(DISTRACTOR, (target0[0] + 0.12, dis_y), -math.pi / 2)
         base = np.zeros(3)
         if moving_sensor:  # creep forward, sway, and once turn away from the table and back
             x = (k - T_out) / (0.1 * n_frames)
