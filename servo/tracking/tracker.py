@@ -58,7 +58,7 @@ class CueTracker:
         self,
         method: str = "RF",
         weighting: str = "texture",
-        sigma_a: float = 3.0,
+        sigma_a: float = 1.5,
         sigma_z: float = 2.0,
         recover: bool = True,
     ) -> None:
