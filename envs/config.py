@@ -47,6 +47,22 @@ def footprint_radius(name: str) -> float:
     return spec["size_m"][0]
 
 
+def footprints_clear(positions: dict[str, tuple[float, float]], clearance) -> bool:
+    """True when no two props' footprint circles come closer than clearance(a, b) [m].
+
+    positions: prop name -> (x, y) [m] on the table.
+    """
+    names = list(positions)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            (xa, ya), (xb, yb) = positions[a], positions[b]
+            if math.hypot(xa - xb, ya - yb) < (
+                footprint_radius(a) + footprint_radius(b) + clearance(a, b)
+            ):
+                return False
+    return True
+
+
 @dataclass(frozen=True)
 class PropPlacement:
     """A prop standing upright on the table.
@@ -137,7 +153,7 @@ class SceneConfig:
         props: placements on the table; None uses the scene's default set.
         camera_width, camera_height: hand and stand-alone camera images [px].
         external_width, external_height: external view [px].
-        shadows: let the lights cast shadows (about 15x slower CPU rendering).
+        shadows: let the lights cast shadows (about 8x slower CPU rendering).
         light_scale: multiplies every light's diffuse intensity.
         robot_start: (x, y, yaw) of the mobile base in the world [m, m, rad].
         randomization: what reset(seed) randomises.

@@ -16,7 +16,13 @@ import numpy as np
 
 from envs import rendering
 from envs.cameras import camera_id, camera_model, camera_pose_world
-from envs.config import TABLE_HALF_X_M, TABLE_HALF_Y_M, SceneConfig, footprint_radius
+from envs.config import (
+    TABLE_HALF_X_M,
+    TABLE_HALF_Y_M,
+    SceneConfig,
+    footprint_radius,
+    footprints_clear,
+)
 from envs.robot import (
     GRIPPER_DEFAULT_FORCE,
     GRIPPER_MAX_CLOSURE,
@@ -132,17 +138,12 @@ class Simulation:
 
     @staticmethod
     def _placement_valid(poses) -> bool:
-        names = list(poses)
-        for i, a in enumerate(names):
-            ra = footprint_radius(a)
-            xa, ya, _ = poses[a]
-            if abs(xa) > TABLE_HALF_X_M - ra or abs(ya) > TABLE_HALF_Y_M - ra:
+        """Every prop on the table top, 1 cm clear of the others."""
+        for name, (x, y, _) in poses.items():
+            r = footprint_radius(name)
+            if abs(x) > TABLE_HALF_X_M - r or abs(y) > TABLE_HALF_Y_M - r:
                 return False
-            for b in names[i + 1 :]:
-                xb, yb, _ = poses[b]
-                if math.hypot(xa - xb, ya - yb) < ra + footprint_radius(b) + 0.01:
-                    return False
-        return True
+        return footprints_clear({n: p[:2] for n, p in poses.items()}, lambda a, b: 0.01)
 
     def reset(self, seed: int) -> Observation:
         """Restart the scene; everything random is drawn from ``seed``."""
@@ -182,14 +183,31 @@ class Simulation:
     def _set_texture_hue(self, name: str, tex_id: int, shift_deg: float) -> None:
         original = self._tex_original[name]
         if shift_deg == 0.0:
-            shifted = original
+            shifted = original[..., :3]
         else:
             hsv = cv2.cvtColor(np.ascontiguousarray(original[..., :3]), cv2.COLOR_RGB2HSV)
             hsv[..., 0] = (hsv[..., 0].astype(int) + int(round(shift_deg / 2))) % 180
             shifted = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+        self.set_prop_texture(name, shifted)
+
+    def set_prop_texture(self, name: str, rgb: np.ndarray) -> None:
+        """Replace a prop's texture atlas (H, W, 3) uint8 RGB, same size, on every renderer.
+
+        Lasts until the next reset, which restores (or hue-shifts) the original.
+        """
+        if name not in self._prop_tex:
+            raise ConfigError(
+                f"unknown prop '{name}' in this scene; props: {', '.join(self._prop_tex)}"
+            )
+        tex_id = self._prop_tex[name]
         view = self._texture_view(tex_id)
-        if not np.array_equal(view[..., :3], shifted[..., :3]):
-            view[..., :3] = shifted[..., :3]
+        rgb = np.asarray(rgb)
+        if rgb.shape != view.shape[:2] + (3,):
+            raise ConfigError(
+                f"texture of '{name}' must have shape {view.shape[:2] + (3,)}, got {rgb.shape}"
+            )
+        if not np.array_equal(view[..., :3], rgb):
+            view[..., :3] = rgb
             self._renderers.upload_texture(tex_id)
 
     # ------------------------------------------------------------------- step

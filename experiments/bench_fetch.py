@@ -35,23 +35,19 @@ def main() -> None:
 
     # Time the two floors of an episode: physics steps and hand-camera renders.
     spent = {"render_s": 0.0, "step_s": 0.0}
-    render, step = envs.sim.Simulation.render, envs.sim.Simulation.step
 
-    def timed_render(self, *a, **k):
-        t0 = time.perf_counter()
-        try:
-            return render(self, *a, **k)
-        finally:
-            spent["render_s"] += time.perf_counter() - t0
+    def timed(fn, key):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[key] += time.perf_counter() - t0
 
-    def timed_step(self, *a, **k):
-        t0 = time.perf_counter()
-        try:
-            return step(self, *a, **k)
-        finally:
-            spent["step_s"] += time.perf_counter() - t0
+        return wrapper
 
-    envs.sim.Simulation.render, envs.sim.Simulation.step = timed_render, timed_step
+    envs.sim.Simulation.render = timed(envs.sim.Simulation.render, "render_s")
+    envs.sim.Simulation.step = timed(envs.sim.Simulation.step, "step_s")
     walls, sims, successes = [], [], 0
     for seed in range(args.seed_start, args.seed_start + args.episodes):
         t0 = time.perf_counter()

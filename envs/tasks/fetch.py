@@ -24,6 +24,7 @@ from envs.config import (
     Randomization,
     SceneConfig,
     footprint_radius,
+    footprints_clear,
 )
 from servo.errors import ConfigError
 
@@ -106,13 +107,9 @@ def fetch_scene(task: FetchTaskConfig, seed: int) -> SceneConfig:
                 )
             )
         # Keep 4 cm between footprints, and a clear lane around the target for the fingers.
-        ok = all(
-            math.hypot(a.x - b.x, a.y - b.y)
-            > footprint_radius(a.name)
-            + footprint_radius(b.name)
-            + (0.08 if task.target in (a.name, b.name) else 0.04)
-            for i, a in enumerate(placed)
-            for b in placed[i + 1 :]
+        ok = footprints_clear(
+            {p.name: (p.x, p.y) for p in placed},
+            lambda a, b: 0.08 if task.target in (a, b) else 0.04,
         )
         if ok:
             break

@@ -1,7 +1,7 @@
 <!-- Living room, 6 m x 5 m: wooden floor, papered walls, a dinner table, a
      shelf, a sofa and a rug; all textured. The robot starts near the origin;
      the dinner table stands at x = 2.2 m. Lights cast no shadows by default
-     (envs.scene turns shadows on when asked: they cost ~15x in CPU rendering).
+     (envs.scene turns shadows on when asked: they cost ~8x in CPU rendering).
      Sites: "table_top" (centre of the table's top surface, z up), "robot_start".
      Cameras: "external" (a corner view of robot and table) and "standalone" (a
      tripod camera looking at the table). -->

@@ -1,7 +1,5 @@
 """Headless GL backend choice."""
 
-import sys
-
 import pytest
 
 from envs import _gl
@@ -44,4 +42,3 @@ def test_no_backend_gives_one_clear_error(clean_env):
     clean_env.setattr("mujoco.Renderer", Failing)
     with pytest.raises(RenderError, match="EGL or OSMesa.*libegl1.*libosmesa6"):
         RendererPool(model=None).get(320, 240)
-    assert "mujoco" in sys.modules

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from envs.assets import prop_catalog
+from envs.assets import MODELS_ROOT, prop_catalog
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
 
@@ -39,10 +39,10 @@ def views():
         mask = sim.segmentation("standalone") == 0
         textured = texture_stats(sim.render("standalone"), mask)
         # The same prop, flat-coloured with its texture's mean colour.
-        tex_id = sim._prop_tex[name]
-        tex = sim._texture_view(tex_id)
-        tex[...] = tex.reshape(-1, tex.shape[-1]).mean(axis=0).astype(np.uint8)
-        sim._renderers.upload_texture(tex_id)
+        atlas = cv2.imread(str(MODELS_ROOT / prop_catalog()[name]["texture"]))
+        sim.set_prop_texture(
+            name, np.broadcast_to(atlas.reshape(-1, 3).mean(axis=0).astype(np.uint8), atlas.shape)
+        )
         flat = texture_stats(sim.render("standalone"), mask)
         out[name] = (textured, flat, int(mask.sum()))
         sim.close()
