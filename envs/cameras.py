@@ -22,6 +22,11 @@ def opencv_from_mujoco_rotation(R_world_mjcam: np.ndarray) -> np.ndarray:
     return np.asarray(R_world_mjcam, dtype=float).reshape(3, 3) @ _R_MJCAM_CVCAM
 
 
+def mujoco_from_opencv_rotation(R_world_cvcam: np.ndarray) -> np.ndarray:
+    """Rotation (3, 3) of a MuJoCo camera frame from that of an OpenCV camera."""
+    return np.asarray(R_world_cvcam, dtype=float).reshape(3, 3) @ _R_MJCAM_CVCAM.T
+
+
 def camera_id(model: mujoco.MjModel, name: str) -> int:
     cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
     if cam_id < 0:

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from envs import rendering
-from envs.cameras import camera_id, camera_model, camera_pose_world
+from envs.cameras import camera_id, camera_model, camera_pose_world, mujoco_from_opencv_rotation
 from envs.config import (
     TABLE_HALF_X_M,
     TABLE_HALF_Y_M,
@@ -336,6 +336,57 @@ class Simulation:
         d.qpos[adr + 3 : adr + 7] = _yaw_quat(yaw)
         dof = m.jnt_dofadr[m.body_jntadr[self._prop_body[name]]]
         d.qvel[dof : dof + 6] = 0.0
+
+    def place_prop(self, name: str, T_world_obj: np.ndarray) -> None:
+        """Put a prop at any 6-DOF pose (4, 4), at rest, and update the kinematics.
+
+        For scripted evaluation sequences that are rendered without stepping
+        the physics (a levitating prop would fall once stepped).
+        """
+        if name not in self._prop_body:
+            raise ConfigError(
+                f"unknown prop '{name}' in this scene; props: {', '.join(self._prop_body)}"
+            )
+        T = np.asarray(T_world_obj, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ConfigError(f"place_prop: T_world_obj must be a finite (4, 4) pose, got {T}")
+        adr = self._prop_qadr[name]
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, T[:3, :3].reshape(-1))
+        self.data.qpos[adr : adr + 3] = T[:3, 3]
+        self.data.qpos[adr + 3 : adr + 7] = quat
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def place_camera(
+        self, name: str, T_world_cam: np.ndarray, fovy_deg: float | None = None
+    ) -> None:
+        """Move a fixed camera (``standalone``, ``external``) to an OpenCV pose (4, 4).
+
+        Scripted evaluation only; the hand camera moves with the arm.
+        """
+        self._check_camera(name)
+        cam = self.camera_ids[name]
+        if self.model.cam_bodyid[cam] != 0:
+            raise ConfigError(f"place_camera: camera '{name}' is carried by a body; move the robot")
+        T = np.asarray(T_world_cam, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ConfigError(f"place_camera: T_world_cam must be a finite (4, 4) pose, got {T}")
+        R_world_mjcam = mujoco_from_opencv_rotation(T[:3, :3])
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, R_world_mjcam.reshape(-1))
+        self.model.cam_pos[cam] = T[:3, 3]
+        self.model.cam_quat[cam] = quat
+        if fovy_deg is not None:
+            self.model.cam_fovy[cam] = fovy_deg
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def scale_lights(self, factor: float) -> None:
+        """Scale every light's diffuse intensity from the scene's own (1 = as built)."""
+        if not (factor >= 0 and math.isfinite(factor)):
+            raise ConfigError(f"scale_lights: factor must be >= 0, got {factor}")
+        self.model.light_diffuse[:] = self._light_diffuse * factor
 
     @property
     def table_top_z(self) -> float:
