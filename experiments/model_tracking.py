@@ -1,0 +1,257 @@
+"""Edge-based model tracking (paper 004 §5) against rendered ground truth, and on ViSP's tea box.
+
+    python experiments/model_tracking.py --out runs/model_tracking [--seeds 3] [--quick]
+
+Writes to --out:
+
+- sequences.csv: one row per frame (prop, seed, distance, occluded, status,
+  translation error [mm], rotation error [deg], nodes, match share);
+- summary.md / summary.csv: per prop, over unoccluded frames at 0.3-0.8 m:
+  median and p95 translation error as % of the distance and rotation error
+  (cylinders: angle between the axes, their spin is free), share of frames
+  tracked (all, unoccluded, occluded), losses and recoveries;
+- basin.md / basin.png: share of converged starts against the initial offset;
+- timings.md: ms per frame (median, p95) with node counts, robust and plain
+  least squares;
+- teabox.md: the real tea-box video (not run yet; the reason is written).
+
+Sequences: envs.tasks.model_tracking (approach 1.2 -> 0.3 m, 100° turn,
+occluder for a third, lights dimmed for the last third). The tracker gets no
+camera motion (T_base_cam = identity): its filter predicts the relative
+motion, as in the paper. A lost track is restarted from the ground truth
+(standing in for the pose initialiser) and counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from servo.geometry.se3 import se3_exp, so3_log
+from servo.interfaces import CameraFrame, TrackStatus
+from servo.objects import object_model, object_models
+from servo.pose import EdgeModelTracker, EdgeTrackerConfig
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "visp_teabox"
+
+
+def pose_errors(T_est: np.ndarray, T_true: np.ndarray, symmetric: bool) -> tuple[float, float]:
+    """Translation error [m] and rotation error [deg] (cylinders: between the z axes)."""
+    et = float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]))
+    if symmetric:
+        c = float(np.clip(T_est[:3, 2] @ T_true[:3, 2], -1.0, 1.0))
+        return et, math.degrees(math.acos(c))
+    return et, math.degrees(float(np.linalg.norm(so3_log(T_true[:3, :3].T @ T_est[:3, :3]))))
+
+
+def frame(image, camera, t) -> CameraFrame:
+    return CameraFrame("standalone", image, camera, np.eye(4), t)
+
+
+def track_sequence(seq, config: EdgeTrackerConfig | None = None):
+    """Rows per frame and update times [s]."""
+    symmetric = object_model(seq.prop).shape == "cylinder"
+    tracker = EdgeModelTracker(config)
+    rows, times, lost = [], [], False
+    for k, (img, T_true) in enumerate(zip(seq.frames, seq.T_cam_obj, strict=True)):
+        f = frame(img, seq.camera, 0.04 * k)
+        t0 = time.perf_counter()
+        if k == 0 or lost:
+            track = tracker.start(f, seq.prop, T_true)
+            restarted = k > 0
+        else:
+            track = tracker.update(f)
+            restarted = False
+        times.append(time.perf_counter() - t0)
+        lost = track.status is TrackStatus.LOST
+        et, er = pose_errors(track.T_cam_obj, T_true, symmetric)
+        m = tracker.last
+        rows.append(
+            {
+                "prop": seq.prop,
+                "seed": seq.seed,
+                "frame": k,
+                "distance_m": round(float(np.linalg.norm(T_true[:3, 3])), 4),
+                "occluded": bool(seq.occluded[k]),
+                "status": track.status.name,
+                "restarted": restarted,
+                "t_err_mm": round(et * 1000, 3),
+                "r_err_deg": round(er, 4),
+                "nodes": len(m.nodes.pixels),
+                "match_share": round(m.match_share, 3),
+            }
+        )
+    return rows, np.array(times[1:])
+
+
+def summarise(rows) -> list[dict]:
+    out = []
+    for prop in dict.fromkeys(r["prop"] for r in rows):
+        rs = [r for r in rows if r["prop"] == prop]
+        ok = [r for r in rs if r["status"] == "OK"]
+        clean = [r for r in ok if not r["occluded"] and 0.3 <= r["distance_m"] <= 0.8]
+        rel = np.array([r["t_err_mm"] / 10 / r["distance_m"] for r in clean])  # % of distance
+        rot = np.array([r["r_err_deg"] for r in clean])
+        unocc = [r for r in rs if not r["occluded"]]
+        occ = [r for r in rs if r["occluded"]]
+        share = lambda xs: np.mean([r["status"] == "OK" for r in xs]) if xs else float("nan")  # noqa: E731
+        out.append(
+            {
+                "prop": prop,
+                "frames": len(rs),
+                "median_t_pct": round(float(np.median(rel)), 3) if len(rel) else None,
+                "p95_t_pct": round(float(np.percentile(rel, 95)), 3) if len(rel) else None,
+                "median_r_deg": round(float(np.median(rot)), 3) if len(rot) else None,
+                "p95_r_deg": round(float(np.percentile(rot, 95)), 3) if len(rot) else None,
+                "tracked_all": round(float(share(rs)), 3),
+                "tracked_unoccluded": round(float(share(unocc)), 3),
+                "tracked_occluded": round(float(share(occ)), 3),
+                "losses": sum(r["status"] == "LOST" for r in rs),
+                "restarts": sum(r["restarted"] for r in rs),
+            }
+        )
+    return out
+
+
+def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
+    with open(out / f"{name}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    keys = list(rows[0])
+    md = [f"# {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    (out / f"{name}.md").write_text("\n".join(md) + "\n")
+
+
+def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
+    """Share of single-frame starts converging (< 1 cm, 3°) against the offset."""
+    from envs.tasks.model_tracking import render_model_sequence
+
+    offsets = [(0.005, 2.0), (0.01, 5.0), (0.02, 10.0), (0.03, 15.0)]
+    counts = {o: [0, 0] for o in offsets}
+    for prop in props:
+        symmetric = object_model(prop).shape == "cylinder"
+        for seed in seeds:
+            seq = render_model_sequence(
+                prop, seed, 8, 0.6, 0.4, occlusion=False, lighting_change=False
+            )
+            for k in (0, 4, 7):
+                T_true = seq.T_cam_obj[k]
+                for o in offsets:
+                    for _ in range(3):
+                        v = rng.normal(size=3)
+                        w = rng.normal(size=3)
+                        xi = np.concatenate(
+                            [
+                                o[0] * v / np.linalg.norm(v),
+                                math.radians(o[1]) * w / np.linalg.norm(w),
+                            ]
+                        )
+                        tr = EdgeModelTracker()
+                        tr.start(frame(seq.frames[k], seq.camera, 0.0), prop, se3_exp(xi) @ T_true)
+                        et, er = pose_errors(tr.last.T_cam_obj, T_true, symmetric)
+                        counts[o][0] += et < 0.01 and er < 3.0
+                        counts[o][1] += 1
+    rows = [
+        {
+            "offset_mm": o[0] * 1000,
+            "offset_deg": o[1],
+            "converged": c,
+            "starts": n,
+            "share": round(c / n, 3),
+        }
+        for o, (c, n) in counts.items()
+    ]
+    write_table(rows, out, "basin", "Convergence basin of the initial refinement (< 1 cm and 3°)")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(
+        [f"{r['offset_mm']:.0f} mm / {r['offset_deg']:.0f}°" for r in rows],
+        [r["share"] for r in rows],
+        "o-",
+    )
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("share converged")
+    ax.set_xlabel("initial offset (random direction)")
+    fig.tight_layout()
+    fig.savefig(out / "basin.png", dpi=120)
+
+
+def timings(seq, out: Path) -> None:
+    lines = ["# Model tracker timings (320 x 240, one thread, rendering excluded)", ""]
+    lines += ["| estimator | median ms | p95 ms | median nodes |", "|---|---|---|---|"]
+    for robust in (True, False):
+        rows, t = track_sequence(seq, EdgeTrackerConfig(robust=robust))
+        nodes = np.median([r["nodes"] for r in rows])
+        label = "Tukey IRLS" if robust else "plain least squares"
+        lines.append(
+            f"| {label} | {np.median(t) * 1000:.2f} | {np.percentile(t, 95) * 1000:.2f}"
+            f" | {nodes:.0f} |"
+        )
+    (out / "timings.md").write_text("\n".join(lines) + "\n")
+
+
+def teabox(out: Path) -> str:
+    """The real tea-box video (../shared/data/visp_teabox).
+
+    Not run yet: the image positions of the 4 init points in frame 0 are not
+    committed (a first by-eye guess did not fit the model; the overlay showed
+    it), and tracking from a wrong start would report a meaningless "OK".
+    """
+    reason = (
+        f"skipped: {DATA} is not present"
+        if not (DATA / "teabox.mp4").is_file()
+        else "skipped: the init points' image positions in frame 0 are not committed yet"
+    )
+    (out / "teabox.md").write_text(reason + "\n")
+    return reason
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/model_tracking"))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--quick", action="store_true", help="2 props, 1 seed, 40 frames")
+    args = ap.parse_args()
+    from envs.tasks.model_tracking import render_model_sequence
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    props = [p for p, m in object_models().items() if p != "pasta_box"]
+    seeds, n = range(args.seeds), args.frames
+    if args.quick:
+        props, seeds, n = ["rice_package", "soda_can"], range(1), 40
+    rows = []
+    for prop in props:
+        for seed in seeds:
+            seq = render_model_sequence(prop, seed, n_frames=n)
+            r, _ = track_sequence(seq)
+            rows += r
+            print(
+                prop, seed, sum(x["status"] == "OK" for x in r), "/", len(r), "tracked", flush=True
+            )
+    write_table(rows, args.out, "sequences", "Per-frame errors")
+    summary = summarise(rows)
+    write_table(summary, args.out, "summary", "Model tracking on rendered sequences")
+    print((args.out / "summary.md").read_text())
+    timings(render_model_sequence("rice_package", 0, n_frames=n), args.out)
+    print((args.out / "timings.md").read_text())
+    basin(props[:2] if args.quick else props, range(1), args.out, np.random.default_rng(0))
+    print((args.out / "basin.md").read_text())
+    print(teabox(args.out))
+
+
+if __name__ == "__main__":
+    main()

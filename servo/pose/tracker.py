@@ -1,0 +1,260 @@
+"""Edge-based model tracker with a 12-state pose filter (paper 004 §5, Fig. 10).
+
+Per frame: predict the pose (§5.1), find the visible edges of the wire-frame
+and project them (§5.3), place tracking nodes at regular image intervals
+along them, search each node's normal for the nearest intensity-gradient
+maximum, and refine the pose from the normal distances by robust
+Gauss-Newton in se(3) (Drummond-Cipolla); the refined pose is the filter's
+measurement. A few passes per frame (search, fit, search again from the
+refined pose with a shorter range) follow larger motions.
+
+The filter runs in the robot's base frame when frames carry the camera pose
+(eye-in-hand: the arm's motion is known from kinematics and compensated in
+the prediction); with T_base_cam = identity it is the paper's camera-frame
+filter. Failure detection: too few nodes, too small a share of them matching
+(occlusion, a wrong pose), or a large robust residual -> LOST; the caller
+re-initialises (the mission goes back to pose initialisation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import adjoint, invert, so3_log
+from servo.interfaces import CameraFrame, ModelTrack, TrackStatus
+from servo.objects import object_model
+from servo.pose.estimator import PoseFit, fit_pose
+from servo.pose.filter import PoseFilter, PoseFilterConfig
+from servo.pose.moving_edges import Gradient, image_gradient, search_along_normals
+from servo.pose.wireframe import Wireframe, wireframe_for
+
+
+@dataclass(frozen=True)
+class EdgeTrackerConfig:
+    """Parameters of the edge-based model tracker.
+
+    Attributes:
+        node_spacing_px: image distance between tracking nodes along an edge.
+        range_px_m: search range s = range_px_m / Z [px] (Z the object's depth
+            [m]), clipped to [min_range_px, max_range_px] (§5.3: inversely
+            proportional to the distance).
+        refine_range_px: search range of the passes after the first.
+        passes: search-and-fit passes per frame.
+        start_passes: passes on the first frame (local refinement of the
+            initial pose, as after the eigenspace initialisation, §5.2).
+        gradient_threshold: least gradient along the normal for an edge [levels/px].
+        max_face_angle_deg: faces seen more obliquely are hidden.
+        robust: Tukey M-estimator (False: plain least squares baseline).
+        min_nodes: fewer visible nodes in the image -> LOST.
+        min_match_share: least share of nodes matched with weight > 0.5.
+        max_residual_px: largest robust residual scale before LOST.
+        covariance_scale: factor on the fit's covariance as measurement
+            noise of the filter (node errors are correlated along an edge).
+        innovation_gate: squared Mahalanobis distance of the measured pose
+            from the prediction beyond which a frame is an outlier (LOST).
+        max_start_correction_m, max_start_correction_deg: a refinement of the
+            initial pose moving it further is rejected (LOST, pose kept).
+        filter: pose filter noise levels.
+    """
+
+    node_spacing_px: float = 3.0
+    range_px_m: float = 4.0
+    min_range_px: int = 4
+    max_range_px: int = 16
+    refine_range_px: int = 3
+    passes: int = 2
+    start_passes: int = 6
+    gradient_threshold: float = 6.0
+    max_face_angle_deg: float = 80.0
+    robust: bool = True
+    min_nodes: int = 20
+    min_match_share: float = 0.3
+    max_residual_px: float = 2.5
+    covariance_scale: float = 4.0
+    innovation_gate: float = 40.0
+    max_start_correction_m: float = 0.05
+    max_start_correction_deg: float = 30.0
+    filter: PoseFilterConfig = field(default_factory=PoseFilterConfig)
+
+    def __post_init__(self) -> None:
+        if self.node_spacing_px <= 0 or self.passes < 1 or self.start_passes < 1:
+            raise ConfigError("EdgeTrackerConfig: spacing > 0 px and passes >= 1 required")
+        if not 0 < self.min_range_px <= self.max_range_px:
+            raise ConfigError("EdgeTrackerConfig: need 0 < min_range_px <= max_range_px")
+
+
+class Nodes(NamedTuple):
+    """Tracking nodes of one pass: model points (N, 3), pixels (N, 2), unit normals (N, 2)."""
+
+    points_obj: np.ndarray
+    pixels: np.ndarray
+    normals: np.ndarray
+    edge_id: np.ndarray
+
+
+class Measurement(NamedTuple):
+    """One frame's edge measurement: the fitted pose, its nodes and the health figures."""
+
+    T_cam_obj: np.ndarray
+    fit: PoseFit | None
+    nodes: Nodes
+    found: np.ndarray  # (N,) edge found along the normal
+    match_share: float  # share of nodes found with weight > 0.5
+    ok: bool
+
+
+def project_nodes(
+    wireframe: Wireframe,
+    T_cam_obj: np.ndarray,
+    camera: CameraModel,
+    spacing_px: float,
+    max_face_angle: float,
+    margin_px: float = 2.0,
+) -> Nodes:
+    """Tracking nodes of the visible model edges that fall inside the image."""
+    s = wireframe.visible_samples(T_cam_obj, camera, spacing_px, max_face_angle)
+    R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
+    if len(s.points_obj) == 0:
+        z2, z3 = np.zeros((0, 2)), np.zeros((0, 3))
+        return Nodes(z3, z2, z2, np.zeros(0, dtype=int))
+    P = s.points_obj @ R.T + t
+    uv = camera.project(P)
+    # image direction of the edge: derivative of the projection along the tangent
+    D = s.tangents_obj @ R.T
+    inv_z = 1.0 / P[:, 2]
+    du = camera.fx * (D[:, 0] - P[:, 0] * inv_z * D[:, 2]) * inv_z
+    dv = camera.fy * (D[:, 1] - P[:, 1] * inv_z * D[:, 2]) * inv_z
+    norm = np.hypot(du, dv)
+    keep = camera.in_image(uv, margin_px) & (norm > 1e-9)
+    normals = np.column_stack([-dv, du])[keep] / norm[keep, None]
+    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep])
+
+
+class EdgeModelTracker:
+    """ModelTracker by edges (paper 004 §5): start from a pose, then update per frame.
+
+    Args:
+        config: tracker parameters.
+        models: wire-frames by label; labels not given are built from the
+            prop catalogue (:func:`servo.objects.object_model`).
+    """
+
+    def __init__(
+        self, config: EdgeTrackerConfig | None = None, models: dict[str, Wireframe] | None = None
+    ) -> None:
+        self.config = config or EdgeTrackerConfig()
+        self._models = dict(models or {})
+        self.filter = PoseFilter(self.config.filter)
+        self.label: str | None = None
+        self.wireframe: Wireframe | None = None
+        self.last: Measurement | None = None
+        self._t: float | None = None
+
+    def _wireframe(self, label: str) -> Wireframe:
+        if label not in self._models:
+            self._models[label] = wireframe_for(object_model(label))
+        return self._models[label]
+
+    # ----------------------------------------------------------------- protocol
+    def start(self, frame: CameraFrame, label: str, T_cam_obj: np.ndarray) -> ModelTrack:
+        """Refine ``T_cam_obj`` (4, 4) on ``frame`` and start tracking ``label``."""
+        T = np.asarray(T_cam_obj, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ConfigError(f"start: T_cam_obj must be a finite (4, 4) pose, got {T}")
+        if T[2, 3] <= 0:
+            raise ConfigError(f"start: the object must be in front of the camera, z = {T[2, 3]}")
+        self.label = label
+        self.wireframe = self._wireframe(label)
+        m = self.measure(frame, T, self.config.start_passes, first_range=None)
+        dT = invert(T) @ m.T_cam_obj
+        if np.linalg.norm(dT[:3, 3]) > self.config.max_start_correction_m or np.linalg.norm(
+            so3_log(dT[:3, :3])
+        ) > math.radians(self.config.max_start_correction_deg):
+            m = m._replace(T_cam_obj=T, ok=False)  # the refinement ran off: keep the given pose
+        self.filter.reset(frame.T_base_cam @ m.T_cam_obj)
+        self._t = frame.t
+        return self._track(m, frame)
+
+    def update(self, frame: CameraFrame) -> ModelTrack:
+        """Track into ``frame``: predict, measure, correct."""
+        if self.wireframe is None:
+            raise ConfigError("update called before start")
+        dt = frame.t - self._t if self._t is not None and frame.t > self._t else 0.04
+        self._t = frame.t
+        T_cam_pred = invert(frame.T_base_cam) @ self.filter.predict(dt)
+        if T_cam_pred[2, 3] <= 0.05:
+            return self._lost(T_cam_pred)
+        m = self.measure(frame, T_cam_pred, self.config.passes, first_range=None)
+        if m.ok:
+            Ad = adjoint(frame.T_base_cam)
+            cov = self.config.covariance_scale * Ad @ m.fit.covariance @ Ad.T
+            gate = self.config.innovation_gate
+            if self.filter.update(frame.T_base_cam @ m.T_cam_obj, cov, gate) is None:
+                m = m._replace(ok=False)  # inconsistent with the motion: an outlier frame
+        return self._track(m, frame)
+
+    # ---------------------------------------------------------------- internals
+    def _track(self, m: Measurement, frame: CameraFrame) -> ModelTrack:
+        self.last = m
+        if not m.ok:
+            return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
+        T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
+        return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.OK)
+
+    def _lost(self, T_cam_obj: np.ndarray) -> ModelTrack:
+        return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.LOST)
+
+    def search_range(self, depth_m: float) -> int:
+        """s [px] for an object at depth_m [m] (§5.3: inversely proportional to the distance)."""
+        c = self.config
+        return int(
+            np.clip(round(c.range_px_m / max(depth_m, 1e-3)), c.min_range_px, c.max_range_px)
+        )
+
+    def measure(
+        self, frame: CameraFrame, T_cam_obj: np.ndarray, passes: int, first_range: int | None
+    ) -> Measurement:
+        """Search-and-fit passes from ``T_cam_obj`` on ``frame`` (no filtering)."""
+        c = self.config
+        gradient = image_gradient(frame.image)
+        T = np.array(T_cam_obj, dtype=float)
+        fit, nodes, found = None, None, None
+        for k in range(passes):
+            s = (first_range or self.search_range(T[2, 3])) if k == 0 else c.refine_range_px
+            nodes, found, fit = self._pass(gradient, frame.camera, T, s)
+            if fit is None:
+                break
+            T = fit.T_cam_obj
+        if fit is None or len(nodes.pixels) < c.min_nodes:
+            return Measurement(T, fit, nodes, found, 0.0, False)
+        matched = np.zeros(len(nodes.pixels), dtype=bool)
+        matched[np.flatnonzero(found)] = fit.weights > 0.5
+        share = float(matched.mean())
+        ok = bool(
+            share >= c.min_match_share
+            and fit.scale <= c.max_residual_px
+            and T[2, 3] > 0.05
+            and np.all(np.isfinite(T))
+        )
+        return Measurement(T, fit, nodes, found, share, ok)
+
+    def _pass(self, gradient: Gradient, camera: CameraModel, T: np.ndarray, s: int):
+        c = self.config
+        nodes = project_nodes(
+            self.wireframe, T, camera, c.node_spacing_px, math.radians(c.max_face_angle_deg)
+        )
+        if len(nodes.pixels) < 6:
+            return nodes, np.zeros(len(nodes.pixels), dtype=bool), None
+        m = search_along_normals(gradient, nodes.pixels, nodes.normals, s, c.gradient_threshold)
+        if m.found.sum() < 6:
+            return nodes, m.found, None
+        f = m.found
+        edge_points = nodes.pixels[f] + m.distance[f, None] * nodes.normals[f]
+        fit = fit_pose(camera, T, nodes.points_obj[f], nodes.normals[f], edge_points, c.robust)
+        return nodes, m.found, fit

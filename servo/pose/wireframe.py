@@ -1,0 +1,328 @@
+"""Wire-frame object models for edge-based tracking (paper 004 §5.3).
+
+A model is a set of straight edges between polygonal faces (boxes, ViSP
+``.cao`` polyhedra) and of cylinders (rims as circles, and the two contour
+generators, the limb lines, that depend on the viewpoint). All in the object
+frame [m]. :meth:`Wireframe.visible_samples` gives, for a camera pose, the 3-D
+points along every visible edge with their edge tangent; the tracker projects
+them and searches along the image normal.
+
+Visibility: a face is visible when the angle between its outward normal and
+the direction to the camera is below ``max_face_angle`` (ViSP uses 70-80°);
+an edge is tracked when one of its faces is visible. Models are assumed
+convex, so no other self-occlusion test is needed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from servo.errors import ModelError
+from servo.geometry.camera import CameraModel
+from servo.objects import ObjectModel
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A cylinder of ``radius`` [m] about the object z axis, from z0 to z1 [m]."""
+
+    radius: float
+    z0: float
+    z1: float
+
+
+@dataclass(frozen=True)
+class EdgeSamples:
+    """Points along the visible model edges, in the object frame.
+
+    Attributes:
+        points_obj: (N, 3) [m] points on the edges.
+        tangents_obj: (N, 3) unit edge directions at the points.
+        edge_id: (N,) index of the edge each point samples (for drawing and tests).
+    """
+
+    points_obj: np.ndarray
+    tangents_obj: np.ndarray
+    edge_id: np.ndarray
+
+
+def _face_normal(points: np.ndarray) -> np.ndarray:
+    """Unit normal (3,) of a planar polygon (K, 3) by Newell's method (counter-clockwise -> +)."""
+    nxt = np.roll(points, -1, axis=0)
+    n = np.array(
+        [
+            np.sum((points[:, 1] - nxt[:, 1]) * (points[:, 2] + nxt[:, 2])),
+            np.sum((points[:, 2] - nxt[:, 2]) * (points[:, 0] + nxt[:, 0])),
+            np.sum((points[:, 0] - nxt[:, 0]) * (points[:, 1] + nxt[:, 1])),
+        ]
+    )
+    norm = np.linalg.norm(n)
+    if norm < 1e-12:
+        raise ModelError(f"degenerate face with points {points.tolist()}")
+    return n / norm
+
+
+class Wireframe:
+    """Edges and faces of a convex object model.
+
+    Args:
+        vertices: (V, 3) [m] polyhedron vertices.
+        faces: polygons as vertex index lists, counter-clockwise seen from
+            outside (ViSP's ``.cao`` convention), so their normals point out.
+        cylinders: cylinders whose rims and limbs are edges too.
+        name: model name (for messages).
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: list[list[int]],
+        cylinders: tuple[Cylinder, ...] = (),
+        name: str = "model",
+    ) -> None:
+        self.name = name
+        self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
+        n_v = len(self.vertices)
+        for f in faces:
+            if len(f) < 3 or min(f) < 0 or max(f) >= n_v:
+                raise ModelError(f"{name}: face {f} needs >= 3 vertex indices in [0, {n_v})")
+        self.faces = [list(map(int, f)) for f in faces]
+        self.face_normals = np.array([_face_normal(self.vertices[f]) for f in self.faces])
+        self.face_points = np.array([self.vertices[f].mean(axis=0) for f in self.faces])
+        self.cylinders = tuple(cylinders)
+        if len(self.faces):
+            centre = self.vertices.mean(axis=0)
+            outward = np.einsum("ij,ij->i", self.face_normals, self.face_points - centre)
+            if np.any(outward <= 0):
+                bad = [self.faces[i] for i in np.flatnonzero(outward <= 0)]
+                raise ModelError(
+                    f"{name}: faces {bad} point inwards; list face vertices "
+                    "counter-clockwise seen from outside"
+                )
+        edges: dict[tuple[int, int], list[int]] = {}
+        for fi, f in enumerate(self.faces):
+            for a, b in zip(f, f[1:] + f[:1], strict=True):
+                edges.setdefault((min(a, b), max(a, b)), []).append(fi)
+        self.edges = np.array(list(edges), dtype=int).reshape(-1, 2)  # (E, 2) vertex indices
+        self.edge_faces = [faces_ for faces_ in edges.values()]
+
+    def _edge_index(self, edges: np.ndarray) -> np.ndarray:
+        """Indices (K,) into self.edges of the rows of ``edges`` (K, 2)."""
+        key = {tuple(e): i for i, e in enumerate(self.edges.tolist())}
+        return np.array([key[tuple(e)] for e in edges.tolist()], dtype=int)
+
+    @property
+    def n_edges(self) -> int:
+        """Straight edges, then per cylinder two rims and two limbs."""
+        return len(self.edges) + 4 * len(self.cylinders)
+
+    def face_angles(self, c_obj: np.ndarray) -> np.ndarray:
+        """(F,) [rad] angle between each face's outward normal and the direction to the camera."""
+        if not len(self.faces):
+            return np.zeros(0)
+        to_cam = c_obj - self.face_points
+        cos = np.einsum("ij,ij->i", self.face_normals, to_cam) / np.linalg.norm(to_cam, axis=1)
+        return np.arccos(np.clip(cos, -1.0, 1.0))
+
+    def visible_edges(self, c_obj: np.ndarray, max_face_angle: float) -> np.ndarray:
+        """(E,) bool: straight edges with a face seen at less than ``max_face_angle``."""
+        visible = self.face_angles(c_obj) < max_face_angle
+        return np.array([any(visible[f] for f in fs) for fs in self.edge_faces], dtype=bool)
+
+    def visible_samples(
+        self,
+        T_cam_obj: np.ndarray,
+        camera: CameraModel,
+        spacing_px: float,
+        max_face_angle: float = math.radians(80.0),
+        near_m: float = 0.05,
+    ) -> EdgeSamples:
+        """Points on the visible edges for a camera at ``T_cam_obj`` (4, 4).
+
+        Points are spaced about ``spacing_px`` apart in the image (straight
+        edges exactly, by inverting the perspective division along the edge;
+        rims evenly in angle). Edges with a point nearer than ``near_m`` to the
+        camera plane are skipped.
+        """
+        R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
+        c_obj = -R.T @ t
+        pts, tans, ids = [], [], []
+        edges = (
+            self.edges[self.visible_edges(c_obj, max_face_angle)] if len(self.edges) else self.edges
+        )
+        if len(edges):
+            P = self.vertices @ R.T + t
+            front = P[:, 2] >= near_m
+            edges = edges[front[edges[:, 0]] & front[edges[:, 1]]]
+        if len(edges):
+            z = P[:, 2]
+            uv = np.column_stack(
+                [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
+            )
+            a, b = edges[:, 0], edges[:, 1]
+            counts = (np.linalg.norm(uv[b] - uv[a], axis=1) / spacing_px).astype(int)
+            edge_of = np.repeat(np.arange(len(edges)), counts)
+            start = np.cumsum(counts) - counts
+            k = np.arange(len(edge_of)) - start[edge_of]
+            s_img = (k + 0.5) / counts[edge_of]  # image parameter, evenly spaced
+            z0, z1 = z[a][edge_of], z[b][edge_of]
+            s3 = s_img * z0 / ((1 - s_img) * z1 + s_img * z0)  # same points on the 3-D edge
+            p0, p1 = self.vertices[a][edge_of], self.vertices[b][edge_of]
+            d = self.vertices[b] - self.vertices[a]
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            pts.append(p0 + s3[:, None] * (p1 - p0))
+            tans.append(d[edge_of])
+            ids.append(self._edge_index(edges)[edge_of])
+        base = len(self.edges)
+        for ci, cyl in enumerate(self.cylinders):
+            parts = _cylinder_samples(
+                cyl, c_obj, T_cam_obj, camera, spacing_px, max_face_angle, near_m
+            )
+            for k, (p, tan) in enumerate(parts):
+                if len(p):
+                    pts.append(p)
+                    tans.append(tan)
+                    ids.append(np.full(len(p), base + 4 * ci + k))
+        if not pts:
+            empty = np.zeros((0, 3))
+            return EdgeSamples(empty, empty, np.zeros(0, dtype=int))
+        return EdgeSamples(np.vstack(pts), np.vstack(tans), np.concatenate(ids))
+
+
+def _segment_samples(p0, p1, T_cam_obj, camera: CameraModel, spacing_px: float, near_m: float):
+    """Parameters t (K,) in (0, 1) of points on p0-p1 evenly spaced in the image."""
+    P = (T_cam_obj[:3, :3] @ np.stack([p0, p1]).T).T + T_cam_obj[:3, 3]
+    if np.any(P[:, 2] < near_m):
+        return np.zeros(0)
+    uv = camera.project(P)
+    n = int(np.linalg.norm(uv[1] - uv[0]) / spacing_px)
+    if n < 1:
+        return np.zeros(0)
+    s = (np.arange(n) + 0.5) / n  # image parameter
+    z0, z1 = P[0, 2], P[1, 2]
+    return s * z0 / ((1 - s) * z1 + s * z0)  # 3-D parameter of the same points
+
+
+_RIM_POINTS = 96  # rim points used to measure a rim's image perimeter
+
+
+def _cylinder_samples(
+    cyl, c_obj, T_cam_obj, camera: CameraModel, spacing_px, max_face_angle, near_m
+):
+    """(points, tangents) of the visible parts of both rims and of both limbs."""
+    r = cyl.radius
+    R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
+    cos_max = math.cos(max_face_angle)
+    out = []
+    for z, cap_normal in ((cyl.z0, -1.0), (cyl.z1, 1.0)):
+        a = np.linspace(0.0, 2 * np.pi, _RIM_POINTS, endpoint=False)
+        ring = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(len(a), z)])
+        P = ring @ R.T + t
+        if np.any(P[:, 2] < near_m):
+            out.append((np.zeros((0, 3)), np.zeros((0, 3))))
+            continue
+        uv = camera.project(P)
+        perimeter = np.sum(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1))
+        a = np.linspace(0.0, 2 * np.pi, max(int(perimeter / spacing_px), 1), endpoint=False)
+        radial = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
+        ring = np.column_stack([r * radial[:, :2], np.full(len(a), z)])
+        to_cam = c_obj - ring
+        dist = np.linalg.norm(to_cam, axis=1)
+        cap_vis = cap_normal * to_cam[:, 2] / dist > cos_max
+        side_vis = np.einsum("ij,ij->i", radial, to_cam) / dist > 0.0
+        vis = cap_vis | side_vis
+        tangent = np.column_stack([-radial[:, 1], radial[:, 0], np.zeros_like(a)])
+        out.append((ring[vis], tangent[vis]))
+    rho = math.hypot(c_obj[0], c_obj[1])
+    if rho <= r * 1.001:  # camera inside the cylinder's column: no limbs
+        return out + [(np.zeros((0, 3)), np.zeros((0, 3)))] * 2
+    phi0, half = math.atan2(c_obj[1], c_obj[0]), math.acos(r / rho)
+    for phi in (phi0 - half, phi0 + half):
+        p0 = np.array([r * math.cos(phi), r * math.sin(phi), cyl.z0])
+        p1 = np.array([p0[0], p0[1], cyl.z1])
+        s = _segment_samples(p0, p1, T_cam_obj, camera, spacing_px, near_m)
+        out.append((p0 + s[:, None] * (p1 - p0), np.tile([0.0, 0.0, 1.0], (len(s), 1))))
+    return out
+
+
+def box_wireframe(size: tuple[float, float, float], name: str = "box") -> Wireframe:
+    """A box of full size (x, y, z) [m] centred on the origin: 8 vertices, 6 faces, 12 edges."""
+    hx, hy, hz = np.asarray(size, dtype=float) / 2
+    v = np.array(
+        [[sx * hx, sy * hy, sz * hz] for sz in (-1, 1) for sy in (-1, 1) for sx in (-1, 1)]
+    )
+    # vertex index = 4 * (z > 0) + 2 * (y > 0) + (x > 0)
+    faces = [
+        [0, 2, 3, 1],  # z-
+        [4, 5, 7, 6],  # z+
+        [0, 1, 5, 4],  # y-
+        [2, 6, 7, 3],  # y+
+        [0, 4, 6, 2],  # x-
+        [1, 3, 7, 5],  # x+
+    ]
+    return Wireframe(v, faces, name=name)
+
+
+def wireframe_for(model: ObjectModel) -> Wireframe:
+    """The wire-frame of a prop: a box's 12 edges, or a cylinder's rims and limbs."""
+    if model.shape == "box":
+        return box_wireframe(model.size, model.name)
+    if model.shape == "cylinder":
+        r, h = model.size
+        return Wireframe(np.zeros((0, 3)), [], (Cylinder(r, -h / 2, h / 2),), model.name)
+    raise ModelError(f"{model.name}: no wire-frame for shape '{model.shape}'")
+
+
+def _cao_numbers(path: Path):
+    """Numbers of a ``.cao`` file in order, comments (#) removed."""
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            yield from line.split()
+
+
+def load_cao(path: str | Path) -> Wireframe:
+    """Read a ViSP ``.cao`` model (format V1): points, lines and faces from points.
+
+    Faces given by lines, cylinders and circles are not supported and raise
+    ModelError when present (a count other than 0).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"CAO model not found: {path}")
+    tokens = list(_cao_numbers(path))
+    if not tokens or tokens[0] != "V1":
+        raise ModelError(f"{path}: not a ViSP .cao V1 file (first token {tokens[:1]})")
+    pos = 1
+
+    def take(n: int, what: str) -> list[float]:
+        nonlocal pos
+        if pos + n > len(tokens):
+            raise ModelError(f"{path}: file ends inside {what}")
+        try:
+            values = [float(x) for x in tokens[pos : pos + n]]
+        except ValueError as exc:
+            raise ModelError(f"{path}: malformed {what}: {exc}") from exc
+        pos += n
+        return values
+
+    n_points = int(take(1, "point count")[0])
+    vertices = np.array(take(3 * n_points, "points")).reshape(-1, 3)
+    n_lines = int(take(1, "line count")[0])
+    take(2 * n_lines, "lines")
+    n_line_faces = int(take(1, "line-face count")[0])
+    if n_line_faces:
+        raise ModelError(f"{path}: faces from lines are not supported")
+    n_faces = int(take(1, "face count")[0])
+    faces = []
+    for _ in range(n_faces):
+        k = int(take(1, "face size")[0])
+        faces.append([int(i) for i in take(k, "face vertex indices")])
+    for what in ("cylinder", "circle"):
+        if pos < len(tokens) and int(take(1, f"{what} count")[0]) != 0:
+            raise ModelError(f"{path}: {what}s are not supported")
+    return Wireframe(vertices, faces, name=path.stem)

@@ -1,0 +1,76 @@
+"""12-state pose filter (eqs. 26-29): exact constant-velocity prediction, angles, gating."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from servo.errors import ConfigError
+from servo.geometry.se3 import so3_exp, so3_log
+from servo.pose.filter import PoseFilter, body_rates, rotation_from_rpy, rpy_from_rotation
+
+
+def test_rpy_round_trip_and_body_rates(rng):
+    for _ in range(20):
+        rpy = rng.uniform([-3, -1.4, -3], [3, 1.4, 3])
+        np.testing.assert_allclose(rpy_from_rotation(rotation_from_rpy(rpy)), rpy, atol=1e-12)
+        rates = rng.normal(size=3)
+        eps = 1e-7
+        dR = rotation_from_rpy(rpy).T @ rotation_from_rpy(rpy + eps * rates)
+        np.testing.assert_allclose(body_rates(rpy, rates), so3_log(dR) / eps, atol=1e-5)
+
+
+def _pose(t: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = so3_exp(np.array([1.2, 0.3, -0.5])) @ so3_exp(np.array([0.0, 0.0, 0.5 * t]))
+    T[:3, 3] = [0.1 + 0.2 * t, -0.05 * t, 0.5 - 0.1 * t]
+    return T
+
+
+def test_constant_velocity_pose_is_predicted_exactly():
+    f = PoseFilter()
+    f.reset(_pose(0.0))
+    for k in range(1, 40):
+        f.predict(0.04)
+        f.update(_pose(0.04 * k))
+    for k in range(40, 45):  # no more measurements: pure prediction
+        P = f.predict(0.04)
+        T = _pose(0.04 * k)
+        assert np.linalg.norm(P[:3, 3] - T[:3, 3]) < 1e-6
+        assert np.linalg.norm(so3_log(P[:3, :3].T @ T[:3, :3])) < 1e-6
+
+
+def test_angles_stay_regular_through_pitch_90():
+    f = PoseFilter()
+    poses = [np.eye(4) for _ in range(60)]
+    for k, T in enumerate(poses):  # pitch sweeps through +90 deg
+        T[:3, :3] = rotation_from_rpy([0.0, math.radians(3 * k), 0.0])
+    f.reset(poses[0])
+    for T in poses[1:]:
+        f.predict(0.04)
+        est = f.update(T)
+        assert np.linalg.norm(so3_log(est[:3, :3].T @ T[:3, :3])) < math.radians(0.5)
+
+
+def test_gate_rejects_a_jump_and_keeps_the_prediction():
+    f = PoseFilter()
+    f.reset(_pose(0.0))
+    f.predict(0.04)
+    jump = _pose(0.0)
+    jump[0, 3] += 0.2
+    assert f.update(jump, gate=40.0) is None
+    assert f.last_innovation_distance > 40.0
+    assert abs(f.pose[0, 3] - _pose(0.0)[0, 3]) < 1e-3
+
+
+def test_bad_input_is_named():
+    f = PoseFilter()
+    with pytest.raises(ConfigError, match="before reset"):
+        f.predict(0.04)
+    f.reset(np.eye(4))
+    with pytest.raises(ConfigError, match="dt"):
+        f.predict(0.0)
+    with pytest.raises(ConfigError, match="finite"):
+        f.update(np.full((4, 4), np.nan))

@@ -1,0 +1,72 @@
+"""Edge model tracker on rendered props: recovery of a known motion, tracking, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.tasks.model_tracking import render_model_sequence
+from servo.errors import ConfigError
+from servo.geometry.se3 import se3_exp, so3_log
+from servo.interfaces import CameraFrame, TrackStatus
+from servo.pose import EdgeModelTracker
+
+pytestmark = pytest.mark.render
+
+
+@pytest.fixture(scope="module")
+def box_sequence():
+    return render_model_sequence(
+        "rice_package", 3, 20, 0.55, 0.45, sweep_deg=15, occlusion=False, lighting_change=False
+    )
+
+
+def _frame(seq, k):
+    return CameraFrame("standalone", seq.frames[k], seq.camera, np.eye(4), 0.04 * k)
+
+
+def test_a_known_small_motion_is_recovered_in_one_frame(box_sequence):
+    seq = box_sequence
+    T_true = seq.T_cam_obj[5]
+    moved = se3_exp(np.array([0.002, -0.0015, 0.003, 0.0, 0.01, -0.008])) @ T_true
+    tracker = EdgeModelTracker()
+    track = tracker.start(_frame(seq, 5), "rice_package", moved)
+    assert track.status is TrackStatus.OK
+    before = np.linalg.norm(moved[:3, 3] - T_true[:3, 3])
+    after = np.linalg.norm(track.T_cam_obj[:3, 3] - T_true[:3, 3])
+    assert after < 0.25 * before and after < 2.5e-3
+    rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ track.T_cam_obj[:3, :3])))
+    assert rot < 1.0
+
+
+def test_tracks_a_turning_approaching_box_within_tolerance(box_sequence):
+    seq = box_sequence
+    tracker = EdgeModelTracker()
+    tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0])
+    errors = []
+    for k in range(1, len(seq.frames)):
+        track = tracker.update(_frame(seq, k))
+        assert track.status is TrackStatus.OK
+        T = seq.T_cam_obj[k]
+        errors.append(np.linalg.norm(track.T_cam_obj[:3, 3] - T[:3, 3]) / np.linalg.norm(T[:3, 3]))
+    assert np.median(errors) < 0.01  # 1 % of the distance
+
+
+def test_a_pose_far_from_the_object_is_lost(box_sequence):
+    seq = box_sequence
+    wrong = seq.T_cam_obj[0].copy()
+    wrong[0, 3] += 0.25  # 25 cm to the side: no edges of the model there
+    track = EdgeModelTracker().start(_frame(seq, 0), "rice_package", wrong)
+    assert track.status is TrackStatus.LOST
+
+
+def test_bad_input_is_named(box_sequence):
+    tracker = EdgeModelTracker()
+    with pytest.raises(ConfigError, match="before start"):
+        tracker.update(_frame(box_sequence, 0))
+    with pytest.raises(ConfigError, match="finite"):
+        tracker.start(_frame(box_sequence, 0), "rice_package", np.full((4, 4), np.nan))
+    with pytest.raises(ConfigError, match="in front"):
+        T = np.eye(4)
+        T[2, 3] = -0.5
+        tracker.start(_frame(box_sequence, 0), "rice_package", T)

@@ -1,0 +1,98 @@
+"""Wire-frames: box topology, back faces hidden, rim and limb geometry, the tea-box .cao."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envs.tasks.model_tracking import look_at
+from servo.errors import ModelError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import invert
+from servo.objects import object_model
+from servo.pose.wireframe import box_wireframe, load_cao, wireframe_for
+
+TEABOX = Path(__file__).resolve().parents[4] / "shared" / "data" / "visp_teabox" / "teabox.cao"
+CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)
+
+
+def test_box_has_12_edges_each_between_two_outward_faces():
+    wf = box_wireframe((0.12, 0.05, 0.2))
+    assert len(wf.edges) == 12
+    assert all(len(f) == 2 for f in wf.edge_faces)
+    # outward: each normal points from the centre to its face
+    assert np.all(np.einsum("ij,ij->i", wf.face_normals, wf.face_points) > 0)
+
+
+def test_back_faces_and_their_edges_are_hidden():
+    wf = box_wireframe((0.1, 0.1, 0.1))
+    # camera on the +x axis: only the x+ face is visible, so only its 4 edges
+    c_obj = np.array([1.0, 0.0, 0.0])
+    angles = wf.face_angles(c_obj)
+    assert np.sum(angles < math.radians(80)) == 1
+    edges = wf.edges[wf.visible_edges(c_obj, math.radians(80))]
+    assert len(edges) == 4
+    assert np.all(wf.vertices[edges.ravel(), 0] > 0)
+
+
+def test_samples_lie_on_visible_edges_and_project_evenly():
+    wf = box_wireframe((0.12, 0.05, 0.2))
+    T_cam_obj = invert(look_at(np.array([0.3, -0.4, 0.3]), np.zeros(3)))
+    s = wf.visible_samples(T_cam_obj, CAMERA, 3.0)
+    # every sample on one of the 12 edges: two of its coordinates at +-half size
+    half = np.array([0.06, 0.025, 0.1])
+    on_bound = np.isclose(np.abs(s.points_obj), half, atol=1e-9)
+    assert np.all(on_bound.sum(axis=1) >= 2)
+    uv = CAMERA.project(s.points_obj @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
+    for e in np.unique(s.edge_id):
+        gaps = np.linalg.norm(np.diff(uv[s.edge_id == e], axis=0), axis=1)
+        assert np.allclose(gaps, gaps[0], rtol=1e-6)  # regular in the image (perspective-exact)
+        assert 1.5 <= gaps[0] <= 6.0
+
+
+def test_cylinder_limbs_are_tangent_to_the_viewing_rays():
+    model = object_model("soda_can")
+    wf = wireframe_for(model)
+    T_obj_cam = look_at(np.array([0.25, 0.3, 0.2]), np.zeros(3))
+    s = wf.visible_samples(invert(T_obj_cam), CAMERA, 3.0)
+    limbs = s.edge_id >= 2  # rims are 0, 1; limbs 2, 3 of the first cylinder
+    assert limbs.sum() > 10
+    p = s.points_obj[limbs]
+    radial = np.column_stack([p[:, 0], p[:, 1], np.zeros(len(p))])
+    ray = p - T_obj_cam[:3, 3]
+    cos = np.einsum("ij,ij->i", radial, ray) / (
+        np.linalg.norm(radial, axis=1) * np.linalg.norm(ray, axis=1)
+    )
+    assert np.all(np.abs(cos) < 1e-9)  # the surface normal is perpendicular to the ray
+    # seen from above, the whole top rim is visible and half of the bottom one
+    top, bottom = s.edge_id == 1, s.edge_id == 0
+    assert top.sum() > 1.6 * bottom.sum()
+
+
+@pytest.mark.skipif(not TEABOX.is_file(), reason="../shared/data/visp_teabox is not present")
+def test_teabox_cao_parses_to_8_points_and_6_faces():
+    wf = load_cao(TEABOX)
+    assert wf.vertices.shape == (8, 3)
+    assert len(wf.faces) == 6
+    assert len(wf.edges) == 12
+    assert np.allclose(np.ptp(wf.vertices, axis=0), [0.165, 0.068, 0.08])
+
+
+def test_cao_errors_name_the_problem(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        load_cao(tmp_path / "missing.cao")
+    bad = tmp_path / "bad.cao"
+    bad.write_text("V1\n8\n0 0 0\n")
+    with pytest.raises(ModelError, match="ends inside points"):
+        load_cao(bad)
+    inward = tmp_path / "inward.cao"
+    pts = "\n".join(" ".join(map(str, v)) for v in box_wireframe((1, 1, 1)).vertices)
+    faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    inward.write_text(
+        "V1\n8\n" + pts + "\n0\n0\n6\n" + "\n".join("4 " + " ".join(map(str, f)) for f in faces)
+    )
+    with pytest.raises(ModelError, match="point inwards"):
+        load_cao(inward)
