@@ -21,11 +21,15 @@ from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
+from servo.pose import EdgeModelTracker
 from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
 # Vision implementations available so far, by module.
-VISION = {"tracker": lambda: CueTracker("RF", "texture")}
+VISION = {
+    "tracker": lambda: CueTracker("RF", "texture"),
+    "model_tracker": lambda: EdgeModelTracker(),
+}
 SOURCES = ("oracle", "vision")
 
 
@@ -74,7 +78,11 @@ def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
             else oracles.OracleTracker2D(sim, rng=rngs[1])
         ),
         "pose_init": oracles.OraclePoseInitializer(sim, rng=rngs[2]),
-        "model_tracker": oracles.OracleModelTracker(sim, rng=rngs[3]),
+        "model_tracker": (
+            VISION["model_tracker"]()
+            if spec["model_tracker"] == "vision"
+            else oracles.OracleModelTracker(sim, rng=rngs[3])
+        ),
     }
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from servo.control.coarse import TransportGains, transport_command
 from servo.control.law import Convergence
-from servo.control.pbvs import PbvsGains, desired_ee_pose, pbvs_twist
+from servo.control.pbvs import PbvsGains, pbvs_twist
 from servo.geometry.se3 import invert
 from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
 from servo.interfaces import (
@@ -87,6 +87,8 @@ class FetchConfig:
     search_turn_rate: float = 0.35  # [rad/s] while searching for the target
     grip_force: float = 40.0  # [N]
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
+    max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
+    reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
 
 
 @dataclass
@@ -138,6 +140,9 @@ class FetchMission:
         self.track: Track2D | None = None
         self.T_cam_obj: np.ndarray | None = None
         self.pose_error: np.ndarray | None = None
+        self.reinitialisations = 0
+        self._lost_since: float | None = None
+        self._T_base_obj_good: np.ndarray | None = None
         self.grasp: Grasp | None = None
         self._T_base_obj: np.ndarray | None = None
         self._T_odom_base_lift: np.ndarray | None = None
@@ -255,8 +260,12 @@ class FetchMission:
         if T_cam_obj is None:
             return Command(gripper_closure=0.0)  # retried until the phase times out
         track = self.model_tracker.start(frame, self.target, T_cam_obj)
-        self.T_cam_obj = track.T_cam_obj
-        T_base_obj = frame.T_base_cam @ track.T_cam_obj
+        # The refined pose, or the initialiser's own where the refinement
+        # failed (object partly out of view); ALIGN bridges until it tracks.
+        T_cam_obj = track.T_cam_obj if track.status is not TrackStatus.LOST else T_cam_obj
+        self._T_base_obj_good = frame.T_base_cam @ T_cam_obj
+        self.T_cam_obj = T_cam_obj
+        T_base_obj = self._T_base_obj_good
         self.grasp = choose_grasp(self.grasps, T_base_obj, obs.T_base_ee)
         if self.grasp is None:
             return self._fail(FailureReason.NO_FEASIBLE_GRASP)
@@ -264,20 +273,39 @@ class FetchMission:
         return Command(gripper_closure=0.0)
 
     def _align(self, obs: Observation) -> Command:
-        """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37)."""
+        """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37).
+
+        A lost model track (the object leaves the close hand camera's view,
+        an occlusion) is bridged with the last good estimate in the base
+        frame, the object being static on the table; lost for longer than
+        ``reinit_after_lost_s`` the pose is initialised again (paper 004 §5),
+        a few times at most.
+        """
         frame = obs.frames[self.camera]
         track = self.model_tracker.update(frame)
         if track.status is TrackStatus.LOST:
-            return self._fail(FailureReason.TRACK_LOST_IN_ALIGN)
-        self.T_cam_obj = track.T_cam_obj
-        target = desired_ee_pose(frame.T_base_cam, track.T_cam_obj, self.grasp.T_obj_pregrasp)
+            if self._lost_since is None:
+                self._lost_since = self._t
+            if self._t - self._lost_since > self.config.reinit_after_lost_s:
+                self.reinitialisations += 1
+                if self.reinitialisations > self.config.max_reinitialisations:
+                    return self._fail(FailureReason.TRACK_LOST_IN_ALIGN)
+                self._lost_since = None
+                self._enter(Phase.INIT_POSE)
+                return Command(gripper_closure=0.0)
+            T_base_obj = self._T_base_obj_good
+        else:
+            self._lost_since = None
+            T_base_obj = self._T_base_obj_good = frame.T_base_cam @ track.T_cam_obj
+        self.T_cam_obj = invert(frame.T_base_cam) @ T_base_obj
+        target = T_base_obj @ self.grasp.T_obj_pregrasp
         twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
         self.pose_error = e
         if self.config.align_convergence.reached(e):
             # Look, then move: the object is static, so the last estimate fixes
             # the approach in the base frame (the hand camera is too close to
             # see the whole object from the grasp pose).
-            self._T_base_obj = frame.T_base_cam @ track.T_cam_obj
+            self._T_base_obj = T_base_obj
             self._enter(Phase.GRASP)
         return Command(arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=0.0)
 
