@@ -61,3 +61,52 @@ def test_lost_track_searches_then_fails_with_lost_track():
     assert m.failure is FailureReason.LOST_TRACK and m.failure_phase is Phase.TRANSPORT
     assert "transport" in m.status().phase_durations
     assert cmd.base_twist is not None
+
+
+class FixedPose:
+    def __init__(self, T):
+        self.T = T
+
+    def initialize(self, frame, detection):
+        return self.T.copy()
+
+
+class LosesModelTrack:
+    """OK at start, then LOST on every update."""
+
+    def __init__(self):
+        self.starts = 0
+
+    def start(self, frame, label, T_cam_obj):
+        from servo.interfaces import ModelTrack
+
+        self.starts += 1
+        return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.OK)
+
+    def update(self, frame):
+        from servo.interfaces import ModelTrack
+
+        return ModelTrack(np.eye(4), np.eye(6), TrackStatus.LOST)
+
+
+def test_lost_model_track_is_bridged_then_reinitialised_then_fails():
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.3, 0.5]  # in front of the (identity) camera, below the hand
+    tracker = LosesModelTrack()
+    m = FetchMission("rice_package", FindsOnce(), LosesTrack(), FixedPose(T), tracker)
+    m._enter(Phase.INIT_POSE)
+    m.detection = Detection("rice_package", (150, 110, 20, 20), 2.0)
+    t, align_steps_before_reinit = 0.0, 0
+    while not m.finished and t < 30:
+        cmd = m.step(obs(t))
+        if m.phase is Phase.ALIGN and tracker.starts == 1:
+            align_steps_before_reinit += 1
+            # bridged: still servoing on the last good estimate
+            assert np.all(np.isfinite(m.T_cam_obj))
+            np.testing.assert_allclose(m.T_cam_obj, T)
+        t += 0.04
+    bridge_s = align_steps_before_reinit * 0.04
+    assert m.config.reinit_after_lost_s - 0.1 <= bridge_s <= m.config.reinit_after_lost_s + 0.2
+    assert tracker.starts == 1 + m.config.max_reinitialisations
+    assert m.failure is FailureReason.TRACK_LOST_IN_ALIGN
+    assert cmd is not None
