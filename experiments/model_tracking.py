@@ -224,12 +224,15 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/model_tracking"))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--props", default="", help="comma list (default: the seven props)")
     ap.add_argument("--quick", action="store_true", help="2 props, 1 seed, 40 frames")
     args = ap.parse_args()
     from envs.tasks.model_tracking import render_model_sequence
 
     args.out.mkdir(parents=True, exist_ok=True)
     props = [p for p, m in object_models().items() if p != "pasta_box"]
+    if args.props:
+        props = args.props.split(",")
     seeds, n = range(args.seeds), args.frames
     if args.quick:
         props, seeds, n = ["rice_package", "soda_can"], range(1), 40

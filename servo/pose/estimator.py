@@ -102,6 +102,7 @@ def fit_pose(
     scale_floor: float = 0.5,
     damping: float = 1e-6,
     tolerance: float = 1e-5,
+    prior: np.ndarray | None = None,
 ) -> PoseFit:
     """Refine T_cam_obj so the model points project onto their matched edge lines.
 
@@ -115,9 +116,11 @@ def fit_pose(
         damping: Levenberg term relative to the mean diagonal of J^T W J; it
             pins unobservable directions (a cylinder's spin about its axis).
         tolerance: stop when the twist is below this [m, rad].
+        prior: (N,) fixed weights multiplying the robust ones (default 1).
     """
     T = np.array(T_cam_obj, dtype=float)
     n = len(points_obj)
+    prior = np.ones(n) if prior is None else np.asarray(prior, dtype=float)
     weights = np.ones(n)
     scale = scale_floor
     P, r = _residuals(camera, T, points_obj, normals, edge_points)
@@ -128,7 +131,7 @@ def fit_pose(
             scale = robust_scale(r, scale_floor)
             weights = tukey_weights(r, scale)
         J = normal_distance_jacobian(camera, P, normals)
-        JtW = J.T * weights
+        JtW = J.T * (weights * prior)
         JtWJ = JtW @ J
         lam = damping * max(np.trace(JtWJ) / 6.0, 1e-12)
         xi = -np.linalg.solve(JtWJ + lam * np.eye(6), JtW @ r)
@@ -140,6 +143,6 @@ def fit_pose(
         scale = robust_scale(r, scale_floor)
         weights = tukey_weights(r, scale)
     dof = max(float(np.sum(weights > 0)) - 6.0, 1.0)
-    sigma2 = float(np.sum(weights * r**2)) / dof
+    sigma2 = float(np.sum(weights * prior * r**2)) / dof
     covariance = sigma2 * np.linalg.pinv(JtWJ)
     return PoseFit(T, r, weights, scale, covariance, it)

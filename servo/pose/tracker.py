@@ -54,6 +54,12 @@ class EdgeTrackerConfig:
         min_nodes: fewer visible nodes in the image -> LOST.
         min_match_share: least share of nodes matched with weight > 0.5.
         max_residual_px: largest robust residual scale before LOST.
+        crease_weight: weight of nodes on straight creases between two
+            visible faces (outline nodes and rims weigh 1): printed texture
+            often runs parallel to a crease, while the outline stands against
+            the background.
+        rim_crease_weight: the same for the parts of a rim between a visible
+            lid and a visible side.
         covariance_scale: factor on the fit's covariance as measurement
             noise of the filter (node errors are correlated along an edge).
         innovation_gate: squared Mahalanobis distance of the measured pose
@@ -77,6 +83,8 @@ class EdgeTrackerConfig:
     min_match_share: float = 0.3
     max_residual_px: float = 2.5
     covariance_scale: float = 4.0
+    crease_weight: float = 0.1
+    rim_crease_weight: float = 1.0
     innovation_gate: float = 40.0
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0
@@ -90,12 +98,13 @@ class EdgeTrackerConfig:
 
 
 class Nodes(NamedTuple):
-    """Tracking nodes of one pass: model points (N, 3), pixels (N, 2), unit normals (N, 2)."""
+    """Tracking nodes: model points (N, 3), pixels (N, 2), unit normals (N, 2), edge, outline."""
 
     points_obj: np.ndarray
     pixels: np.ndarray
     normals: np.ndarray
     edge_id: np.ndarray
+    outline: np.ndarray
 
 
 class Measurement(NamedTuple):
@@ -122,7 +131,7 @@ def project_nodes(
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     if len(s.points_obj) == 0:
         z2, z3 = np.zeros((0, 2)), np.zeros((0, 3))
-        return Nodes(z3, z2, z2, np.zeros(0, dtype=int))
+        return Nodes(z3, z2, z2, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
     P = s.points_obj @ R.T + t
     uv = camera.project(P)
     # image direction of the edge: derivative of the projection along the tangent
@@ -133,7 +142,7 @@ def project_nodes(
     norm = np.hypot(du, dv)
     keep = camera.in_image(uv, margin_px) & (norm > 1e-9)
     normals = np.column_stack([-dv, du])[keep] / norm[keep, None]
-    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep])
+    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep])
 
 
 class EdgeModelTracker:
@@ -256,5 +265,10 @@ class EdgeModelTracker:
             return nodes, m.found, None
         f = m.found
         edge_points = nodes.pixels[f] + m.distance[f, None] * nodes.normals[f]
-        fit = fit_pose(camera, T, nodes.points_obj[f], nodes.normals[f], edge_points, c.robust)
+        straight = nodes.edge_id[f] < len(self.wireframe.edges)
+        crease = np.where(straight, c.crease_weight, c.rim_crease_weight)
+        prior = np.where(nodes.outline[f], 1.0, crease)
+        fit = fit_pose(
+            camera, T, nodes.points_obj[f], nodes.normals[f], edge_points, c.robust, prior=prior
+        )
         return nodes, m.found, fit

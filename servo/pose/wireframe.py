@@ -9,8 +9,9 @@ them and searches along the image normal.
 
 Visibility: a face is visible when the angle between its outward normal and
 the direction to the camera is below ``max_face_angle`` (ViSP uses 70-80°);
-an edge is tracked when one of its faces is visible. Models are assumed
-convex, so no other self-occlusion test is needed.
+edges of faces seen grazing are not tracked (see
+:meth:`Wireframe.visible_edges`). Models are assumed convex, so no other
+self-occlusion test is needed.
 """
 
 from __future__ import annotations
@@ -43,11 +44,15 @@ class EdgeSamples:
         points_obj: (N, 3) [m] points on the edges.
         tangents_obj: (N, 3) unit edge directions at the points.
         edge_id: (N,) index of the edge each point samples (for drawing and tests).
+        outline: (N,) bool, the point is on the object's outline (a face or
+            surface beside it turns away from the camera) rather than on a
+            crease between two visible faces, which printed texture can mimic.
     """
 
     points_obj: np.ndarray
     tangents_obj: np.ndarray
     edge_id: np.ndarray
+    outline: np.ndarray
 
 
 def _face_normal(points: np.ndarray) -> np.ndarray:
@@ -129,9 +134,26 @@ class Wireframe:
         return np.arccos(np.clip(cos, -1.0, 1.0))
 
     def visible_edges(self, c_obj: np.ndarray, max_face_angle: float) -> np.ndarray:
-        """(E,) bool: straight edges with a face seen at less than ``max_face_angle``."""
-        visible = self.face_angles(c_obj) < max_face_angle
-        return np.array([any(visible[f] for f in fs) for fs in self.edge_faces], dtype=bool)
+        """(E,) bool: straight edges to track.
+
+        A face is visible when seen at less than ``max_face_angle``, and
+        grazing when seen between that and 90° (still turned towards the
+        camera). An edge is tracked when one of its faces is visible and none
+        is grazing: a grazing face's two edges, the crease and the outline,
+        project within a few pixels of each other and either could take the
+        other's image edge (a box seen face-on then locks onto a wrong turn).
+        Edges next to a face turned away are outline edges and are kept.
+        """
+        angle = self.face_angles(c_obj)
+        visible = angle < max_face_angle
+        grazing = ~visible & (angle < math.pi / 2)
+        return np.array(
+            [
+                any(visible[f] for f in fs) and not any(grazing[f] for f in fs)
+                for fs in self.edge_faces
+            ],
+            dtype=bool,
+        )
 
     def visible_samples(
         self,
@@ -150,10 +172,11 @@ class Wireframe:
         """
         R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
         c_obj = -R.T @ t
-        pts, tans, ids = [], [], []
+        pts, tans, ids, outl = [], [], [], []
         edges = (
             self.edges[self.visible_edges(c_obj, max_face_angle)] if len(self.edges) else self.edges
         )
+        front_face = self.face_angles(c_obj) < math.pi / 2
         if len(edges):
             P = self.vertices @ R.T + t
             front = P[:, 2] >= near_m
@@ -176,21 +199,29 @@ class Wireframe:
             d /= np.linalg.norm(d, axis=1, keepdims=True)
             pts.append(p0 + s3[:, None] * (p1 - p0))
             tans.append(d[edge_of])
-            ids.append(self._edge_index(edges)[edge_of])
+            index = self._edge_index(edges)
+            ids.append(index[edge_of])
+            on_outline = np.array(
+                [not all(front_face[f] for f in self.edge_faces[i]) for i in index]
+            )
+            outl.append(on_outline[edge_of])
         base = len(self.edges)
         for ci, cyl in enumerate(self.cylinders):
             parts = _cylinder_samples(
                 cyl, c_obj, T_cam_obj, camera, spacing_px, max_face_angle, near_m
             )
-            for k, (p, tan) in enumerate(parts):
+            for k, (p, tan, o) in enumerate(parts):
                 if len(p):
                     pts.append(p)
                     tans.append(tan)
                     ids.append(np.full(len(p), base + 4 * ci + k))
+                    outl.append(o)
         if not pts:
             empty = np.zeros((0, 3))
-            return EdgeSamples(empty, empty, np.zeros(0, dtype=int))
-        return EdgeSamples(np.vstack(pts), np.vstack(tans), np.concatenate(ids))
+            return EdgeSamples(empty, empty, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+        return EdgeSamples(
+            np.vstack(pts), np.vstack(tans), np.concatenate(ids), np.concatenate(outl)
+        )
 
 
 def _segment_samples(p0, p1, T_cam_obj, camera: CameraModel, spacing_px: float, near_m: float):
@@ -213,7 +244,7 @@ _RIM_POINTS = 96  # rim points used to measure a rim's image perimeter
 def _cylinder_samples(
     cyl, c_obj, T_cam_obj, camera: CameraModel, spacing_px, max_face_angle, near_m
 ):
-    """(points, tangents) of the visible parts of both rims and of both limbs."""
+    """(points, tangents, outline flags) of the visible parts of both rims and both limbs."""
     r = cyl.radius
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     cos_max = math.cos(max_face_angle)
@@ -222,8 +253,11 @@ def _cylinder_samples(
         a = np.linspace(0.0, 2 * np.pi, _RIM_POINTS, endpoint=False)
         ring = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(len(a), z)])
         P = ring @ R.T + t
-        if np.any(P[:, 2] < near_m):
-            out.append((np.zeros((0, 3)), np.zeros((0, 3))))
+        to_centre = c_obj - np.array([0.0, 0.0, z])
+        cap_angle = math.acos(cap_normal * to_centre[2] / np.linalg.norm(to_centre))
+        grazing = max_face_angle <= cap_angle < math.pi / 2  # as for a box's faces
+        if grazing or np.any(P[:, 2] < near_m):
+            out.append((np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool)))
             continue
         uv = camera.project(P)
         perimeter = np.sum(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1))
@@ -235,17 +269,24 @@ def _cylinder_samples(
         cap_vis = cap_normal * to_cam[:, 2] / dist > cos_max
         side_vis = np.einsum("ij,ij->i", radial, to_cam) / dist > 0.0
         vis = cap_vis | side_vis
+        outline = ~((cap_normal * to_cam[:, 2] > 0) & side_vis)
         tangent = np.column_stack([-radial[:, 1], radial[:, 0], np.zeros_like(a)])
-        out.append((ring[vis], tangent[vis]))
+        out.append((ring[vis], tangent[vis], outline[vis]))
     rho = math.hypot(c_obj[0], c_obj[1])
     if rho <= r * 1.001:  # camera inside the cylinder's column: no limbs
-        return out + [(np.zeros((0, 3)), np.zeros((0, 3)))] * 2
+        return out + [(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool))] * 2
     phi0, half = math.atan2(c_obj[1], c_obj[0]), math.acos(r / rho)
     for phi in (phi0 - half, phi0 + half):
         p0 = np.array([r * math.cos(phi), r * math.sin(phi), cyl.z0])
         p1 = np.array([p0[0], p0[1], cyl.z1])
         s = _segment_samples(p0, p1, T_cam_obj, camera, spacing_px, near_m)
-        out.append((p0 + s[:, None] * (p1 - p0), np.tile([0.0, 0.0, 1.0], (len(s), 1))))
+        out.append(
+            (
+                p0 + s[:, None] * (p1 - p0),
+                np.tile([0.0, 0.0, 1.0], (len(s), 1)),
+                np.ones(len(s), dtype=bool),
+            )
+        )
     return out
 
 

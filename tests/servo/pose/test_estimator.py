@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 
+from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import se3_exp, so3_log
+from servo.geometry.se3 import invert, se3_exp, so3_log
 from servo.pose.estimator import _residuals, fit_pose, normal_distance_jacobian, tukey_weights
 from servo.pose.tracker import project_nodes
 from servo.pose.wireframe import box_wireframe
@@ -16,8 +17,8 @@ CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)
 
 
 def _pose() -> np.ndarray:
-    T = se3_exp(np.array([0.0, 0.0, 0.0, 1.9, 0.3, 0.4]))
-    T[:3, 3] = [0.02, -0.01, 0.5]
+    """T_cam_obj with three faces of the box in view, 0.5 m away, off the image centre."""
+    T = invert(look_at(np.array([0.25, -0.35, 0.25]), np.array([0.02, 0.01, -0.01])))
     return T
 
 

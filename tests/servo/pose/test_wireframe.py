@@ -96,3 +96,19 @@ def test_cao_errors_name_the_problem(tmp_path):
     )
     with pytest.raises(ModelError, match="point inwards"):
         load_cao(inward)
+
+
+def test_edges_of_a_grazing_face_are_dropped_and_outline_edges_flagged():
+    wf = box_wireframe((0.1, 0.1, 0.1))
+    # the x+ face seen nearly straight on, the y- face at 85°: still towards the camera
+    c_obj = np.array([1.0, -0.14, 0.0])
+    angles = np.degrees(wf.face_angles(c_obj))
+    grazing = int(np.argmin(np.abs(angles - 85.0)))
+    assert 80.0 < angles[grazing] < 90.0
+    tracked = wf.edges[wf.visible_edges(c_obj, math.radians(80))]
+    grazing_face = set(wf.faces[grazing])
+    assert all(not set(e) <= grazing_face for e in tracked.tolist())
+    assert len(tracked) == 3  # the x+ face's edges but the crease with the grazing face
+    T_cam_obj = invert(look_at(c_obj * 0.5, np.zeros(3)))
+    s = wf.visible_samples(T_cam_obj, CAMERA, 3.0)
+    assert np.all(s.outline)  # the other neighbours of x+ face away: all outline
