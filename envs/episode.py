@@ -21,14 +21,20 @@ from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
-from servo.pose import EdgeModelTracker
+from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
 from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
 # Vision implementations available so far, by module.
 VISION = {
     "tracker": lambda: CueTracker("RF", "texture"),
-    "model_tracker": lambda: EdgeModelTracker(),
+    # The props rest on the table while the hand camera moves: the filter runs
+    # in the base frame (the arm's motion is known) with a small acceleration.
+    "model_tracker": lambda: EdgeModelTracker(
+        EdgeTrackerConfig(
+            filter=PoseFilterConfig(acceleration_m_s2=0.3, angular_acceleration_rad_s2=1.5)
+        )
+    ),
 }
 SOURCES = ("oracle", "vision")
 

@@ -13,7 +13,9 @@ Writes to --out:
 - basin.md / basin.png: share of converged starts against the initial offset;
 - timings.md: ms per frame (median, p95) with node counts, robust and plain
   least squares;
-- teabox.md: the real tea-box video (not run yet; the reason is written).
+- teabox.md / teabox.png: the real tea-box video, tracked from the PnP pose
+  of its 4 init points (image positions in tests/data/visp_teabox_init_px.txt);
+  skipped with a reason when ../shared/data/visp_teabox is absent.
 
 Sequences: envs.tasks.model_tracking (approach 1.2 -> 0.3 m, 100° turn,
 occluder for a third, lights dimmed for the last third). The tracker gets no
@@ -30,14 +32,20 @@ import math
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
+from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import se3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model, object_models
-from servo.pose import EdgeModelTracker, EdgeTrackerConfig
+from servo.pose import EdgeModelTracker, EdgeTrackerConfig, load_cao
+from servo.pose.tracker import project_nodes
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "visp_teabox"
+TEABOX_INIT_PX = Path(__file__).resolve().parents[1] / "tests" / "data" / "visp_teabox_init_px.txt"
+# 640 x 480 video: nodes every 5 px (ViSP's sample step is 4), search up to 20 px
+TEABOX_CONFIG = EdgeTrackerConfig(node_spacing_px=5.0, range_px_m=4.0, max_range_px=20)
 
 
 def pose_errors(T_est: np.ndarray, T_true: np.ndarray, symmetric: bool) -> tuple[float, float]:
@@ -201,20 +209,74 @@ def timings(seq, out: Path) -> None:
     (out / "timings.md").write_text("\n".join(lines) + "\n")
 
 
-def teabox(out: Path) -> str:
-    """The real tea-box video (../shared/data/visp_teabox).
+def load_teabox(data: Path = DATA):
+    """(images (N, 480, 640, 3) RGB, camera, wire-frame, T_cam_obj of frame 0 from PnP)."""
+    model = load_cao(data / "teabox.cao")
+    init_obj = np.loadtxt(data / "teabox.init", skiprows=1, usecols=(0, 1, 2), max_rows=4)
+    init_px = np.loadtxt(TEABOX_INIT_PX)
+    cap = cv2.VideoCapture(str(data / "teabox.mp4"))
+    images = []
+    while True:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        images.append(np.ascontiguousarray(bgr[..., ::-1]))
+    h, w = images[0].shape[:2]
+    K = np.array([[839.21470, 0, 325.66776], [0, 839.44555, 243.69727], [0, 0, 1.0]])  # teabox.xml
+    ok, rvec, tvec = cv2.solvePnP(init_obj, init_px, K, None, flags=cv2.SOLVEPNP_SQPNP)
+    T0 = np.eye(4)
+    T0[:3, :3] = cv2.Rodrigues(rvec)[0]
+    T0[:3, 3] = tvec.ravel()
+    return np.array(images), CameraModel(K, w, h), model, T0
 
-    Not run yet: the image positions of the 4 init points in frame 0 are not
-    committed (a first by-eye guess did not fit the model; the overlay showed
-    it), and tracking from a wrong start would report a meaningless "OK".
+
+def teabox(out: Path) -> str:
+    """Track the real tea-box video from the PnP pose of its 4 init points.
+
+    Per frame: status, node count, match share and the mean |distance| [px]
+    of matched nodes to the image edge they found; teabox.png overlays the
+    model's visible edges on the first, middle and last frames.
     """
-    reason = (
-        f"skipped: {DATA} is not present"
-        if not (DATA / "teabox.mp4").is_file()
-        else "skipped: the init points' image positions in frame 0 are not committed yet"
-    )
-    (out / "teabox.md").write_text(reason + "\n")
-    return reason
+    if not (DATA / "teabox.mp4").is_file():
+        text = f"skipped: {DATA} is not present\n"
+        (out / "teabox.md").write_text(text)
+        return text
+    images, camera, model, T0 = load_teabox()
+    tracker = EdgeModelTracker(TEABOX_CONFIG, models={"teabox": model})
+    lines = [
+        "# ViSP tea box (real video, 640 x 480, 39 frames)",
+        "",
+        "| frame | status | nodes | match share | mean d of matched nodes [px] |",
+        "|---|---|---|---|---|",
+    ]
+    overlays, tracked, mean_d = [], 0, []
+    for k, img in enumerate(images):
+        f = CameraFrame("cam", img, camera, np.eye(4), 0.04 * k)
+        track = tracker.start(f, "teabox", T0) if k == 0 else tracker.update(f)
+        m = tracker.last
+        tracked += track.status is TrackStatus.OK
+        ok = m.fit is not None
+        d = float(np.abs(m.fit.residuals[m.fit.weights > 0.5]).mean()) if ok else float("nan")
+        mean_d.append(d)
+        lines.append(
+            f"| {k} | {track.status.name} | {len(m.nodes.pixels)} | {m.match_share:.2f} | {d:.2f} |"
+        )
+        if k in (0, len(images) // 2, len(images) - 1):
+            o = img.copy()
+            n = project_nodes(model, track.T_cam_obj, camera, 1.0, math.radians(80))
+            for p in n.pixels.astype(int):
+                cv2.circle(o, tuple(p), 1, (255, 0, 0), -1)
+            overlays.append(o)
+    lines += [
+        "",
+        f"tracked (OK) in {tracked} of {len(images)} frames; "
+        f"mean edge distance of matched nodes: median {np.nanmedian(mean_d):.2f} px, "
+        f"max {np.nanmax(mean_d):.2f} px",
+    ]
+    cv2.imwrite(str(out / "teabox.png"), cv2.cvtColor(np.hstack(overlays), cv2.COLOR_RGB2BGR))
+    text = "\n".join(lines) + "\n"
+    (out / "teabox.md").write_text(text)
+    return text
 
 
 def main() -> None:

@@ -185,9 +185,9 @@ class PoseFilter:
             G[:3, 3:] = -_hat(T[:3, 3])
             G[3:, 3:] = T[:3, :3].T
             R = R + G @ np.asarray(twist_covariance, dtype=float) @ G.T
-        if gate is not None:
+        if gate is not None:  # against the nominal noise: a poor fit must not widen its gate
             y = z - (self._kf.H @ self._kf.x)[:, 0]
-            S = self._kf.H @ self._kf.P @ self._kf.H.T + R
+            S = self._kf.H @ self._kf.P @ self._kf.H.T + self._R_nominal
             self.last_innovation_distance = float(y @ np.linalg.solve(S, y))
             if self.last_innovation_distance > gate:
                 return None

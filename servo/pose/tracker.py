@@ -11,9 +11,11 @@ refined pose with a shorter range) follow larger motions.
 The filter runs in the robot's base frame when frames carry the camera pose
 (eye-in-hand: the arm's motion is known from kinematics and compensated in
 the prediction); with T_base_cam = identity it is the paper's camera-frame
-filter. Failure detection: too few nodes, too small a share of them matching
-(occlusion, a wrong pose), or a large robust residual -> LOST; the caller
-re-initialises (the mission goes back to pose initialisation).
+filter. Failure detection: too few nodes, too small a share of them
+matching (occlusion, a wrong pose), a large robust residual, or a pose
+inconsistent with the motion model -> LOST for that frame; after a few such
+frames the track stays LOST and the caller re-initialises (the mission goes
+back to pose initialisation).
 """
 
 from __future__ import annotations
@@ -64,6 +66,9 @@ class EdgeTrackerConfig:
             noise of the filter (node errors are correlated along an edge).
         innovation_gate: squared Mahalanobis distance of the measured pose
             from the prediction beyond which a frame is an outlier (LOST).
+        max_coast_frames: after this many consecutive failed frames (each
+            reported LOST, the filter coasting on its prediction) the track
+            stays LOST until start() is called again.
         max_start_correction_m, max_start_correction_deg: a refinement of the
             initial pose moving it further is rejected (LOST, pose kept).
         filter: pose filter noise levels.
@@ -77,7 +82,7 @@ class EdgeTrackerConfig:
     passes: int = 2
     start_passes: int = 6
     gradient_threshold: float = 6.0
-    max_face_angle_deg: float = 80.0
+    max_face_angle_deg: float = 87.0
     robust: bool = True
     min_nodes: int = 20
     min_match_share: float = 0.3
@@ -86,6 +91,7 @@ class EdgeTrackerConfig:
     crease_weight: float = 0.1
     rim_crease_weight: float = 1.0
     innovation_gate: float = 40.0
+    max_coast_frames: int = 5
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0
     filter: PoseFilterConfig = field(default_factory=PoseFilterConfig)
@@ -163,6 +169,7 @@ class EdgeModelTracker:
         self.label: str | None = None
         self.wireframe: Wireframe | None = None
         self.last: Measurement | None = None
+        self.failed_frames = 0  # consecutive frames without an accepted measurement
         self._t: float | None = None
 
     def _wireframe(self, label: str) -> Wireframe:
@@ -180,6 +187,7 @@ class EdgeModelTracker:
             raise ConfigError(f"start: the object must be in front of the camera, z = {T[2, 3]}")
         self.label = label
         self.wireframe = self._wireframe(label)
+        self.failed_frames = 0
         m = self.measure(frame, T, self.config.start_passes, first_range=None)
         dT = invert(T) @ m.T_cam_obj
         if np.linalg.norm(dT[:3, 3]) > self.config.max_start_correction_m or np.linalg.norm(
@@ -197,8 +205,8 @@ class EdgeModelTracker:
         dt = frame.t - self._t if self._t is not None and frame.t > self._t else 0.04
         self._t = frame.t
         T_cam_pred = invert(frame.T_base_cam) @ self.filter.predict(dt)
-        if T_cam_pred[2, 3] <= 0.05:
-            return self._lost(T_cam_pred)
+        if T_cam_pred[2, 3] <= 0.05 or self.failed_frames > self.config.max_coast_frames:
+            return self._lost(T_cam_pred)  # LOST until start() re-initialises
         m = self.measure(frame, T_cam_pred, self.config.passes, first_range=None)
         if m.ok:
             Ad = adjoint(frame.T_base_cam)
@@ -211,6 +219,7 @@ class EdgeModelTracker:
     # ---------------------------------------------------------------- internals
     def _track(self, m: Measurement, frame: CameraFrame) -> ModelTrack:
         self.last = m
+        self.failed_frames = 0 if m.ok else self.failed_frames + 1
         if not m.ok:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
         T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose

@@ -133,20 +133,30 @@ class Wireframe:
         cos = np.einsum("ij,ij->i", self.face_normals, to_cam) / np.linalg.norm(to_cam, axis=1)
         return np.arccos(np.clip(cos, -1.0, 1.0))
 
-    def visible_edges(self, c_obj: np.ndarray, max_face_angle: float) -> np.ndarray:
+    def visible_edges(
+        self,
+        c_obj: np.ndarray,
+        max_face_angle: float,
+        face_width_px: np.ndarray | None = None,
+        min_face_width_px: float = 4.0,
+    ) -> np.ndarray:
         """(E,) bool: straight edges to track.
 
-        A face is visible when seen at less than ``max_face_angle``, and
-        grazing when seen between that and 90° (still turned towards the
-        camera). An edge is tracked when one of its faces is visible and none
+        A face is visible when seen at less than ``max_face_angle`` and, where
+        ``face_width_px`` (F,) is given, at least ``min_face_width_px`` wide
+        in the image. A face turned towards the camera but not visible is
+        grazing. An edge is tracked when one of its faces is visible and none
         is grazing: a grazing face's two edges, the crease and the outline,
         project within a few pixels of each other and either could take the
         other's image edge (a box seen face-on then locks onto a wrong turn).
         Edges next to a face turned away are outline edges and are kept.
         """
         angle = self.face_angles(c_obj)
+        front = angle < math.pi / 2
         visible = angle < max_face_angle
-        grazing = ~visible & (angle < math.pi / 2)
+        if face_width_px is not None:
+            visible &= face_width_px >= min_face_width_px
+        grazing = front & ~visible
         return np.array(
             [
                 any(visible[f] for f in fs) and not any(grazing[f] for f in fs)
@@ -155,6 +165,16 @@ class Wireframe:
             dtype=bool,
         )
 
+    def face_widths_px(self, uv: np.ndarray) -> np.ndarray:
+        """(F,) image width [px] of each face, area over longest side, from vertex pixels (V, 2)."""
+        widths = np.zeros(len(self.faces))
+        for i, f in enumerate(self.faces):
+            p = uv[f]
+            q = np.roll(p, -1, axis=0)
+            area = 0.5 * abs(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
+            widths[i] = area / max(np.max(np.linalg.norm(q - p, axis=1)), 1e-9)
+        return widths
+
     def visible_samples(
         self,
         T_cam_obj: np.ndarray,
@@ -162,6 +182,7 @@ class Wireframe:
         spacing_px: float,
         max_face_angle: float = math.radians(80.0),
         near_m: float = 0.05,
+        min_face_width_px: float = 4.0,
     ) -> EdgeSamples:
         """Points on the visible edges for a camera at ``T_cam_obj`` (4, 4).
 
@@ -173,19 +194,19 @@ class Wireframe:
         R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
         c_obj = -R.T @ t
         pts, tans, ids, outl = [], [], [], []
-        edges = (
-            self.edges[self.visible_edges(c_obj, max_face_angle)] if len(self.edges) else self.edges
-        )
-        front_face = self.face_angles(c_obj) < math.pi / 2
+        edges = self.edges
         if len(edges):
             P = self.vertices @ R.T + t
-            front = P[:, 2] >= near_m
-            edges = edges[front[edges[:, 0]] & front[edges[:, 1]]]
-        if len(edges):
-            z = P[:, 2]
+            z = np.maximum(P[:, 2], near_m)
             uv = np.column_stack(
                 [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
             )
+            widths = self.face_widths_px(uv)
+            edges = edges[self.visible_edges(c_obj, max_face_angle, widths, min_face_width_px)]
+            front_face = self.face_angles(c_obj) < math.pi / 2
+            in_front = P[:, 2] >= near_m
+            edges = edges[in_front[edges[:, 0]] & in_front[edges[:, 1]]]
+        if len(edges):
             a, b = edges[:, 0], edges[:, 1]
             counts = (np.linalg.norm(uv[b] - uv[a], axis=1) / spacing_px).astype(int)
             edge_of = np.repeat(np.arange(len(edges)), counts)
