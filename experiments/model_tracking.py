@@ -138,7 +138,11 @@ def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
 
 
 def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
-    """Share of single-frame starts converging (< 1 cm, 3°) against the offset."""
+    """Share of single-frame starts converging (< 1 cm, 3°) against the offset.
+
+    Offsets are object-frame twists (a translation of the given length and a
+    rotation by the given angle about the object's centre, random directions).
+    """
     from envs.tasks.model_tracking import render_model_sequence
 
     offsets = [(0.005, 2.0), (0.01, 5.0), (0.02, 10.0), (0.03, 15.0)]
@@ -162,7 +166,7 @@ def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
                             ]
                         )
                         tr = EdgeModelTracker()
-                        tr.start(frame(seq.frames[k], seq.camera, 0.0), prop, se3_exp(xi) @ T_true)
+                        tr.start(frame(seq.frames[k], seq.camera, 0.0), prop, T_true @ se3_exp(xi))
                         et, er = pose_errors(tr.last.T_cam_obj, T_true, symmetric)
                         counts[o][0] += et < 0.01 and er < 3.0
                         counts[o][1] += 1

@@ -69,6 +69,7 @@ def search_along_normals(
     search_range: int,
     threshold: float,
     half_length: int = 2,
+    nearest: bool = True,
 ) -> EdgeMatches:
     """Nearest gradient maximum along each node's normal.
 
@@ -80,6 +81,9 @@ def search_along_normals(
         threshold: least gradient magnitude along the normal for an edge [levels / px].
         half_length: the gradient is averaged over 2 * half_length + 1 pixels
             along the edge direction (0: the single pixel).
+        nearest: take the maximum nearest to the node (paper 004 §5.3);
+            False: the strongest in range (for coarse pyramid levels, where
+            the outline is the strongest edge left).
     """
     h, w = gradient.gx.shape[:2]
     n = len(pixels)
@@ -117,7 +121,10 @@ def search_along_normals(
     is_max = (centre > g[:, :-2]) & (centre >= g[:, 2:]) & (centre > threshold)
     # nearest to the node; among equally near, the stronger (|j| then -strength)
     jj = j[1:-1]
-    rank = np.where(is_max, np.abs(jj)[None, :] * 1e6 - centre, np.inf)
+    if nearest:
+        rank = np.where(is_max, np.abs(jj)[None, :] * 1e6 - centre, np.inf)
+    else:  # the strongest maximum in range
+        rank = np.where(is_max, -centre, np.inf)
     best = np.argmin(rank, axis=1)
     found = np.isfinite(rank[np.arange(n), best])
     k = best + 1  # index into g

@@ -70,3 +70,22 @@ def test_bad_input_is_named(box_sequence):
         T = np.eye(4)
         T[2, 3] = -0.5
         tracker.start(_frame(box_sequence, 0), "rice_package", T)
+
+
+def test_start_refines_a_coarse_initial_pose(box_sequence):
+    """The refinement after the pose initialiser (§5.2): 1 cm and 5° off, about the centre."""
+    seq = box_sequence
+    converged = 0
+    rng = np.random.default_rng(7)
+    for k in (0, 10, 19):
+        T_true = seq.T_cam_obj[k]
+        for _ in range(3):
+            v, w = rng.normal(size=3), rng.normal(size=3)
+            xi = np.concatenate(
+                [0.01 * v / np.linalg.norm(v), np.radians(5) * w / np.linalg.norm(w)]
+            )
+            track = EdgeModelTracker().start(_frame(seq, k), "rice_package", T_true @ se3_exp(xi))
+            err_t = np.linalg.norm(track.T_cam_obj[:3, 3] - T_true[:3, 3])
+            err_r = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ track.T_cam_obj[:3, :3])))
+            converged += track.status is TrackStatus.OK and err_t < 3e-3 and err_r < 1.5
+    assert converged >= 8  # of 9 (7 without the pyramid level)
