@@ -9,7 +9,7 @@ Writes to --out:
 - summary.md / summary.csv: per prop, over unoccluded frames at 0.3-0.8 m:
   median and p95 translation error as % of the distance and rotation error
   (cylinders: angle between the axes, their spin is free), share of frames
-  tracked (all, unoccluded, occluded), losses and recoveries;
+  tracked (all; at 0.3-0.8 m unoccluded and occluded), losses and restarts;
 - basin.md / basin.png: share of converged starts against the initial offset;
 - timings.md: ms per frame (median, p95) with node counts, robust and plain
   least squares;
@@ -105,8 +105,9 @@ def summarise(rows) -> list[dict]:
         clean = [r for r in ok if not r["occluded"] and 0.3 <= r["distance_m"] <= 0.8]
         rel = np.array([r["t_err_mm"] / 10 / r["distance_m"] for r in clean])  # % of distance
         rot = np.array([r["r_err_deg"] for r in clean])
-        unocc = [r for r in rs if not r["occluded"]]
-        occ = [r for r in rs if r["occluded"]]
+        near = [r for r in rs if 0.3 <= r["distance_m"] <= 0.8]
+        unocc = [r for r in near if not r["occluded"]]
+        occ = [r for r in near if r["occluded"]]
         share = lambda xs: np.mean([r["status"] == "OK" for r in xs]) if xs else float("nan")  # noqa: E731
         out.append(
             {
@@ -117,8 +118,8 @@ def summarise(rows) -> list[dict]:
                 "median_r_deg": round(float(np.median(rot)), 3) if len(rot) else None,
                 "p95_r_deg": round(float(np.percentile(rot, 95)), 3) if len(rot) else None,
                 "tracked_all": round(float(share(rs)), 3),
-                "tracked_unoccluded": round(float(share(unocc)), 3),
-                "tracked_occluded": round(float(share(occ)), 3),
+                "tracked_near_unoccluded": round(float(share(unocc)), 3),
+                "tracked_near_occluded": round(float(share(occ)), 3),
                 "losses": sum(r["status"] == "LOST" for r in rs),
                 "restarts": sum(r["restarted"] for r in rs),
             }
@@ -202,10 +203,10 @@ def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
 def timings(seq, out: Path) -> None:
     lines = ["# Model tracker timings (320 x 240, one thread, rendering excluded)", ""]
     lines += ["| estimator | median ms | p95 ms | median nodes |", "|---|---|---|---|"]
-    for robust in (True, False):
-        rows, t = track_sequence(seq, EdgeTrackerConfig(robust=robust))
+    for robust, spacing in ((True, 3.0), (False, 3.0), (True, 1.25), (False, 1.25)):
+        rows, t = track_sequence(seq, EdgeTrackerConfig(robust=robust, node_spacing_px=spacing))
         nodes = np.median([r["nodes"] for r in rows])
-        label = "Tukey IRLS" if robust else "plain least squares"
+        label = ("Tukey IRLS" if robust else "plain least squares") + f", nodes every {spacing} px"
         lines.append(
             f"| {label} | {np.median(t) * 1000:.2f} | {np.percentile(t, 95) * 1000:.2f}"
             f" | {nodes:.0f} |"

@@ -57,7 +57,9 @@ class EdgeTrackerConfig:
             the nearest gradient maximum (coarse_nearest) or the strongest,
             over coarse_range_scale times the full-resolution range [coarse
             px]. One level, strongest: a random 1 cm / 5° start converges in
-            about 70 % of cases against about 50 % without (measured).
+            about 70 % of cases against about 50 % without (measured). A
+            level is skipped where the object would be smaller than
+            min_coarse_size_px across.
         gradient_threshold: least gradient along the normal for an edge [levels/px].
         max_face_angle_deg: faces seen more obliquely are hidden.
         robust: Tukey M-estimator (False: plain least squares baseline).
@@ -93,6 +95,7 @@ class EdgeTrackerConfig:
     coarse_passes: int = 3
     coarse_nearest: bool = False
     coarse_range_scale: float = 0.5
+    min_coarse_size_px: float = 40.0
     gradient_threshold: float = 6.0
     max_face_angle_deg: float = 87.0
     robust: bool = True
@@ -201,7 +204,7 @@ class EdgeModelTracker:
         self.wireframe = self._wireframe(label)
         self.failed_frames = 0
         c = self.config
-        m = self.measure(frame, T, c.start_passes, coarse_levels=c.start_levels)
+        m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
         dT = invert(T) @ m.T_cam_obj
         if np.linalg.norm(dT[:3, 3]) > self.config.max_start_correction_m or np.linalg.norm(
             so3_log(dT[:3, :3])
@@ -240,6 +243,22 @@ class EdgeModelTracker:
 
     def _lost(self, T_cam_obj: np.ndarray) -> ModelTrack:
         return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.LOST)
+
+    def _start_levels(self, frame: CameraFrame, T_cam_obj: np.ndarray) -> int:
+        """Pyramid levels for the first frame: as configured, while the object stays big enough.
+
+        A level is used only where the object's image is still at least
+        ``min_coarse_size_px`` across, or there would be too few nodes to fit.
+        """
+        c = self.config
+        nodes = project_nodes(self.wireframe, T_cam_obj, frame.camera, 2.0, math.pi / 2)
+        if len(nodes.pixels) < 2:
+            return 0
+        size = float(np.max(np.ptp(nodes.pixels, axis=0)))
+        levels = 0
+        while levels < c.start_levels and size / 2 ** (levels + 1) >= c.min_coarse_size_px:
+            levels += 1
+        return levels
 
     def search_range(self, depth_m: float) -> int:
         """s [px] for an object at depth_m [m] (§5.3: inversely proportional to the distance)."""

@@ -57,3 +57,31 @@ def test_real_teabox_is_tracked_through_all_39_frames():
     inside = camera.in_image(shifted, 2)
     at = lambda p: mag[np.rint(p[:, 1]).astype(int), np.rint(p[:, 0]).astype(int)]  # noqa: E731
     assert np.median(at(on[inside])) > 3 * np.median(at(shifted[inside]))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_quick_run_writes_summary_basin_and_timings(tmp_path):
+    import subprocess
+    import sys
+
+    subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "experiments" / "model_tracking.py"),
+            "--quick",
+            "--out",
+            str(tmp_path),
+        ],
+        check=True,
+        timeout=600,
+    )
+    rows = (tmp_path / "summary.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    by_prop = {r.split(",")[0]: dict(zip(header, r.split(","), strict=True)) for r in rows[1:]}
+    assert set(by_prop) == {"rice_package", "soda_can"}
+    # the box is tracked within a few per cent of the distance and a few degrees
+    assert float(by_prop["rice_package"]["median_t_pct"]) < 2.0
+    assert float(by_prop["rice_package"]["median_r_deg"]) < 3.0
+    for name in ("basin.md", "basin.png", "timings.md", "sequences.csv", "teabox.md"):
+        assert (tmp_path / name).is_file()
