@@ -29,10 +29,15 @@ MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
 VISION = {
     "tracker": lambda: CueTracker("RF", "texture"),
     # The props rest on the table while the hand camera moves: the filter runs
-    # in the base frame (the arm's motion is known) with a small acceleration.
+    # in the base frame (the arm's motion is known), with a small acceleration
+    # and a velocity that decays to rest.
     "model_tracker": lambda: EdgeModelTracker(
         EdgeTrackerConfig(
-            filter=PoseFilterConfig(acceleration_m_s2=0.3, angular_acceleration_rad_s2=1.5)
+            filter=PoseFilterConfig(
+                acceleration_m_s2=0.3,
+                angular_acceleration_rad_s2=1.5,
+                velocity_time_constant_s=0.25,
+            )
         )
     ),
 }

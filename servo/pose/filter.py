@@ -79,6 +79,11 @@ class PoseFilterConfig:
         position_noise_m: measurement std of the position [m].
         angle_noise_rad: measurement std of each angle [rad].
         initial_speed_m_s, initial_rate_rad_s: prior std of the velocities.
+        velocity_time_constant_s: inf is the paper's constant-velocity model
+            (eq. 28); a finite tau lets the velocity decay as exp(-t / tau),
+            for objects that mostly rest: where the image cannot tell a
+            motion (edges all parallel), a velocity estimate would otherwise
+            carry the pose away for ever.
     """
 
     acceleration_m_s2: float = 2.0
@@ -87,10 +92,12 @@ class PoseFilterConfig:
     angle_noise_rad: float = math.radians(0.3)
     initial_speed_m_s: float = 0.3
     initial_rate_rad_s: float = 1.0
+    velocity_time_constant_s: float = math.inf
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
-            if not (value > 0 and math.isfinite(value)):
+            finite = math.isfinite(value) or name == "velocity_time_constant_s"
+            if not (value > 0 and finite):
                 raise ConfigError(f"PoseFilterConfig.{name} must be > 0, got {value}")
 
 
@@ -146,7 +153,13 @@ class PoseFilter:
             raise ConfigError(f"PoseFilter.predict: dt must be > 0 s, got {dt}")
         c = self.config
         F = np.eye(12)
-        F[:6, 6:] = dt * np.eye(6)
+        tau = c.velocity_time_constant_s
+        if math.isinf(tau):  # eq. 28
+            F[:6, 6:] = dt * np.eye(6)
+        else:  # velocity decaying to rest (first-order Gauss-Markov)
+            decay = math.exp(-dt / tau)
+            F[:6, 6:] = tau * (1.0 - decay) * np.eye(6)
+            F[6:, 6:] = decay * np.eye(6)
         g = np.array([0.5 * dt**2, dt])
         q_block = np.outer(g, g)
         Q = np.zeros((12, 12))

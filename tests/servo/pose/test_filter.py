@@ -74,3 +74,20 @@ def test_bad_input_is_named():
         f.predict(0.0)
     with pytest.raises(ConfigError, match="finite"):
         f.update(np.full((4, 4), np.nan))
+
+
+def test_a_decaying_velocity_brings_an_unmeasured_pose_to_rest():
+    from servo.pose.filter import PoseFilterConfig
+
+    f = PoseFilter(PoseFilterConfig(velocity_time_constant_s=0.25))
+    f.reset(_pose(0.0))
+    for k in range(1, 20):
+        f.predict(0.04)
+        f.update(_pose(0.04 * k))
+    speed = np.linalg.norm(f.velocity[:3])
+    assert speed > 0.1  # it learnt the motion (0.21 m/s)
+    for _ in range(50):  # 2 s without measurements
+        f.predict(0.04)
+    assert np.linalg.norm(f.velocity[:3]) < 1e-3 * speed
+    moved = f.pose[:3, 3] - _pose(0.04 * 19)[:3, 3]
+    assert np.linalg.norm(moved) < 0.25 * speed * 1.01  # at most tau x speed, not 2 s x speed
