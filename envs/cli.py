@@ -1,8 +1,9 @@
-"""The ``servo`` command line: scenes, render, demo.
+"""The ``servo`` command line: scenes, render, demo, eval, train.
 
 servo scenes
 servo render --scene living_room --camera hand --seed 0 --out hand.png
 servo demo --seed 0 --out demo.mp4
+servo train eigenspace [--object rice_package] [--grid dense|baseline]
 """
 
 from __future__ import annotations
@@ -118,6 +119,27 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from envs.tasks.views import GRIDS
+    from envs.training import cache_dir, load_or_train_eigenspace
+
+    catalog = prop_catalog()
+    names = (
+        [args.object] if args.object else [n for n, s in catalog.items() if s["role"] == "target"]
+    )
+    for name in names:
+        if name not in catalog:
+            raise ServoError(f"unknown object '{name}'; objects: {', '.join(catalog)}")
+    if args.grid not in GRIDS:
+        raise ServoError(f"unknown grid '{args.grid}'; grids: {', '.join(GRIDS)}")
+    print(f"cache: {cache_dir()}")
+    for name in names:
+        t0 = time.perf_counter()
+        load_or_train_eigenspace(name, args.grid, rebuild=args.rebuild)
+        print(f"{name}: ready in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="servo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -176,6 +198,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true")
     mission_args(e)
     e.set_defaults(func=_cmd_eval)
+
+    t = sub.add_parser("train", help="render training views and train (cached on disk)")
+    t.add_argument("model", choices=("eigenspace",), help="eigenspace: initial pose (004 §5.2)")
+    t.add_argument("--object", default=None, help="one prop (default: every target prop)")
+    t.add_argument("--grid", default="dense", help="training views: dense or baseline (96)")
+    t.add_argument("--rebuild", action="store_true", help="ignore the cache")
+    t.set_defaults(func=_cmd_train)
     return parser
 
 

@@ -22,6 +22,7 @@ from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
+from servo.pose.eigenspace import EigenspaceInitializer
 from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
@@ -31,6 +32,9 @@ VISION = {
     # The props rest on the table while the hand camera moves: the filter runs
     # in the base frame (the arm's motion is known), with a small acceleration
     # and a velocity that decays to rest.
+    # Eigenspace models are trained on rendered views on first use, then cached
+    # on disk (envs.training; `servo train eigenspace` trains them ahead).
+    "pose_init": lambda: EigenspaceInitializer(loader=_quiet_eigenspace),
     "model_tracker": lambda: EdgeModelTracker(
         EdgeTrackerConfig(
             filter=PoseFilterConfig(
@@ -42,6 +46,12 @@ VISION = {
     ),
 }
 SOURCES = ("oracle", "vision")
+
+
+def _quiet_eigenspace(label: str):
+    from envs.training import load_or_train_eigenspace
+
+    return load_or_train_eigenspace(label, log=lambda message: None)
 
 
 def parse_perception(spec: str) -> dict[str, str]:
@@ -88,7 +98,11 @@ def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
             if spec["tracker"] == "vision"
             else oracles.OracleTracker2D(sim, rng=rngs[1])
         ),
-        "pose_init": oracles.OraclePoseInitializer(sim, rng=rngs[2]),
+        "pose_init": (
+            VISION["pose_init"]()
+            if spec["pose_init"] == "vision"
+            else oracles.OraclePoseInitializer(sim, rng=rngs[2])
+        ),
         "model_tracker": (
             VISION["model_tracker"]()
             if spec["model_tracker"] == "vision"

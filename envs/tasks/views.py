@@ -1,0 +1,111 @@
+"""Rendered views of a prop at known poses, for appearance-based training (paper 004 §5.2).
+
+The prop stands on the living-room table; the stand-alone camera (60° fovy,
+320 x 240, like the hand camera) looks at its centre from an azimuth,
+elevation and distance, so the object's centre falls on the principal point.
+Grids: ``baseline`` is the paper's 96 views (8 rotations for each of 3
+elevations at 4 depths), ``dense`` 24 x 4 x 6 = 576. ``random_views`` draws
+held-out poses in the same ranges, optionally off-centre (the camera aims
+beside the object) as the robot sees it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from envs.config import PropPlacement, SceneConfig
+from envs.sim import Simulation
+from envs.tasks.model_tracking import look_at
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import invert
+from servo.objects import object_model
+
+ELEVATION_DEG = (20.0, 60.0)  # range of the camera's elevation above the table
+DISTANCE_M = (0.4, 1.2)
+GRIDS = {
+    "baseline": (8, (25.0, 40.0, 55.0), (0.4, 0.6, 0.85, 1.2)),
+    "dense": (24, (22.0, 34.0, 46.0, 58.0), (0.4, 0.5, 0.62, 0.76, 0.95, 1.2)),
+}
+
+
+@dataclass(frozen=True)
+class Views:
+    """Images (N, H, W, 3) uint8, T_cam_obj (N, 4, 4), windows (N, 4): projected boxes."""
+
+    prop: str
+    images: np.ndarray
+    T_cam_obj: np.ndarray
+    windows: np.ndarray
+    camera: CameraModel
+
+
+def _window(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> np.ndarray:
+    """Bounding box (u0, v0, w, h) [px] of the projected object (the detector's window)."""
+    pts = object_model(prop).outline_points(16) @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    uv = camera.project(pts)
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    return np.array([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
+
+
+def render_views(prop: str, spec: list, seed: int = 0) -> Views:
+    """Render ``spec``, per view (azimuth [rad], elevation [rad], distance [m], aim (2,) [m]).
+
+    The aim offset moves the point the camera looks at sideways and up
+    (camera x, y at the object), so the object appears off-centre.
+    """
+    object_model(prop)  # names an unknown prop
+    sim = Simulation(
+        SceneConfig(props=(PropPlacement(prop, 0.0, 0.0, 0.0),)), observe_cameras=("standalone",)
+    )
+    sim.reset(seed)
+    T_world_obj = sim.T_world_prop(prop)
+    centre = T_world_obj[:3, 3]
+    images, poses, windows = [], [], []
+    for az, el, dist, aim in spec:
+        eye = centre + dist * np.array(
+            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+        )
+        T0 = look_at(eye, centre)
+        target = centre + T0[:3, 0] * aim[0] + T0[:3, 1] * aim[1]
+        sim.place_camera("standalone", look_at(eye, target), fovy_deg=60.0)
+        images.append(sim.render("standalone", noise=False))
+        T = invert(sim.T_world_camera("standalone")) @ T_world_obj
+        poses.append(T)
+        windows.append(_window(sim.camera_model("standalone"), prop, T))
+    camera = sim.camera_model("standalone")
+    sim.close()
+    return Views(prop, np.array(images), np.array(poses), np.array(windows), camera)
+
+
+def grid_views(prop: str, grid: str = "baseline") -> Views:
+    """The training grid ``baseline`` (96 views) or ``dense`` (576)."""
+    if grid not in GRIDS:
+        raise ConfigError(f"unknown grid '{grid}'; grids: {', '.join(GRIDS)}")
+    n_az, elevations, distances = GRIDS[grid]
+    spec = [
+        (2 * math.pi * i / n_az, math.radians(el), d, (0.0, 0.0))
+        for d in distances
+        for el in elevations
+        for i in range(n_az)
+    ]
+    return render_views(prop, spec)
+
+
+def random_views(prop: str, n: int, seed: int, off_centre_m: float = 0.0) -> Views:
+    """``n`` held-out views at random azimuth, elevation and distance (seeded)."""
+    rng = np.random.default_rng([seed, 52])
+    lo_el, hi_el = GRIDS["baseline"][1][0], GRIDS["baseline"][1][-1]
+    spec = [
+        (
+            rng.uniform(0, 2 * math.pi),
+            math.radians(rng.uniform(lo_el, hi_el)),
+            rng.uniform(*DISTANCE_M),
+            tuple(rng.uniform(-off_centre_m, off_centre_m, 2)),
+        )
+        for _ in range(n)
+    ]
+    return render_views(prop, spec, seed)

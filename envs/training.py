@@ -1,0 +1,117 @@
+"""Training data rendered by the simulator, and the trained models cached on disk.
+
+``load_or_train_eigenspace(prop)`` returns the prop's eigenspace pose model
+(servo.pose.eigenspace), rendering its training views and fitting it when
+no valid cache file exists. Cache files live in ``$SERVO_CACHE`` (default
+``~/.cache/servo-testbed``), named by kind, prop, grid and a key hashing the
+configuration, the prop's model files (MJCF, mesh, texture) and the format
+version: a changed model or configuration gives a new key, and the stale
+file is removed. A file that cannot be read or whose stored key differs is
+reported and rebuilt. Files are written atomically (concurrent evaluation
+workers may train the same prop at once).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+import zipfile
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from envs.assets import prop_catalog
+from servo.errors import ModelError
+from servo.pose.eigenspace import EigenspaceConfig, EigenspacePoseModel
+
+FORMAT_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """Where trained models are kept ($SERVO_CACHE, else ~/.cache/servo-testbed)."""
+    root = os.environ.get("SERVO_CACHE") or Path.home() / ".cache" / "servo-testbed"
+    return Path(root)
+
+
+def model_files_digest(prop: str) -> str:
+    """SHA-256 over the prop's MJCF, mesh and texture files."""
+    catalog = prop_catalog()
+    if prop not in catalog:
+        raise ModelError(f"unknown prop '{prop}'; props: {', '.join(catalog)}")
+    folder = resources.files("models_mjcf").joinpath(f"props/{prop}")
+    h = hashlib.sha256()
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if entry.name.endswith((".xml", ".obj", ".png")):
+            h.update(entry.name.encode())
+            h.update(entry.read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(kind: str, prop: str, settings: dict) -> str:
+    text = json.dumps(
+        {"kind": kind, "prop": prop, "settings": settings, "version": FORMAT_VERSION},
+        sort_keys=True,
+    )
+    return hashlib.sha256((text + model_files_digest(prop)).encode()).hexdigest()
+
+
+def _read(path: Path, key: str) -> dict | None:
+    """The arrays of a cache file, or None (with the reason) when unusable."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        return {"_error": f"unreadable ({type(exc).__name__}: {exc})"}
+    if str(arrays.get("key", "")) != key:
+        return {"_error": "its key does not match (stale)"}
+    return arrays
+
+
+def _write(path: Path, arrays: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def load_or_train_eigenspace(
+    prop: str,
+    grid: str = "dense",
+    config: EigenspaceConfig | None = None,
+    rebuild: bool = False,
+    log: Callable[[str], None] = print,
+) -> EigenspacePoseModel:
+    """The eigenspace pose model of ``prop`` from the cache, trained when needed."""
+    from envs.tasks.views import grid_views
+
+    config = config or EigenspaceConfig()
+    settings = {"grid": grid, "config": dataclasses.asdict(config)}
+    key = cache_key("eigenspace", prop, settings)
+    folder = cache_dir()
+    path = folder / f"eigenspace-{prop}-{grid}-{key[:16]}.npz"
+    if path.exists() and not rebuild:
+        arrays = _read(path, key)
+        if "_error" not in arrays:
+            return EigenspacePoseModel.from_arrays(arrays, config)
+        log(f"eigenspace cache {path} is {arrays['_error']}: rebuilding")
+    for old in folder.glob(f"eigenspace-{prop}-{grid}-*.npz"):
+        if old != path:
+            log(f"removing stale eigenspace cache {old.name}")
+            old.unlink(missing_ok=True)
+    t0 = time.perf_counter()
+    views = grid_views(prop, grid)
+    t_render = time.perf_counter() - t0
+    model = EigenspacePoseModel(config).fit(
+        views.images, views.T_cam_obj, views.windows, views.camera
+    )
+    _write(path, {**model.to_arrays(), "key": np.array(key)})
+    log(
+        f"eigenspace {prop} ({grid}, {len(views.images)} views): rendered in {t_render:.1f} s, "
+        f"trained in {model.train_seconds:.2f} s -> {path}"
+    )
+    return model

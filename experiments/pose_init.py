@@ -1,0 +1,167 @@
+"""Eigenspace initial pose (paper 004 §5.2) against rendered ground truth.
+
+    python experiments/pose_init.py --out runs/pose_init [--views 30] [--quick]
+
+For each target prop and each training grid (``baseline``: the paper's 96
+views; ``dense``: 576), trains the eigenspace model (rendering timed apart
+from training), then initialises the pose of held-out views at 0.4-1.2 m,
+the object up to 5 cm off the optical axis, from the detector's box (the
+projected bounding box, as the oracle detector gives it), and refines it
+with the edge model tracker's first-frame step. Writes to --out:
+
+- views.csv: per view translation [mm] and rotation [deg] errors (cylinders:
+  between the axes), initial and refined, and the query time;
+- summary.md / summary.csv: per prop and grid the median errors, the share
+  within 2 cm / 15° (the basin the refinement is meant for) and, refined,
+  within 1 cm / 3°; render, training and query times;
+- errors.png: cumulative distributions of the initial errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from servo.geometry.se3 import so3_log
+from servo.interfaces import CameraFrame, Detection, TrackStatus
+from servo.objects import object_model
+from servo.pose import EdgeModelTracker
+from servo.pose.eigenspace import EigenspaceInitializer, EigenspacePoseModel
+
+TARGETS = (
+    "rice_package",
+    "raisin_box",
+    "cleaner_bottle",
+    "soda_can",
+    "cup",
+    "soup_can",
+    "fruit_can",
+)
+
+
+def pose_errors(T: np.ndarray, T_true: np.ndarray, symmetric: bool) -> tuple[float, float]:
+    et = float(np.linalg.norm(T[:3, 3] - T_true[:3, 3]))
+    if symmetric:
+        return et, math.degrees(math.acos(float(np.clip(T[:3, 2] @ T_true[:3, 2], -1, 1))))
+    return et, math.degrees(float(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3]))))
+
+
+def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
+    from envs.tasks.views import grid_views, random_views
+
+    t0 = time.perf_counter()
+    views = grid_views(prop, grid)
+    t_render = time.perf_counter() - t0
+    model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
+    init = EigenspaceInitializer({prop: model})
+    held = random_views(prop, n_views, seed=1, off_centre_m=0.05)
+    symmetric = object_model(prop).shape == "cylinder"
+    rows = []
+    for k, (img, T_true, win) in enumerate(
+        zip(held.images, held.T_cam_obj, held.windows, strict=True)
+    ):
+        frame = CameraFrame("standalone", img, held.camera, np.eye(4), 0.0)
+        t = time.perf_counter()
+        T0 = init.initialize(frame, Detection(prop, tuple(win), 2.0))
+        t_query = time.perf_counter() - t
+        track = EdgeModelTracker().start(frame, prop, T0)
+        e0 = pose_errors(T0, T_true, symmetric)
+        e1 = pose_errors(track.T_cam_obj, T_true, symmetric)
+        rows.append(
+            {
+                "prop": prop,
+                "grid": grid,
+                "view": k,
+                "distance_m": round(float(np.linalg.norm(T_true[:3, 3])), 3),
+                "init_t_mm": round(e0[0] * 1000, 2),
+                "init_r_deg": round(e0[1], 2),
+                "refined_ok": track.status is TrackStatus.OK,
+                "refined_t_mm": round(e1[0] * 1000, 2),
+                "refined_r_deg": round(e1[1], 2),
+                "query_ms": round(t_query * 1000, 2),
+            }
+        )
+    t_mm = np.array([r["init_t_mm"] for r in rows])
+    r_deg = np.array([r["init_r_deg"] for r in rows])
+    rt = np.array([r["refined_t_mm"] for r in rows])
+    rr = np.array([r["refined_r_deg"] for r in rows])
+    summary = {
+        "prop": prop,
+        "grid": grid,
+        "training_views": len(views.images),
+        "render_s": round(t_render, 2),
+        "train_s": round(model.train_seconds, 2),
+        "median_t_mm": round(float(np.median(t_mm)), 1),
+        "median_r_deg": round(float(np.median(r_deg)), 1),
+        "within_2cm_15deg": round(float(np.mean((t_mm < 20) & (r_deg < 15))), 3),
+        "refined_median_t_mm": round(float(np.median(rt)), 1),
+        "refined_median_r_deg": round(float(np.median(rr)), 2),
+        "refined_within_1cm_3deg": round(float(np.mean((rt < 10) & (rr < 3))), 3),
+        "query_ms_median": round(float(np.median([r["query_ms"] for r in rows])), 2),
+    }
+    return rows, summary
+
+
+def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
+    with open(out / f"{name}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    keys = list(rows[0])
+    md = [f"# {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    (out / f"{name}.md").write_text("\n".join(md) + "\n")
+
+
+def plot(rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for grid in dict.fromkeys(r["grid"] for r in rows):
+        for ax, key, unit in ((axes[0], "init_t_mm", "mm"), (axes[1], "init_r_deg", "deg")):
+            v = np.sort([r[key] for r in rows if r["grid"] == grid])
+            ax.plot(v, np.arange(1, len(v) + 1) / len(v), label=grid)
+            ax.set_xlabel(f"initial error [{unit}]")
+    axes[0].axvline(20, color="grey", ls=":")
+    axes[1].axvline(15, color="grey", ls=":")
+    axes[0].set_ylabel("share of held-out views")
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(out / "errors.png", dpi=120)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/pose_init"))
+    ap.add_argument("--views", type=int, default=30, help="held-out views per prop")
+    ap.add_argument("--quick", action="store_true", help="one prop, baseline grid, 6 views")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    props, grids, n = TARGETS, ("baseline", "dense"), args.views
+    if args.quick:
+        props, grids, n = ("rice_package",), ("baseline",), 6
+    rows, summaries = [], []
+    for grid in grids:
+        for prop in props:
+            r, s = evaluate(prop, grid, n)
+            rows += r
+            summaries.append(s)
+            print(s, flush=True)
+    write_table(rows, args.out, "views", "Initial pose per held-out view")
+    write_table(summaries, args.out, "summary", "Eigenspace initial pose")
+    plot(rows, args.out)
+    print((args.out / "summary.md").read_text())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,284 @@
+"""Appearance-based initial pose from a PCA eigenspace (paper 004 §5.2).
+
+Training: views of the object at known poses T_cam_obj (the paper's 96:
+8 rotations at each of 3 elevations at 4 depths; or a denser grid); from
+each, a square window around the object's detection box, resized to
+100 x 100 colour pixels and normalised to unit intensity norm, is projected
+into a PCA eigenspace (scikit-learn), and the pose is stored with its point.
+
+Query: the crop around the detected object is projected, the nearest
+training points (the pose manifold) are found and their poses interpolated
+(inverse-distance weights, rotations averaged in the tangent space of the
+nearest). Each neighbour's pose is first turned about the camera centre
+from its own box centre onto the optical axis, and at the end onto the ray
+through the detected box's centre (offset compensation: the object may sit
+anywhere in the image); crops being scale-normalised, the distance is set
+so that the model's projected box has the detected box's size. The result
+is the starting pose that the edge tracker refines (§5.3).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from sklearn.decomposition import PCA
+
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import so3_exp, so3_log
+from servo.interfaces import CameraFrame, Detection
+from servo.objects import object_model
+
+
+@dataclass(frozen=True)
+class EigenspaceConfig:
+    """Parameters of the eigenspace pose model.
+
+    Attributes:
+        crop_px: side of the normalised crops (the paper's 100 x 100).
+        window_scale: side of the square window cut around the object, in
+            units of the larger side of its detection box: crops are scale
+            normalised, and the distance comes from the box size against
+            the neighbours' (scale compensation, beside the offset one).
+        components: eigenspace dimension.
+        neighbours: training points interpolated per query.
+    """
+
+    crop_px: int = 100
+    window_scale: float = 1.25
+    components: int = 24
+    neighbours: int = 3
+
+    def __post_init__(self) -> None:
+        if self.crop_px < 8 or self.window_scale <= 0 or self.neighbours < 1:
+            raise ConfigError(f"EigenspaceConfig out of range: {self}")
+
+
+def crop_around(
+    image: np.ndarray, window: tuple[float, float, float, float], config: EigenspaceConfig
+) -> np.ndarray:
+    """(crop_px, crop_px, 3) float32 square crop around a box (u0, v0, w, h) [px], unit norm."""
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ConfigError(f"image must be (H, W, 3), got {img.shape}")
+    u0, v0, w, h = window
+    if not (w > 0 and h > 0):
+        raise ConfigError(f"window must have a positive size, got {window}")
+    side = config.window_scale * max(w, h)
+    scale = config.crop_px / side
+    c = (config.crop_px - 1) / 2.0
+    cu, cv = u0 + w / 2.0, v0 + h / 2.0
+    M = np.array([[scale, 0.0, c - scale * cu], [0.0, scale, c - scale * cv]], dtype=np.float64)
+    crop = cv2.warpAffine(
+        img,
+        M,
+        (config.crop_px, config.crop_px),
+        flags=cv2.INTER_AREA,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float32)
+    return crop / max(float(np.linalg.norm(crop)), 1e-6)
+
+
+def window_centre(window) -> np.ndarray:
+    u0, v0, w, h = window
+    return np.array([u0 + w / 2.0, v0 + h / 2.0])
+
+
+def window_size(window) -> float:
+    """Apparent size [px] of a box: the geometric mean of its sides."""
+    return float(np.sqrt(window[2] * window[3]))
+
+
+def rotation_onto_ray(camera: CameraModel, centre_uv: np.ndarray) -> np.ndarray:
+    """R (3, 3): the smallest rotation taking the optical axis onto the ray through centre_uv."""
+    ray = camera.back_project(np.asarray(centre_uv, float).reshape(1, 2), 1.0)[0]
+    ray /= np.linalg.norm(ray)
+    axis = np.cross([0.0, 0.0, 1.0], ray)
+    s = np.linalg.norm(axis)
+    if s < 1e-12:
+        return np.eye(3)
+    return so3_exp(axis / s * np.arctan2(s, ray[2]))
+
+
+class EigenspacePoseModel:
+    """PCA eigenspace of one object's training crops with their (centred) poses."""
+
+    def __init__(self, config: EigenspaceConfig | None = None) -> None:
+        self.config = config or EigenspaceConfig()
+        self.pca: PCA | None = None
+        self.points: np.ndarray | None = None  # (N, components)
+        self.poses: np.ndarray | None = None  # (N, 4, 4) T_cam_obj of the training views
+        self.windows: np.ndarray | None = None  # (N, 4) [px] detection boxes in the training views
+        self.camera: CameraModel | None = None
+        self.train_seconds = 0.0
+
+    def fit(
+        self, images: np.ndarray, poses: np.ndarray, windows: np.ndarray, camera: CameraModel
+    ) -> EigenspacePoseModel:
+        """Train on views (N, H, W, 3) with poses (N, 4, 4) and detection boxes (N, 4) [px]."""
+        windows = np.asarray(windows, float).reshape(-1, 4)
+        crops = np.array(
+            [crop_around(im, w, self.config) for im, w in zip(images, windows, strict=True)]
+        )
+        poses = np.asarray(poses, float)
+        self.windows, self.camera = windows, camera
+        if len(crops) != len(poses) or len(crops) < 2:
+            raise ConfigError(
+                f"need >= 2 crops with one pose each, got {len(crops)} and {len(poses)}"
+            )
+        t0 = time.perf_counter()
+        X = crops.reshape(len(crops), -1)
+        k = min(self.config.components, len(X) - 1)
+        self.pca = PCA(n_components=k, svd_solver="randomized", random_state=0).fit(X)
+        self.points = self.pca.transform(X)
+        self.poses = poses
+        self.train_seconds = time.perf_counter() - t0
+        return self
+
+    def query(self, crop: np.ndarray, size_px: float) -> tuple[np.ndarray, np.ndarray]:
+        """(T_cam_obj (4, 4) for an object on the optical axis, distances (k,) to the neighbours).
+
+        ``crop`` is the query crop, ``size_px`` its box's apparent size. Each
+        neighbour's pose is turned about the camera centre so that its box
+        centre lies on the optical axis and its distance is scaled by the
+        ratio of box sizes; then the poses are interpolated.
+        """
+        if self.pca is None:
+            raise ConfigError("EigenspacePoseModel.query before fit")
+        p = self.pca.transform(np.asarray(crop, np.float32).reshape(1, -1))[0]
+        d = np.linalg.norm(self.points - p, axis=1)
+        idx = np.argsort(d)[: self.config.neighbours]
+        centred = []
+        for i in idx:
+            R = rotation_onto_ray(self.camera, window_centre(self.windows[i])).T
+            T = np.eye(4)
+            T[:3, :3] = R @ self.poses[i, :3, :3]
+            T[:3, 3] = R @ self.poses[i, :3, 3] * (window_size(self.windows[i]) / size_px)
+            centred.append(T)
+        return interpolate_poses(np.array(centred), d[idx]), d[idx]
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Everything needed to rebuild the model (for a cache file)."""
+        return {
+            "components": self.pca.components_,
+            "mean": self.pca.mean_,
+            "points": self.points,
+            "poses": self.poses,
+            "windows": self.windows,
+            "K": self.camera.K,
+            "image_size": np.array([self.camera.width, self.camera.height]),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, config: EigenspaceConfig) -> EigenspacePoseModel:
+        model = cls(config)
+        pca = PCA(n_components=len(arrays["components"]))
+        pca.components_ = np.asarray(arrays["components"])
+        pca.mean_ = np.asarray(arrays["mean"])
+        pca.n_components_ = len(pca.components_)
+        pca.whiten = False
+        model.pca, model.points, model.poses = (
+            pca,
+            np.asarray(arrays["points"]),
+            np.asarray(arrays["poses"]),
+        )
+        model.windows = np.asarray(arrays["windows"])
+        w, h = (int(v) for v in arrays["image_size"])
+        model.camera = CameraModel(np.asarray(arrays["K"]), w, h)
+        return model
+
+
+def interpolate_poses(poses: np.ndarray, distances: np.ndarray) -> np.ndarray:
+    """Inverse-distance weighted mean of poses (k, 4, 4); an exact match returns its pose."""
+    if distances[0] < 1e-9:
+        return poses[0].copy()
+    w = 1.0 / distances
+    w /= w.sum()
+    R0 = poses[0, :3, :3]
+    dw = sum(wi * so3_log(R0.T @ T[:3, :3]) for wi, T in zip(w, poses, strict=True))
+    T = np.eye(4)
+    T[:3, :3] = R0 @ so3_exp(dw)
+    T[:3, 3] = np.einsum("k,ki->i", w, poses[:, :3, 3])
+    return T
+
+
+def fit_box(
+    T_cam_obj: np.ndarray,
+    outline_obj: np.ndarray,
+    camera: CameraModel,
+    window: tuple[float, float, float, float],
+    iterations: int = 3,
+) -> np.ndarray:
+    """Move T_cam_obj (rotation kept) so the object's projected box matches ``window``.
+
+    The distance is scaled by the ratio of apparent sizes and the position
+    shifted so the box centres coincide: the depth the eigenspace's discrete
+    training distances give only coarsely, from the model and the detection.
+    outline_obj: (M, 3) [m] points whose convex hull is the object.
+    """
+    T = np.array(T_cam_obj, dtype=float)
+    target_c, target_s = window_centre(window), window_size(window)
+    for _ in range(iterations):
+        P = outline_obj @ T[:3, :3].T + T[:3, 3]
+        if np.any(P[:, 2] <= 0.02):
+            break
+        uv = camera.project(P)
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        box = (lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1])
+        T[:3, 3] *= window_size(box) / target_s  # apparent size ~ 1 / distance
+        shift = (
+            camera.back_project(target_c[None], T[2, 3])[0]
+            - camera.back_project(window_centre(box)[None], T[2, 3])[0]
+        )
+        T[:3, 3] += shift
+    return T
+
+
+class EigenspaceInitializer:
+    """PoseInitializer from per-object eigenspace models (paper 004 §5.2).
+
+    Args:
+        models: label -> trained EigenspacePoseModel.
+        loader: called with a label not in ``models`` to get its model (for
+            example envs.training.load_or_train_eigenspace); None: unknown
+            labels are an error.
+    """
+
+    def __init__(
+        self,
+        models: dict[str, EigenspacePoseModel] | None = None,
+        loader: Callable[[str], EigenspacePoseModel] | None = None,
+    ) -> None:
+        self.models = dict(models or {})
+        self.loader = loader
+        self.last_distance = np.nan
+
+    def model(self, label: str) -> EigenspacePoseModel:
+        if label not in self.models:
+            if self.loader is None:
+                raise ConfigError(
+                    f"no eigenspace model for '{label}'; trained: {', '.join(self.models)}"
+                )
+            self.models[label] = self.loader(label)
+        return self.models[label]
+
+    def initialize(self, frame: CameraFrame, detection: Detection) -> np.ndarray | None:
+        """T_cam_obj (4, 4) of the detected object (None for an empty window)."""
+        model = self.model(detection.label)
+        window = detection.window
+        if not (window[2] > 0 and window[3] > 0):
+            return None
+        centre = window_centre(window)
+        T_centred, d = model.query(
+            crop_around(frame.image, window, model.config), window_size(window)
+        )
+        self.last_distance = float(d[0])
+        R = rotation_onto_ray(frame.camera, centre)
+        T = np.eye(4)
+        T[:3, :3] = R @ T_centred[:3, :3]
+        T[:3, 3] = R @ T_centred[:3, 3]
+        return fit_box(T, object_model(detection.label).outline_points(16), frame.camera, window)

@@ -1,0 +1,47 @@
+"""Trained-model cache: reuse, rebuild on a changed model file, rebuild on a truncated file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs import training
+
+pytestmark = pytest.mark.render
+
+
+def test_cache_is_reused_then_rebuilt_when_stale_or_corrupt(tmp_path, monkeypatch):
+    monkeypatch.setenv("SERVO_CACHE", str(tmp_path))
+    log: list[str] = []
+    first = training.load_or_train_eigenspace("soup_can", "baseline", log=log.append)
+    files = list(tmp_path.glob("eigenspace-soup_can-baseline-*.npz"))
+    assert len(files) == 1 and any("trained in" in m for m in log)
+
+    log.clear()
+    again = training.load_or_train_eigenspace("soup_can", "baseline", log=log.append)
+    assert log == []  # read from the cache, not trained
+    np.testing.assert_array_equal(again.points, first.points)
+    np.testing.assert_array_equal(again.poses, first.poses)
+
+    # a truncated file is reported and rebuilt
+    data = files[0].read_bytes()
+    files[0].write_bytes(data[: len(data) // 3])
+    training.load_or_train_eigenspace("soup_can", "baseline", log=log.append)
+    assert any("unreadable" in m and "rebuilding" in m for m in log)
+    assert len(np.load(files[0])["points"]) == 96
+
+    # a changed model file gives a new key: the stale file is removed, a new one trained
+    log.clear()
+    real = training.model_files_digest
+    monkeypatch.setattr(training, "model_files_digest", lambda prop: real(prop) + "edited")
+    training.load_or_train_eigenspace("soup_can", "baseline", log=log.append)
+    assert any("stale" in m for m in log) and any("trained in" in m for m in log)
+    now = list(tmp_path.glob("eigenspace-soup_can-baseline-*.npz"))
+    assert len(now) == 1 and now[0] != files[0]
+
+
+def test_model_digest_names_an_unknown_prop():
+    from servo.errors import ModelError
+
+    with pytest.raises(ModelError, match="unknown prop 'teapot'"):
+        training.model_files_digest("teapot")

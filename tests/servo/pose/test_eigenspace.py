@@ -1,0 +1,105 @@
+"""Eigenspace initial pose (paper 004 §5.2): exact recall, interpolation, offset compensation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import so3_exp, so3_log
+from servo.interfaces import CameraFrame, Detection
+from servo.pose.eigenspace import (
+    EigenspaceInitializer,
+    EigenspacePoseModel,
+    crop_around,
+    interpolate_poses,
+    rotation_onto_ray,
+    window_size,
+)
+
+CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)
+
+
+def _pose(w, t):
+    T = np.eye(4)
+    T[:3, :3] = so3_exp(np.asarray(w, float))
+    T[:3, 3] = t
+    return T
+
+
+def test_interpolation_lands_between_the_neighbours():
+    A = _pose([0.1, 0.2, 0.0], [0.0, 0.0, 0.5])
+    B = _pose([0.1, 0.2, 0.4], [0.1, 0.0, 0.7])
+    M = interpolate_poses(np.stack([A, B]), np.array([1.0, 1.0]))
+    angle = lambda X, Y: np.linalg.norm(so3_log(X[:3, :3].T @ Y[:3, :3]))  # noqa: E731
+    np.testing.assert_allclose(angle(A, M), angle(A, B) / 2, atol=1e-3)
+    np.testing.assert_allclose(angle(M, B), angle(A, B) / 2, atol=1e-3)
+    np.testing.assert_allclose(M[:3, 3], (A[:3, 3] + B[:3, 3]) / 2)
+    near_A = interpolate_poses(np.stack([A, B]), np.array([0.1, 1.0]))
+    assert angle(A, near_A) < angle(B, near_A)
+    assert interpolate_poses(np.stack([A, B]), np.array([0.0, 1.0])) is not A  # a copy
+    np.testing.assert_array_equal(interpolate_poses(np.stack([A, B]), np.array([0.0, 1.0])), A)
+
+
+def test_rotation_onto_ray_turns_the_axis_onto_the_pixel_ray(rng):
+    for uv in rng.uniform([0, 0], [320, 240], (10, 2)):
+        R = rotation_onto_ray(CAMERA, uv)
+        p = R @ np.array([0.0, 0.0, 0.8])
+        np.testing.assert_allclose(CAMERA.project(p[None])[0], uv, atol=1e-9)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+
+
+def test_crop_is_scale_normalised_and_unit_norm(rng):
+    img = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)
+    from servo.pose.eigenspace import EigenspaceConfig
+
+    c = crop_around(img, (100, 80, 40, 30), EigenspaceConfig())
+    assert c.shape == (100, 100, 3)
+    assert abs(np.linalg.norm(c) - 1.0) < 1e-5
+    assert window_size((0, 0, 40, 10)) == 20.0
+
+
+@pytest.fixture(scope="module")
+def trained():
+    from envs.tasks.views import grid_views, render_views
+
+    views = grid_views("rice_package", "baseline")
+    model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
+    # one view of the grid seen again, the camera aimed 6 cm beside the box
+    az, el, d = 2 * math.pi * 3 / 8, math.radians(40.0), 0.6
+    shifted = render_views("rice_package", [(az, el, d, (0.06, -0.04)), (az, el, d, (0.0, 0.0))])
+    return views, model, shifted
+
+
+@pytest.mark.render
+def test_a_training_view_maps_back_to_its_own_pose(trained):
+    views, model, _ = trained
+    for i in (0, 17, 50, 95):
+        crop = crop_around(views.images[i], views.windows[i], model.config)
+        T, d = model.query(crop, window_size(views.windows[i]))
+        assert d[0] < 1e-6
+        R = rotation_onto_ray(views.camera, views.windows[i, :2] + views.windows[i, 2:] / 2)
+        T_back = np.eye(4)
+        T_back[:3, :3], T_back[:3, 3] = R @ T[:3, :3], R @ T[:3, 3]
+        np.testing.assert_allclose(T_back, views.T_cam_obj[i], atol=1e-4)
+
+
+@pytest.mark.render
+def test_offset_compensation_follows_the_object_across_the_image(trained):
+    views, model, shifted = trained
+    init = EigenspaceInitializer({"rice_package": model})
+    errors = []
+    for k in (0, 1):  # off-centre, then centred
+        frame = CameraFrame("s", shifted.images[k], shifted.camera, np.eye(4), 0.0)
+        T = init.initialize(frame, Detection("rice_package", tuple(shifted.windows[k]), 2.0))
+        T_true = shifted.T_cam_obj[k]
+        errors.append(np.linalg.norm(T[:3, 3] - T_true[:3, 3]))
+        rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
+        assert rot < 6.0
+    # the object 6-7 cm off the axis is placed as well as when centred
+    assert errors[0] < 0.01 and errors[1] < 0.01
+    # without compensation the same view would be off by the aim offset
+    no_comp = np.linalg.norm(views.T_cam_obj[27][:3, 3] - shifted.T_cam_obj[0][:3, 3])
+    assert no_comp > 0.05
