@@ -5,7 +5,8 @@
 For each target prop and each training grid (``baseline``: the paper's 96
 views; ``dense``: 576), trains the eigenspace model (rendering timed apart
 from training), then initialises the pose of held-out views at 0.4-1.2 m,
-the object up to 5 cm off the optical axis, from the detector's box (the
+the object up to 5 cm off the optical axis and the camera rolled up to 30°
+about it, from the detector's box (the
 projected bounding box, as the oracle detector gives it), and refines it
 with the edge model tracker's first-frame step. Writes to --out:
 
@@ -59,7 +60,7 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
     t_render = time.perf_counter() - t0
     model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
     init = EigenspaceInitializer({prop: model})
-    held = random_views(prop, n_views, seed=1, off_centre_m=0.05)
+    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
     symmetric = object_model(prop).shape == "cylinder"
     rows = []
     for k, (img, T_true, win) in enumerate(

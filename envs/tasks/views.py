@@ -21,7 +21,7 @@ from envs.sim import Simulation
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, so3_exp
 from servo.objects import object_model
 
 ELEVATION_DEG = (20.0, 60.0)  # range of the camera's elevation above the table
@@ -41,6 +41,7 @@ class Views:
     T_cam_obj: np.ndarray
     windows: np.ndarray
     camera: CameraModel
+    T_world_cam: np.ndarray  # (N, 4, 4): the camera poses (world z is up)
 
 
 def _window(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> np.ndarray:
@@ -52,10 +53,12 @@ def _window(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> np.ndarray
 
 
 def render_views(prop: str, spec: list, seed: int = 0) -> Views:
-    """Render ``spec``, per view (azimuth [rad], elevation [rad], distance [m], aim (2,) [m]).
+    """Render ``spec``, per view (azimuth [rad], elevation [rad], distance [m], aim (2,) [m]
+    [, roll [rad]]).
 
     The aim offset moves the point the camera looks at sideways and up
-    (camera x, y at the object), so the object appears off-centre.
+    (camera x, y at the object), so the object appears off-centre; the roll
+    turns the camera about its optical axis.
     """
     object_model(prop)  # names an unknown prop
     sim = Simulation(
@@ -64,21 +67,26 @@ def render_views(prop: str, spec: list, seed: int = 0) -> Views:
     sim.reset(seed)
     T_world_obj = sim.T_world_prop(prop)
     centre = T_world_obj[:3, 3]
-    images, poses, windows = [], [], []
-    for az, el, dist, aim in spec:
+    images, poses, windows, cams = [], [], [], []
+    for view in spec:
+        az, el, dist, aim = view[:4]
+        roll = view[4] if len(view) > 4 else 0.0
         eye = centre + dist * np.array(
             [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
         )
         T0 = look_at(eye, centre)
         target = centre + T0[:3, 0] * aim[0] + T0[:3, 1] * aim[1]
-        sim.place_camera("standalone", look_at(eye, target), fovy_deg=60.0)
+        T_world_cam = look_at(eye, target)
+        T_world_cam[:3, :3] = T_world_cam[:3, :3] @ so3_exp(np.array([0.0, 0.0, roll]))
+        sim.place_camera("standalone", T_world_cam, fovy_deg=60.0)
         images.append(sim.render("standalone", noise=False))
         T = invert(sim.T_world_camera("standalone")) @ T_world_obj
         poses.append(T)
+        cams.append(sim.T_world_camera("standalone"))
         windows.append(_window(sim.camera_model("standalone"), prop, T))
     camera = sim.camera_model("standalone")
     sim.close()
-    return Views(prop, np.array(images), np.array(poses), np.array(windows), camera)
+    return Views(prop, np.array(images), np.array(poses), np.array(windows), camera, np.array(cams))
 
 
 def grid_views(prop: str, grid: str = "baseline") -> Views:
@@ -95,8 +103,10 @@ def grid_views(prop: str, grid: str = "baseline") -> Views:
     return render_views(prop, spec)
 
 
-def random_views(prop: str, n: int, seed: int, off_centre_m: float = 0.0) -> Views:
-    """``n`` held-out views at random azimuth, elevation and distance (seeded)."""
+def random_views(
+    prop: str, n: int, seed: int, off_centre_m: float = 0.0, roll_rad: float = 0.0
+) -> Views:
+    """``n`` held-out views at random azimuth, elevation, distance and roll (seeded)."""
     rng = np.random.default_rng([seed, 52])
     lo_el, hi_el = GRIDS["baseline"][1][0], GRIDS["baseline"][1][-1]
     spec = [
@@ -105,6 +115,7 @@ def random_views(prop: str, n: int, seed: int, off_centre_m: float = 0.0) -> Vie
             math.radians(rng.uniform(lo_el, hi_el)),
             rng.uniform(*DISTANCE_M),
             tuple(rng.uniform(-off_centre_m, off_centre_m, 2)),
+            rng.uniform(-roll_rad, roll_rad),
         )
         for _ in range(n)
     ]

@@ -59,9 +59,17 @@ class EigenspaceConfig:
 
 
 def crop_around(
-    image: np.ndarray, window: tuple[float, float, float, float], config: EigenspaceConfig
+    image: np.ndarray,
+    window: tuple[float, float, float, float],
+    config: EigenspaceConfig,
+    roll_rad: float = 0.0,
 ) -> np.ndarray:
-    """(crop_px, crop_px, 3) float32 square crop around a box (u0, v0, w, h) [px], unit norm."""
+    """(crop_px, crop_px, 3) float32 square crop around a box (u0, v0, w, h) [px], unit norm.
+
+    ``roll_rad``: the crop's axes are turned by this angle in the image
+    (x right, y down), so that a direction at that angle from the image's
+    up appears straight up in the crop.
+    """
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3:
         raise ConfigError(f"image must be (H, W, 3), got {img.shape}")
@@ -69,18 +77,32 @@ def crop_around(
     if not (w > 0 and h > 0):
         raise ConfigError(f"window must have a positive size, got {window}")
     side = config.window_scale * max(w, h)
-    scale = config.crop_px / side
     c = (config.crop_px - 1) / 2.0
-    cu, cv = u0 + w / 2.0, v0 + h / 2.0
-    M = np.array([[scale, 0.0, c - scale * cu], [0.0, scale, c - scale * cv]], dtype=np.float64)
+    cos, sin = np.cos(roll_rad), np.sin(roll_rad)
+    A = side / config.crop_px * np.array([[cos, -sin], [sin, cos]])  # crop -> image
+    centre = np.array([u0 + w / 2.0, v0 + h / 2.0])
+    M = np.hstack([A, (centre - A @ np.array([c, c]))[:, None]])
     crop = cv2.warpAffine(
         img,
         M,
         (config.crop_px, config.crop_px),
-        flags=cv2.INTER_AREA,
+        flags=cv2.INTER_AREA | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_REPLICATE,
     ).astype(np.float32)
     return crop / max(float(np.linalg.norm(crop)), 1e-6)
+
+
+def image_roll_of_up(camera: CameraModel, centre_uv: np.ndarray, up_cam: np.ndarray) -> float:
+    """Angle [rad] from the image's up to the image of the direction up_cam (3,) at centre_uv.
+
+    Positive clockwise on screen (x right, y down): the roll that
+    :func:`crop_around` undoes so the crop shows "up" upwards.
+    """
+    X = camera.back_project(np.asarray(centre_uv, float).reshape(1, 2), 1.0)[0]
+    uv0 = camera.project(X[None])[0]
+    uv1 = camera.project((X + 1e-3 * np.asarray(up_cam, float))[None])[0]
+    d = uv1 - uv0
+    return float(np.arctan2(d[0], -d[1]))
 
 
 def window_centre(window) -> np.ndarray:
@@ -246,15 +268,20 @@ class EigenspaceInitializer:
         loader: called with a label not in ``models`` to get its model (for
             example envs.training.load_or_train_eigenspace); None: unknown
             labels are an error.
+        canonical_roll: turn the crop so the base's up is up (the training
+            views have no roll about the optical axis; an eye-in-hand
+            camera has).
     """
 
     def __init__(
         self,
         models: dict[str, EigenspacePoseModel] | None = None,
         loader: Callable[[str], EigenspacePoseModel] | None = None,
+        canonical_roll: bool = True,
     ) -> None:
         self.models = dict(models or {})
         self.loader = loader
+        self.canonical_roll = canonical_roll
         self.last_distance = np.nan
 
     def model(self, label: str) -> EigenspacePoseModel:
@@ -273,11 +300,15 @@ class EigenspaceInitializer:
         if not (window[2] > 0 and window[3] > 0):
             return None
         centre = window_centre(window)
-        T_centred, d = model.query(
-            crop_around(frame.image, window, model.config), window_size(window)
-        )
+        # the robot knows which way is up (the base's z, through T_base_cam): the
+        # crop is turned so that up is up, as in the training views, and the
+        # pose turned back about the optical axis by the same roll
+        up_cam = frame.T_base_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        roll = image_roll_of_up(frame.camera, centre, up_cam) if self.canonical_roll else 0.0
+        crop = crop_around(frame.image, window, model.config, roll)
+        T_centred, d = model.query(crop, window_size(window))
         self.last_distance = float(d[0])
-        R = rotation_onto_ray(frame.camera, centre)
+        R = rotation_onto_ray(frame.camera, centre) @ so3_exp(np.array([0.0, 0.0, roll]))
         T = np.eye(4)
         T[:3, :3] = R @ T_centred[:3, :3]
         T[:3, 3] = R @ T_centred[:3, 3]

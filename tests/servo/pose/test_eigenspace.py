@@ -69,7 +69,10 @@ def trained():
     model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
     # one view of the grid seen again, the camera aimed 6 cm beside the box
     az, el, d = 2 * math.pi * 3 / 8, math.radians(40.0), 0.6
-    shifted = render_views("rice_package", [(az, el, d, (0.06, -0.04)), (az, el, d, (0.0, 0.0))])
+    shifted = render_views(
+        "rice_package",
+        [(az, el, d, (0.06, -0.04)), (az, el, d, (0.0, 0.0)), (az, el, d, (0.03, 0.02), 0.6)],
+    )
     return views, model, shifted
 
 
@@ -87,19 +90,19 @@ def test_a_training_view_maps_back_to_its_own_pose(trained):
 
 
 @pytest.mark.render
-def test_offset_compensation_follows_the_object_across_the_image(trained):
+def test_offset_and_roll_compensation_follow_the_object(trained):
     views, model, shifted = trained
     init = EigenspaceInitializer({"rice_package": model})
     errors = []
-    for k in (0, 1):  # off-centre, then centred
-        frame = CameraFrame("s", shifted.images[k], shifted.camera, np.eye(4), 0.0)
+    for k in (0, 1, 2):  # off-centre, centred, off-centre with the camera rolled by 34°
+        frame = CameraFrame("s", shifted.images[k], shifted.camera, shifted.T_world_cam[k], 0.0)
         T = init.initialize(frame, Detection("rice_package", tuple(shifted.windows[k]), 2.0))
         T_true = shifted.T_cam_obj[k]
         errors.append(np.linalg.norm(T[:3, 3] - T_true[:3, 3]))
         rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
         assert rot < 6.0
-    # the object 6-7 cm off the axis is placed as well as when centred
-    assert errors[0] < 0.01 and errors[1] < 0.01
+    # the object 6-7 cm off the axis, or seen by a rolled camera, is placed as when centred
+    assert max(errors) < 0.01
     # without compensation the same view would be off by the aim offset
     no_comp = np.linalg.norm(views.T_cam_obj[27][:3, 3] - shifted.T_cam_obj[0][:3, 3])
     assert no_comp > 0.05
