@@ -22,7 +22,7 @@ from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
-from servo.pose.eigenspace import EigenspaceInitializer
+from servo.pose.eigenspace import EigenspaceInitializer, edge_verifier
 from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
@@ -34,7 +34,9 @@ VISION = {
     # and a velocity that decays to rest.
     # Eigenspace models are trained on rendered views on first use, then cached
     # on disk (envs.training; `servo train eigenspace` trains them ahead).
-    "pose_init": lambda: EigenspaceInitializer(loader=_quiet_eigenspace),
+    # The pose is the best of several eigenspace hypotheses, each refined on the
+    # image's edges (paper 004 Fig. 11).
+    "pose_init": lambda: EigenspaceInitializer(loader=_quiet_eigenspace, verifier=edge_verifier()),
     "model_tracker": lambda: EdgeModelTracker(
         EdgeTrackerConfig(
             filter=PoseFilterConfig(

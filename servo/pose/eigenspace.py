@@ -169,11 +169,16 @@ class EigenspacePoseModel:
         centre lies on the optical axis and its distance is scaled by the
         ratio of box sizes; then the poses are interpolated.
         """
+        poses, d = self.hypotheses(crop, size_px, self.config.neighbours)
+        return interpolate_poses(poses, d), d
+
+    def hypotheses(self, crop: np.ndarray, size_px: float, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The k nearest training poses (k, 4, 4), centred as in :meth:`query`, and distances."""
         if self.pca is None:
             raise ConfigError("EigenspacePoseModel.query before fit")
         p = self.pca.transform(np.asarray(crop, np.float32).reshape(1, -1))[0]
         d = np.linalg.norm(self.points - p, axis=1)
-        idx = np.argsort(d)[: self.config.neighbours]
+        idx = np.argsort(d)[:k]
         centred = []
         for i in idx:
             R = rotation_onto_ray(self.camera, window_centre(self.windows[i])).T
@@ -181,7 +186,7 @@ class EigenspacePoseModel:
             T[:3, :3] = R @ self.poses[i, :3, :3]
             T[:3, 3] = R @ self.poses[i, :3, 3] * (window_size(self.windows[i]) / size_px)
             centred.append(T)
-        return interpolate_poses(np.array(centred), d[idx]), d[idx]
+        return np.array(centred), d[idx]
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Everything needed to rebuild the model (for a cache file)."""
@@ -271,6 +276,11 @@ class EigenspaceInitializer:
         canonical_roll: turn the crop so the base's up is up (the training
             views have no roll about the optical axis; an eye-in-hand
             camera has).
+        verifier: (frame, label, T_cam_obj) -> (refined T_cam_obj, score) or
+            None; when given, the interpolated pose and the ``hypotheses``
+            nearest training poses are each verified and the best refined
+            one returned (see :func:`edge_verifier`: the paper's local
+            refinement, Fig. 11, applied to several candidates).
     """
 
     def __init__(
@@ -278,10 +288,14 @@ class EigenspaceInitializer:
         models: dict[str, EigenspacePoseModel] | None = None,
         loader: Callable[[str], EigenspacePoseModel] | None = None,
         canonical_roll: bool = True,
+        verifier: Callable | None = None,
+        hypotheses: int = 5,
     ) -> None:
         self.models = dict(models or {})
         self.loader = loader
         self.canonical_roll = canonical_roll
+        self.verifier = verifier
+        self.hypotheses = hypotheses
         self.last_distance = np.nan
 
     def model(self, label: str) -> EigenspacePoseModel:
@@ -306,10 +320,45 @@ class EigenspaceInitializer:
         up_cam = frame.T_base_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
         roll = image_roll_of_up(frame.camera, centre, up_cam) if self.canonical_roll else 0.0
         crop = crop_around(frame.image, window, model.config, roll)
+        R = rotation_onto_ray(frame.camera, centre) @ so3_exp(np.array([0.0, 0.0, roll]))
+        outline = object_model(detection.label).outline_points(16)
+
+        def placed(T_centred: np.ndarray) -> np.ndarray:
+            T = np.eye(4)
+            T[:3, :3] = R @ T_centred[:3, :3]
+            T[:3, 3] = R @ T_centred[:3, 3]
+            return fit_box(T, outline, frame.camera, window)
+
         T_centred, d = model.query(crop, window_size(window))
         self.last_distance = float(d[0])
-        R = rotation_onto_ray(frame.camera, centre) @ so3_exp(np.array([0.0, 0.0, roll]))
-        T = np.eye(4)
-        T[:3, :3] = R @ T_centred[:3, :3]
-        T[:3, 3] = R @ T_centred[:3, 3]
-        return fit_box(T, object_model(detection.label).outline_points(16), frame.camera, window)
+        T_init = placed(T_centred)
+        if self.verifier is None:
+            return T_init
+        # Several hypotheses (the interpolated pose and the nearest training
+        # poses), each refined against the image's edges: the best supported wins.
+        poses, _ = model.hypotheses(crop, window_size(window), self.hypotheses)
+        best, best_score = T_init, -np.inf
+        for T in [T_init, *(placed(P) for P in poses)]:
+            verified = self.verifier(frame, detection.label, T)
+            if verified is not None and verified[1] > best_score:
+                best, best_score = verified
+        return best
+
+
+def edge_verifier(config=None) -> Callable:
+    """A verifier for :class:`EigenspaceInitializer`: the edge tracker's first-frame refinement.
+
+    Returns (refined T_cam_obj, share of matched nodes), or None when the
+    refinement is LOST.
+    """
+    from servo.interfaces import TrackStatus
+    from servo.pose.tracker import EdgeModelTracker
+
+    def verify(frame: CameraFrame, label: str, T_cam_obj: np.ndarray):
+        tracker = EdgeModelTracker(config)
+        track = tracker.start(frame, label, T_cam_obj)
+        if track.status is TrackStatus.LOST:
+            return None
+        return track.T_cam_obj, tracker.last.match_share
+
+    return verify

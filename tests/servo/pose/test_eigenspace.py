@@ -106,3 +106,22 @@ def test_offset_and_roll_compensation_follow_the_object(trained):
     # without compensation the same view would be off by the aim offset
     no_comp = np.linalg.norm(views.T_cam_obj[27][:3, 3] - shifted.T_cam_obj[0][:3, 3])
     assert no_comp > 0.05
+
+
+@pytest.mark.render
+def test_verified_hypotheses_refine_onto_the_edges(trained):
+    from servo.pose.eigenspace import edge_verifier
+
+    _, model, shifted = trained
+    plain = EigenspaceInitializer({"rice_package": model})
+    verified = EigenspaceInitializer({"rice_package": model}, verifier=edge_verifier())
+    for k in range(3):
+        frame = CameraFrame("s", shifted.images[k], shifted.camera, shifted.T_world_cam[k], 0.0)
+        det = Detection("rice_package", tuple(shifted.windows[k]), 2.0)
+        T_true = shifted.T_cam_obj[k]
+        e_plain = np.linalg.norm(plain.initialize(frame, det)[:3, 3] - T_true[:3, 3])
+        T = verified.initialize(frame, det)
+        e_ver = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
+        rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
+        assert e_ver < 3e-3 and rot < 1.0
+        assert e_ver <= max(e_plain, 1e-3)  # never worse than the unverified pose
