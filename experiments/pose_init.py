@@ -63,10 +63,10 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
     held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
     symmetric = object_model(prop).shape == "cylinder"
     rows = []
-    for k, (img, T_true, win) in enumerate(
-        zip(held.images, held.T_cam_obj, held.windows, strict=True)
-    ):
-        frame = CameraFrame("standalone", img, held.camera, np.eye(4), 0.0)
+    for k in range(len(held.images)):
+        img, T_true, win = held.images[k], held.T_cam_obj[k], held.windows[k]
+        # the camera's pose is known (kinematics), so is which way is up
+        frame = CameraFrame("standalone", img, held.camera, held.T_world_cam[k], 0.0)
         t = time.perf_counter()
         T0 = init.initialize(frame, Detection(prop, tuple(win), 2.0))
         t_query = time.perf_counter() - t
