@@ -10,7 +10,7 @@ where pi projects with the camera model, by iterating
 with J_i = n_i^T dpi/dP [I | -[P_i]x] the derivative of the normal distance
 for a twist xi = (v, w) [m, rad] applied in the camera frame (left
 perturbation). The weights w_i come from Tukey's biweight with a scale from
-the median absolute deviation of the residuals (iteratively reweighted least
+1.4826 x the median absolute residual (iteratively reweighted least
 squares; the first step is plain least squares), so occluded and
 mismatched nodes drop out.
 """

@@ -272,7 +272,6 @@ class EdgeModelTracker:
         frame: CameraFrame,
         T_cam_obj: np.ndarray,
         passes: int,
-        first_range: int | None = None,
         coarse_levels: int = 0,
     ) -> Measurement:
         """Search-and-fit passes from ``T_cam_obj`` on ``frame`` (no filtering).
@@ -305,7 +304,7 @@ class EdgeModelTracker:
         gradient = image_gradient(image)
         fit, nodes, found = None, None, None
         for k in range(passes):
-            s = (first_range or self.search_range(T[2, 3])) if k == 0 else c.refine_range_px
+            s = self.search_range(T[2, 3]) if k == 0 else c.refine_range_px
             nodes, found, fit = self._pass(gradient, frame.camera, T, s)
             if fit is None:
                 break

@@ -115,16 +115,6 @@ class Wireframe:
         self.edges = np.array(list(edges), dtype=int).reshape(-1, 2)  # (E, 2) vertex indices
         self.edge_faces = [faces_ for faces_ in edges.values()]
 
-    def _edge_index(self, edges: np.ndarray) -> np.ndarray:
-        """Indices (K,) into self.edges of the rows of ``edges`` (K, 2)."""
-        key = {tuple(e): i for i, e in enumerate(self.edges.tolist())}
-        return np.array([key[tuple(e)] for e in edges.tolist()], dtype=int)
-
-    @property
-    def n_edges(self) -> int:
-        """Straight edges, then per cylinder two rims and two limbs."""
-        return len(self.edges) + 4 * len(self.cylinders)
-
     def face_angles(self, c_obj: np.ndarray) -> np.ndarray:
         """(F,) [rad] angle between each face's outward normal and the direction to the camera."""
         if not len(self.faces):
@@ -194,19 +184,21 @@ class Wireframe:
         R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
         c_obj = -R.T @ t
         pts, tans, ids, outl = [], [], [], []
-        edges = self.edges
-        if len(edges):
+        index = np.arange(len(self.edges))  # indices into self.edges of the tracked ones
+        if len(index):
             P = self.vertices @ R.T + t
             z = np.maximum(P[:, 2], near_m)
             uv = np.column_stack(
                 [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
             )
             widths = self.face_widths_px(uv)
-            edges = edges[self.visible_edges(c_obj, max_face_angle, widths, min_face_width_px)]
+            index = index[self.visible_edges(c_obj, max_face_angle, widths, min_face_width_px)]
             front_face = self.face_angles(c_obj) < math.pi / 2
             in_front = P[:, 2] >= near_m
-            edges = edges[in_front[edges[:, 0]] & in_front[edges[:, 1]]]
-        if len(edges):
+            e = self.edges[index]
+            index = index[in_front[e[:, 0]] & in_front[e[:, 1]]]
+        if len(index):
+            edges = self.edges[index]
             a, b = edges[:, 0], edges[:, 1]
             counts = (np.linalg.norm(uv[b] - uv[a], axis=1) / spacing_px).astype(int)
             edge_of = np.repeat(np.arange(len(edges)), counts)
@@ -220,7 +212,6 @@ class Wireframe:
             d /= np.linalg.norm(d, axis=1, keepdims=True)
             pts.append(p0 + s3[:, None] * (p1 - p0))
             tans.append(d[edge_of])
-            index = self._edge_index(edges)
             ids.append(index[edge_of])
             on_outline = np.array(
                 [not all(front_face[f] for f in self.edge_faces[i]) for i in index]
