@@ -3,7 +3,7 @@
 servo scenes
 servo render --scene living_room --camera hand --seed 0 --out hand.png
 servo demo --seed 0 --out demo.mp4
-servo train eigenspace [--object rice_package] [--grid dense|baseline]
+servo train recognition|eigenspace [--object rice_package] [--grid dense|baseline]
 """
 
 from __future__ import annotations
@@ -121,15 +121,22 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from envs.tasks.views import GRIDS
-    from envs.training import cache_dir, load_or_train_eigenspace
+    from envs.training import cache_dir, load_or_train_eigenspace, load_or_train_recognition
 
     catalog = prop_catalog()
+    if args.object is not None and args.object not in catalog:
+        raise ServoError(f"unknown object '{args.object}'; objects: {', '.join(catalog)}")
+    if args.model == "recognition":
+        # Every prop is a classifier (the distractor too): each one's negatives
+        # are the others, so they are trained together on one set of scenes.
+        print(f"cache: {cache_dir()}")
+        t0 = time.perf_counter()
+        load_or_train_recognition([args.object] if args.object else None, rebuild=args.rebuild)
+        print(f"recognition: ready in {time.perf_counter() - t0:.1f} s")
+        return 0
     names = (
         [args.object] if args.object else [n for n, s in catalog.items() if s["role"] == "target"]
     )
-    for name in names:
-        if name not in catalog:
-            raise ServoError(f"unknown object '{name}'; objects: {', '.join(catalog)}")
     if args.grid not in GRIDS:
         raise ServoError(f"unknown grid '{args.grid}'; grids: {', '.join(GRIDS)}")
     print(f"cache: {cache_dir()}")
@@ -200,8 +207,16 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=_cmd_eval)
 
     t = sub.add_parser("train", help="render training views and train (cached on disk)")
-    t.add_argument("model", choices=("eigenspace",), help="eigenspace: initial pose (004 §5.2)")
-    t.add_argument("--object", default=None, help="one prop (default: every target prop)")
+    t.add_argument(
+        "model",
+        choices=("recognition", "eigenspace"),
+        help="recognition: SVM detectors (004 §3.1); eigenspace: initial pose (004 §5.2)",
+    )
+    t.add_argument(
+        "--object",
+        default=None,
+        help="one prop (default: every prop for recognition, every target prop for eigenspace)",
+    )
     t.add_argument("--grid", default="dense", help="training views: dense or baseline (96)")
     t.add_argument("--rebuild", action="store_true", help="ignore the cache")
     t.set_defaults(func=_cmd_train)

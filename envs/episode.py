@@ -7,6 +7,7 @@ fully determined by (task config, seed, perception spec).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 import traceback
@@ -23,11 +24,16 @@ from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchMission, Phase
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
 from servo.pose.eigenspace import EigenspaceInitializer, edge_verifier
+from servo.recognition import SvmDetector
 from servo.tracking import CueTracker
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
 # Vision implementations available so far, by module.
 VISION = {
+    # One SVM per prop, trained on rendered scenes on first use and cached
+    # (`servo train recognition` trains them ahead); every known prop's
+    # classifier competes for each window.
+    "detector": lambda: SvmDetector(loader=_recognition_template),
     "tracker": lambda: CueTracker("RF", "texture"),
     # The props rest on the table while the hand camera moves: the filter runs
     # in the base frame (the arm's motion is known), with a small acceleration
@@ -48,6 +54,17 @@ VISION = {
     ),
 }
 SOURCES = ("oracle", "vision")
+
+
+@functools.cache
+def _recognition_templates() -> dict:
+    from envs.training import load_or_train_recognition
+
+    return load_or_train_recognition(log=lambda message: None)
+
+
+def _recognition_template(label: str):
+    return _recognition_templates()[label]
 
 
 def _quiet_eigenspace(label: str):
@@ -94,7 +111,11 @@ def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
         )
     rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(4)
     return {
-        "detector": oracles.OracleDetector(sim, rng=rngs[0]),
+        "detector": (
+            VISION["detector"]()
+            if spec["detector"] == "vision"
+            else oracles.OracleDetector(sim, rng=rngs[0])
+        ),
         "tracker": (
             VISION["tracker"]()
             if spec["tracker"] == "vision"

@@ -115,3 +115,85 @@ def load_or_train_eigenspace(
         f"trained in {model.train_seconds:.2f} s -> {path}"
     )
     return model
+
+
+@dataclasses.dataclass(frozen=True)
+class RecognitionTraining:
+    """What the recognition classifiers are trained on: ``scenes`` rendered scenes
+    (envs.tasks.recognition, seed ``seed``) at ``distance_m`` [m]."""
+
+    scenes: int = 600
+    seed: int = 1
+    distance_m: tuple[float, float] = (0.4, 3.0)
+
+
+def _recognition_settings(data: RecognitionTraining, config, training) -> dict:
+    # Every prop appears in every classifier's training scenes (as a negative
+    # at least): the key covers all the props' model files.
+    scene_digest = hashlib.sha256(
+        "".join(model_files_digest(p) for p in sorted(prop_catalog())).encode()
+    ).hexdigest()
+    return {
+        "data": dataclasses.asdict(data),
+        "config": dataclasses.asdict(config),
+        "training": dataclasses.asdict(training),
+        "scenes": scene_digest,
+    }
+
+
+def load_or_train_recognition(
+    props: list[str] | None = None,
+    config=None,
+    training=None,
+    data: RecognitionTraining | None = None,
+    rebuild: bool = False,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Each prop's recognition template (servo.recognition) from the cache, the
+    missing ones trained together on one set of rendered scenes."""
+    from servo.recognition import PropTemplate, RecognitionConfig, TrainingConfig
+
+    names = list(props or prop_catalog())
+    config = config or RecognitionConfig()
+    training = training or TrainingConfig()
+    data = data or RecognitionTraining()
+    settings = _recognition_settings(data, config, training)
+    folder = cache_dir()
+    out, paths, keys = {}, {}, {}
+    for prop in names:
+        keys[prop] = key = cache_key("recognition", prop, settings)
+        paths[prop] = path = folder / f"recognition-{prop}-{key[:16]}.npz"
+        if path.exists() and not rebuild:
+            arrays = _read(path, key)
+            if "_error" not in arrays:
+                try:
+                    out[prop] = PropTemplate.from_arrays(arrays)
+                    continue
+                except (KeyError, ValueError, ModelError) as exc:
+                    arrays = {"_error": f"malformed ({exc})"}
+            log(f"recognition cache {path} is {arrays['_error']}: rebuilding")
+    missing = [p for p in names if p not in out]
+    if not missing:
+        return out
+    for prop in missing:
+        for old in folder.glob(f"recognition-{prop}-*.npz"):
+            if old != paths[prop]:
+                log(f"removing stale recognition cache {old.name}")
+                old.unlink(missing_ok=True)
+    from envs.tasks.recognition import render_recognition_scenes
+    from servo.recognition import train_templates
+
+    t0 = time.perf_counter()
+    scenes = render_recognition_scenes(data.scenes, data.seed, data.distance_m)
+    t_render = time.perf_counter() - t0
+    trained = train_templates(
+        scenes.images, scenes.boxes, scenes.visible, missing, config, training, log=log
+    )
+    for prop, template in trained.items():
+        _write(paths[prop], {**template.to_arrays(), "key": np.array(keys[prop])})
+        log(
+            f"recognition {prop}: {data.scenes} scenes rendered in {t_render:.1f} s (shared), "
+            f"trained in {template.train_seconds:.1f} s -> {paths[prop]}"
+        )
+    out.update(trained)
+    return out

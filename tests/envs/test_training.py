@@ -45,3 +45,34 @@ def test_model_digest_names_an_unknown_prop():
 
     with pytest.raises(ModelError, match="unknown prop 'teapot'"):
         training.model_files_digest("teapot")
+
+
+def test_recognition_cache_is_reused_then_rebuilt_when_stale_or_corrupt(tmp_path, monkeypatch):
+    monkeypatch.setenv("SERVO_CACHE", str(tmp_path))
+    data = training.RecognitionTraining(scenes=30, seed=3)
+    log: list[str] = []
+    first = training.load_or_train_recognition(["soda_can"], data=data, log=log.append)
+    files = list(tmp_path.glob("recognition-soda_can-*.npz"))
+    assert len(files) == 1 and any("trained in" in m for m in log)
+
+    log.clear()
+    again = training.load_or_train_recognition(["soda_can"], data=data, log=log.append)
+    assert log == []  # read from the cache
+    np.testing.assert_array_equal(again["soda_can"].weights, first["soda_can"].weights)
+    assert again["soda_can"].verifier is not None
+
+    data_bytes = files[0].read_bytes()
+    files[0].write_bytes(data_bytes[: len(data_bytes) // 2])
+    training.load_or_train_recognition(["soda_can"], data=data, log=log.append)
+    assert any("unreadable" in m and "rebuilding" in m for m in log)
+
+    # any prop's model file changing changes every classifier (they are each other's negatives)
+    log.clear()
+    real = training.model_files_digest
+    monkeypatch.setattr(
+        training, "model_files_digest", lambda p: real(p) + ("x" if p == "cup" else "")
+    )
+    training.load_or_train_recognition(["soda_can"], data=data, log=log.append)
+    assert any("stale" in m for m in log) and any("trained in" in m for m in log)
+    now = list(tmp_path.glob("recognition-soda_can-*.npz"))
+    assert len(now) == 1 and now[0] != files[0]

@@ -1,0 +1,24 @@
+"""View-based object recognition with support vector machines (paper 004 §3.1)."""
+
+from servo.recognition.detector import (
+    Candidate,
+    KernelSvm,
+    PropTemplate,
+    RecognitionConfig,
+    SvmDetector,
+)
+from servo.recognition.features import cell_features, feature_pyramid
+from servo.recognition.training import TrainingConfig, iou, train_templates
+
+__all__ = [
+    "Candidate",
+    "KernelSvm",
+    "PropTemplate",
+    "RecognitionConfig",
+    "SvmDetector",
+    "TrainingConfig",
+    "cell_features",
+    "feature_pyramid",
+    "iou",
+    "train_templates",
+]

@@ -1,0 +1,295 @@
+"""Training the per-prop SVM templates from images with ground-truth boxes (paper 004 §3.1).
+
+For each prop: positives are the windows that frame its well-visible views
+(at the pyramid level and cell nearest to the true box); negatives are
+random windows away from it, the windows framing every other prop (the
+classifier must tell them apart, not only find "an object"), and, after a
+first fit, the highest-scoring false windows of every training image (hard
+negatives, one round by default, as Dalal and Triggs). A linear SVM
+(scikit-learn LinearSVC) separates them; a ridge regression from the
+window's features to the true box's offset and size, fitted on windows
+jittered by one level and one cell around each positive, corrects the
+detector's box. All props are trained together: the pyramid of each
+training image is computed once and serves every classifier.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.recognition.detector import (
+    KernelSvm,
+    PropTemplate,
+    RecognitionConfig,
+    SvmDetector,
+    _iou,
+    template_shape,
+    window_box,
+    window_features,
+)
+from servo.recognition.features import PyramidLevel
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """How the classifiers are fitted.
+
+    Attributes:
+        min_visible: visible share of a view to be a positive.
+        ignore_visible: windows overlapping a view at least this visible are
+            never negatives of that prop (partly hidden views are ignored).
+        negatives_per_image: random negatives per image and prop.
+        seed_share: share of the images the first fit (the one that mines)
+            is made on.
+        mining_rounds: passes of hard-negative mining over all images;
+            hard_per_image: per image, prop and pass.
+        svm_c: LinearSVC regularisation C.
+        verifier, verifier_c: fit the RBF-kernel SVM that re-scores the linear
+            SVM's proposals, and its C (gamma: scikit-learn's "scale");
+            verifier_dims: principal components of the window features it sees.
+        ridge_alpha: box regression regularisation.
+    """
+
+    min_visible: float = 0.7
+    ignore_visible: float = 0.2
+    negatives_per_image: int = 8
+    seed_share: float = 0.2
+    mining_rounds: int = 1
+    hard_per_image: int = 10
+    svm_c: float = 0.05
+    ridge_alpha: float = 10.0
+    verifier: bool = True
+    verifier_c: float = 2.0
+    verifier_dims: int = 96
+
+
+iou = _iou
+
+
+def locate(
+    levels: list[PyramidLevel], config: RecognitionConfig, width_cells: int, box
+) -> tuple[int, int, int]:
+    """(level, row, col) of the window whose object box best frames ``box`` [px]."""
+    sizes = np.array([lv.cell_px * config.height_cells for lv in levels])
+    k = int(np.argmin(np.abs(np.log(sizes / max(box[3], 1e-6)))))
+    cell = levels[k].cell_px
+    rows, cols = template_shape(config, width_cells)
+    row = int(round(box[1] / cell - config.margin_cells))
+    col = int(round((box[0] + box[2] / 2) / cell - cols / 2))
+    return k, row, col
+
+
+def box_offsets(window, truth) -> np.ndarray:
+    """Regression target (du, dv, log dw, log dh) from a window's object box to the truth."""
+    u, v, w, h = window
+    U, V, W, H = truth
+    return np.array(
+        [(U + W / 2 - u - w / 2) / h, (V + H / 2 - v - h / 2) / h, np.log(W / w), np.log(H / h)]
+    )
+
+
+class _Samples:
+    def __init__(self) -> None:
+        self.pos: list[np.ndarray] = []
+        self.neg: list[np.ndarray] = []
+        self.verify_pos: list[np.ndarray] = []  # windows framing the prop (IoU >= 0.6)
+        self.verify_neg: list[np.ndarray] = []  # other props' windows and proposals that miss
+        self.reg_x: list[np.ndarray] = []
+        self.reg_y: list[np.ndarray] = []
+
+
+def _fit_svm(samples: _Samples, config: TrainingConfig) -> tuple[np.ndarray, float]:
+    from sklearn.svm import LinearSVC
+
+    x = np.vstack(samples.pos + samples.neg)
+    y = np.r_[np.ones(len(samples.pos)), -np.ones(len(samples.neg))]
+    svm = LinearSVC(C=config.svm_c, class_weight="balanced", dual=False, max_iter=5000)
+    svm.fit(x, y)
+    return svm.coef_[0].astype(np.float32), float(svm.intercept_[0])
+
+
+def _fit_kernel_svm(samples: _Samples, config: TrainingConfig) -> KernelSvm:
+    from sklearn.decomposition import PCA
+    from sklearn.svm import SVC
+
+    x = np.vstack(samples.verify_pos + samples.verify_neg)
+    y = np.r_[np.ones(len(samples.verify_pos)), -np.ones(len(samples.verify_neg))]
+    pca = PCA(n_components=min(config.verifier_dims, *x.shape), random_state=0).fit(x)
+    svc = SVC(kernel="rbf", C=config.verifier_c, gamma="scale", class_weight="balanced")
+    svc.fit(pca.transform(x), y)
+    return KernelSvm(
+        pca.mean_.astype(np.float32),
+        pca.components_.astype(np.float32),
+        svc.support_vectors_.astype(np.float32),
+        svc.dual_coef_[0].astype(np.float32),
+        float(svc.intercept_[0]),
+        float(svc._gamma),
+    )
+
+
+def train_templates(
+    images: np.ndarray,
+    boxes: list[dict],
+    visible: list[dict],
+    labels: list[str],
+    config: RecognitionConfig | None = None,
+    training: TrainingConfig | None = None,
+    seed: int = 0,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, PropTemplate]:
+    """Fit one PropTemplate per label from images (N, H, W, 3) uint8 and, per image,
+    label -> box (u0, v0, w, h) [px] and label -> visible share."""
+    from sklearn.linear_model import Ridge
+
+    config = config or RecognitionConfig()
+    training = training or TrainingConfig()
+    if not (len(images) == len(boxes) == len(visible)) or len(images) == 0:
+        raise ConfigError(
+            f"train_templates: need as many box and visibility dicts as images, got "
+            f"{len(images)}, {len(boxes)}, {len(visible)}"
+        )
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([seed, 0x5F])
+    widths = {}
+    for label in labels:
+        aspects = [
+            b[2] / b[3]
+            for bs, vs in zip(boxes, visible, strict=True)
+            for name, b in bs.items()
+            if name == label and vs[name] >= training.min_visible
+        ]
+        if len(aspects) < 5:
+            raise ConfigError(
+                f"train_templates: only {len(aspects)} well-visible views of '{label}'; "
+                "render more training scenes"
+            )
+        widths[label] = max(2, int(round(config.height_cells * float(np.median(aspects)))))
+    detector = SvmDetector(config=config)
+    samples = {label: _Samples() for label in labels}
+
+    def collect(i: int, levels) -> None:
+        for label in labels:
+            _collect(
+                levels,
+                boxes[i],
+                visible[i],
+                label,
+                widths[label],
+                config,
+                training,
+                rng,
+                samples[label],
+            )
+
+    def fit(models: dict) -> dict:
+        for label in labels:
+            w, b = _fit_svm(samples[label], training)
+            shape = template_shape(config, widths[label])
+            models[label] = PropTemplate(
+                label, widths[label], w.reshape(*shape, -1), b, np.zeros((4, w.size)), np.zeros(4)
+            )
+        return models
+
+    # A first fit on a share of the images; then one pass over all of them
+    # collects the rest and mines each image's hard negatives with it (one
+    # feature pyramid per image and pass: the pyramid dominates the cost).
+    n_seed = max(1, int(round(training.seed_share * len(images))))
+    for i in range(n_seed):
+        collect(i, detector.pyramid(images[i]))
+    models = fit({})
+    for round_ in range(training.mining_rounds):
+        added = 0
+        for i in range(len(images)):
+            levels = detector.pyramid(images[i])
+            if round_ == 0 and i >= n_seed:
+                collect(i, levels)
+            props = detector.proposals_many(
+                levels, [models[label] for label in labels], training.hard_per_image
+            )
+            for label in labels:
+                hard = _hard_negatives(
+                    detector, levels, models[label], props[label], boxes[i], visible[i], training
+                )
+                samples[label].neg.extend(hard)
+                samples[label].verify_neg.extend(hard)
+                added += len(hard)
+        models = fit(models)
+        if log:
+            log(f"recognition: mining round {round_ + 1} added {added} hard negatives")
+    for label in labels:
+        s = samples[label]
+        if training.verifier:
+            models[label].verifier = _fit_kernel_svm(s, training)
+        ridge = Ridge(alpha=training.ridge_alpha).fit(np.vstack(s.reg_x), np.vstack(s.reg_y))
+        models[label].box_coef = ridge.coef_.astype(np.float32)
+        models[label].box_intercept = ridge.intercept_.astype(np.float32)
+    seconds = (time.perf_counter() - t0) / len(labels)
+    for m in models.values():
+        m.train_seconds = seconds
+    return models
+
+
+def _collect(levels, boxes, visible, label, width, config, training, rng, out: _Samples) -> None:
+    """Positives, box-regression samples and first negatives of one image for ``label``."""
+    shape = template_shape(config, width)
+    truth = boxes.get(label)
+    lo, hi = config.min_object_px, config.max_object_px
+    if truth is not None and visible[label] >= training.min_visible and lo <= truth[3] <= hi:
+        k0, r0, c0 = locate(levels, config, width, truth)
+        for dk in (-1, 0, 1):
+            k = k0 + dk
+            if not 0 <= k < len(levels):
+                continue
+            scale = levels[k0].cell_px / levels[k].cell_px
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    r, c = int(round(r0 * scale)) + dr, int(round(c0 * scale)) + dc
+                    f = window_features(levels[k], r, c, shape)
+                    if f is None:
+                        continue
+                    box = window_box(config, width, levels[k].cell_px, r, c)
+                    out.reg_x.append(f)
+                    out.reg_y.append(box_offsets(box, truth))
+                    if dk == dr == dc == 0:
+                        out.pos.append(f)
+                    if abs(dr) + abs(dc) <= 1 and iou(box, truth) >= 0.6:
+                        out.verify_pos.append(f)
+    keep_out = truth if truth is not None and visible[label] >= training.ignore_visible else None
+    for other, box in boxes.items():
+        if other == label or visible[other] < training.min_visible:
+            continue
+        k, r, c = locate(levels, config, width, box)
+        f = window_features(levels[k], r, c, shape)
+        wb = window_box(config, width, levels[k].cell_px, r, c)
+        if f is not None and (keep_out is None or iou(wb, keep_out) < 0.3):
+            out.neg.append(f)
+            out.verify_neg.append(f)
+    for _ in range(training.negatives_per_image):
+        k = int(rng.integers(len(levels)))
+        fh, fw = levels[k].features.shape[:2]
+        if fh < shape[0] or fw < shape[1]:
+            continue
+        r, c = int(rng.integers(fh - shape[0] + 1)), int(rng.integers(fw - shape[1] + 1))
+        wb = window_box(config, width, levels[k].cell_px, r, c)
+        if keep_out is not None and iou(wb, keep_out) >= 0.3:
+            continue
+        out.neg.append(window_features(levels[k], r, c, shape))
+
+
+def _hard_negatives(detector, levels, template, props, boxes, visible, training) -> list:
+    """The linear SVM's best windows (``props``) in an image that are not the prop."""
+    truth = boxes.get(template.label)
+    keep_out = (
+        truth if truth is not None and visible[template.label] >= training.ignore_visible else None
+    )
+    out = []
+    for _score, k, r, c in props:
+        wb = window_box(detector.config, template.width_cells, levels[k].cell_px, r, c)
+        if keep_out is None or iou(wb, keep_out) < 0.3:
+            out.append(window_features(levels[k], r, c, template.shape))
+    return out
