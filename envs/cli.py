@@ -85,7 +85,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from envs.episode import run_episode
 
     t0 = time.perf_counter()
-    record = run_episode(_task(args), args.seed, args.perception, video=args.out)
+    record = run_episode(_task(args), args.seed, args.perception, video=args.out, servo=args.servo)
     record["video"] = args.out
     record["wall_time_s"] = round(time.perf_counter() - t0, 2)
     print(json.dumps(record, indent=2))
@@ -107,6 +107,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         _task(args),
         args.ray_address,
         progress=not args.no_progress,
+        servo=args.servo,
     )
     print(format_summary(summary))
     print(
@@ -185,6 +186,13 @@ def build_parser() -> argparse.ArgumentParser:
             default="oracle",
             help="oracle, vision, or e.g. tracker=vision,pose_init=oracle over "
             "detector, tracker, pose_init, model_tracker, slip",
+        )
+        p.add_argument(
+            "--servo",
+            default="pbvs",
+            choices=("pbvs", "ibvs"),
+            help="alignment law: position-based (004 §5.4.1) or image-based on model points "
+            "(§5.4.2)",
         )
 
     d = sub.add_parser("demo", help="one fetch episode with video (hand camera | external view)")

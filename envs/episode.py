@@ -21,7 +21,7 @@ from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
-from servo.mission.fetch import FetchMission, Phase
+from servo.mission.fetch import FetchConfig, FetchMission, Phase
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
 from servo.pose.eigenspace import EigenspaceInitializer, edge_verifier
 from servo.recognition import SvmDetector
@@ -153,9 +153,16 @@ def _pose_errors(mission: FetchMission, object_error: tuple[float, float] | None
 
 
 def run_episode(
-    task: FetchTaskConfig, seed: int, perception: str = "oracle", video: str | None = None
+    task: FetchTaskConfig,
+    seed: int,
+    perception: str = "oracle",
+    video: str | None = None,
+    servo: str = "pbvs",
 ) -> dict:
-    """Run one fetch episode; return its record (JSON-serialisable)."""
+    """Run one fetch episode; return its record (JSON-serialisable).
+
+    ``servo``: the alignment law, ``pbvs`` (paper 004 §5.4.1) or ``ibvs`` (§5.4.2).
+    """
     t_wall = time.perf_counter()
     spec = parse_perception(perception)
     scene = fetch_scene(task, seed)
@@ -168,6 +175,7 @@ def run_episode(
         modules["tracker"],
         modules["pose_init"],
         modules["model_tracker"],
+        FetchConfig(servo=servo),
     )
     judge = FetchJudge(sim, task)
     writer = None
@@ -217,6 +225,7 @@ def run_episode(
         "config": {
             "target": task.target,
             "perception": perception,
+            "servo": servo,
             "robot_start": list(scene.robot_start),
             "props": [asdict(p) for p in scene.props],
         },
@@ -241,11 +250,13 @@ def run_episode(
     return record
 
 
-def run_episode_safe(task: FetchTaskConfig, seed: int, perception: str = "oracle") -> dict:
+def run_episode_safe(
+    task: FetchTaskConfig, seed: int, perception: str = "oracle", servo: str = "pbvs"
+) -> dict:
     """run_episode, but an exception becomes a failed record with its traceback."""
     t0 = time.perf_counter()
     try:
-        return run_episode(task, seed, perception)
+        return run_episode(task, seed, perception, servo=servo)
     except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
         return {
             "seed": seed,
@@ -255,7 +266,7 @@ def run_episode_safe(task: FetchTaskConfig, seed: int, perception: str = "oracle
             "failure_phase": None,
             "error": f"{type(exc).__name__}: {exc}",
             "traceback": traceback.format_exc(),
-            "config": {"target": task.target, "perception": perception},
+            "config": {"target": task.target, "perception": perception, "servo": servo},
             "wall_time_s": round(time.perf_counter() - t0, 3),
             "sim_time_s": math.nan,
         }

@@ -24,6 +24,7 @@ import numpy as np
 
 from envs.tasks.fetch import FetchTaskConfig
 from servo.errors import ConfigError
+from servo.mission.fetch import SERVO_LAWS
 
 MISSIONS = ("fetch",)
 RECORDS = "episodes.jsonl"
@@ -170,8 +171,8 @@ def _worker_init(threads: int) -> None:
 def _run(args: tuple) -> dict:
     from envs.episode import run_episode_safe
 
-    task, seed, perception = args
-    return run_episode_safe(task, seed, perception)
+    task, seed, perception, servo = args
+    return run_episode_safe(task, seed, perception, servo)
 
 
 def _local_results(jobs: list[tuple], workers: int) -> Iterable[dict]:
@@ -222,11 +223,14 @@ def evaluate(
     ray_address: str | None = None,
     progress: bool = True,
     on_record: Callable[[dict], None] | None = None,
+    servo: str = "pbvs",
 ) -> dict:
     """Run or resume the episodes seed_start .. seed_start + episodes - 1; return the summary."""
     from envs.episode import parse_perception
 
     parse_perception(perception)  # fail early on a bad spec
+    if servo not in SERVO_LAWS:
+        raise ConfigError(f"unknown servo law '{servo}'; laws: {', '.join(SERVO_LAWS)}")
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend '{backend}'; backends: local, ray")
     if episodes < 1 or workers < 1:
@@ -237,7 +241,7 @@ def evaluate(
     records_path = out / RECORDS
     done = {r["seed"]: r for r in read_records(records_path)}
     seeds = [s for s in range(seed_start, seed_start + episodes) if s not in done]
-    jobs = [(task, s, perception) for s in seeds]
+    jobs = [(task, s, perception, servo) for s in seeds]
     t0 = time.perf_counter()
     results = (
         _ray_results(jobs, ray_address, workers)
@@ -270,6 +274,7 @@ def evaluate(
         {
             "mission": "fetch",
             "perception": perception,
+            "servo": servo,
             "backend": backend,
             "workers": workers,
             "run_wall_time_s": round(time.perf_counter() - t0, 2),

@@ -133,11 +133,16 @@ def _recognition_settings(data: RecognitionTraining, config, training) -> dict:
     scene_digest = hashlib.sha256(
         "".join(model_files_digest(p) for p in sorted(prop_catalog())).encode()
     ).hexdigest()
+    from servo.recognition import features
+
     return {
         "data": dataclasses.asdict(data),
         "config": dataclasses.asdict(config),
         "training": dataclasses.asdict(training),
         "scenes": scene_digest,
+        # the feature layout is code, not configuration: a change must not
+        # reuse classifiers trained on the old one
+        "features": [features.N_ORIENTATIONS, features.N_HUES, features.N_CHANNELS],
     }
 
 

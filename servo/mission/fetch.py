@@ -20,8 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from servo.control.coarse import TransportGains, transport_command
+from servo.control.ibvs import IbvsGains, ibvs_twist, model_features
 from servo.control.law import Convergence
-from servo.control.pbvs import PbvsGains, pbvs_twist
+from servo.control.pbvs import PbvsGains, pbvs_error, pbvs_twist
+from servo.errors import ConfigError
 from servo.geometry.se3 import invert
 from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
 from servo.interfaces import (
@@ -37,6 +39,8 @@ from servo.interfaces import (
     TwistFrame,
 )
 from servo.objects import object_model
+
+SERVO_LAWS = ("pbvs", "ibvs")  # alignment laws: paper 004 §5.4.1 and §5.4.2
 
 
 class Phase(enum.Enum):
@@ -78,7 +82,9 @@ class FetchConfig:
         }
     )
     transport: TransportGains = TransportGains()
+    servo: str = "pbvs"  # the alignment law: "pbvs" or "ibvs" (on the model's points)
     pbvs: PbvsGains = PbvsGains()
+    ibvs: IbvsGains = IbvsGains()
     align_convergence: Convergence = Convergence(2e-3, math.radians(1.0))
     approach_convergence: Convergence = Convergence(1.5e-3, math.radians(1.0))
     lift_height: float = 0.15  # [m]
@@ -89,6 +95,12 @@ class FetchConfig:
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
     max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
     reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
+
+    def __post_init__(self) -> None:
+        if self.servo not in SERVO_LAWS:
+            raise ConfigError(
+                f"FetchConfig.servo '{self.servo}' unknown; laws: {', '.join(SERVO_LAWS)}"
+            )
 
 
 @dataclass
@@ -299,7 +311,12 @@ class FetchMission:
             T_base_obj = self._T_base_obj_good = frame.T_base_cam @ track.T_cam_obj
         self.T_cam_obj = invert(frame.T_base_cam) @ T_base_obj
         target = T_base_obj @ self.grasp.T_obj_pregrasp
-        twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
+        if self.config.servo == "ibvs":
+            command = self._ibvs_command(obs, frame, target)
+            e = pbvs_error(obs.T_base_ee, target)
+        else:
+            twist, e = pbvs_twist(obs.T_base_ee, target, self.config.pbvs)
+            command = Command(arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=0.0)
         self.pose_error = e
         if self.config.align_convergence.reached(e):
             # Look, then move: the object is static, so the last estimate fixes
@@ -307,7 +324,24 @@ class FetchMission:
             # see the whole object from the grasp pose).
             self._T_base_obj = T_base_obj
             self._enter(Phase.GRASP)
-        return Command(arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=0.0)
+        return command
+
+    def _ibvs_command(self, obs: Observation, frame, T_base_ee_goal: np.ndarray) -> Command:
+        """IBVS (eqs. 38-39) on the model's outline points placed by the estimated pose.
+
+        The desired features are where those points appear from the camera
+        when the gripper is at the pre-grasp (hand-eye calibration: the
+        camera's pose in the gripper frame, T_ee_cam); the features need not
+        be visible, they come from the model pose.
+        """
+        T_ee_cam = invert(obs.T_base_ee) @ frame.T_base_cam
+        T_cam_obj = self.T_cam_obj
+        T_cam_obj_goal = invert(T_base_ee_goal @ T_ee_cam) @ frame.T_base_cam @ T_cam_obj
+        points = self.model.outline_points(8)
+        f, z = model_features(T_cam_obj, points)
+        f_goal, z_goal = model_features(T_cam_obj_goal, points)
+        twist, _ = ibvs_twist(f, z, f_goal, z_goal, self.config.ibvs)
+        return Command(arm_twist=twist, arm_frame=TwistFrame.CAMERA, gripper_closure=0.0)
 
     def _grasp(self, obs: Observation) -> Command:
         target = self._T_base_obj @ self.grasp.T_obj_ee

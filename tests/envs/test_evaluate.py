@@ -19,14 +19,14 @@ def fake_run(args):
     """A fast stand-in for an episode: success on even seeds; seed 3 raises."""
     from envs.episode import run_episode_safe
 
-    task, seed, perception = args
+    task, seed, perception, servo = args
     if seed == 3:
         import envs.episode
 
         original = envs.episode.run_episode
         envs.episode.run_episode = lambda *a, **k: 1 / 0
         try:
-            return run_episode_safe(task, seed, perception)
+            return run_episode_safe(task, seed, perception, servo)
         finally:
             envs.episode.run_episode = original
     return {
@@ -141,3 +141,10 @@ def test_ray_and_local_give_the_same_outcomes(tmp_path):
     for seed in a:
         for key in ("success", "failure", "phase_durations_s", "sim_time_s", "hold_time_s"):
             assert a[seed][key] == b[seed][key], (seed, key)
+
+
+def test_unknown_servo_law_is_named(tmp_path):
+    from servo.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown servo law 'vs'; laws: pbvs, ibvs"):
+        ev.evaluate(tmp_path, episodes=1, servo="vs", progress=False)

@@ -72,3 +72,13 @@ def test_demo_replays_the_episode_eval_ran(records, tmp_path, capsys):
     assert abs(frames - mission_time / 0.04) <= 2  # one frame per control step
     ok, frame = cap.read()
     assert ok and frame.shape[1] > frame.shape[0]  # hand camera | external view
+
+
+def test_ibvs_alignment_grasps_like_pbvs(records):
+    """The image-based law (on the model's points) reaches the same pre-grasp: the
+    episode succeeds and its final servo error is as small as with PBVS."""
+    ibvs = run_episode(FetchTaskConfig(), 100, "oracle", servo="ibvs")
+    assert ibvs["success"], ibvs
+    assert ibvs["config"]["servo"] == "ibvs"
+    pbvs = records(100)
+    assert ibvs["servo_error_m"] < max(2 * pbvs["servo_error_m"], 0.01)
