@@ -78,6 +78,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _task(args: argparse.Namespace):
     from envs.tasks.fetch import FetchTaskConfig
 
+    if getattr(args, "mission", "fetch") == "align_track":
+        from envs.tasks.align_track import AlignTrackTask
+
+        return AlignTrackTask(prop=args.target)
     return FetchTaskConfig(target=args.target)
 
 
@@ -202,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_cmd_demo)
 
     e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
-    e.add_argument("mission", help="fetch")
+    e.add_argument("mission", help="fetch or align_track (pedestal, moving object)")
     e.add_argument("--episodes", type=int, default=20)
     e.add_argument("--seed-start", type=int, default=0)
     e.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)))

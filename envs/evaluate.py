@@ -26,7 +26,7 @@ from envs.tasks.fetch import FetchTaskConfig
 from servo.errors import ConfigError
 from servo.mission.fetch import SERVO_LAWS
 
-MISSIONS = ("fetch",)
+MISSIONS = ("fetch", "align_track")
 RECORDS = "episodes.jsonl"
 SUMMARY = "summary.json"
 
@@ -170,8 +170,11 @@ def _worker_init(threads: int) -> None:
 
 def _run(args: tuple) -> dict:
     from envs.episode import run_episode_safe
+    from envs.tasks.align_track import AlignTrackTask, run_align_track_safe
 
     task, seed, perception, servo = args
+    if isinstance(task, AlignTrackTask):
+        return run_align_track_safe(task, seed, perception)
     return run_episode_safe(task, seed, perception, servo)
 
 
@@ -236,6 +239,11 @@ def evaluate(
     if episodes < 1 or workers < 1:
         raise ConfigError(f"episodes and workers must be >= 1, got {episodes}, {workers}")
     task = task or FetchTaskConfig()
+    from envs.tasks.align_track import AlignTrackTask, check_perception
+
+    mission = "align_track" if isinstance(task, AlignTrackTask) else "fetch"
+    if mission == "align_track":
+        check_perception(perception)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records_path = out / RECORDS
@@ -272,7 +280,7 @@ def evaluate(
     summary = summarise(selected)
     summary.update(
         {
-            "mission": "fetch",
+            "mission": mission,
             "perception": perception,
             "servo": servo,
             "backend": backend,

@@ -14,7 +14,9 @@ from the seed.
 Judged from ground truth every control step: the gripper's pose (forward
 kinematics) against the desired pose on the true object. Per run: the time
 to first come within 1 cm / 3°, and while the object moves the mean and p95
-of the translation and rotation errors and the share of time within 1 cm / 3°.
+of the translation and rotation errors and the share of time within 1 cm / 3°;
+a success is converged within 5 s and within 1 cm / 3° for 90 % of the moving
+time (the record format of ``servo eval``).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from servo.geometry.se3 import invert
 from servo.mission.align_track import AlignPhase, AlignTrackMission, pose_error_m_deg
 
 WITHIN_M, WITHIN_DEG = 0.01, 3.0
+CONVERGE_S, HOLD_SHARE = 5.0, 0.9  # success: converged within 5 s, held 90 % of the moving time
 CAMERA_OFFSET_M = np.array([0.0, -0.65, 0.25])  # tripod from the object's start (world)
 
 
@@ -118,17 +121,24 @@ def _tracking_filter():
     )
 
 
-def _modules(sim: Simulation, perception: str, seed: int) -> dict:
-    from envs import oracles
+def check_perception(perception: str) -> dict:
+    """The perception spec (module -> source); only the model tracker may be vision here."""
     from envs.episode import parse_perception
 
     spec = parse_perception(perception)
-    bad = [m for m in ("detector", "pose_init") if spec[m] == "vision"]
-    if bad or spec["tracker"] == "vision" or spec["slip"] == "vision":
+    if any(spec[m] == "vision" for m in spec if m != "model_tracker"):
         raise ConfigError(
             "align_track runs the model tracker as vision or oracle; the detector and the "
-            "pose initialiser are oracles here (the object is found before it moves)"
+            "pose initialiser are oracles here (the object is found before it moves), e.g. "
+            "--perception model_tracker=vision"
         )
+    return spec
+
+
+def _modules(sim: Simulation, perception: str, seed: int) -> dict:
+    from envs import oracles
+
+    spec = check_perception(perception)
     rngs = np.random.default_rng([seed, 0xA12]).spawn(3)
     if spec["model_tracker"] == "vision":
         from servo.pose import EdgeModelTracker, EdgeTrackerConfig
@@ -194,9 +204,18 @@ def run_align_track(
     moving = t > task.still_s
     first = np.flatnonzero(within)
     speed, turn = motion.peak_speed()
+    converged = float(t[first[0]]) if len(first) else None
+    share = float(within[moving].mean()) if moving.any() else 0.0
+    success = converged is not None and converged <= CONVERGE_S and share >= HOLD_SHARE
     record = {
         "seed": seed,
         "task": "align_track",
+        "success": bool(success),
+        "failure": None
+        if success
+        else ("not_converged" if converged is None or converged > CONVERGE_S else "not_held"),
+        "failure_phase": None if success else ("align" if converged is None else "track"),
+        "sim_time_s": round(task.still_s + task.move_s, 3),
         "config": {
             "task": asdict(task),
             "perception": perception,
@@ -204,14 +223,14 @@ def run_align_track(
             "peak_speed_m_s": round(speed, 4),
             "peak_turn_deg_s": round(math.degrees(turn), 2),
         },
-        "converged_s": round(float(t[first[0]]), 3) if len(first) else None,
+        "converged_s": None if converged is None else round(converged, 3),
         "moving_mean_mm": round(1000 * float(em[moving].mean()), 2) if moving.any() else None,
         "moving_p95_mm": round(1000 * float(np.percentile(em[moving], 95)), 2)
         if moving.any()
         else None,
         "moving_mean_deg": round(float(ed[moving].mean()), 3) if moving.any() else None,
         "moving_p95_deg": round(float(np.percentile(ed[moving], 95)), 3) if moving.any() else None,
-        "moving_within_share": round(float(within[moving].mean()), 4) if moving.any() else 0.0,
+        "moving_within_share": round(share, 4),
         "object_estimate_mean_mm": round(1000 * float(pm.mean()), 2) if len(pm) else None,
         "object_estimate_mean_deg": round(float(pd.mean()), 3) if len(pd) else None,
         "still_estimate_mean_mm": round(1000 * float(pm[~moving].mean()), 2)
@@ -228,3 +247,25 @@ def run_align_track(
         "wall_time_s": round(time.perf_counter() - t_wall, 3),
     }
     return record
+
+
+def run_align_track_safe(task: AlignTrackTask, seed: int, perception: str = "oracle") -> dict:
+    """run_align_track, but an exception becomes a failed record with its traceback."""
+    import traceback
+
+    t0 = time.perf_counter()
+    try:
+        return run_align_track(task, seed, perception)
+    except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
+        return {
+            "seed": seed,
+            "task": "align_track",
+            "success": False,
+            "failure": "exception",
+            "failure_phase": None,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "config": {"task": asdict(task), "perception": perception},
+            "wall_time_s": round(time.perf_counter() - t0, 3),
+            "sim_time_s": math.nan,
+        }

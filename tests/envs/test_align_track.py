@@ -46,3 +46,20 @@ def test_feed_forward_keeps_the_pose_a_proportional_law_lags():
     assert without["moving_mean_mm"] > 0.3 * lag_mm
     assert without["moving_mean_mm"] > 3 * with_ff["moving_mean_mm"]
     assert math.isclose(with_ff["config"]["peak_speed_m_s"], without["config"]["peak_speed_m_s"])
+
+
+def test_servo_eval_runs_align_track_with_the_fetch_record_format(tmp_path):
+    from envs.evaluate import evaluate
+
+    with pytest.raises(ConfigError, match="only|model tracker"):
+        evaluate(tmp_path / "bad", 1, task=AlignTrackTask(), perception="vision", progress=False)
+    summary = evaluate(
+        tmp_path / "run", 1, seed_start=7, task=AlignTrackTask(move_s=4.0), progress=False
+    )
+    assert summary["mission"] == "align_track" and summary["episodes"] == 1
+    assert summary["successes"] == 1  # exact poses: converged and held
+    import json
+
+    record = json.loads((tmp_path / "run" / "episodes.jsonl").read_text().splitlines()[0])
+    assert record["task"] == "align_track" and record["seed"] == 7
+    assert record["moving_within_share"] > 0.9 and record["task_config"]["move_s"] == 4.0
