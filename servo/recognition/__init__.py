@@ -6,9 +6,10 @@ from servo.recognition.detector import (
     PropTemplate,
     RecognitionConfig,
     SvmDetector,
+    iou,
 )
 from servo.recognition.features import cell_features, feature_pyramid
-from servo.recognition.training import TrainingConfig, iou, train_templates
+from servo.recognition.training import TrainingConfig, train_templates
 
 __all__ = [
     "Candidate",

@@ -363,7 +363,7 @@ class SvmDetector:
             chosen, boxes = [], []
             for score, k, r, c in sorted(found[t.label], reverse=True):
                 box = window_box(self.config, t.width_cells, levels[k].cell_px, r, c)
-                if any(_iou(box, b) > 0.3 for b in boxes):
+                if any(iou(box, b) > 0.3 for b in boxes):
                     continue
                 chosen.append((score, k, r, c))
                 boxes.append(box)
@@ -499,7 +499,7 @@ def _clip_box(box: np.ndarray, shape: tuple[int, ...]) -> tuple[float, float, fl
     return float(u0), float(v0), float(u1 - u0), float(v1 - v0)
 
 
-def _iou(a, b) -> float:
+def iou(a, b) -> float:
     """Intersection over union of two (u0, v0, w, h) boxes."""
     u0, v0 = max(a[0], b[0]), max(a[1], b[1])
     u1, v1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])

@@ -27,7 +27,7 @@ from servo.recognition.detector import (
     PropTemplate,
     RecognitionConfig,
     SvmDetector,
-    _iou,
+    iou,
     template_shape,
     window_box,
     window_features,
@@ -66,9 +66,6 @@ class TrainingConfig:
     verifier: bool = True
     verifier_c: float = 2.0
     verifier_dims: int = 96
-
-
-iou = _iou
 
 
 def locate(
