@@ -58,15 +58,25 @@ def pbvs_error(T_base_ee: np.ndarray, T_base_ee_desired: np.ndarray) -> np.ndarr
 
 
 def pbvs_twist(
-    T_base_ee: np.ndarray, T_base_ee_desired: np.ndarray, gains: PbvsGains = PbvsGains()
+    T_base_ee: np.ndarray,
+    T_base_ee_desired: np.ndarray,
+    gains: PbvsGains = PbvsGains(),
+    feed_forward: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The end-effector twist (6,) that drives e to zero, and e.
+
+    feed_forward: (6,) velocity (v [m/s], w [rad/s]) of the desired pose in the
+    base frame, added to the proportional term (a moving target: without it
+    the law lags by about v / K).
 
     Returns (twist_ee, e): twist_ee = (v, w) of the end effector relative to the
     base, expressed in the end-effector frame (what the Cartesian velocity
     interface takes); e as :func:`pbvs_error`.
     """
     e = pbvs_error(T_base_ee, T_base_ee_desired)
-    twist_base = saturate_twist(-gains.gain * e, gains.max_linear, gains.max_angular)  # (37)
+    twist_base = -gains.gain * e  # (37)
+    if feed_forward is not None:
+        twist_base = twist_base + np.asarray(feed_forward, dtype=float)
+    twist_base = saturate_twist(twist_base, gains.max_linear, gains.max_angular)
     R = T_base_ee[:3, :3]
     return np.concatenate([R.T @ twist_base[:3], R.T @ twist_base[3:]]), e

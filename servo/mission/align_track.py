@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from servo.control.law import saturate_twist
-from servo.control.pbvs import PbvsGains, pbvs_error
+from servo.control.pbvs import PbvsGains, pbvs_twist
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
@@ -113,22 +112,13 @@ class AlignTrackMission:
         self._update_velocity(obs.t, T_base_obj)
         self.T_base_obj = T_base_obj
         target = T_base_obj @ self.T_obj_ee_desired
-        e = pbvs_error(obs.T_base_ee, target)
-        self.pose_error = e
-        twist_base = -self.config.pbvs.gain * e
+        feed_forward = None
         if self.config.feed_forward:
             v, w = self._velocity[:3], self._velocity[3:]
-            # velocity of the desired gripper pose riding on the moving object
-            twist_base = twist_base + np.concatenate(
-                [v + np.cross(w, target[:3, 3] - T_base_obj[:3, 3]), w]
-            )
-        g = self.config.pbvs
-        twist_base = saturate_twist(twist_base, g.max_linear, g.max_angular)
-        R = obs.T_base_ee[:3, :3]
-        return Command(
-            arm_twist=np.concatenate([R.T @ twist_base[:3], R.T @ twist_base[3:]]),
-            arm_frame=TwistFrame.EE,
-        )
+            # the velocity of the desired gripper pose riding on the moving object
+            feed_forward = np.concatenate([v + np.cross(w, target[:3, 3] - T_base_obj[:3, 3]), w])
+        twist, self.pose_error = pbvs_twist(obs.T_base_ee, target, self.config.pbvs, feed_forward)
+        return Command(arm_twist=twist, arm_frame=TwistFrame.EE)
 
     def _init(self, obs: Observation, frame) -> Command:
         detection = self.detector.detect(frame, self.target)

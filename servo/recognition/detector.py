@@ -4,9 +4,9 @@
 Each prop's classifier sees a window of cell features (features.py): the
 object, ``height_cells`` cells tall and as wide as its median aspect, plus a
 margin of one cell of surroundings. Detection slides every classifier over
-every level of the feature pyramid; its linear score at each window is a
-correlation of the weights with the feature maps (OpenCV filter2D), so the
-search is exhaustive yet costs one small filter per channel and level.
+every level of the feature pyramid; the linear scores of every window of a
+level, for all props at once, are one matrix product (TemplateBank), so the
+search is exhaustive yet cheap.
 
 The confidence of a window is the SVM's decision value w.x + b: the distance
 to the hyperplane divided by the margin 1 / |w|, comparable across
@@ -25,7 +25,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
@@ -209,22 +208,6 @@ def window_features(level: PyramidLevel, row: int, col: int, shape: tuple[int, i
     return f[row : row + rows, col : col + cols].reshape(-1)
 
 
-def score_map(level: PyramidLevel, weights: np.ndarray, bias: float) -> np.ndarray:
-    """(Hc - rows + 1, Wc - cols + 1) SVM decision values of every window of a level."""
-    rows, cols = weights.shape[:2]
-    f = level.features
-    out_h, out_w = f.shape[0] - rows + 1, f.shape[1] - cols + 1
-    if out_h < 1 or out_w < 1:
-        return np.empty((0, 0), np.float32)
-    acc = np.full((out_h, out_w), bias, np.float32)
-    for c in range(f.shape[2]):
-        r = cv2.filter2D(
-            f[..., c], -1, weights[..., c], anchor=(0, 0), borderType=cv2.BORDER_CONSTANT
-        )
-        acc += r[:out_h, :out_w]
-    return acc
-
-
 class TemplateBank:
     """Several templates of equal height scored in one matrix product per level.
 
@@ -254,7 +237,8 @@ class TemplateBank:
         )
 
     def scores(self, level: PyramidLevel) -> list[np.ndarray]:
-        """Per template, (Hc - rows + 1, Wc - cols + 1) decision values (score_map)."""
+        """Per template, (Hc - rows + 1, Wc - cols + 1) decision values w.x + b of every
+        window of the level (row, col: its top-left cell)."""
         f = level.features
         h, w, c = f.shape
         n = len(self.cols)

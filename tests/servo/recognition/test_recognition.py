@@ -18,7 +18,7 @@ from servo.recognition import (
     iou,
     train_templates,
 )
-from servo.recognition.detector import score_map, window_features
+from servo.recognition.detector import PropTemplate, TemplateBank, window_features
 from servo.recognition.features import N_CHANNELS, N_ORIENTATIONS
 
 H, W = 120, 160
@@ -110,15 +110,23 @@ def test_pyramid_level_matches_direct_pooling(rng):
     np.testing.assert_allclose(levels[2].features, direct, atol=1e-4)
 
 
-def test_score_map_is_the_window_dot_product(rng):
+def test_bank_scores_are_the_window_dot_products(rng):
     img = np.clip(rng.normal(128, 50, (80, 96, 3)), 0, 255).astype(np.uint8)
     level = feature_pyramid(img, np.array([4.0]))[0]
-    weights = rng.normal(size=(5, 3, N_CHANNELS)).astype(np.float32)
-    s = score_map(level, weights, 0.25)
-    assert s.shape == (level.features.shape[0] - 4, level.features.shape[1] - 2)
-    for r, c in [(0, 0), (3, 7), (s.shape[0] - 1, s.shape[1] - 1)]:
-        f = window_features(level, r, c, (5, 3))
-        assert s[r, c] == pytest.approx(float(weights.ravel() @ f) + 0.25, abs=1e-4)
+    hc, wc = level.features.shape[:2]
+    # two templates of different widths scored together (the narrow one padded)
+    templates = [
+        PropTemplate(name, cols - 2, rng.normal(size=(5, cols, N_CHANNELS)).astype(np.float32),
+                     bias, np.zeros((4, 1)), np.zeros(4))
+        for name, cols, bias in (("wide", 5, 0.25), ("narrow", 3, -0.5))
+    ]  # fmt: skip
+    maps = TemplateBank(templates).scores(level)
+    for t, s in zip(templates, maps, strict=True):
+        cols = t.weights.shape[1]
+        assert s.shape == (hc - 4, wc - cols + 1)  # every window inside the map, no more
+        for r, c in [(0, 0), (3, 7), (s.shape[0] - 1, s.shape[1] - 1)]:
+            f = window_features(level, r, c, (5, cols))
+            assert s[r, c] == pytest.approx(float(t.weights.ravel() @ f) + t.bias, abs=1e-4)
 
 
 def test_kernel_verifier_matches_scikit_learn(rng):
