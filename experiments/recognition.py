@@ -25,7 +25,9 @@ the true box by IoU >= 0.5. Writes to --out:
   without rendering, recognition per image for one prop and for all);
 - calibration.png: empirical share of right windows against confidence,
   and the confidence histograms of right and wrong windows;
-- example.png: detections with their confidences on a few scenes (Fig. 2).
+- example.png: detections with their confidences on a few scenes (Fig. 2);
+- and, in summary.md, whether the fetch target is found in the first
+  hand-camera frame of --fetch-starts fetch seeds (1.6-3.3 m away).
 """
 
 from __future__ import annotations
@@ -210,6 +212,35 @@ def timings(detector: SvmDetector, scenes, labels: list[str], n: int = 20) -> di
     }
 
 
+def fetch_starts(detector: SvmDetector, n: int, target: str = "rice_package") -> dict:
+    """The first hand-camera frame of fetch seeds 0..n-1 (target 1.6-3.3 m away): is the
+    target found, with a box overlapping its true box by IoU >= 0.5?"""
+    from envs import oracles
+    from envs.sim import Simulation
+    from envs.tasks.fetch import FetchTaskConfig, fetch_scene
+
+    found = right = 0
+    heights = []
+    for seed in range(n):
+        sim = Simulation(fetch_scene(FetchTaskConfig(target=target), seed), ("hand",))
+        frame = sim.reset(seed).frames["hand"]
+        truth = oracles.OracleDetector(sim).detect(frame, target)
+        d = detector.detect(frame, target)
+        found += d is not None
+        right += d is not None and truth is not None and iou(d.window, truth.window) >= 0.5
+        if truth is not None:
+            heights.append(truth.window[3])
+        sim.close()
+    return {
+        "seeds": n,
+        "found": int(found),
+        "right_box": int(right),
+        "target_height_px": [round(float(min(heights)), 1), round(float(max(heights)), 1)]
+        if heights
+        else [],
+    }
+
+
 def _table(rows: list[list]) -> list[str]:
     out = ["| " + " | ".join(str(x) for x in rows[0]) + " |", "|" + "---|" * len(rows[0])]
     return out + ["| " + " | ".join(str(x) for x in r) + " |" for r in rows[1:]]
@@ -226,6 +257,9 @@ def main() -> None:
     )
     ap.add_argument("--retrain", action="store_true", help="ignore the cache (times training)")
     ap.add_argument("--resume", action="store_true", help="keep the scenes already judged")
+    ap.add_argument(
+        "--fetch-starts", type=int, default=25, help="fetch seeds whose first frame is searched"
+    )
     ap.add_argument(
         "--quick", action="store_true", help="40 training scenes, 6 held-out: a smoke run"
     )
@@ -282,6 +316,7 @@ def main() -> None:
         s = scores(rows, thr)
         sweep.append([thr, s["precision"], s["recall"], s["f1"], s["false_found_absent"]])
     times = timings(detector, scenes, labels)
+    starts = fetch_starts(detector, 2 if args.quick else args.fetch_starts)
     train_s = {t.label: round(t.train_seconds, 2) for t in templates.values()}
     render_s = [m for m in log if "rendered in" in m]
     md = [
@@ -313,6 +348,10 @@ def main() -> None:
         f"- models ready (cache or training) in {t_ready:.1f} s; held-out scenes rendered in "
         f"{t_render_test:.1f} s",
         f"- recognition per 320 x 240 image: {json.dumps(times)}",
+        "",
+        "## The fetch mission's first frame (the target 1.6-3.3 m away)",
+        "",
+        f"{json.dumps(starts)}",
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))
