@@ -258,18 +258,24 @@ def run_episode_safe(
     try:
         return run_episode(task, seed, perception, servo=servo)
     except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
-        return {
-            "seed": seed,
-            "task": "fetch",
-            "success": False,
-            "failure": "exception",
-            "failure_phase": None,
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "config": {"target": task.target, "perception": perception, "servo": servo},
-            "wall_time_s": round(time.perf_counter() - t0, 3),
-            "sim_time_s": math.nan,
-        }
+        config = {"target": task.target, "perception": perception, "servo": servo}
+        return exception_record("fetch", seed, exc, config, t0)
+
+
+def exception_record(task: str, seed: int, exc: Exception, config: dict, t0: float) -> dict:
+    """The failed record of a run that raised ``exc`` (call inside the except block)."""
+    return {
+        "seed": seed,
+        "task": task,
+        "success": False,
+        "failure": "exception",
+        "failure_phase": None,
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": traceback.format_exc(),
+        "config": config,
+        "wall_time_s": round(time.perf_counter() - t0, 3),
+        "sim_time_s": math.nan,
+    }
 
 
 def _video_frame(sim: Simulation, obs, mission: FetchMission) -> np.ndarray:

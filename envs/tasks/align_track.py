@@ -251,21 +251,11 @@ def run_align_track(
 
 def run_align_track_safe(task: AlignTrackTask, seed: int, perception: str = "oracle") -> dict:
     """run_align_track, but an exception becomes a failed record with its traceback."""
-    import traceback
+    from envs.episode import exception_record
 
     t0 = time.perf_counter()
     try:
         return run_align_track(task, seed, perception)
     except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
-        return {
-            "seed": seed,
-            "task": "align_track",
-            "success": False,
-            "failure": "exception",
-            "failure_phase": None,
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "config": {"task": asdict(task), "perception": perception},
-            "wall_time_s": round(time.perf_counter() - t0, 3),
-            "sim_time_s": math.nan,
-        }
+        config = {"task": asdict(task), "perception": perception}
+        return exception_record("align_track", seed, exc, config, t0)

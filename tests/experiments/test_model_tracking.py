@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -17,18 +16,9 @@ ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT.parent / "shared" / "data" / "visp_teabox"
 
 
-def _experiment():
-    spec = importlib.util.spec_from_file_location(
-        "model_tracking", ROOT / "experiments" / "model_tracking.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.skipif(not (DATA / "teabox.mp4").is_file(), reason=f"{DATA} is not present")
-def test_real_teabox_is_tracked_through_all_39_frames():
-    mt = _experiment()
+def test_real_teabox_is_tracked_through_all_39_frames(experiment):
+    mt = experiment("model_tracking")
     images, camera, model, T0 = mt.load_teabox()
     assert len(images) == 39
     # the committed init points fit the model: PnP reprojection within 4 px

@@ -2,23 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _experiment():
-    spec = importlib.util.spec_from_file_location(
-        "servo_laws", ROOT / "experiments" / "servo_laws.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_pbvs_goes_straight_in_space_ibvs_straight_in_the_image():
-    sl = _experiment()
+def test_pbvs_goes_straight_in_space_ibvs_straight_in_the_image(experiment):
+    sl = experiment("servo_laws")
     pbvs = sl.run("pbvs", 90.0, 40.0, 0.2)
     ibvs = sl.run("ibvs-current", 90.0, 40.0, 0.2)
     mean = sl.run("ibvs-mean", 90.0, 40.0, 0.2)
