@@ -82,6 +82,10 @@ def _task(args: argparse.Namespace):
         from envs.tasks.align_track import AlignTrackTask
 
         return AlignTrackTask(prop=args.target)
+    if getattr(args, "mission", "fetch") == "slip":
+        from envs.tasks.slip import SlipTask
+
+        return SlipTask(prop=args.target, scenario=args.scenario)
     return FetchTaskConfig(target=args.target)
 
 
@@ -206,7 +210,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_cmd_demo)
 
     e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
-    e.add_argument("mission", help="fetch or align_track (pedestal, moving object)")
+    e.add_argument(
+        "mission",
+        help="fetch, align_track (pedestal, moving object) or slip (pedestal, carry and place)",
+    )
+    e.add_argument(
+        "--scenario",
+        default="stable",
+        choices=("stable", "pull", "heavy"),
+        help="slip only: a firm grasp, a person pulling the object out, or a heavy object "
+        "held too weakly",
+    )
     e.add_argument("--episodes", type=int, default=20)
     e.add_argument("--seed-start", type=int, default=0)
     e.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)))

@@ -26,7 +26,7 @@ from envs.tasks.fetch import FetchTaskConfig
 from servo.errors import ConfigError
 from servo.mission.fetch import SERVO_LAWS
 
-MISSIONS = ("fetch", "align_track")
+MISSIONS = ("fetch", "align_track", "slip")
 RECORDS = "episodes.jsonl"
 SUMMARY = "summary.json"
 
@@ -97,7 +97,16 @@ def summarise(records: list[dict]) -> dict:
     wall = np.array([r["wall_time_s"] for r in records], float)
     sim = np.array([r.get("sim_time_s", np.nan) for r in records], float)
     low, high = wilson_interval(successes, n)
+    extra = {}
+    latencies = [r["latency_s"] for r in records if r.get("latency_s") is not None]
+    if latencies:  # slip runs: detection latency after the true 1 cm [s]
+        extra["latency_s"] = {
+            "median": float(np.median(latencies)),
+            "p95": float(np.percentile(latencies, 95)),
+            "max": float(np.max(latencies)),
+        }
     return {
+        **extra,
         "episodes": n,
         "successes": successes,
         "success_rate": successes / n if n else 0.0,
@@ -132,6 +141,14 @@ def format_summary(summary: dict) -> str:
             else "-",
         ),
     ]
+    if "latency_s" in summary:
+        lat = summary["latency_s"]
+        rows.append(
+            (
+                "slip detection latency",
+                f"median {lat['median']:.2f} s, p95 {lat['p95']:.2f} s, max {lat['max']:.2f} s",
+            )
+        )
     rows += [(f"failure: {k}", str(v)) for k, v in summary["failures"].items()]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
@@ -171,10 +188,13 @@ def _worker_init(threads: int) -> None:
 def _run(args: tuple) -> dict:
     from envs.episode import run_episode_safe
     from envs.tasks.align_track import AlignTrackTask, run_align_track_safe
+    from envs.tasks.slip import SlipTask, run_slip_safe
 
     task, seed, perception, servo = args
     if isinstance(task, AlignTrackTask):
         return run_align_track_safe(task, seed, perception)
+    if isinstance(task, SlipTask):
+        return run_slip_safe(task, seed, perception)
     return run_episode_safe(task, seed, perception, servo)
 
 
@@ -240,9 +260,16 @@ def evaluate(
         raise ConfigError(f"episodes and workers must be >= 1, got {episodes}, {workers}")
     task = task or FetchTaskConfig()
     from envs.tasks.align_track import AlignTrackTask, check_perception
+    from envs.tasks.slip import SlipTask
 
-    mission = "align_track" if isinstance(task, AlignTrackTask) else "fetch"
-    if mission == "align_track":
+    mission = (
+        "align_track"
+        if isinstance(task, AlignTrackTask)
+        else "slip"
+        if isinstance(task, SlipTask)
+        else "fetch"
+    )
+    if mission != "fetch":
         check_perception(perception)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

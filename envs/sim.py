@@ -8,6 +8,7 @@ plus the ground truth that only oracles and evaluation may read.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -100,12 +101,16 @@ class Simulation:
         self._prop_tex = {n: m.texture(h.texture).id for n, h in self.scene.props.items()}
         self._tex_original = {n: self._texture_view(t).copy() for n, t in self._prop_tex.items()}
         self._light_diffuse = m.light_diffuse.copy()
+        self._body_mass, self._body_inertia = m.body_mass.copy(), m.body_inertia.copy()
         self._table_top_z = float(self.physics.named.data.site_xpos["table_top"][2])
         self._table_xy = self.physics.named.data.site_xpos["table_top"][:2].copy()
         self._renderers = rendering.RendererPool(m)
         self._scratch = mujoco.MjData(m)
         self._noise_rng = np.random.default_rng(0)
         self._T_world_odom = np.eye(4)
+        # A scripted disturbance run before every physics step (e.g. a person
+        # pulling a prop with apply_prop_force); None: nothing. reset clears it.
+        self.substep_hook: Callable[[Simulation], None] | None = None
         self.reset(0)
 
     # ------------------------------------------------------------------ setup
@@ -149,7 +154,8 @@ class Simulation:
         """Restart the scene; everything random is drawn from ``seed``."""
         rng = np.random.default_rng(seed)
         m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
+        mujoco.mj_resetData(m, d)  # also clears the applied forces
+        self.substep_hook = None
         rnd = self.config.randomization
         # Robot.
         if self.scene.mobile:
@@ -158,6 +164,9 @@ class Simulation:
         d.qpos[self.arm.qpos_adr] = POSTURES["carry" if self.scene.mobile else "pedestal_ready"]
         d.ctrl[self._grip_act] = 0.0
         m.actuator_forcerange[self._grip_act] = (-GRIPPER_DEFAULT_FORCE, GRIPPER_DEFAULT_FORCE)
+        if not np.array_equal(m.body_mass, self._body_mass):  # set_prop_mass undone
+            m.body_mass[:], m.body_inertia[:] = self._body_mass, self._body_inertia
+            mujoco.mj_setConst(m, self._scratch)
         # Props, upright on the table.
         for name, (x, y, yaw) in self._sample_prop_poses(rng).items():
             self.set_prop_pose(name, (x, y), yaw, lift=3e-4)
@@ -231,6 +240,8 @@ class Simulation:
         for _ in range(self.config.n_substeps):
             qd = np.zeros(6) if zero else self._arm_joint_velocities(command, h)
             self.arm.apply(qd, h)
+            if self.substep_hook is not None:
+                self.substep_hook(self)
             mujoco.mj_step(m, d)
         return self.observe()
 
@@ -381,6 +392,49 @@ class Simulation:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
+
+    def apply_prop_force(self, name: str, force_world_n) -> None:
+        """Push a prop with an external force (3,) [N] at its centre of mass, world frame.
+
+        The force stays applied through the following steps until changed
+        (zero removes it): a scripted disturbance such as a person pulling
+        the object out of the gripper. Ground-truth side of the simulation.
+        """
+        b = self._prop_body_id(name)
+        f = np.asarray(force_world_n, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise ConfigError(f"apply_prop_force: force must be a finite (3,) vector [N], got {f}")
+        self.data.xfrc_applied[b, :3] = f
+        self.data.xfrc_applied[b, 3:] = 0.0
+
+    def prop_velocity(self, name: str) -> np.ndarray:
+        """(6,) linear [m/s] and angular [rad/s] velocity of a prop, world frame (ground truth)."""
+        b = self._prop_body_id(name)
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, b, res, 0)
+        return np.concatenate([res[3:], res[:3]])
+
+    def set_prop_mass(self, name: str, mass_kg: float) -> None:
+        """Change a prop's mass [kg] (its inertia scaled alike), e.g. a heavy filled package."""
+        b = self._prop_body_id(name)
+        if not (math.isfinite(mass_kg) and mass_kg > 0):
+            raise ConfigError(f"set_prop_mass: mass must be > 0 kg, got {mass_kg}")
+        scale = mass_kg / self.model.body_mass[b]
+        self.model.body_mass[b] = mass_kg
+        self.model.body_inertia[b] *= scale
+        # the derived constants, computed at qpos0 on scratch data (not the state)
+        mujoco.mj_setConst(self.model, self._scratch)
+
+    def prop_mass(self, name: str) -> float:
+        """A prop's mass [kg] (ground truth)."""
+        return float(self.model.body_mass[self._prop_body_id(name)])
+
+    def _prop_body_id(self, name: str) -> int:
+        if name not in self._prop_body:
+            raise ConfigError(
+                f"unknown prop '{name}' in this scene; props: {', '.join(self._prop_body)}"
+            )
+        return self._prop_body[name]
 
     def scale_lights(self, factor: float) -> None:
         """Scale every light's diffuse intensity from the scene's own (1 = as built)."""

@@ -40,6 +40,10 @@ class CameraFrame:
             knows it (forward kinematics and hand-eye calibration for the hand
             camera, extrinsic calibration for a fixed camera).
         t: capture time [s].
+        occluders: known bodies in front of the scene, in the camera frame
+            (servo.geometry.boxes.OrientedBox), e.g. the robot's own gripper
+            placed by its kinematics; a model tracker ignores the model
+            edges they hide. Empty: nothing known.
     """
 
     name: str
@@ -47,6 +51,7 @@ class CameraFrame:
     camera: CameraModel
     T_base_cam: np.ndarray
     t: float
+    occluders: tuple = ()
 
     def __post_init__(self) -> None:
         img = np.asarray(self.image)

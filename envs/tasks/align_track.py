@@ -110,7 +110,8 @@ def align_track_setup(task: AlignTrackTask, seed: int) -> tuple[SceneConfig, Obj
     return scene, motion
 
 
-def _tracking_filter():
+def tracking_filter():
+    """The model tracker's pose filter on the pedestal tasks (objects resting, then moving)."""
     from servo.pose import PoseFilterConfig
 
     # The object rests, then moves at up to 5 cm/s and 15 deg/s: a velocity
@@ -128,24 +129,30 @@ def check_perception(perception: str) -> dict:
     spec = parse_perception(perception)
     if any(spec[m] == "vision" for m in spec if m != "model_tracker"):
         raise ConfigError(
-            "align_track runs the model tracker as vision or oracle; the detector and the "
-            "pose initialiser are oracles here (the object is found before it moves), e.g. "
+            "the pedestal tasks (align_track, slip) run the model tracker as vision or oracle; "
+            "the detector and the pose initialiser are oracles there (the object is found "
+            "while it rests), e.g. "
             "--perception model_tracker=vision"
         )
     return spec
 
 
-def _modules(sim: Simulation, perception: str, seed: int) -> dict:
+def pedestal_modules(
+    sim: Simulation, perception: str, rng_seed: list[int], pose_filter=None
+) -> dict:
+    """Detector, pose initialiser (oracles) and model tracker (vision or oracle) on the
+    stand-alone camera; ``pose_filter`` for the edge tracker (default tracking_filter())."""
     from envs import oracles
 
     spec = check_perception(perception)
-    rngs = np.random.default_rng([seed, 0xA12]).spawn(3)
+    rngs = np.random.default_rng(rng_seed).spawn(3)
     if spec["model_tracker"] == "vision":
         from servo.pose import EdgeModelTracker, EdgeTrackerConfig
 
         # The initial pose is exact here (oracle initialiser): no coarse
         # pyramid level at the start, which can pull it onto the table's grain.
-        tracker = EdgeModelTracker(EdgeTrackerConfig(start_levels=0, filter=_tracking_filter()))
+        config = EdgeTrackerConfig(start_levels=0, filter=pose_filter or tracking_filter())
+        tracker = EdgeModelTracker(config)
     else:
         tracker = oracles.OracleModelTracker(sim, "standalone", rng=rngs[2])
     return {
@@ -169,7 +176,7 @@ def run_align_track(
     centre = sim.T_world_prop(task.prop)[:3, 3]
     sim.place_camera("standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0)
     obs = sim.observe()
-    modules = _modules(sim, perception, seed)
+    modules = pedestal_modules(sim, perception, [seed, 0xA12])
     mission = AlignTrackMission(
         task.prop,
         modules["detector"],

@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from servo.errors import ConfigError
+from servo.geometry.boxes import segments_blocked
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import adjoint, invert, so3_log
 from servo.interfaces import CameraFrame, ModelTrack, TrackStatus
@@ -146,8 +147,13 @@ def project_nodes(
     spacing_px: float,
     max_face_angle: float,
     margin_px: float = 2.0,
+    occluders: tuple = (),
 ) -> Nodes:
-    """Tracking nodes of the visible model edges that fall inside the image."""
+    """Tracking nodes of the visible model edges that fall inside the image.
+
+    occluders: known boxes in the camera frame (CameraFrame.occluders); the
+    nodes they hide from the camera are left out.
+    """
     s = wireframe.visible_samples(T_cam_obj, camera, spacing_px, max_face_angle)
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     if len(s.points_obj) == 0:
@@ -162,6 +168,8 @@ def project_nodes(
     dv = camera.fy * (D[:, 1] - P[:, 1] * inv_z * D[:, 2]) * inv_z
     norm = np.hypot(du, dv)
     keep = camera.in_image(uv, margin_px) & (norm > 1e-9)
+    if occluders:
+        keep &= ~segments_blocked(P, occluders)
     normals = np.column_stack([-dv, du])[keep] / norm[keep, None]
     return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep])
 
@@ -297,7 +305,9 @@ class EdgeModelTracker:
             gradient = image_gradient(img)
             for _ in range(c.coarse_passes):
                 s = max(round(self.search_range(T[2, 3]) * c.coarse_range_scale), c.min_range_px)
-                _, _, fit = self._pass(gradient, cam, T, s, nearest=c.coarse_nearest)
+                _, _, fit = self._pass(
+                    gradient, cam, T, s, nearest=c.coarse_nearest, occluders=frame.occluders
+                )
                 if fit is None:
                     break
                 T = fit.T_cam_obj
@@ -305,7 +315,7 @@ class EdgeModelTracker:
         fit, nodes, found = None, None, None
         for k in range(passes):
             s = self.search_range(T[2, 3]) if k == 0 else c.refine_range_px
-            nodes, found, fit = self._pass(gradient, frame.camera, T, s)
+            nodes, found, fit = self._pass(gradient, frame.camera, T, s, occluders=frame.occluders)
             if fit is None:
                 break
             T = fit.T_cam_obj
@@ -323,11 +333,22 @@ class EdgeModelTracker:
         return Measurement(T, fit, nodes, found, share, ok)
 
     def _pass(
-        self, gradient: Gradient, camera: CameraModel, T: np.ndarray, s: int, nearest: bool = True
+        self,
+        gradient: Gradient,
+        camera: CameraModel,
+        T: np.ndarray,
+        s: int,
+        nearest: bool = True,
+        occluders: tuple = (),
     ):
         c = self.config
         nodes = project_nodes(
-            self.wireframe, T, camera, c.node_spacing_px, math.radians(c.max_face_angle_deg)
+            self.wireframe,
+            T,
+            camera,
+            c.node_spacing_px,
+            math.radians(c.max_face_angle_deg),
+            occluders=occluders,
         )
         if len(nodes.pixels) < 6:
             return nodes, np.zeros(len(nodes.pixels), dtype=bool), None

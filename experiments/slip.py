@@ -1,0 +1,217 @@
+"""Slippage detection by vision while carrying and placing (paper 004 §6.2, Figs. 17-19).
+
+    python experiments/slip.py --out runs/slip [--seeds 30] [--workers 2]
+                               [--perception model_tracker=vision] [--no-gripper-mask]
+
+Runs the slip task (envs/tasks/slip.py: grasp, lift 10 cm, carry 15 cm
+sideways, put down, the slip monitor on the model tracker's hand-object
+transform from the stand-alone camera) for each seed in three scenarios:
+``stable`` (nothing disturbs the grasp), ``pull`` (a person takes the object
+out of the gripper; the robot opens its hand) and ``heavy`` (a heavy object
+held too weakly slides; the robot grips harder and goes on).
+
+Writes to --out: runs.jsonl (one record per run, appended as each finishes:
+a killed run keeps them, a rerun skips them), runs.csv, summary.md (per
+scenario: true slips, detected, missed, false alarms, detection latency after
+the true displacement passes 1 cm, the largest estimated change on grasps
+that did not slip, placements) and slip_series.png (dX, dY, dZ of the
+hand-object transform against frame, estimated and true, one run per
+scenario: the analogue of Figs. 18-19).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import multiprocessing as mp
+import os
+from pathlib import Path
+
+import numpy as np
+
+SCENARIOS = ("stable", "pull", "heavy")
+
+
+def _run(job: tuple) -> dict:
+    from envs.tasks.slip import SlipTask, run_slip_safe
+
+    scenario, seed, perception, mask = job
+    return run_slip_safe(SlipTask(scenario=scenario, mask_gripper=mask), seed, perception)
+
+
+def _init(threads: int) -> None:
+    os.environ["LP_NUM_THREADS"] = str(threads)
+
+
+def _stat(values, fn, digits=3):
+    values = [v for v in values if v is not None]
+    return round(float(fn(values)), digits) if values else None
+
+
+def summarise(records: list[dict]) -> list[dict]:
+    rows = []
+    for scenario in SCENARIOS:
+        rs = [r for r in records if r.get("scenario") == scenario]
+        if not rs:
+            continue
+        slipped = [r for r in rs if r.get("true_slip_s") is not None]
+        detected = [r for r in rs if r.get("detected_s") is not None]
+        lat = [r["latency_s"] for r in rs if r.get("latency_s") is not None]
+        held = [r for r in rs if r.get("true_slip_s") is None and "max_est_mm" in r]  # no slip
+        rows.append(
+            {
+                "scenario": scenario,
+                "runs": len(rs),
+                "true_slips": len(slipped),
+                "detected": len(detected),
+                "missed": sum(r.get("failure") == "missed" for r in rs),
+                "false_alarms": sum(r.get("failure") == "false_alarm" for r in rs),
+                "other_failures": sum(
+                    r["failure"] not in (None, "missed", "false_alarm") for r in rs
+                ),
+                "latency_s_median": _stat(lat, np.median),
+                "latency_s_p95": _stat(lat, lambda v: np.percentile(v, 95)),
+                "latency_s_max": _stat(lat, np.max),
+                "held_max_est_mm_median": _stat([r["max_est_mm"] for r in held], np.median, 2),
+                "held_max_est_mm_worst": _stat([r["max_est_mm"] for r in held], np.max, 2),
+                "held_max_monitor_mm_worst": _stat(
+                    [r.get("max_monitor_mm") for r in held], np.max, 2
+                ),
+                "held_max_true_mm_worst": _stat([r["max_true_mm"] for r in held], np.max, 2),
+                "placed": sum(bool(r.get("placed")) for r in rs),
+                "place_error_mm_median": _stat(
+                    [r["place_error_mm"] for r in rs if r.get("placed")], np.median, 1
+                ),
+                "success": sum(bool(r["success"]) for r in rs),
+                "wall_s_per_run": _stat([r["wall_time_s"] for r in rs], np.mean, 1),
+            }
+        )
+    return rows
+
+
+def plot(records: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen = []
+    for scenario in SCENARIOS:
+        rs = sorted(
+            (r for r in records if r.get("scenario") == scenario and r.get("series")),
+            key=lambda r: r["seed"],
+        )
+        if rs:
+            chosen.append(rs[0])
+    if not chosen:
+        return
+    fig, axes = plt.subplots(
+        3, len(chosen), figsize=(4.2 * len(chosen), 6.5), sharex="col", squeeze=False
+    )
+    for col, r in enumerate(chosen):
+        s = r["series"]
+        frames = np.arange(len(s["t"]))
+        true = np.array(s["true_mm"], dtype=float)
+        est = np.array(
+            [v if v is not None else [np.nan] * 3 for v in s["est_mm"]], dtype=float
+        ).reshape(-1, 3)
+        detected = [k for k, flag in enumerate(s["slip"]) if flag]
+        for row, axis in enumerate("XYZ"):
+            ax = axes[row, col]
+            ax.plot(frames, est[:, row], lw=1.0, label="vision (monitor)")
+            ax.plot(frames, true[:, row], "--", lw=0.9, label="ground truth")
+            if detected:
+                ax.axvline(detected[0], color="r", lw=0.8, label="slip reported")
+            ax.set_ylabel(f"d{axis} [mm]")
+            if row == 0:
+                ax.set_title(f"{r['scenario']} (seed {r['seed']})", fontsize=9)
+        axes[2, col].set_xlabel("frame number (25 Hz, from the monitor's reference)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Change of the hand-object transform (gripper frame: x closing, z approach)")
+    fig.tight_layout()
+    fig.savefig(out / "slip_series.png", dpi=110)
+    plt.close(fig)
+
+
+CSV_KEYS = (
+    "scenario", "seed", "success", "failure", "pull_onset_s", "true_slip_s", "detected_s",
+    "latency_s", "max_true_mm", "max_est_mm", "max_monitor_mm", "track_gaps", "final_phase",
+    "placed", "place_error_mm", "wall_time_s",
+)  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/slip"))
+    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--perception", default="model_tracker=vision")
+    ap.add_argument(
+        "--no-gripper-mask",
+        action="store_true",
+        help="ablation: the model tracker is not told where the gripper is",
+    )
+    ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
+    args = ap.parse_args()
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    unknown = set(scenarios) - set(SCENARIOS)
+    if unknown:
+        ap.error(f"unknown scenarios {sorted(unknown)}; scenarios: {', '.join(SCENARIOS)}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "runs.jsonl"
+    records = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                pass  # a torn last line from a kill
+    done = {(r.get("scenario"), r["seed"]) for r in records}
+    jobs = [
+        (sc, s, args.perception, not args.no_gripper_mask)
+        for sc in scenarios
+        for s in range(args.seeds)
+        if (sc, s) not in done
+    ]
+    threads = max(1, (os.cpu_count() or 1) // args.workers)
+    with (
+        open(path, "a") as f,
+        mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(threads,)) as pool,
+    ):
+        for record in pool.imap_unordered(_run, jobs):
+            record.setdefault("scenario", record.get("config", {}).get("task", {}).get("scenario"))
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+            records.append(record)
+            print(record["scenario"], record["seed"], record["failure"],
+                  record.get("latency_s"), record.get("max_est_mm"), flush=True)  # fmt: skip
+    with open(args.out / "runs.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_KEYS)
+        for r in sorted(records, key=lambda r: (str(r.get("scenario")), r["seed"])):
+            w.writerow([r.get(k) for k in CSV_KEYS])
+    rows = summarise(records)
+    keys = list(rows[0])
+    md = [
+        "# Slip detection by vision while carrying and placing",
+        "",
+        f"perception: {args.perception}; gripper mask: {not args.no_gripper_mask}; a true "
+        "slip: the object moved 1 cm in the hand (ground truth); latency: first slip report "
+        "minus that moment.",
+        "",
+        "| " + " | ".join(keys) + " |",
+        "|" + "---|" * len(keys),
+        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows],
+        "",
+    ]
+    (args.out / "summary.md").write_text("\n".join(md))
+    plot(records, args.out)
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
