@@ -1,0 +1,202 @@
+"""Multi-view human tracking by silhouette XOR fitting (paper 001 §6) on real motion clips.
+
+    python experiments/human_tracking.py --out runs/human_tracking
+        [--clips 35_01,14_24] [--frames 60] [--fps 20] [--mocap ../shared/data/cmu_mocap]
+
+The capture studio (envs/capture.py, 8 views, 320x240) plays each clip on
+the simulated person; servo.human.SilhouetteXorTracker follows it from the
+clip's first frame (the known initial pose of paper 001), on silhouettes
+from background subtraction ("subtracted") and, to separate the silhouettes'
+share of the error from the fitting's, on the renderer's exact silhouettes
+("exact"). Judged against the studio's joint positions: MPJPE per frame
+(15 joints), per joint the share of frames within 10 cm and the longest run
+of frames beyond it, the error of four joint angles against frame (the
+analogue of paper 000 Fig. 8), and the time per frame of every stage.
+
+Writes frames.csv, summary.md, mpjpe.png, joint_angles.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+ANGLES = ("lfemurrx", "ltibiarx", "rhumerusrx", "rradiusrx")  # hip, knee, shoulder, elbow
+
+
+def _longest_run(flags: np.ndarray) -> int:
+    best = run = 0
+    for f in flags:
+        run = run + 1 if f else 0
+        best = max(best, run)
+    return best
+
+
+def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
+    from envs.capture import JOINT_BODIES, CaptureStudio
+    from envs.motion import load_clip
+    from servo.human import BackgroundModel, SilhouetteXorTracker
+
+    studio = CaptureStudio()
+    clip = load_clip(path, studio.physics, fps=fps).centred()
+    q_all = clip.qpos[: n_frames + 1]
+    model = studio.body_model()
+    empty = studio.empty_views()
+    backgrounds = {n: BackgroundModel(empty[n]) for n in studio.camera_names}
+    studio.set_pose(q_all[0])
+    tracker = SilhouetteXorTracker(model, backgrounds, q_all[0])
+    names = sorted(studio.camera_names)
+    angle_adr = [model.joint_qadr[model.joint(n)] for n in ANGLES]
+    rows = []
+    for k in range(1, len(q_all)):
+        studio.set_pose(q_all[k])
+        t = time.perf_counter()
+        frames = studio.frames(t=k / fps)
+        t_render = time.perf_counter() - t
+        tracker.prepare(frames)
+        t = time.perf_counter()
+        if source == "exact":
+            sils = [studio.silhouette(n) for n in names]
+        else:
+            sils = [backgrounds[n].segment(frames[n].image) for n in names]
+        t_sil = time.perf_counter() - t if source != "exact" else 0.0
+        t = time.perf_counter()
+        pose = tracker.update_silhouettes(sils)
+        t_fit = time.perf_counter() - t
+        truth = studio.joint_positions()
+        err = np.linalg.norm(pose.joint_positions - truth, axis=1)
+        angle_err = np.degrees(tracker.q[angle_adr] - q_all[k][angle_adr])
+        rows.append(
+            {
+                "clip": clip.name,
+                "source": source,
+                "frame": k,
+                "mpjpe_mm": 1000 * float(err.mean()),
+                "status": pose.status.value,
+                **{f"err_{j}_mm": 1000 * float(e) for j, e in zip(JOINT_BODIES, err, strict=True)},
+                **{f"angle_err_{a}_deg": float(v) for a, v in zip(ANGLES, angle_err, strict=True)},
+                "render_s": t_render,
+                "silhouette_s": t_sil,
+                "fit_s": t_fit,
+                "xor_share": tracker.last_stats["xor_share"],
+            }
+        )
+    studio.close()
+    print(clip.name, source, f"MPJPE {np.mean([r['mpjpe_mm'] for r in rows]):.1f} mm", flush=True)
+    return {"clip": clip.name, "source": source, "rows": rows}
+
+
+def summarise(runs: list[dict]) -> list[dict]:
+    from envs.capture import JOINT_BODIES
+
+    out = []
+    for run in runs:
+        rows = run["rows"]
+        mp = np.array([r["mpjpe_mm"] for r in rows])
+        per = np.array([[r[f"err_{j}_mm"] for j in JOINT_BODIES] for r in rows])
+        within = (per <= 100).mean(axis=0)
+        longest = [_longest_run(per[:, j] > 100) for j in range(per.shape[1])]
+        out.append(
+            {
+                "clip": run["clip"],
+                "silhouettes": run["source"],
+                "frames": len(rows),
+                "MPJPE_mm": round(float(mp.mean()), 1),
+                "MPJPE_p95_mm": round(float(np.percentile(mp, 95)), 1),
+                "worst_joint_within_10cm": f"{JOINT_BODIES[int(np.argmin(within))]} "
+                f"{100 * within.min():.0f} %",
+                "longest_run_beyond_10cm": max(longest),
+                "fit_s_per_frame": round(float(np.mean([r["fit_s"] for r in rows])), 2),
+                "silhouette_ms_per_frame": round(
+                    1000 * float(np.mean([r["silhouette_s"] for r in rows])), 1
+                ),
+                "render_ms_per_frame": round(
+                    1000 * float(np.mean([r["render_s"] for r in rows])), 1
+                ),
+            }
+        )
+    return out
+
+
+def plot(runs: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for run in runs:
+        rows = run["rows"]
+        ax.plot([r["frame"] for r in rows], [r["mpjpe_mm"] for r in rows],
+                label=f"{run['clip']} ({run['source']})")  # fmt: skip
+    ax.axhline(40, color="grey", lw=0.8)
+    ax.set_xlabel("frame")
+    ax.set_ylabel("MPJPE [mm]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "mpjpe.png", dpi=110)
+    plt.close(fig)
+    subtracted = [r for r in runs if r["source"] == "subtracted"]
+    if not subtracted:
+        return
+    fig, axes = plt.subplots(len(subtracted), 1, figsize=(7, 2.6 * len(subtracted)), squeeze=False)
+    for ax, run in zip(axes[:, 0], subtracted, strict=True):
+        rows = run["rows"]
+        for a in ANGLES:
+            ax.plot([r["frame"] for r in rows], [r[f"angle_err_{a}_deg"] for r in rows], label=a)
+        ax.set_title(f"{run['clip']}: joint angle error (estimate - truth)", fontsize=9)
+        ax.set_ylabel("[deg]")
+        ax.legend(fontsize=7, ncol=4)
+    axes[-1, 0].set_xlabel("frame")
+    fig.tight_layout()
+    fig.savefig(out / "joint_angles.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/human_tracking"))
+    ap.add_argument("--clips", default="35_01,14_24")
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--fps", type=float, default=20.0)
+    ap.add_argument("--mocap", type=Path, default=SHARED)
+    args = ap.parse_args()
+    if not args.mocap.is_dir():
+        raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for name in [c for c in args.clips.split(",") if c]:
+        for source in ("subtracted", "exact"):
+            runs.append(track_clip(args.mocap / f"{name}.amc", args.frames, args.fps, source))
+    rows = [r for run in runs for r in run["rows"]]
+    with open(args.out / "frames.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary = summarise(runs)
+    keys = list(summary[0])
+    md = [
+        "# Human tracking by silhouette XOR fitting (8 views, 320x240)",
+        "",
+        f"{args.fps:g} fps, up to {args.frames} frames per clip, started from the clip's "
+        "first pose; 15 joints",
+        "",
+        "| " + " | ".join(keys) + " |",
+        "|" + "---|" * len(keys),
+        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in summary],
+        "",
+    ]
+    (args.out / "summary.md").write_text("\n".join(md))
+    plot(runs, args.out)
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,36 @@
+"""Multi-view human capture (papers 000 and 001): silhouettes, visual hulls, body tracking.
+
+Perception only: calibrated images in, shapes and poses out; no simulator imports.
+"""
+
+from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
+from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
+from servo.human.registration import (
+    absolute_orientation,
+    articulation_point,
+    hinge_angle,
+    scene_flow,
+)
+from servo.human.silhouette import BackgroundConfig, BackgroundModel
+from servo.human.tracker import SilhouetteXorTracker
+from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
+
+__all__ = [
+    "PIXEL_TESTS",
+    "BackgroundConfig",
+    "BackgroundModel",
+    "BodyModel",
+    "SilhouetteXorTracker",
+    "XorFitConfig",
+    "XorFitter",
+    "mean_joint_error_m",
+    "rasterise_capsules",
+    "rasterise_views",
+    "VisualHull",
+    "VoxelGrid",
+    "absolute_orientation",
+    "articulation_point",
+    "carve",
+    "hinge_angle",
+    "scene_flow",
+]
