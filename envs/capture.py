@@ -106,8 +106,10 @@ def _dress(root: ET.Element) -> None:
     textures = {
         "shirt": dict(builtin="checker", rgb1=(0.15, 0.3, 0.7), rgb2=(0.75, 0.8, 0.9),
                       mark="random", random=0.03, markrgb=(0.9, 0.2, 0.2)),
-        "trousers": dict(builtin="flat", rgb1=(0.25, 0.22, 0.18), mark="random", random=0.25,
-                         markrgb=(0.6, 0.55, 0.45)),
+        # denim: a studio dresses its actor to stand out from the floor (grey-brown
+        # trousers on the grey tiles lost up to 13 % of a view's silhouette)
+        "trousers": dict(builtin="flat", rgb1=(0.12, 0.17, 0.38), mark="random", random=0.25,
+                         markrgb=(0.35, 0.42, 0.62)),
         "skin": dict(builtin="flat", rgb1=(0.85, 0.64, 0.5), mark="random", random=0.08,
                      markrgb=(0.65, 0.45, 0.35)),
         "shoes": dict(builtin="flat", rgb1=(0.08, 0.08, 0.08), mark="random", random=0.1,

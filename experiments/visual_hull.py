@@ -14,10 +14,12 @@ silhouettes: recall (share of the voxels inside the body that survive) and
 excess (hull volume over body volume); the three pixel tests at 8 views.
 Timings per frame of every stage, one process.
 
-Real data (when --real exists): 4 calibrated cameras of a person
-(multiview_uu); the background model from 40 frames of each camera's empty
-scene, frame 0 segmented and compared with the data's own silhouette masks
-(IoU), then undistorted and carved (2 cm voxels) into a picture.
+Real data (when --real exists): 4 calibrated cameras of a person seated on
+a chair (multiview_uu); the background model from 40 frames of each
+camera's empty scene (the largest blob kept: ceiling lights flicker, someone
+passes at a border), frame 0 segmented and compared with the data's own
+silhouette masks (IoU), then undistorted and carved (2 cm voxels) into a
+picture.
 
 Writes summary.md, studio.csv, hull_vs_views.png, real_hull.png (if real).
 """
@@ -154,7 +156,9 @@ def real_data(root: Path, out: Path) -> dict:
     from servo.human import BackgroundConfig, BackgroundModel, VoxelGrid, carve
 
     ious, sils, cams, poses, times = [], [], [], [], []
-    config = BackgroundConfig(k_sigma=3.0, min_difference=25.0, morphology_px=5, min_blob_px=400)
+    config = BackgroundConfig(
+        k_sigma=3.0, min_difference=25.0, morphology_px=5, min_blob_px=400, largest_only=True
+    )
     for k in range(1, 5):
         d = root / f"cam{k}"
         K, dist, T_world_cam = _read_calibration(d / "config.xml")

@@ -9,7 +9,9 @@ colour vector points within ``shadow_angle_deg`` of the background's (the
 angle between the two RGB vectors, a hue-and-saturation angle that ignores
 brightness) and whose brightness is between ``shadow_brightness`` of the
 background's is a shadow, hence background. A small closing and opening
-(OpenCV) clean the mask, and blobs smaller than ``min_blob_px`` go.
+(OpenCV) clean the mask, and blobs smaller than ``min_blob_px`` go; with
+``largest_only`` only the largest blob stays (one person in view: flickering
+lights and passers-by at the border are not them).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class BackgroundConfig:
     shadow_brightness: tuple[float, float] = (0.45, 0.97)
     morphology_px: int = 3
     min_blob_px: int = 30
+    largest_only: bool = False
 
     def __post_init__(self) -> None:
         lo, hi = self.shadow_brightness
@@ -95,10 +98,11 @@ class BackgroundModel:
             k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (c.morphology_px,) * 2)
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k)
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
-        if c.min_blob_px > 0:
+        if c.min_blob_px > 0 or c.largest_only:
             n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-            small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < c.min_blob_px)
-            small = small[small > 0]
-            if len(small):
-                mask[np.isin(labels, small)] = 0
+            area = stats[1:, cv2.CC_STAT_AREA]
+            keep = area >= c.min_blob_px
+            if c.largest_only and len(area):
+                keep &= np.arange(len(area)) == np.argmax(area)
+            mask = np.concatenate([[0], keep.astype(np.uint8)])[labels].astype(np.uint8)
         return mask.astype(bool)

@@ -49,6 +49,18 @@ def test_a_darker_object_of_another_colour_is_no_shadow(rng):
     assert mask[shadow].mean() > 0.9
 
 
+def test_small_blobs_go_and_largest_only_keeps_the_person(rng):
+    frames, img, person, _ = _scene(rng)
+    speck = img.copy()
+    speck[5:9, 5:9] = (250, 250, 20)  # 16 px: below min_blob_px
+    speck[5:25, 120:150] = (20, 250, 250)  # 600 px: another blob
+    mask = BackgroundModel(frames).segment(speck)
+    assert not mask[5:9, 5:9].any() and mask[5:25, 120:150].mean() > 0.9
+    only = BackgroundModel(frames, BackgroundConfig(largest_only=True)).segment(speck)
+    assert not only[5:25, 120:150].any()
+    assert (only & person).sum() / (only | person).sum() > 0.97
+
+
 def test_bad_input_is_named(rng):
     frames, img, _, _ = _scene(rng)
     model = BackgroundModel(frames)
