@@ -198,7 +198,13 @@ class CueTracker:
         if single is not None:
             r = single.response(rgb, gray, self.prev_gray, win, predicted, vel)
             return single.estimate(r, win)
-        responses = [c.response(rgb, gray, self.prev_gray, win, predicted, vel) for c in self.cues]
+        # the colour cue's response on this window is already at hand (self._colour_win)
+        responses = [
+            self._colour_win
+            if c is self.colour
+            else c.response(rgb, gray, self.prev_gray, win, predicted, vel)
+            for c in self.cues
+        ]
         estimates = [c.estimate(r, win) for c, r in zip(self.cues, responses, strict=True)]
         weights = self.weighting.weights(self.names, estimates, predicted)
         if self.method == "RF":

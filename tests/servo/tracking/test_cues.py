@@ -68,3 +68,17 @@ def test_variation_cue_expects_the_targets_texture(scene, rng):
     flat = np.full((H, W, 3), 120, np.uint8)
     cue.train(flat, Window(100, 100, 140, 140))
     assert not cue.textured
+
+
+def test_colour_table_look_up_is_the_divided_chromaticity_cell(rng):
+    """response_of reads cells from an integer table: the same cells as dividing."""
+    from servo.tracking.cues import LUT_BINS
+
+    img = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    img[0, :4] = [(0, 0, 0), (255, 255, 255), (255, 0, 0), (0, 255, 1)]  # the extremes
+    cue = ColourCue()
+    cue.train(img, Window(20, 15, 50, 45))
+    x = img.astype(np.int64)
+    s = x.sum(axis=-1) + 1
+    expected = cue.lut[(x[..., 0] * LUT_BINS) // s, (x[..., 1] * LUT_BINS) // s]
+    assert np.array_equal(cue.response_of(img), expected)
