@@ -4,6 +4,7 @@ Perception only: calibrated images in, shapes and poses out; no simulator import
 """
 
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
+from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
 from servo.human.registration import (
     absolute_orientation,
@@ -20,6 +21,8 @@ __all__ = [
     "BackgroundConfig",
     "BackgroundModel",
     "BodyModel",
+    "CspConfig",
+    "SurfacePoints",
     "SilhouetteXorTracker",
     "XorFitConfig",
     "XorFitter",
@@ -31,6 +34,7 @@ __all__ = [
     "absolute_orientation",
     "articulation_point",
     "carve",
+    "colored_surface_points",
     "hinge_angle",
     "scene_flow",
 ]
