@@ -13,11 +13,13 @@ from servo.human.registration import (
     scene_flow,
 )
 from servo.human.silhouette import BackgroundConfig, BackgroundModel
+from servo.human.temporal_sfs import AlignConfig, align_rigid, refined_hull
 from servo.human.tracker import SilhouetteXorTracker
 from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
 
 __all__ = [
     "PIXEL_TESTS",
+    "AlignConfig",
     "BackgroundConfig",
     "BackgroundModel",
     "BodyModel",
@@ -28,10 +30,12 @@ __all__ = [
     "XorFitter",
     "mean_joint_error_m",
     "rasterise_capsules",
+    "refined_hull",
     "rasterise_views",
     "VisualHull",
     "VoxelGrid",
     "absolute_orientation",
+    "align_rigid",
     "articulation_point",
     "carve",
     "colored_surface_points",

@@ -50,13 +50,18 @@ class CspConfig:
 @dataclass
 class SurfacePoints:
     """CSPs: positions (N, 3) [m], mean colours (N, 3) RGB, colour variance (N,), the view
-    whose silhouette boundary gave each (N,), and the number of views that saw it (N,)."""
+    whose silhouette boundary gave each (N,), and which views saw it (N, V) bool."""
 
     points: np.ndarray
     colours: np.ndarray
     variance: np.ndarray
     source_view: np.ndarray
-    n_views: np.ndarray
+    seen: np.ndarray
+
+    @property
+    def n_views(self) -> np.ndarray:
+        """(N,) how many views saw each CSP."""
+        return self.seen.sum(axis=1)
 
 
 def _project(P: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray):
@@ -117,7 +122,7 @@ def colored_surface_points(
         else None
     )
     ts = np.arange(c.near_m, c.far_m, c.step_m)  # (S,) distances along the ray
-    out = {"points": [], "colours": [], "variance": [], "source": [], "views": []}
+    out = {"points": [], "colours": [], "variance": [], "source": [], "seen": []}
     for i, (cam, T) in enumerate(zip(cameras, poses, strict=True)):
         px = boundary_pixels(sils[i], c.boundary_step_px)
         if len(px) == 0:
@@ -154,14 +159,14 @@ def colored_surface_points(
         out["colours"].append(mean[rows, best][found])
         out["variance"].append(var[rows, best][found])
         out["source"].append(np.full(found.sum(), i))
-        out["views"].append(n[rows, best][found])
+        out["seen"].append(seen[rows, best][found])
     if not out["points"]:
         z3 = np.zeros((0, 3))
-        return SurfacePoints(z3, z3, np.zeros(0), np.zeros(0, int), np.zeros(0, int))
+        return SurfacePoints(z3, z3, np.zeros(0), np.zeros(0, int), np.zeros((0, V), bool))
     return SurfacePoints(
         np.vstack(out["points"]),
         np.vstack(out["colours"]),
         np.concatenate(out["variance"]),
         np.concatenate(out["source"]),
-        np.concatenate(out["views"]),
+        np.vstack(out["seen"]),
     )

@@ -1,0 +1,171 @@
+"""Shape from silhouette across time for a rigid body (paper 000 §2.3, eqs. 1-4).
+
+The 6-DOF motion (R, t) of a rigid object between two frames is found by
+aligning each frame's coloured surface points with the other frame's
+silhouette and colour images: a CSP moved by the motion and projected into
+a view that saw it costs its colour difference there when it falls inside
+that view's silhouette (eq. 1), and ``distance_weight`` times its distance
+to the silhouette [px] when it falls outside (eq. 2); the errors are
+summed over the views (eq. 3) and over both directions — frame 0's CSPs
+into frame 1 by (R, t), frame 1's into frame 0 by its inverse (eq. 4) — and
+minimised by Levenberg-Marquardt (scipy's least squares, a soft-L1 loss
+against the occasional CSP seen at a grazing angle). Images and distance
+maps are sampled bilinearly so that the residuals change smoothly with the
+motion.
+
+:func:`refined_hull` then carves one hull from the silhouettes of all
+frames, each view moved by the inverse of its frame's motion (the object's
+frame): more views of a rigid body, a tighter hull (Figs. 2-3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import so3_exp, so3_log, transform
+from servo.human.csp import SurfacePoints
+from servo.human.hull import VisualHull, VoxelGrid, carve
+
+
+@dataclass(frozen=True)
+class AlignConfig:
+    """distance_weight: grey levels per pixel of distance outside a silhouette (eq. 2's
+    weighing constant); loss_scale: grey levels where the soft-L1 loss turns linear."""
+
+    distance_weight: float = 10.0
+    loss_scale: float = 20.0
+    max_evaluations: int = 200
+
+    def __post_init__(self) -> None:
+        if self.distance_weight <= 0 or self.loss_scale <= 0 or self.max_evaluations < 10:
+            raise ConfigError(f"AlignConfig: weights > 0 and >= 10 evaluations, got {self}")
+
+
+def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """image (H, W[, C]) sampled at float pixels (u, v) (N,), clamped to the border."""
+    H, W = image.shape[:2]
+    u = np.clip(u, 0, W - 1.001)
+    v = np.clip(v, 0, H - 1.001)
+    u0, v0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+    a, b = u - u0, v - v0
+    if image.ndim == 3:
+        a, b = a[:, None], b[:, None]
+    return (
+        image[v0, u0] * (1 - a) * (1 - b)
+        + image[v0, u0 + 1] * a * (1 - b)
+        + image[v0 + 1, u0] * (1 - a) * b
+        + image[v0 + 1, u0 + 1] * a * b
+    )
+
+
+class _Frame:
+    """One frame's views: images (float), silhouettes, their distance maps."""
+
+    def __init__(self, images, silhouettes, cameras, poses) -> None:
+        self.images = [np.asarray(im, np.float32) for im in images]
+        self.sils = [np.asarray(s, bool) for s in silhouettes]
+        self.dist = [
+            cv2.distanceTransform((~s).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            for s in self.sils
+        ]
+        self.cameras = cameras
+        self.T_cam_world = [np.linalg.inv(np.asarray(T, float)) for T in poses]
+
+    def residuals(self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float):
+        out = []
+        for j, (cam, T) in enumerate(zip(self.cameras, self.T_cam_world, strict=True)):
+            idx = np.flatnonzero(seen[:, j])
+            Pc = P[idx] @ T[:3, :3].T + T[:3, 3]
+            z = np.maximum(Pc[:, 2], 1e-3)
+            u = cam.fx * Pc[:, 0] / z + cam.cx
+            v = cam.fy * Pc[:, 1] / z + cam.cy
+            d = _bilinear(self.dist[j], u, v)
+            inside = d <= 0.5
+            colour = (_bilinear(self.images[j], u, v) - colours[idx]) * inside[:, None]
+            out.append(colour.ravel())
+            out.append(w * d * ~inside)
+        return np.concatenate(out) if out else np.zeros(0)
+
+
+def align_rigid(
+    csp0: SurfacePoints,
+    frame0: tuple[list, list],
+    csp1: SurfacePoints,
+    frame1: tuple[list, list],
+    cameras: list[CameraModel],
+    T_world_cams: list[np.ndarray],
+    T_start: np.ndarray | None = None,
+    config: AlignConfig | None = None,
+) -> tuple[np.ndarray, dict]:
+    """The motion T_1_0 (4, 4) taking the object from frame 0 to frame 1 (world frame).
+
+    frame0, frame1: (images, silhouettes) of the two frames in the views of
+    ``cameras`` at ``T_world_cams``; csp0, csp1: their CSPs. T_start: the
+    initial guess (identity when None).
+    """
+    c = config or AlignConfig()
+    if len(frame0[0]) != len(cameras) or len(frame1[0]) != len(cameras):
+        raise ConfigError("align_rigid: one image and silhouette per camera in both frames")
+    f0 = _Frame(*frame0, cameras, T_world_cams)
+    f1 = _Frame(*frame1, cameras, T_world_cams)
+    T0 = np.eye(4) if T_start is None else np.asarray(T_start, float)
+    centre = np.mean(np.vstack([csp0.points, csp1.points]), axis=0)  # rotate about the body
+
+    def motion(x):
+        dT = transform(so3_exp(x[3:]), x[:3])
+        # the increment acts about the object's centre, after the start guess
+        C = transform(np.eye(3), centre)
+        return C @ dT @ np.linalg.inv(C) @ T0
+
+    def residuals(x):
+        T = motion(x)
+        Ti = np.linalg.inv(T)
+        r_fwd = f1.residuals(csp0.points @ T[:3, :3].T + T[:3, 3], csp0.colours, csp0.seen,
+                             c.distance_weight)  # fmt: skip
+        r_bwd = f0.residuals(csp1.points @ Ti[:3, :3].T + Ti[:3, 3], csp1.colours, csp1.seen,
+                             c.distance_weight)  # fmt: skip
+        return np.concatenate([r_fwd, r_bwd])
+
+    r0 = residuals(np.zeros(6))
+    result = least_squares(
+        residuals, np.zeros(6), loss="soft_l1", f_scale=c.loss_scale, diff_step=1e-3,
+        x_scale=np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02]), max_nfev=c.max_evaluations,
+    )  # fmt: skip
+    T = motion(result.x)
+    info = {
+        "cost_start": float(0.5 * np.sum(r0**2)),
+        "cost": float(0.5 * np.sum(result.fun**2)),
+        "evaluations": int(result.nfev),
+        "rotation_deg": float(np.degrees(np.linalg.norm(so3_log(T[:3, :3])))),
+    }
+    return T, info
+
+
+def refined_hull(
+    grid: VoxelGrid,
+    silhouettes_per_frame: list[list],
+    cameras: list[CameraModel],
+    T_world_cams: list[np.ndarray],
+    T_k_0: list[np.ndarray],
+) -> VisualHull:
+    """The hull of the object in frame 0's pose from all frames' silhouettes.
+
+    T_k_0: the object's motion from frame 0 to frame k (identity for k = 0);
+    frame k's cameras, seen from the object, stand at T_k_0^-1 T_world_cam.
+    """
+    if len(silhouettes_per_frame) != len(T_k_0):
+        raise ConfigError("refined_hull: one motion per frame")
+    sils, cams, poses = [], [], []
+    for frame_sils, T in zip(silhouettes_per_frame, T_k_0, strict=True):
+        Ti = np.linalg.inv(np.asarray(T, float))
+        for s, cam, Tc in zip(frame_sils, cameras, T_world_cams, strict=True):
+            sils.append(s)
+            cams.append(cam)
+            poses.append(Ti @ np.asarray(Tc, float))
+    return carve(grid, sils, cams, poses)
