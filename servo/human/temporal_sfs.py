@@ -36,11 +36,14 @@ from servo.human.hull import VisualHull, VoxelGrid, carve
 @dataclass(frozen=True)
 class AlignConfig:
     """distance_weight: grey levels per pixel of distance outside a silhouette (eq. 2's
-    weighing constant); loss_scale: grey levels where the soft-L1 loss turns linear."""
+    weighing constant); loss_scale: grey levels where the soft-L1 loss turns linear;
+    silhouettes_first: fit the silhouette term alone first (its basin is wide), then
+    both terms from there."""
 
     distance_weight: float = 10.0
     loss_scale: float = 20.0
     max_evaluations: int = 200
+    silhouettes_first: bool = True
 
     def __post_init__(self) -> None:
         if self.distance_weight <= 0 or self.loss_scale <= 0 or self.max_evaluations < 10:
@@ -77,7 +80,9 @@ class _Frame:
         self.cameras = cameras
         self.T_cam_world = [np.linalg.inv(np.asarray(T, float)) for T in poses]
 
-    def residuals(self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float):
+    def residuals(
+        self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float, wc: float = 1.0
+    ):
         out = []
         for j, (cam, T) in enumerate(zip(self.cameras, self.T_cam_world, strict=True)):
             idx = np.flatnonzero(seen[:, j])
@@ -87,7 +92,7 @@ class _Frame:
             v = cam.fy * Pc[:, 1] / z + cam.cy
             d = _bilinear(self.dist[j], u, v)
             inside = d <= 0.5
-            colour = (_bilinear(self.images[j], u, v) - colours[idx]) * inside[:, None]
+            colour = wc * (_bilinear(self.images[j], u, v) - colours[idx]) * inside[:, None]
             out.append(colour.ravel())
             out.append(w * d * ~inside)
         return np.concatenate(out) if out else np.zeros(0)
@@ -123,21 +128,26 @@ def align_rigid(
         C = transform(np.eye(3), centre)
         return C @ dT @ np.linalg.inv(C) @ T0
 
-    def residuals(x):
+    def residuals(x, wc=1.0):
         T = motion(x)
         Ti = np.linalg.inv(T)
         r_fwd = f1.residuals(csp0.points @ T[:3, :3].T + T[:3, 3], csp0.colours, csp0.seen,
-                             c.distance_weight)  # fmt: skip
+                             c.distance_weight, wc)  # fmt: skip
         r_bwd = f0.residuals(csp1.points @ Ti[:3, :3].T + Ti[:3, 3], csp1.colours, csp1.seen,
-                             c.distance_weight)  # fmt: skip
+                             c.distance_weight, wc)  # fmt: skip
         return np.concatenate([r_fwd, r_bwd])
 
     r0 = residuals(np.zeros(6))
-    result = least_squares(
-        residuals, np.zeros(6), loss="soft_l1", f_scale=c.loss_scale, diff_step=1e-3,
-        x_scale=np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02]), max_nfev=c.max_evaluations,
-    )  # fmt: skip
-    T = motion(result.x)
+    x = np.zeros(6)
+    # First the silhouettes alone (a smooth, wide basin), then with the colours.
+    for wc in (0.0, 1.0) if c.silhouettes_first else (1.0,):
+        result = least_squares(
+            residuals, x, loss="soft_l1", f_scale=c.loss_scale, diff_step=1e-3,
+            x_scale=np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02]), max_nfev=c.max_evaluations,
+            kwargs={"wc": wc},
+        )  # fmt: skip
+        x = result.x
+    T = motion(x)
     info = {
         "cost_start": float(0.5 * np.sum(r0**2)),
         "cost": float(0.5 * np.sum(result.fun**2)),
