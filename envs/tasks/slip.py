@@ -270,8 +270,8 @@ def run_slip(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
                 if lifted_at is not None and sim.time >= lifted_at + dist.pull_delay_s:
                     onset = sim.time
                     sim.substep_hook = _person_pull(sim, task.prop, dist)
-            obs = sim.step(command)
-            # the judge: the true hand-object change since the monitor's reference
+            # the judge: the true hand-object change since the monitor's reference, at
+            # the time of the observation the mission just used (before stepping on)
             if len(mission.samples) > n_samples:
                 T_true = invert(sim.T_world_tcp()) @ sim.T_world_prop(task.prop)
                 if T_ref_true is None:
@@ -292,6 +292,7 @@ def run_slip(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
                     if true_slip_t is None and np.linalg.norm(true_mm) > 1000 * TRUE_SLIP_M:
                         true_slip_t = s.t
                 n_samples = len(mission.samples)
+            obs = sim.step(command)
         T_world_obj = sim.T_world_prop(task.prop)
         place_world = start + T_world_base[:3, :3] @ np.asarray(config.place_offset_m)
         place_error_m = float(np.linalg.norm(T_world_obj[:2, 3] - place_world[:2]))
