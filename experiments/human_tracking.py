@@ -10,7 +10,8 @@ from background subtraction ("subtracted") and, to separate the silhouettes'
 share of the error from the fitting's, on the renderer's exact silhouettes
 ("exact"). Judged against the studio's joint positions: MPJPE per frame
 (15 joints), per joint the share of frames within 10 cm and the longest run
-of frames beyond it, the error of four joint angles against frame (the
+of frames beyond it, the mean absolute error of every fitted joint angle
+(and the worst joint), the error of four joint angles against frame (the
 analogue of paper 000 Fig. 8), and the time per frame of every stage.
 
 Writes frames.csv, summary.md, mpjpe.png, joint_angles.png.
@@ -52,6 +53,10 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
     tracker = SilhouetteXorTracker(model, backgrounds, q_all[0])
     names = sorted(studio.camera_names)
     angle_adr = [model.joint_qadr[model.joint(n)] for n in ANGLES]
+    from servo.human.xor_fit import LEVELS
+
+    fitted = [n for level in LEVELS for group in level for n in group if n != "root"]
+    fitted_adr = [model.joint_qadr[model.joint(n)] for n in fitted]
     rows = []
     for k in range(1, len(q_all)):
         studio.set_pose(q_all[k])
@@ -71,6 +76,7 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
         truth = studio.joint_positions()
         err = np.linalg.norm(pose.joint_positions - truth, axis=1)
         angle_err = np.degrees(tracker.q[angle_adr] - q_all[k][angle_adr])
+        all_err = np.abs(np.degrees(tracker.q[fitted_adr] - q_all[k][fitted_adr]))
         rows.append(
             {
                 "clip": clip.name,
@@ -80,6 +86,7 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
                 "status": pose.status.value,
                 **{f"err_{j}_mm": 1000 * float(e) for j, e in zip(JOINT_BODIES, err, strict=True)},
                 **{f"angle_err_{a}_deg": float(v) for a, v in zip(ANGLES, angle_err, strict=True)},
+                **{f"abs_err_{a}_deg": float(v) for a, v in zip(fitted, all_err, strict=True)},
                 "render_s": t_render,
                 "silhouette_s": t_sil,
                 "fit_s": t_fit,
@@ -101,6 +108,8 @@ def summarise(runs: list[dict]) -> list[dict]:
         per = np.array([[r[f"err_{j}_mm"] for j in JOINT_BODIES] for r in rows])
         within = (per <= 100).mean(axis=0)
         longest = [_longest_run(per[:, j] > 100) for j in range(per.shape[1])]
+        angle_keys = [k for k in rows[0] if k.startswith("abs_err_")]
+        angles = np.array([[r[k] for k in angle_keys] for r in rows]).mean(axis=0)
         out.append(
             {
                 "clip": run["clip"],
@@ -111,6 +120,9 @@ def summarise(runs: list[dict]) -> list[dict]:
                 "worst_joint_within_10cm": f"{JOINT_BODIES[int(np.argmin(within))]} "
                 f"{100 * within.min():.0f} %",
                 "longest_run_beyond_10cm": max(longest),
+                "joint_angle_error_deg_mean": round(float(angles.mean()), 1),
+                "worst_joint_angle": f"{angle_keys[int(np.argmax(angles))][8:-4]} "
+                f"{angles.max():.1f} deg",
                 "fit_s_per_frame": round(float(np.mean([r["fit_s"] for r in rows])), 2),
                 "silhouette_ms_per_frame": round(
                     1000 * float(np.mean([r["silhouette_s"] for r in rows])), 1
