@@ -9,6 +9,7 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import transform
 from servo.human import VoxelGrid, carve
 from servo.human.csp import CspConfig, colored_surface_points
 
@@ -16,34 +17,10 @@ CAM = CameraModel.from_fovy(math.radians(40), 240, 180)
 CENTRE, RADIUS = np.array([0.05, -0.04, 1.0]), 0.3
 
 
-def _colour(n: np.ndarray) -> np.ndarray:
-    """A smooth pattern on the sphere from the surface normal: (..., 3) RGB."""
-    lon, lat = np.arctan2(n[..., 1], n[..., 0]), np.arcsin(np.clip(n[..., 2], -1, 1))
-    return np.stack(
-        [128 + 90 * np.sin(3 * lon), 128 + 90 * np.cos(4 * lat), 128 + 90 * np.sin(2 * lon + lat)],
-        -1,
-    )
-
-
-def _render(T):
-    """Image and silhouette of the Lambertian textured sphere (ray casting)."""
-    u, v = np.meshgrid(np.arange(CAM.width), np.arange(CAM.height))
-    d = np.stack([(u - CAM.cx) / CAM.fx, (v - CAM.cy) / CAM.fy, np.ones_like(u, float)], -1)
-    d = d @ T[:3, :3].T
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    oc = T[:3, 3] - CENTRE
-    b = d @ oc
-    disc = b**2 - (oc @ oc - RADIUS**2)
-    hit = disc >= 0
-    t = -b - np.sqrt(np.where(hit, disc, 0.0))
-    n = (T[:3, 3] + t[..., None] * d - CENTRE) / RADIUS
-    img = np.where(hit[..., None], _colour(n), 40.0)
-    return np.clip(img, 0, 255).astype(np.uint8), hit
-
-
-def test_csps_lie_on_the_surface_where_the_colours_agree(camera_ring):
+def test_csps_lie_on_the_surface_where_the_colours_agree(camera_ring, textured_sphere):
+    render, _colour = textured_sphere
     poses = camera_ring(8, 2.0, 1.6, CENTRE, 0.1)
-    views = [_render(T) for T in poses]
+    views = [render(CAM, T, transform(np.eye(3), CENTRE), RADIUS) for T in poses]
     images, sils = [v[0] for v in views], [v[1] for v in views]
     config = CspConfig(boundary_step_px=4, near_m=1.2, far_m=2.8, step_m=0.004)
     grid = VoxelGrid.cube(CENTRE - 0.45, CENTRE + 0.45, 64)

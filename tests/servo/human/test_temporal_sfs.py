@@ -19,34 +19,8 @@ CENTRE, RADIUS = np.array([0.05, -0.04, 1.0]), 0.3
 CONFIG = CspConfig(boundary_step_px=4, near_m=1.2, far_m=2.8, step_m=0.004)
 
 
-def _colour(n):
-    lon, lat = np.arctan2(n[..., 1], n[..., 0]), np.arcsin(np.clip(n[..., 2], -1, 1))
-    return np.stack(
-        [128 + 90 * np.sin(3 * lon), 128 + 90 * np.cos(4 * lat), 128 + 90 * np.sin(2 * lon + lat)],
-        -1,
-    )
-
-
-def _render(T_cam, T_obj):
-    """The textured sphere posed by T_obj (world <- object), ray cast in one view."""
-    centre = T_obj[:3, 3]
-    u, v = np.meshgrid(np.arange(CAM.width), np.arange(CAM.height))
-    d = np.stack([(u - CAM.cx) / CAM.fx, (v - CAM.cy) / CAM.fy, np.ones_like(u, float)], -1)
-    d = d @ T_cam[:3, :3].T
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    oc = T_cam[:3, 3] - centre
-    b = d @ oc
-    disc = b**2 - (oc @ oc - RADIUS**2)
-    hit = disc >= 0
-    t = -b - np.sqrt(np.where(hit, disc, 0.0))
-    n_world = (T_cam[:3, 3] + t[..., None] * d - centre) / RADIUS
-    n_obj = n_world @ T_obj[:3, :3]  # the texture turns with the sphere
-    img = np.where(hit[..., None], _colour(n_obj), 40.0)
-    return np.clip(img, 0, 255).astype(np.uint8), hit
-
-
-def _frame(poses, T_obj):
-    views = [_render(T, T_obj) for T in poses]
+def _frame(render, poses, T_obj):
+    views = [render(CAM, T, T_obj, RADIUS) for T in poses]
     images, sils = [v[0] for v in views], [v[1] for v in views]
     grid = VoxelGrid.cube(T_obj[:3, 3] - 0.45, T_obj[:3, 3] + 0.45, 64)
     hull = carve(grid, sils, [CAM] * len(poses), poses).points()
@@ -54,13 +28,14 @@ def _frame(poses, T_obj):
                                                 CONFIG)  # fmt: skip
 
 
-def test_the_rigid_motion_is_recovered_from_csps_and_images(camera_ring):
+def test_the_rigid_motion_is_recovered_from_csps_and_images(camera_ring, textured_sphere):
+    render, _ = textured_sphere
     poses = camera_ring(8, 2.0, 1.6, CENTRE, 0.1)
     T0 = transform(np.eye(3), CENTRE)
     turn = so3_exp(np.array([0.02, -0.03, math.radians(8)]))  # mostly about the vertical
     T1 = transform(turn, CENTRE + [0.02, -0.01, 0.005])
-    im0, s0, c0 = _frame(poses, T0)
-    im1, s1, c1 = _frame(poses, T1)
+    im0, s0, c0 = _frame(render, poses, T0)
+    im1, s1, c1 = _frame(render, poses, T1)
     T_true = T1 @ np.linalg.inv(T0)
     T_est, info = align_rigid(c0, (im0, s0), c1, (im1, s1), [CAM] * 8, poses)
     assert info["cost"] < 0.5 * info["cost_start"]
