@@ -2,13 +2,18 @@
 
     python experiments/human_tracking.py --out runs/human_tracking
         [--clips 35_01,14_24] [--frames 60] [--fps 20] [--mocap ../shared/data/cmu_mocap]
+        [--no-motion-field]
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip on
 the simulated person; servo.human.SilhouetteXorTracker follows it from the
 clip's first frame (the known initial pose of paper 001), on silhouettes
 from background subtraction ("subtracted") and, to separate the silhouettes'
 share of the error from the fitting's, on the renderer's exact silhouettes
-("exact"). Judged against the studio's joint positions: MPJPE per frame
+("exact"); on the subtracted silhouettes also with the corrective motion
+field of paper 001 §9 after each fit ("xor + motion field"), and the
+luminance PSNR of paper 001 §10 for both (the model at the estimated pose
+textured from the other views, against each segmented input view, over the
+two silhouettes' union). Judged against the studio's joint positions: MPJPE per frame
 (15 joints), per joint the share of frames within 10 cm and the longest run
 of frames beyond it, the mean absolute error of every fitted joint angle
 (and the worst joint), the error of four joint angles against frame (the
@@ -38,10 +43,29 @@ def _longest_run(flags: np.ndarray) -> int:
     return best
 
 
-def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
+def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
+    """Mean over the views of the luminance PSNR [dB] of the model at pose q, textured from
+    the other views' images (leave one view out), against the segmented input view, over
+    the union of the model's and the input's silhouettes (paper 001 §10's measure)."""
+    from servo.human.model_render import cast_views, psnr, render_textured
+
+    geometry = cast_views(model, q, cameras, poses)
+    rendered, _ = render_textured(
+        model, q, cameras, poses, q, images, geometry=geometry, geometry_source=geometry,
+        leave_view_out=True,
+    )  # fmt: skip
+    values = []
+    for ren, img, sil, geo in zip(rendered, images, silhouettes, geometry, strict=True):
+        region = sil | geo.mask
+        if region.any():  # views without the person (nor the model) have nothing to compare
+            values.append(psnr(ren, np.asarray(img) * sil[..., None], region))
+    return float(np.mean(values)) if values else float("nan")
+
+
+def track_clip(path: Path, n_frames: int, fps: float, source: str, motion_field: bool) -> dict:
     from envs.capture import JOINT_BODIES, CaptureStudio
     from envs.motion import load_clip
-    from servo.human import BackgroundModel, SilhouetteXorTracker
+    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker
 
     studio = CaptureStudio()
     clip = load_clip(path, studio.physics, fps=fps).centred()
@@ -50,7 +74,10 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
     empty = studio.empty_views()
     backgrounds = {n: BackgroundModel(empty[n]) for n in studio.camera_names}
     studio.set_pose(q_all[0])
-    tracker = SilhouetteXorTracker(model, backgrounds, q_all[0])
+    tracker = SilhouetteXorTracker(
+        model, backgrounds, q_all[0], motion_field=MotionFieldConfig() if motion_field else None
+    )
+    method = "xor + motion field" if motion_field else "xor"
     names = sorted(studio.camera_names)
     angle_adr = [model.joint_qadr[model.joint(n)] for n in ANGLES]
     from servo.human.xor_fit import LEVELS
@@ -70,9 +97,15 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
         else:
             sils = [backgrounds[n].segment(frames[n].image) for n in names]
         t_sil = time.perf_counter() - t if source != "exact" else 0.0
+        images = [frames[n].image for n in names]
         t = time.perf_counter()
-        pose = tracker.update_silhouettes(sils)
-        t_fit = time.perf_counter() - t
+        pose = tracker.update_silhouettes(sils, images)
+        t_track = time.perf_counter() - t
+        t_fit = tracker.last_stats["seconds"]
+        mf = tracker.last_stats.get("motion_field", {})
+        cams = [frames[n].camera for n in names]
+        poses = [frames[n].T_base_cam for n in names]
+        psnr_db = frame_psnr(model, tracker.q, cams, poses, images, sils)
         truth = studio.joint_positions()
         err = np.linalg.norm(pose.joint_positions - truth, axis=1)
         angle_err = np.degrees(tracker.q[angle_adr] - q_all[k][angle_adr])
@@ -81,6 +114,7 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
             {
                 "clip": clip.name,
                 "source": source,
+                "method": method,
                 "frame": k,
                 "mpjpe_mm": 1000 * float(err.mean()),
                 "status": pose.status.value,
@@ -90,12 +124,17 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str) -> dict:
                 "render_s": t_render,
                 "silhouette_s": t_sil,
                 "fit_s": t_fit,
+                "motion_field_s": mf.get("seconds", 0.0),
+                "track_s": t_track,
+                "mf_vertices_with_flow": mf.get("with_flow", 0),
+                "psnr_db": psnr_db,
                 "xor_share": tracker.last_stats["xor_share"],
             }
         )
     studio.close()
-    print(clip.name, source, f"MPJPE {np.mean([r['mpjpe_mm'] for r in rows]):.1f} mm", flush=True)
-    return {"clip": clip.name, "source": source, "rows": rows}
+    mpjpe = np.mean([r["mpjpe_mm"] for r in rows])
+    print(clip.name, source, method, f"MPJPE {mpjpe:.1f} mm", flush=True)
+    return {"clip": clip.name, "source": source, "method": method, "rows": rows}
 
 
 def summarise(runs: list[dict]) -> list[dict]:
@@ -114,6 +153,7 @@ def summarise(runs: list[dict]) -> list[dict]:
             {
                 "clip": run["clip"],
                 "silhouettes": run["source"],
+                "method": run["method"],
                 "frames": len(rows),
                 "MPJPE_mm": round(float(mp.mean()), 1),
                 "MPJPE_p95_mm": round(float(np.percentile(mp, 95)), 1),
@@ -123,7 +163,11 @@ def summarise(runs: list[dict]) -> list[dict]:
                 "joint_angle_error_deg_mean": round(float(angles.mean()), 1),
                 "worst_joint_angle": f"{angle_keys[int(np.argmax(angles))][8:-4]} "
                 f"{angles.max():.1f} deg",
+                "PSNR_dB": round(float(np.mean([r["psnr_db"] for r in rows])), 2),
                 "fit_s_per_frame": round(float(np.mean([r["fit_s"] for r in rows])), 2),
+                "motion_field_s_per_frame": round(
+                    float(np.mean([r["motion_field_s"] for r in rows])), 2
+                ),
                 "silhouette_ms_per_frame": round(
                     1000 * float(np.mean([r["silhouette_s"] for r in rows])), 1
                 ),
@@ -145,7 +189,7 @@ def plot(runs: list[dict], out: Path) -> None:
     for run in runs:
         rows = run["rows"]
         ax.plot([r["frame"] for r in rows], [r["mpjpe_mm"] for r in rows],
-                label=f"{run['clip']} ({run['source']})")  # fmt: skip
+                label=f"{run['clip']} ({run['source']}, {run['method']})")  # fmt: skip
     ax.axhline(40, color="grey", lw=0.8)
     ax.set_xlabel("frame")
     ax.set_ylabel("MPJPE [mm]")
@@ -161,7 +205,9 @@ def plot(runs: list[dict], out: Path) -> None:
         rows = run["rows"]
         for a in ANGLES:
             ax.plot([r["frame"] for r in rows], [r[f"angle_err_{a}_deg"] for r in rows], label=a)
-        ax.set_title(f"{run['clip']}: joint angle error (estimate - truth)", fontsize=9)
+        ax.set_title(
+            f"{run['clip']}, {run['method']}: joint angle error (estimate - truth)", fontsize=9
+        )
         ax.set_ylabel("[deg]")
         ax.legend(fontsize=7, ncol=4)
     axes[-1, 0].set_xlabel("frame")
@@ -179,14 +225,18 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--no-motion-field", action="store_true", help="silhouette fitting only")
     args = ap.parse_args()
     if not args.mocap.is_dir():
         raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
     args.out.mkdir(parents=True, exist_ok=True)
     runs = []
+    variants = [("subtracted", False), ("subtracted", True), ("exact", False)]
+    if args.no_motion_field:
+        variants = [v for v in variants if not v[1]]
     for name in [c for c in args.clips.split(",") if c]:
-        for source in ("subtracted", "exact"):
-            runs.append(track_clip(args.mocap / f"{name}.amc", args.frames, args.fps, source))
+        for source, mf in variants:
+            runs.append(track_clip(args.mocap / f"{name}.amc", args.frames, args.fps, source, mf))
     rows = [r for run in runs for r in run["rows"]]
     with open(args.out / "frames.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))

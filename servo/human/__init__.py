@@ -6,6 +6,7 @@ Perception only: calibrated images in, shapes and poses out; no simulator import
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
+from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
 from servo.human.registration import (
     absolute_orientation,
     articulation_point,
@@ -23,7 +24,9 @@ __all__ = [
     "BackgroundConfig",
     "BackgroundModel",
     "BodyModel",
+    "CorrectiveMotionField",
     "CspConfig",
+    "MotionFieldConfig",
     "SurfacePoints",
     "SilhouetteXorTracker",
     "XorFitConfig",

@@ -14,7 +14,8 @@
   (paper 001 §8; >= 3 views in the paper, 2 suffice geometrically).
 * :func:`articulation_point` — the joint shared by two rigid parts from
   their motions: R_a y + t_a = R_b y + t_b at every frame, stacked and
-  solved by SVD least squares (paper 000 §3.3, eq. 9).
+  solved by SVD least squares (paper 000 §3.3, eq. 9); for a hinge, whose
+  motions fix the joint only up to its axis, :func:`articulation_axis`.
 """
 
 from __future__ import annotations
@@ -133,6 +134,7 @@ def scene_flow(
     ok = np.ones((V, N), dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
     ok = ok & np.all(np.isfinite(F), axis=2)
     T_cw = [np.linalg.inv(np.asarray(T, float)) for T in T_world_cams]
+    F = np.where(ok[..., None], F, 0.0)  # unmeasured flows (NaN) must not reach the sums
     targets = [
         _project(X, cam, T)[0] + F[v] for v, (cam, T) in enumerate(zip(cameras, T_cw, strict=True))
     ]
@@ -154,14 +156,7 @@ def scene_flow(
     return d, ok.sum(axis=0)
 
 
-def articulation_point(motions_a, motions_b=None) -> tuple[np.ndarray, float]:
-    """The joint y (3,) shared by two parts, from their rigid motions, and the rms residual.
-
-    motions_a, motions_b: sequences of (R (3, 3), t (3,)) taking each part from
-    the reference frame to frame j; motions_b None: part b stays still (the
-    sequential acquisition, one limb moving at a time). Needs motions about
-    at least two different axes.
-    """
+def _articulation_system(motions_a, motions_b):
     motions_a = list(motions_a)
     motions_b = (
         [(np.eye(3), np.zeros(3))] * len(motions_a) if motions_b is None else list(motions_b)
@@ -180,10 +175,37 @@ def articulation_point(motions_a, motions_b=None) -> tuple[np.ndarray, float]:
             for (_, ta), (_, tb) in zip(motions_a, motions_b, strict=True)
         ]
     )
+    return A, b
+
+
+def articulation_point(motions_a, motions_b=None) -> tuple[np.ndarray, float]:
+    """The joint y (3,) shared by two parts, from their rigid motions, and the rms residual.
+
+    motions_a, motions_b: sequences of (R (3, 3), t (3,)) taking each part from
+    the reference frame to frame j; motions_b None: part b stays still (the
+    sequential acquisition, one limb moving at a time). Needs motions about
+    at least two different axes.
+    """
+    A, b = _articulation_system(motions_a, motions_b)
     y, _, rank, s = np.linalg.lstsq(A, b, rcond=None)
-    if rank < 3:
+    if rank < 3 or s[-1] < 1e-3 * s[0]:
         raise ConfigError(
             "articulation_point: the motions do not fix the joint (rotations about one axis "
-            "only leave it free along that axis)"
+            "only leave it free along that axis: use articulation_axis)"
         )
     return y, float(np.sqrt(np.mean((A @ y - b) ** 2)))
+
+
+def articulation_axis(motions_a, motions_b=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """A hinge's axis from the motions of its two parts (arguments as articulation_point):
+    the point of the axis nearest the origin (3,), the unit direction (3,) — the right
+    singular vector of eq. 9's matrix with the smallest singular value — and the rms
+    residual of eq. 9 [m]."""
+    A, b = _articulation_system(motions_a, motions_b)
+    _, s, Vt = np.linalg.svd(A, full_matrices=False)
+    if s[1] < 1e-3 * s[0]:
+        raise ConfigError("articulation_axis: the parts hardly turn against each other")
+    axis = Vt[2]
+    # the least-squares point in the plane normal to the axis (rank-2 pseudo-inverse)
+    y = Vt[:2].T @ ((Vt[:2] @ (A.T @ b)) / s[:2] ** 2)
+    return y, axis, float(np.sqrt(np.mean((A @ y - b) ** 2)))

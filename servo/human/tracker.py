@@ -10,6 +10,13 @@ halves the mean joint error, 47 -> 26 mm). Implements the HumanTracker
 protocol of servo.interfaces: joint angles (the model's hinges) and 3-D
 joint positions out, with a status — LOST when the fitted silhouettes
 still disagree with the input on more than ``lost_share`` of it.
+
+With ``motion_field`` set, the fitted pose is then corrected by the motion
+field of paper 001 §9 (servo.human.motion_field): the model textured with
+the previous frame's images is rendered at the fitted pose, its optical
+flow to this frame's segmented images gives 3-D goals for the model's
+vertices, and the pose follows them level by level (the predictor-corrector
+scheme of paper 001 §3).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.human.body import BodyModel
+from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
 from servo.human.silhouette import BackgroundModel
 from servo.human.xor_fit import XorFitConfig, XorFitter
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
@@ -33,6 +41,7 @@ class SilhouetteXorTracker:
         config: fitting budget.
         lost_share: XOR pixels over input silhouette pixels beyond which a frame is LOST.
         prediction: factor on the last frame's change for the next start (0: none).
+        motion_field: parameters of the corrective motion field step; None: silhouettes only.
     """
 
     def __init__(
@@ -43,6 +52,7 @@ class SilhouetteXorTracker:
         config: XorFitConfig | None = None,
         lost_share: float = 0.8,
         prediction: float = 0.8,
+        motion_field: MotionFieldConfig | None = None,
     ) -> None:
         q = np.asarray(q_start, dtype=float)
         if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
@@ -59,6 +69,9 @@ class SilhouetteXorTracker:
         )
         self.q_prev = q.copy()
         self._fitter: XorFitter | None = None
+        self.motion_field_config = motion_field
+        self._corrector: CorrectiveMotionField | None = None
+        self._images_prev: list[np.ndarray] | None = None
         self._names: tuple[str, ...] = ()
         self.last_stats: dict = {}
         self.silhouettes: list[np.ndarray] = []
@@ -73,16 +86,25 @@ class SilhouetteXorTracker:
             cams = [frames[n].camera for n in names]
             poses = [frames[n].T_base_cam for n in names]  # world frame in the studio
             self._fitter, self._names = XorFitter(self.model, cams, poses, self.config), names
+            self._corrector = (
+                CorrectiveMotionField(self.model, cams, poses, self.motion_field_config)
+                if self.motion_field_config is not None
+                else None
+            )
+            self._images_prev = None
         return self._fitter
 
     def update(self, frames: dict[str, CameraFrame]) -> HumanPose:
         """Estimate the pose from synchronised calibrated views."""
         self.prepare(frames)
         self.silhouettes = [self.backgrounds[n].segment(frames[n].image) for n in self._names]
-        return self.update_silhouettes(self.silhouettes)
+        return self.update_silhouettes(self.silhouettes, [frames[n].image for n in self._names])
 
-    def update_silhouettes(self, silhouettes: list[np.ndarray]) -> HumanPose:
-        """The same from given silhouettes (in the order of the cameras' sorted names)."""
+    def update_silhouettes(
+        self, silhouettes: list[np.ndarray], images: list[np.ndarray] | None = None
+    ) -> HumanPose:
+        """The same from given silhouettes (in the order of the cameras' sorted names) and, for
+        the motion-field step, the images they came from (same order)."""
         if self._fitter is None:
             raise ConfigError("update_silhouettes needs prepare(frames) or update(frames) first")
         start = self.q.copy()
@@ -92,8 +114,17 @@ class SilhouetteXorTracker:
         q, stats = self._fitter.fit(start, silhouettes)
         area = max(1, sum(int(np.count_nonzero(s)) for s in silhouettes))
         stats["xor_share"] = stats["xor"] / area
-        self.last_stats = stats
         status = TrackStatus.OK if stats["xor_share"] <= self.lost_share else TrackStatus.LOST
+        stats["q_silhouette"] = q
+        if status is TrackStatus.OK and self._corrector is not None:
+            if images is None:
+                raise ConfigError("the motion-field step needs the images: update(frames)")
+            if self._images_prev is not None:
+                q, stats["motion_field"] = self._corrector.correct(
+                    q, self.q, self._images_prev, images, silhouettes
+                )
+            self._images_prev = [np.asarray(im) for im in images]
+        self.last_stats = stats
         if status is TrackStatus.OK:
             self.q_prev, self.q = self.q, q
         return HumanPose(self.q[7:].copy(), self._fitter.joint_positions(self.q), status)

@@ -180,8 +180,9 @@ def test_the_body_model_matches_the_simulated_person(studio, rng):
 
 @pytest.mark.render
 def test_xor_tracking_follows_a_raised_arm_and_a_step(studio):
-    """Background subtraction + XOR fitting on 8 views, against the studio's joints."""
-    from servo.human import BackgroundModel, SilhouetteXorTracker
+    """Background subtraction + XOR fitting on 8 views, against the studio's joints; the
+    corrective motion field (paper 001 §9) on the same frames brings the pose closer."""
+    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker
 
     model = studio.body_model()
     empty = studio.empty_views()
@@ -190,19 +191,25 @@ def test_xor_tracking_follows_a_raised_arm_and_a_step(studio):
     shoulder = model.joint_qadr[model.joint("rhumerusrz")]
     knee = model.joint_qadr[model.joint("ltibiarx")]
     tracker = SilhouetteXorTracker(model, backgrounds, q0)
-    errors, still = [], []
+    corrected = SilhouetteXorTracker(model, backgrounds, q0, motion_field=MotionFieldConfig())
+    errors, errors_mf, still = [], [], []
     for k in range(1, 9):
         q = q0.copy()
         q[shoulder] -= 0.12 * k  # the right arm comes down, 7 deg a frame
         q[knee] += 0.1 * k  # the left knee bends
         q[0] += 0.015 * k  # the person moves 1.5 cm a frame
         studio.set_pose(q)
-        pose = tracker.update(studio.frames())
+        frames = studio.frames()
+        pose = tracker.update(frames)
+        pose_mf = corrected.update(frames)
         truth = studio.joint_positions()
         errors.append(np.linalg.norm(pose.joint_positions - truth, axis=1).mean())
+        errors_mf.append(np.linalg.norm(pose_mf.joint_positions - truth, axis=1).mean())
         studio.set_pose(q0)
         still.append(np.linalg.norm(studio.joint_positions() - truth, axis=1).mean())
-    assert pose.status.value == "ok"
+    assert pose.status.value == "ok" and pose_mf.status.value == "ok"
     assert np.mean(errors) < 0.04 and errors[-1] < 0.05
     assert errors[-1] < 0.4 * still[-1]  # it moved with the person
+    assert corrected.last_stats["motion_field"]["with_flow"] > 500
+    assert np.mean(errors_mf[1:]) < 0.8 * np.mean(errors[1:])  # from the 2nd frame on
     studio.set_pose(q0)

@@ -76,6 +76,10 @@ def test_scene_flow_recovers_a_known_translation_from_synthetic_flows(rng, camer
     d, used = scene_flow(X, flows, [cam] * 4, poses, valid)
     assert np.all(np.isnan(d[0])) and used[0] == 1
     assert np.allclose(d[1], move, atol=1e-9)
+    # unmeasured flows given as NaN do not spoil the views that measured them
+    flows[~valid] = np.nan
+    d, used = scene_flow(X, flows, [cam] * 4, poses, valid)
+    assert np.allclose(d[1:], move, atol=1e-9) and np.all(np.isnan(d[0]))
 
 
 def test_the_svd_joint_estimate_recovers_a_known_pivot_from_two_rigid_motions(rng):
