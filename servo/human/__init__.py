@@ -3,6 +3,7 @@
 Perception only: calibrated images in, shapes and poses out; no simulator imports.
 """
 
+from servo.human.articulated_sfs import ArticulatedConfig, ArticulatedResult, articulated_sfs
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
@@ -19,6 +20,8 @@ from servo.human.tracker import SilhouetteXorTracker
 from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
 
 __all__ = [
+    "ArticulatedConfig",
+    "ArticulatedResult",
     "PIXEL_TESTS",
     "AlignConfig",
     "BackgroundConfig",
@@ -39,6 +42,7 @@ __all__ = [
     "VoxelGrid",
     "absolute_orientation",
     "align_rigid",
+    "articulated_sfs",
     "articulation_point",
     "carve",
     "colored_surface_points",

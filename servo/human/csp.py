@@ -50,13 +50,24 @@ class CspConfig:
 @dataclass
 class SurfacePoints:
     """CSPs: positions (N, 3) [m], mean colours (N, 3) RGB, colour variance (N,), the view
-    whose silhouette boundary gave each (N,), and which views saw it (N, V) bool."""
+    whose silhouette boundary gave each (N,), which views saw it (N, V) bool, and the index
+    of its boundary sample along that view's outline (N,) (neighbours along the outline
+    have consecutive indices; None when unknown)."""
 
     points: np.ndarray
     colours: np.ndarray
     variance: np.ndarray
     source_view: np.ndarray
     seen: np.ndarray
+    boundary_index: np.ndarray | None = None
+
+    def subset(self, keep: np.ndarray) -> SurfacePoints:
+        """The CSPs selected by a boolean mask or an index array."""
+        b = None if self.boundary_index is None else self.boundary_index[keep]
+        return SurfacePoints(
+            self.points[keep], self.colours[keep], self.variance[keep], self.source_view[keep],
+            self.seen[keep], b,
+        )  # fmt: skip
 
     @property
     def n_views(self) -> np.ndarray:
@@ -122,7 +133,7 @@ def colored_surface_points(
         else None
     )
     ts = np.arange(c.near_m, c.far_m, c.step_m)  # (S,) distances along the ray
-    out = {"points": [], "colours": [], "variance": [], "source": [], "seen": []}
+    out = {"points": [], "colours": [], "variance": [], "source": [], "seen": [], "index": []}
     for i, (cam, T) in enumerate(zip(cameras, poses, strict=True)):
         px = boundary_pixels(sils[i], c.boundary_step_px)
         if len(px) == 0:
@@ -160,13 +171,17 @@ def colored_surface_points(
         out["variance"].append(var[rows, best][found])
         out["source"].append(np.full(found.sum(), i))
         out["seen"].append(seen[rows, best][found])
+        out["index"].append(rows[found])
     if not out["points"]:
         z3 = np.zeros((0, 3))
-        return SurfacePoints(z3, z3, np.zeros(0), np.zeros(0, int), np.zeros((0, V), bool))
+        return SurfacePoints(
+            z3, z3, np.zeros(0), np.zeros(0, int), np.zeros((0, V), bool), np.zeros(0, int)
+        )
     return SurfacePoints(
         np.vstack(out["points"]),
         np.vstack(out["colours"]),
         np.concatenate(out["variance"]),
         np.concatenate(out["source"]),
         np.vstack(out["seen"]),
+        np.concatenate(out["index"]),
     )

@@ -67,8 +67,9 @@ def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     )
 
 
-class _Frame:
-    """One frame's views: images (float), silhouettes, their distance maps."""
+class FrameViews:
+    """One frame's views: images (float), silhouettes, their distance maps (built once,
+    sampled by every evaluation of a motion)."""
 
     def __init__(self, images, silhouettes, cameras, poses) -> None:
         self.images = [np.asarray(im, np.float32) for im in images]
@@ -80,22 +81,39 @@ class _Frame:
         self.cameras = cameras
         self.T_cam_world = [np.linalg.inv(np.asarray(T, float)) for T in poses]
 
+    def _sample(self, j: int, P: np.ndarray):
+        """Distance to view j's silhouette [px] (N,) and colour (N, 3) at points P (N, 3)."""
+        cam, T = self.cameras[j], self.T_cam_world[j]
+        Pc = P @ T[:3, :3].T + T[:3, 3]
+        z = np.maximum(Pc[:, 2], 1e-3)
+        u = cam.fx * Pc[:, 0] / z + cam.cx
+        v = cam.fy * Pc[:, 1] / z + cam.cy
+        return _bilinear(self.dist[j], u, v), _bilinear(self.images[j], u, v)
+
     def residuals(
         self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float, wc: float = 1.0
     ):
         out = []
-        for j, (cam, T) in enumerate(zip(self.cameras, self.T_cam_world, strict=True)):
+        for j in range(len(self.cameras)):
             idx = np.flatnonzero(seen[:, j])
-            Pc = P[idx] @ T[:3, :3].T + T[:3, 3]
-            z = np.maximum(Pc[:, 2], 1e-3)
-            u = cam.fx * Pc[:, 0] / z + cam.cx
-            v = cam.fy * Pc[:, 1] / z + cam.cy
-            d = _bilinear(self.dist[j], u, v)
+            d, colour_j = self._sample(j, P[idx])
             inside = d <= 0.5
-            colour = wc * (_bilinear(self.images[j], u, v) - colours[idx]) * inside[:, None]
-            out.append(colour.ravel())
+            out.append((wc * (colour_j - colours[idx]) * inside[:, None]).ravel())
             out.append(w * d * ~inside)
         return np.concatenate(out) if out else np.zeros(0)
+
+    def point_errors(self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float):
+        """(N,) each point's error averaged over the views that saw it (eqs. 1-3): the RMS
+        colour difference inside a silhouette, w x the distance [px] outside; NaN if unseen."""
+        total = np.zeros(len(P))
+        count = seen.sum(axis=1)
+        for j in range(len(self.cameras)):
+            idx = np.flatnonzero(seen[:, j])
+            d, colour_j = self._sample(j, P[idx])
+            diff = np.sqrt(np.mean((colour_j - colours[idx]) ** 2, axis=1))
+            total[idx] += np.where(d <= 0.5, diff, w * d)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, total / count, np.nan)
 
 
 def align_rigid(
@@ -111,14 +129,16 @@ def align_rigid(
     """The motion T_1_0 (4, 4) taking the object from frame 0 to frame 1 (world frame).
 
     frame0, frame1: (images, silhouettes) of the two frames in the views of
-    ``cameras`` at ``T_world_cams``; csp0, csp1: their CSPs. T_start: the
+    ``cameras`` at ``T_world_cams``, or their FrameViews; csp0, csp1: their CSPs. T_start: the
     initial guess (identity when None).
     """
     c = config or AlignConfig()
-    if len(frame0[0]) != len(cameras) or len(frame1[0]) != len(cameras):
+    f0, f1 = (
+        f if isinstance(f, FrameViews) else FrameViews(*f, cameras, T_world_cams)
+        for f in (frame0, frame1)
+    )
+    if len(f0.images) != len(cameras) or len(f1.images) != len(cameras):
         raise ConfigError("align_rigid: one image and silhouette per camera in both frames")
-    f0 = _Frame(*frame0, cameras, T_world_cams)
-    f1 = _Frame(*frame1, cameras, T_world_cams)
     T0 = np.eye(4) if T_start is None else np.asarray(T_start, float)
     centre = np.mean(np.vstack([csp0.points, csp1.points]), axis=0)  # rotate about the body
 
@@ -155,6 +175,23 @@ def align_rigid(
         "rotation_deg": float(np.degrees(np.linalg.norm(so3_log(T[:3, :3])))),
     }
     return T, info
+
+
+def motion_errors(
+    csp: SurfacePoints,
+    frame,
+    cameras: list[CameraModel],
+    T_world_cams: list[np.ndarray],
+    T: np.ndarray,
+    distance_weight: float = AlignConfig.distance_weight,
+) -> np.ndarray:
+    """(N,) the error of each CSP moved by T (4, 4) against another frame's (images,
+    silhouettes) or FrameViews, averaged over the views that saw it (paper 000 eq. 7's e_A, e_B)."""
+    f = frame if isinstance(frame, FrameViews) else FrameViews(*frame, cameras, T_world_cams)
+    T = np.asarray(T, float)
+    return f.point_errors(
+        csp.points @ T[:3, :3].T + T[:3, 3], csp.colours, csp.seen, distance_weight
+    )
 
 
 def refined_hull(

@@ -5,6 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from servo.human.body import BodyModel
+from servo.human.model_render import cast_views
+
 
 @pytest.fixture
 def camera_ring():
@@ -60,3 +63,60 @@ def _render_sphere(cam, T_cam, T_obj, radius):
 def textured_sphere():
     """(render(cam, T_cam, T_obj, radius) -> (image, silhouette), colour(normal_obj))."""
     return _render_sphere, _sphere_colour
+
+
+def _arm_model() -> BodyModel:
+    """A torso (root), an upper arm on a 2-DOF shoulder (y then z) and a forearm on an elbow (z)."""
+    eye = np.eye(3)
+    return BodyModel(
+        body_names=("root", "upper", "lower"),
+        parent=np.array([-1, 0, 1]),
+        offset_pos=np.array([[0, 0, 0], [0.2, 0, 0.25], [0.3, 0, 0]], float),
+        offset_rot=np.array([eye, eye, eye]),
+        joint_names=("shoulder_y", "shoulder_z", "elbow"),
+        joint_body=np.array([1, 1, 2]),
+        joint_axis=np.array([[0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0]]),
+        joint_qadr=np.array([7, 8, 9]),
+        joint_ref=np.zeros(3),
+        capsule_body=np.array([0, 1, 2]),
+        capsule_ends=np.array(
+            [
+                [[0, 0, -0.3], [0, 0, 0.3]],
+                [[0.04, 0, 0], [0.27, 0, 0]],
+                [[0.04, 0, 0], [0.27, 0, 0]],
+            ]
+        ),
+        capsule_radius=np.array([0.12, 0.06, 0.05]),
+        nq=10,
+    )
+
+
+def _texture(body: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """A view-independent pattern fixed to each body: (N, 3) RGB from body-frame points."""
+    x, y, z = local[:, 0], local[:, 1], local[:, 2]
+    k = 1.0 + body
+    return np.column_stack(
+        [
+            128 + 100 * np.sin(40 * x * k + 25 * z),
+            128 + 100 * np.cos(35 * y + 30 * z * k),
+            128 + 100 * np.sin(30 * (x + y) + 20 * k),
+        ]
+    )
+
+
+def _images(model, q, poses, cam):
+    images, sils = [], []
+    for geo in cast_views(model, q, [cam] * len(poses), poses):
+        img = np.full((cam.height, cam.width, 3), 40.0)
+        img[geo.pixels[:, 0], geo.pixels[:, 1]] = _texture(geo.body, geo.local)
+        images.append(np.clip(img, 0, 255).astype(np.uint8))
+        sils.append(geo.mask)
+    return images, sils
+
+
+@pytest.fixture
+def textured_arm():
+    """(model(), images(model, q, poses, camera) -> (RGB images, silhouettes), texture(body,
+    local)): a 3-part articulated body and its ray-cast renders with a pattern fixed to
+    each body (view-independent: no shading)."""
+    return _arm_model, _images, _texture

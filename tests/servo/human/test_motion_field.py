@@ -10,61 +10,12 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, rasterise_views
+from servo.human.body import rasterise_views
 from servo.human.model_render import cast_views, psnr, ray_capsule_distance, render_textured
 from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig, capsule_vertices
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)
 LEVELS = ((("root",),), (("shoulder_y", "shoulder_z"),), (("elbow",),))
-
-
-def _arm_model() -> BodyModel:
-    """A torso (root), an upper arm on a 2-DOF shoulder (y then z) and a forearm on an elbow (z)."""
-    eye = np.eye(3)
-    return BodyModel(
-        body_names=("root", "upper", "lower"),
-        parent=np.array([-1, 0, 1]),
-        offset_pos=np.array([[0, 0, 0], [0.2, 0, 0.25], [0.3, 0, 0]], float),
-        offset_rot=np.array([eye, eye, eye]),
-        joint_names=("shoulder_y", "shoulder_z", "elbow"),
-        joint_body=np.array([1, 1, 2]),
-        joint_axis=np.array([[0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0]]),
-        joint_qadr=np.array([7, 8, 9]),
-        joint_ref=np.zeros(3),
-        capsule_body=np.array([0, 1, 2]),
-        capsule_ends=np.array(
-            [
-                [[0, 0, -0.3], [0, 0, 0.3]],
-                [[0.04, 0, 0], [0.27, 0, 0]],
-                [[0.04, 0, 0], [0.27, 0, 0]],
-            ]
-        ),
-        capsule_radius=np.array([0.12, 0.06, 0.05]),
-        nq=10,
-    )
-
-
-def _texture(body: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """A view-independent pattern fixed to each body: (N, 3) RGB from body-frame points."""
-    x, y, z = local[:, 0], local[:, 1], local[:, 2]
-    k = 1.0 + body
-    return np.column_stack(
-        [
-            128 + 100 * np.sin(40 * x * k + 25 * z),
-            128 + 100 * np.cos(35 * y + 30 * z * k),
-            128 + 100 * np.sin(30 * (x + y) + 20 * k),
-        ]
-    )
-
-
-def _images(model, q, poses):
-    images, sils = [], []
-    for geo in cast_views(model, q, [CAM] * len(poses), poses):
-        img = np.full((CAM.height, CAM.width, 3), 40.0)
-        img[geo.pixels[:, 0], geo.pixels[:, 1]] = _texture(geo.body, geo.local)
-        images.append(np.clip(img, 0, 255).astype(np.uint8))
-        sils.append(geo.mask)
-    return images, sils
 
 
 def _joints(model, q):
@@ -89,8 +40,9 @@ def test_ray_capsule_distance_is_exact_on_the_side_the_cap_and_a_miss():
     assert np.isinf(d[2])
 
 
-def test_the_ray_cast_model_matches_its_rasterised_silhouette_and_true_depth(camera_ring):
-    model, poses = _arm_model(), camera_ring(4, 3.0, 1.0, (0, 0, 1.0), 0.3)
+def test_the_ray_cast_model_matches_its_silhouette_and_true_depth(camera_ring, textured_arm):
+    arm, render, _ = textured_arm
+    model, poses = arm(), camera_ring(4, 3.0, 1.0, (0, 0, 1.0), 0.3)
     geometry = cast_views(model, Q_T, [CAM] * 4, poses)
     ends, radius = model.capsules_world(Q_T)
     for geo, mask, T in zip(
@@ -108,9 +60,10 @@ def test_the_ray_cast_model_matches_its_rasterised_silhouette_and_true_depth(cam
         assert np.allclose(z, geo.depth[geo.pixels[:, 0], geo.pixels[:, 1]], atol=1e-9)
 
 
-def test_the_textured_model_reproduces_the_views_at_the_true_pose_only(camera_ring):
-    model, poses = _arm_model(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
-    images, sils = _images(model, Q_T, poses)
+def test_the_textured_model_reproduces_the_views_at_the_true_pose_only(camera_ring, textured_arm):
+    arm, render, _ = textured_arm
+    model, poses = arm(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
+    images, sils = render(model, Q_T, poses, CAM)
     # left out, each view is textured from the other five: a view-independent texture
     # comes back; three centimetres off, the texture and the outline no longer fit
     for q, lo, hi in ((Q_T, 27.0, np.inf), (Q_T + np.r_[0.03, 0, 0, 0, 0, 0, 0, 0, 0, 0], 0, 15)):
@@ -124,8 +77,9 @@ def test_the_textured_model_reproduces_the_views_at_the_true_pose_only(camera_ri
         assert lo < np.mean(values) < hi
 
 
-def test_exact_goals_move_the_model_onto_the_pose_they_came_from(camera_ring):
-    model, poses = _arm_model(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
+def test_exact_goals_move_the_model_onto_the_pose_they_came_from(camera_ring, textured_arm):
+    arm, render, _ = textured_arm
+    model, poses = arm(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
     mf = CorrectiveMotionField(model, [CAM] * 6, poses, levels=LEVELS)
     q_sil = Q_T + np.array([0.015, -0.01, 0.01, 0, 0, 0, 0, 0.06, -0.05, 0.07])
     q_sil[3:7] = [math.cos(0.03), 0, math.sin(0.03), 0]  # and a 3.4 degree turn of the root
@@ -137,12 +91,13 @@ def test_exact_goals_move_the_model_onto_the_pose_they_came_from(camera_ring):
     assert np.allclose(q[7:], Q_T[7:], atol=1e-6)
 
 
-def test_the_motion_field_corrects_a_silhouette_pose_from_rendered_texture(camera_ring):
-    model, poses = _arm_model(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
+def test_the_motion_field_corrects_a_silhouette_pose_from_texture(camera_ring, textured_arm):
+    arm, render, _ = textured_arm
+    model, poses = arm(), camera_ring(6, 3.0, 1.0, (0, 0, 1.0), 0.3)
     mf = CorrectiveMotionField(model, [CAM] * 6, poses, levels=LEVELS)
     q_prev = Q_T - np.array([0.02, 0, 0, 0, 0, 0, 0, 0.05, 0.0, -0.06])
-    images_prev, _ = _images(model, q_prev, poses)
-    images, sils = _images(model, Q_T, poses)
+    images_prev, _ = render(model, q_prev, poses, CAM)
+    images, sils = render(model, Q_T, poses, CAM)
     # a silhouette fit off by 1-1.5 cm and 3-4 degrees per joint
     q_sil = Q_T + np.array([0.012, -0.008, 0.006, 0, 0, 0, 0, 0.06, -0.05, 0.07])
     q, stats = mf.correct(q_sil, q_prev, images_prev, images, sils)
@@ -155,8 +110,8 @@ def test_the_motion_field_corrects_a_silhouette_pose_from_rendered_texture(camer
     assert np.linalg.norm(_joints(model, q_same) - _joints(model, Q_T), axis=1).max() < 0.004
 
 
-def test_vertices_lie_on_the_capsules_and_bad_input_is_named():
-    model = _arm_model()
+def test_vertices_lie_on_the_capsules_and_bad_input_is_named(textured_arm):
+    model = textured_arm[0]()
     v = capsule_vertices(model, 0.02)
     ends, r = model.capsule_ends[v.body], model.capsule_radius[v.body]
     pa, pb = ends[:, 0], ends[:, 1]

@@ -1,0 +1,197 @@
+"""Human body kinematics acquisition by articulated SFS (paper 000 §3.4), in the capture studio.
+
+    python experiments/kinematics.py --out runs/kinematics [--frames 8] [--joints lshoulder,...]
+
+As in the paper, the joints are acquired one at a time: the person stands
+in the rest pose and moves one limb about one joint while the rest of the
+body stays still — the whole arm about the shoulder (the three shoulder
+hinges on sinusoids of 0.3 rad with phases 0, 120 and 240 degrees), the
+forearm about the elbow (0 to 1.2 rad), the whole leg about the hip, the
+shin about the knee. Per frame: background subtraction, a 128^3 visual hull
+for visibility, coloured surface points; then servo.human.articulated_sfs
+segments the CSPs into the moving part and the rest, aligns both over the
+frames and solves for the joint (elbows and knees are hinges: the joint is
+placed along the recovered axis). Judged against the studio's joint
+centres (the body origins of humerus, radius, femur and tibia at frame 0):
+error [mm], and the segmentation against the body model's geometry (share
+of the CSPs labelled "moving part" that lie on it, share of its CSPs found).
+
+Writes joints.csv (one row per joint as it finishes), summary.md, kinematics.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+# joint -> (hinges that move, the body whose origin is the joint, hinge joint)
+JOINTS = {
+    "lshoulder": (("lhumerusrz", "lhumerusry", "lhumerusrx"), "lhumerus", False),
+    "lelbow": (("lradiusrx",), "lradius", True),
+    "rshoulder": (("rhumerusrz", "rhumerusry", "rhumerusrx"), "rhumerus", False),
+    "relbow": (("rradiusrx",), "rradius", True),
+    "lhip": (("lfemurrz", "lfemurry", "lfemurrx"), "lfemur", False),
+    "lknee": (("ltibiarx",), "ltibia", True),
+    "rhip": (("rfemurrz", "rfemurry", "rfemurrx"), "rfemur", False),
+    "rknee": (("rtibiarx",), "rtibia", True),
+}
+AMPLITUDE_RAD, HINGE_RAD = 0.3, 1.2
+
+
+def exercise(q_rest: np.ndarray, adr: list[int], hinge: bool, k: int, n: int) -> np.ndarray:
+    """The pose of frame k of n: one limb moved, the rest at q_rest."""
+    q = q_rest.copy()
+    if hinge:
+        q[adr[0]] += HINGE_RAD * k / (n - 1)
+    else:
+        for i, a in enumerate(adr):
+            phase = 2 * np.pi * i / 3
+            q[a] += AMPLITUDE_RAD * (np.sin(2 * np.pi * k / n + phase) - np.sin(phase))
+    return q
+
+
+def on_subtree(model, q: np.ndarray, body: int, points: np.ndarray) -> np.ndarray:
+    """(N,) whether each point's nearest capsule belongs to ``body``'s subtree (evaluation)."""
+    inside = np.zeros(len(model.body_names), bool)
+    inside[body] = True
+    for b in range(body + 1, len(model.body_names)):
+        inside[b] = inside[model.parent[b]]
+    ends, radius = model.capsules_world(q)
+    pa, ba = ends[:, 0], ends[:, 1] - ends[:, 0]
+    u = np.einsum("pci,ci->pc", points[:, None, :] - pa[None], ba)
+    u = np.clip(u / np.maximum((ba**2).sum(1), 1e-12), 0, 1)
+    d = np.linalg.norm(points[:, None, :] - (pa[None] + u[..., None] * ba[None]), axis=2)
+    return inside[model.capsule_body[np.argmin(d - radius[None], axis=1)]]
+
+
+def acquire(studio, backgrounds, joint: str, n_frames: int) -> dict:
+    from servo.human import VoxelGrid, carve, colored_surface_points
+    from servo.human.articulated_sfs import PART_A, articulated_sfs
+    from servo.human.csp import CspConfig
+
+    hinges, body_name, hinge = JOINTS[joint]
+    names = studio.camera_names
+    cams = [studio.camera(n) for n in names]
+    poses = [studio.T_world_cam(n) for n in names]
+    model = studio.body_model()
+    q_rest = studio.model.qpos0.copy()
+    adr = [model.joint_qadr[model.joint(h)] for h in hinges]
+    grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128)
+    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
+    csps, frames = [], []
+    t = time.perf_counter()
+    for k in range(n_frames):
+        studio.set_pose(exercise(q_rest, adr, hinge, k, n_frames))
+        images = [studio.render(n) for n in names]
+        sils = [backgrounds[n].segment(im) for n, im in zip(names, images, strict=True)]
+        hull = carve(grid, sils, cams, poses)
+        csps.append(colored_surface_points(images, sils, cams, poses, hull.points(), config))
+        frames.append((images, sils))
+    t_csp = (time.perf_counter() - t) / n_frames
+    b = model.body(body_name)
+    truth = model.forward(q_rest)[0][b]
+    result = articulated_sfs(csps, frames, cams, poses, hinge=hinge)
+    on_part = on_subtree(model, q_rest, b, csps[0].points)
+    labelled = result.labels[0] == PART_A
+    row = {
+        "joint": joint,
+        "hinge": hinge,
+        "error_mm": round(1000 * float(np.linalg.norm(result.joint - truth)), 1),
+        "error_xyz_mm": " ".join(f"{1000 * v:.0f}" for v in result.joint - truth),
+        "residual_mm": round(1000 * result.residual_m, 1),
+        "csps_per_frame": int(np.mean([len(c.points) for c in csps])),
+        "moving_part_precision": round(float(on_part[labelled].mean()), 3) if labelled.any() else 0,
+        "moving_part_recall": round(float((labelled & on_part).sum() / max(1, on_part.sum())), 3),
+        "csp_s_per_frame": round(t_csp, 2),
+        "articulated_sfs_s": round(result.seconds, 1),
+    }
+    print(row, flush=True)
+    return {"row": row, "points": csps[0].points, "labels": result.labels[0],
+            "joint": result.joint, "truth": truth}  # fmt: skip
+
+
+def plot(results: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = 4
+    rows = (len(results) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.6 * rows), squeeze=False)
+    for ax, r in zip(axes.ravel(), results, strict=False):
+        P, lab = r["points"], r["labels"]
+        for value, colour, name in ((0, "0.75", "rest"), (1, "tab:red", "moving part"),
+                                    (-1, "tab:blue", "neither")):  # fmt: skip
+            sel = lab == value
+            ax.scatter(P[sel, 0], P[sel, 2], s=1, c=colour, label=name)
+        ax.plot(*r["truth"][[0, 2]], "kx", ms=9, label="true joint")
+        ax.plot(*r["joint"][[0, 2]], "o", mfc="none", mec="k", ms=9, label="estimated")
+        ax.set_title(f"{r['row']['joint']}: {r['row']['error_mm']} mm", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for ax in axes.ravel()[len(results) :]:
+        ax.axis("off")
+    axes[0, 0].legend(fontsize=6, loc="lower left", markerscale=4)
+    fig.tight_layout()
+    fig.savefig(out / "kinematics.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/kinematics"))
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--joints", default=",".join(JOINTS))
+    args = ap.parse_args()
+    joints = [j for j in args.joints.split(",") if j]
+    unknown = [j for j in joints if j not in JOINTS]
+    if unknown:
+        raise SystemExit(f"unknown joints {unknown}; known: {', '.join(JOINTS)}")
+    from envs.capture import CaptureStudio
+    from servo.human import BackgroundModel
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    studio = CaptureStudio()
+    empty = studio.empty_views()
+    backgrounds = {n: BackgroundModel(empty[n]) for n in studio.camera_names}
+    results = []
+    path = args.out / "joints.csv"
+    for joint in joints:
+        results.append(acquire(studio, backgrounds, joint, args.frames))
+        with open(path, "a" if len(results) > 1 else "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(results[0]["row"]))
+            if len(results) == 1:
+                w.writeheader()
+            w.writerow(results[-1]["row"])
+    studio.close()
+    rows = [r["row"] for r in results]
+    keys = list(rows[0])
+    errors = np.array([r["error_mm"] for r in rows])
+    md = [
+        "# Kinematics acquisition by articulated SFS (8 views, 320x240)",
+        "",
+        f"{args.frames} frames per joint; joint error against the studio's joint centres",
+        "",
+        "| " + " | ".join(keys) + " |",
+        "|" + "---|" * len(keys),
+        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows],
+        "",
+        f"joints within 3 cm: {int((errors <= 30).sum())} of {len(errors)}; "
+        f"median error {np.median(errors):.1f} mm",
+        "",
+    ]
+    (args.out / "summary.md").write_text("\n".join(md))
+    plot(results, args.out)
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
