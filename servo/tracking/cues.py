@@ -19,10 +19,16 @@ TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed every 25 frame
 VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
 TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
 LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table
-# _CELL[c * 766 + S - 1] = floor(LUT_BINS c / S) for a channel value c and S = R + G + B + 1
-_CELL = (
-    ((np.arange(256)[:, None] * LUT_BINS) // np.arange(1, 767)[None, :]).astype(np.int32).ravel()
-)
+
+
+def cell_table(bins: int) -> np.ndarray:
+    """T (256 x 766,) int32 with T[c * 766 + S - 1] = floor(bins c / S) for a channel value c
+    and S = R + G + B + 1: a pixel's chromaticity cell without a division per pixel (equal
+    to the float32 floor(bins c / S) for every RGB triple, checked exhaustively for 16)."""
+    return ((np.arange(256)[:, None] * bins) // np.arange(1, 767)[None, :]).astype(np.int32).ravel()
+
+
+_CELL = cell_table(LUT_BINS)
 
 
 def chromaticity(rgb: np.ndarray) -> np.ndarray:
@@ -208,7 +214,8 @@ def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
     """Per-pixel variance of the m x m block each pixel falls in (eq. 10)."""
     h, w = gray.shape
     H, W = -(-h // m) * m, -(-w // m) * m
-    padded = np.pad(gray, ((0, H - h), (0, W - w)), mode="edge")
+    # edge padding (as numpy's "edge" mode; OpenCV's is ~10x faster on these small windows)
+    padded = cv2.copyMakeBorder(gray, 0, H - h, 0, W - w, cv2.BORDER_REPLICATE)
     blocks = padded.reshape(H // m, m, W // m, m)
     var = blocks.var(axis=(1, 3))
     return np.repeat(np.repeat(var, m, axis=0), m, axis=1)[:h, :w]

@@ -21,7 +21,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
-from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, chromaticity
+from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, cell_table
 from servo.tracking.filter import AlphaBetaFilter
 from servo.tracking.voting import action_fusion, response_fusion
 from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
@@ -36,10 +36,16 @@ LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support
 APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
 
 
+_CELL16 = cell_table(16)  # the histogram's cells, as the colour cue's table
+
+
 def chroma_histogram(rgb: np.ndarray) -> np.ndarray:
     """Normalised 16 x 16 histogram (float32) of the chromatic coordinates (r, g)."""
-    rg = (chromaticity(rgb) * 16).clip(0, 15.999).astype(np.int32).reshape(-1, 2)
-    hist = np.bincount(rg[:, 0] * 16 + rg[:, 1], minlength=256).astype(np.float32)
+    r = rgb[..., 0].astype(np.intp).ravel()
+    g = rgb[..., 1].astype(np.intp).ravel()
+    s = r + g + rgb[..., 2].ravel()
+    cells = _CELL16[r * 766 + s] * 16 + _CELL16[g * 766 + s]
+    hist = np.bincount(cells, minlength=256).astype(np.float32)
     return hist.reshape(16, 16) / max(hist.sum(), 1.0)
 
 

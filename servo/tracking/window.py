@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -24,12 +25,12 @@ class Window:
         An odd size centred on a pixel is symmetric about it: size 41 at u = 150
         spans columns 130..170.
         """
-        w = int(np.clip(round(float(size[0])), 4, width))
-        h = int(np.clip(round(float(size[1])), 4, height))
-        u0 = int(np.floor(float(centre[0]) - (w - 1) / 2 + 0.5))
-        v0 = int(np.floor(float(centre[1]) - (h - 1) / 2 + 0.5))
-        u0 = int(np.clip(u0, 0, width - 2))
-        v0 = int(np.clip(v0, 0, height - 2))
+        # plain Python arithmetic: numpy's scalar clip costs ~20 us a call, and the tracker
+        # places several windows per frame
+        w = min(max(round(float(size[0])), 4), width)
+        h = min(max(round(float(size[1])), 4), height)
+        u0 = min(max(math.floor(float(centre[0]) - (w - 1) / 2 + 0.5), 0), width - 2)
+        v0 = min(max(math.floor(float(centre[1]) - (h - 1) / 2 + 0.5), 0), height - 2)
         return cls(u0, v0, min(u0 + w, width), min(v0 + h, height))
 
     @property

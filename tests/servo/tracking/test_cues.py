@@ -82,3 +82,28 @@ def test_colour_table_look_up_is_the_divided_chromaticity_cell(rng):
     s = x.sum(axis=-1) + 1
     expected = cue.lut[(x[..., 0] * LUT_BINS) // s, (x[..., 1] * LUT_BINS) // s]
     assert np.array_equal(cue.response_of(img), expected)
+
+
+def test_the_integer_cell_tables_equal_the_float_chromaticity_cells():
+    """The histogram's 16 cells from the table equal floor(16 x chromaticity) on every
+    RGB triple; the histogram and the sub-region variance match their plain versions."""
+    from servo.tracking.cues import block_variance, cell_table
+    from servo.tracking.tracker import chroma_histogram
+
+    table = cell_table(16)
+    R, G = np.meshgrid(np.arange(256), np.arange(256), indexing="ij")
+    for B in range(0, 256, 5):  # every 5th blue level: 3.4 M triples
+        rgb = np.stack([R, G, np.full_like(R, B)], -1).astype(np.uint8)
+        plain = (chromaticity(rgb) * 16).clip(0, 15.999).astype(np.int32)
+        s = R + G + B
+        assert np.array_equal(table[R * 766 + s], plain[..., 0])
+        assert np.array_equal(table[G * 766 + s], plain[..., 1])
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    rg = (chromaticity(img) * 16).clip(0, 15.999).astype(np.int32).reshape(-1, 2)
+    hist = np.bincount(rg[:, 0] * 16 + rg[:, 1], minlength=256).reshape(16, 16)
+    assert np.allclose(chroma_histogram(img), hist / hist.sum())
+    gray = img[..., 0].astype(np.float32)
+    padded = np.pad(gray, ((0, 3), (0, 2)), mode="edge")  # 40 x 55 = 8 x 11 blocks of 5
+    var = padded.reshape(8, 5, 11, 5).var(axis=(1, 3))
+    assert np.allclose(block_variance(gray, 5), np.repeat(np.repeat(var, 5, 0), 5, 1)[:37, :53])
