@@ -19,7 +19,8 @@ of frames beyond it, the mean absolute error of every fitted joint angle
 (and the worst joint), the error of four joint angles against frame (the
 analogue of paper 000 Fig. 8), and the time per frame of every stage.
 
-Writes frames.csv, summary.md, mpjpe.png, joint_angles.png.
+Writes frames.csv, summary.md, mpjpe.png, joint_angles.png (four joints against
+frame) and joint_angle_errors.png (every fitted joint against frame).
 """
 
 from __future__ import annotations
@@ -213,6 +214,19 @@ def plot(runs: list[dict], out: Path) -> None:
     axes[-1, 0].set_xlabel("frame")
     fig.tight_layout()
     fig.savefig(out / "joint_angles.png", dpi=110)
+    plt.close(fig)
+    # every fitted joint against frame: |estimate - truth| as an image per run
+    keys = [k for k in subtracted[0]["rows"][0] if k.startswith("abs_err_")]
+    fig, axes = plt.subplots(1, len(subtracted), figsize=(3.4 * len(subtracted), 7.5),
+                             squeeze=False, sharey=True)  # fmt: skip
+    for ax, run in zip(axes[0], subtracted, strict=True):
+        err = np.array([[r[k] for k in keys] for r in run["rows"]]).T  # (joints, frames)
+        im = ax.imshow(err, aspect="auto", cmap="magma", vmin=0, vmax=45, interpolation="none")
+        ax.set_title(f"{run['clip']}\n{run['method']}", fontsize=8)
+        ax.set_xlabel("frame")
+    axes[0, 0].set_yticks(range(len(keys)), [k[8:-4] for k in keys], fontsize=6)
+    fig.colorbar(im, ax=axes[0].tolist(), label="|joint angle error| [deg]", shrink=0.6)
+    fig.savefig(out / "joint_angle_errors.png", dpi=110)
     plt.close(fig)
 
 

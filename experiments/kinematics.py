@@ -1,6 +1,7 @@
 """Human body kinematics acquisition by articulated SFS (paper 000 §3.4), in the capture studio.
 
     python experiments/kinematics.py --out runs/kinematics [--frames 8] [--joints lshoulder,...]
+        [--seed 0]
 
 As in the paper, the joints are acquired one at a time: the person stands
 in the rest pose and moves one limb about one joint while the rest of the
@@ -137,7 +138,9 @@ def plot(results: list[dict], out: Path) -> None:
         ax.set_yticks([])
     for ax in axes.ravel()[len(results) :]:
         ax.axis("off")
-    axes[0, 0].legend(fontsize=6, loc="lower left", markerscale=4)
+    legend = axes[0, 0].legend(fontsize=6, loc="lower left")
+    for handle in legend.legend_handles[:3]:  # the scatter dots, readable
+        handle.set_sizes([12])
     fig.tight_layout()
     fig.savefig(out / "kinematics.png", dpi=110)
     plt.close(fig)
@@ -150,16 +153,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/kinematics"))
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--joints", default=",".join(JOINTS))
+    ap.add_argument("--seed", type=int, default=0, help="the studio's pixel-noise seed")
     args = ap.parse_args()
     joints = [j for j in args.joints.split(",") if j]
     unknown = [j for j in joints if j not in JOINTS]
     if unknown:
         raise SystemExit(f"unknown joints {unknown}; known: {', '.join(JOINTS)}")
-    from envs.capture import CaptureStudio
+    from envs.capture import CaptureStudio, StudioConfig
     from servo.human import BackgroundModel
 
     args.out.mkdir(parents=True, exist_ok=True)
-    studio = CaptureStudio()
+    studio = CaptureStudio(StudioConfig(seed=args.seed))
     empty = studio.empty_views()
     backgrounds = {n: BackgroundModel(empty[n]) for n in studio.camera_names}
     results = []
@@ -178,7 +182,8 @@ def main() -> None:
     md = [
         "# Kinematics acquisition by articulated SFS (8 views, 320x240)",
         "",
-        f"{args.frames} frames per joint; joint error against the studio's joint centres",
+        f"{args.frames} frames per joint, pixel-noise seed {args.seed}; joint error against "
+        "the studio's joint centres",
         "",
         "| " + " | ".join(keys) + " |",
         "|" + "---|" * len(keys),
