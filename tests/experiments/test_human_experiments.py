@@ -27,3 +27,29 @@ def test_iou_of_silhouettes(experiment):
     a[:2], b[1:3] = True, True
     assert vh._iou(a, b) == 4 / 12 and vh._iou(a, a) == 1.0
     assert vh._iou(np.zeros((2, 2), bool), np.zeros((2, 2), bool)) == 1.0
+
+
+def test_the_acquisition_moves_one_limb_from_the_rest_pose(experiment):
+    from servo.human.body import BodyModel
+
+    kin = experiment("kinematics")
+    rest = np.linspace(0.0, 0.5, 12)
+    q0 = kin.exercise(rest, [7, 8, 9], False, 0, 8)
+    assert np.array_equal(q0, rest)  # frame 0 is the rest pose
+    q = kin.exercise(rest, [7, 8, 9], False, 3, 8)
+    assert np.array_equal(q[:7], rest[:7]) and np.array_equal(q[10:], rest[10:])
+    assert np.all(np.abs(q[7:10] - rest[7:10]) <= 2 * kin.AMPLITUDE_RAD)
+    assert kin.exercise(rest, [11], True, 7, 8)[11] == rest[11] + kin.HINGE_RAD
+    # a two-body chain: points on the child's capsule are on its subtree, the root's not
+    eye = np.eye(3)
+    model = BodyModel(
+        ("root", "limb"), np.array([-1, 0]), np.array([[0, 0, 0], [0.5, 0, 0]], float),
+        np.array([eye, eye]), ("hinge",), np.array([1]), np.array([[0, 0, 1.0]]),
+        np.array([7]), np.zeros(1), np.array([0, 1]),
+        np.array([[[0, 0, -0.2], [0, 0, 0.2]], [[0.05, 0, 0], [0.4, 0, 0]]]),
+        np.array([0.1, 0.05]), 8,
+    )  # fmt: skip
+    q = np.array([0, 0, 1, 1, 0, 0, 0, 0.0])
+    points = np.array([[0.1, 0, 1.0], [0.7, 0.05, 1.0], [0.0, 0.0, 1.3]])
+    assert kin.on_subtree(model, q, 1, points).tolist() == [False, True, False]
+    assert kin.on_subtree(model, q, 0, points).all()
