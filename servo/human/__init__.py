@@ -8,6 +8,7 @@ from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
 from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
+from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.human.registration import (
     absolute_orientation,
     articulation_point,
@@ -32,6 +33,7 @@ __all__ = [
     "MotionFieldConfig",
     "SurfacePoints",
     "SilhouetteXorTracker",
+    "ValidPoseSvm",
     "XorFitConfig",
     "XorFitter",
     "mean_joint_error_m",
@@ -47,5 +49,7 @@ __all__ = [
     "carve",
     "colored_surface_points",
     "hinge_angle",
+    "pose_features",
+    "random_poses",
     "scene_flow",
 ]

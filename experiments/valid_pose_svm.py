@@ -1,0 +1,160 @@
+"""The valid-pose SVM of paper 002 §6.2 on the real motion clips: its Tables 1-2.
+
+    python experiments/valid_pose_svm.py --out runs/valid_pose_svm
+        [--fps 20] [--negatives 6000] [--mocap ../shared/data/cmu_mocap]
+
+Positives: every pose of every clip in the motion library (CMU ASF/AMC,
+through envs.motion at --fps frames per second); negatives: poses with
+every hinge uniform in its joint range and the root turned at random
+(servo.human.pose_prior.random_poses). Features: the torso's orientation
+to the world (heading removed) and the relative orientations of head, upper
+arms and forearms (pose_features). Leave-one-clip-out, as the paper: train
+on all clips but one (and 80 % of the negatives), then count the left-out
+clip's poses called invalid (its error) and the held-out negatives called
+valid; "error" is the misclassification rate over both, averaged over the
+folds. Table 1: against the error cost C at sigma = 1 rad; Table 2: against
+the kernel width sigma at C = 100. Also the support-vector count of the
+SVM trained on everything.
+
+Writes summary.md, svm.csv, svm.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+C_VALUES = (1.0, 10.0, 100.0, 1000.0)
+SIGMA_VALUES = (0.25, 0.5, 1.0, 2.0, 4.0)
+
+
+def evaluate(features: dict, negatives: np.ndarray, C: float, sigma: float, rng) -> dict:
+    """Leave-one-clip-out errors of one (C, sigma), and the full model's support vectors."""
+    from servo.human.pose_prior import ValidPoseSvm
+
+    order = rng.permutation(len(negatives))
+    cut = int(0.8 * len(negatives))
+    neg_train, neg_test = negatives[order[:cut]], negatives[order[cut:]]
+    missed, accepted, errors = [], [], []
+    for name in features:
+        train = np.vstack([f for n, f in features.items() if n != name])
+        svm = ValidPoseSvm(C=C, sigma=sigma).fit(train, neg_train)
+        miss = float(np.mean(svm.decision(features[name]) < 0))
+        false = float(np.mean(svm.decision(neg_test) >= 0))
+        n_pos, n_neg = len(features[name]), len(neg_test)
+        missed.append(miss)
+        accepted.append(false)
+        errors.append((miss * n_pos + false * n_neg) / (n_pos + n_neg))
+    t = time.perf_counter()
+    full = ValidPoseSvm(C=C, sigma=sigma).fit(np.vstack(list(features.values())), negatives)
+    return {
+        "C": C,
+        "sigma_rad": sigma,
+        "error": round(float(np.mean(errors)), 5),
+        "left_out_clip_called_invalid": round(float(np.mean(missed)), 4),
+        "worst_clip": list(features)[int(np.argmax(missed))],
+        "worst_clip_called_invalid": round(float(np.max(missed)), 3),
+        "negatives_called_valid": round(float(np.mean(accepted)), 4),
+        "support_vectors": full.n_support,
+        "train_s": round(time.perf_counter() - t, 2),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/valid_pose_svm"))
+    ap.add_argument("--fps", type=float, default=20.0)
+    ap.add_argument("--negatives", type=int, default=6000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mocap", type=Path, default=SHARED)
+    args = ap.parse_args()
+    clips = sorted(args.mocap.glob("*.amc")) if args.mocap.is_dir() else []
+    if not clips:
+        raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
+    from envs.capture import CaptureStudio
+    from envs.motion import load_clip
+    from servo.human.pose_prior import pose_features, random_poses
+
+    studio = CaptureStudio()
+    model = studio.body_model()
+    ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+    features = {}
+    for path in clips:
+        q = load_clip(path, studio.physics, fps=args.fps).qpos
+        features[path.stem] = pose_features(model, q)
+    studio.close()
+    rng = np.random.default_rng(args.seed)
+    negatives = pose_features(model, random_poses(model, ranges, args.negatives, rng))
+    args.out.mkdir(parents=True, exist_ok=True)
+    table1 = [evaluate(features, negatives, C, 1.0, np.random.default_rng(args.seed))
+              for C in C_VALUES]  # fmt: skip
+    table2 = [evaluate(features, negatives, 100.0, s, np.random.default_rng(args.seed))
+              for s in SIGMA_VALUES]  # fmt: skip
+    rows = [{"table": 1, **r} for r in table1] + [{"table": 2, **r} for r in table2]
+    with open(args.out / "svm.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    keys = [k for k in rows[0] if k != "table"]
+    n_pos = sum(len(f) for f in features.values())
+
+    def table(rs):
+        return [
+            "| " + " | ".join(keys) + " |",
+            "|" + "---|" * len(keys),
+            *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rs],
+        ]
+
+    md = [
+        "# Valid-pose SVM (paper 002 §6.2), leave one clip out",
+        "",
+        f"{n_pos} poses from {len(features)} clips at {args.fps:g} fps, {args.negatives} random "
+        "negatives; 18 features (torso to world, head, upper arms, forearms)",
+        "",
+        "## Table 1: against the error cost C (sigma = 1 rad)",
+        "",
+        *table(table1),
+        "",
+        "## Table 2: against the kernel width sigma (C = 100)",
+        "",
+        *table(table2),
+        "",
+    ]
+    (args.out / "summary.md").write_text("\n".join(md))
+    plot(table1, table2, args.out)
+    print("\n".join(md))
+
+
+def plot(table1, table2, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    panels = (
+        (axes[0], table1, "C", "error cost C (sigma = 1 rad)"),
+        (axes[1], table2, "sigma_rad", "kernel width sigma [rad] (C = 100)"),
+    )
+    for ax, rows, key, label in panels:
+        x = [r[key] for r in rows]
+        ax.semilogx(x, [100 * r["error"] for r in rows], "o-", label="error [%]")
+        ax.set_xlabel(label)
+        ax.set_ylabel("leave-one-clip-out error [%]")
+        twin = ax.twinx()
+        twin.semilogx(x, [r["support_vectors"] for r in rows], "s--", color="tab:orange")
+        twin.set_ylabel("support vectors", color="tab:orange")
+    fig.tight_layout()
+    fig.savefig(out / "svm.png", dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

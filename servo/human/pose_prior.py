@@ -1,0 +1,121 @@
+"""A learned classifier of valid human poses (paper 002 §6.1-6.2).
+
+Features (§6.2): the orientation of the torso with respect to the world and
+the relative orientations of connected limbs, for paper 002's upper-body
+model — torso, head, upper arms, forearms. Each is a rotation vector [rad]
+measured from the model's zero pose (all hinges at their reference), the
+torso's with its heading about the vertical removed (turning on the spot
+does not make a pose valid or invalid): 6 x 3 = 18 numbers.
+
+The classifier is a support vector machine with a Gaussian kernel
+k(x, x_i) = exp(-||x - x_i||^2 / (2 sigma^2)) (scikit-learn's SVC with
+gamma = 1 / (2 sigma^2)); its decision function f (eq. 10) is positive on
+valid poses. Positives come from motion capture, negatives from random
+joint angles (:func:`random_poses`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from servo.errors import ConfigError
+from servo.human.body import BodyModel
+
+# (parent, child) bodies of humanoid_CMU whose relative orientation is a feature; the
+# first entry is the torso, measured against the world
+LIMB_PAIRS = (
+    (None, "thorax"),
+    ("thorax", "head"),
+    ("thorax", "lhumerus"),
+    ("lhumerus", "lradius"),
+    ("thorax", "rhumerus"),
+    ("rhumerus", "rradius"),
+)
+
+
+def pose_features(model: BodyModel, poses: np.ndarray, pairs=LIMB_PAIRS) -> np.ndarray:
+    """(N, 3 x len(pairs)) features of poses (N, nq) (see the module docstring)."""
+    Q = np.atleast_2d(np.asarray(poses, dtype=float))
+    if Q.shape[1] != model.nq:
+        raise ConfigError(f"pose_features: poses must be (N, {model.nq}), got {Q.shape}")
+    ids = [(None if p is None else model.body(p), model.body(c)) for p, c in pairs]
+    q_zero = np.zeros(model.nq)
+    q_zero[3] = 1.0
+    q_zero[model.joint_qadr] = model.joint_ref
+    _, rot0 = model.forward(q_zero)
+    rest = [rot0[c] if p is None else rot0[p].T @ rot0[c] for p, c in ids]
+    out = np.zeros((len(Q), 3 * len(ids)))
+    for n, q in enumerate(Q):
+        _, rot = model.forward(q)
+        for k, ((p, c), R0) in enumerate(zip(ids, rest, strict=True)):
+            if p is None:  # the torso in the world, its heading removed
+                R = rot[c] @ R0.T
+                forward = R[:, 0]
+                heading = np.arctan2(forward[1], forward[0])
+                Rz = Rotation.from_euler("z", -heading).as_matrix()
+                rel = Rz @ R
+            else:
+                rel = (rot[p].T @ rot[c]) @ R0.T
+            out[n, 3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
+    return out
+
+
+def random_poses(
+    model: BodyModel, hinge_ranges: np.ndarray, n: int, rng: np.random.Generator
+) -> np.ndarray:
+    """(n, nq) poses with every hinge uniform in its range (J, 2) [rad] and the root turned
+    uniformly at random (paper 002 §6.2's negatives)."""
+    ranges = np.asarray(hinge_ranges, dtype=float)
+    if ranges.shape != (len(model.joint_names), 2) or np.any(ranges[:, 1] < ranges[:, 0]):
+        raise ConfigError(
+            f"random_poses: hinge_ranges must be ({len(model.joint_names)}, 2) low <= high"
+        )
+    Q = np.zeros((n, model.nq))
+    Q[:, 2] = 1.0
+    xyzw = Rotation.random(n, random_state=rng).as_quat()
+    Q[:, 3:7] = np.column_stack([xyzw[:, 3], xyzw[:, :3]])  # (w, x, y, z) as qpos
+    Q[:, model.joint_qadr] = rng.uniform(ranges[:, 0], ranges[:, 1], (n, len(ranges)))
+    return Q
+
+
+@dataclass
+class ValidPoseSvm:
+    """Gaussian-kernel SVM on pose features: f(x) > 0 for a valid pose (eq. 10).
+
+    Attributes:
+        C: the error cost; sigma: the kernel width [rad, in feature units].
+    """
+
+    C: float = 100.0
+    sigma: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.C <= 0 or self.sigma <= 0:
+            raise ConfigError(f"ValidPoseSvm: C and sigma must be > 0, got {self.C}, {self.sigma}")
+        self._svm = None
+
+    def fit(self, valid: np.ndarray, invalid: np.ndarray) -> ValidPoseSvm:
+        """Train on features of valid (N, F) and invalid (M, F) poses."""
+        from sklearn.svm import SVC
+
+        X = np.vstack([valid, invalid])
+        y = np.r_[np.ones(len(valid)), -np.ones(len(invalid))]
+        self._svm = SVC(C=self.C, kernel="rbf", gamma=1.0 / (2.0 * self.sigma**2)).fit(X, y)
+        return self
+
+    @property
+    def n_support(self) -> int:
+        self._check()
+        return int(self._svm.n_support_.sum())
+
+    def decision(self, features: np.ndarray) -> np.ndarray:
+        """(N,) f(x) of eq. 10: the signed distance-like score, > 0 valid."""
+        self._check()
+        return self._svm.decision_function(np.atleast_2d(features))
+
+    def _check(self) -> None:
+        if self._svm is None:
+            raise ConfigError("ValidPoseSvm: fit() first")

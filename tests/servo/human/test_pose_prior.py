@@ -1,0 +1,60 @@
+"""Valid-pose features and SVM (paper 002 §6) on a small synthetic body (no simulator)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from servo.errors import ConfigError
+from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+
+PAIRS = ((None, "root"), ("root", "upper"), ("upper", "lower"))
+
+
+def _quat_z(angle):
+    return [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
+
+
+def test_features_are_relative_orientations_free_of_heading(textured_arm):
+    model = textured_arm[0]()
+    q = np.array([0.3, -0.2, 1.0, *_quat_z(0.0), 0.4, -0.3, 0.9])
+    f = pose_features(model, q, PAIRS)[0]
+    assert np.allclose(f[:3], 0.0)  # upright torso
+    # the shoulder's two hinges (y, then z) and the elbow (z) as rotation vectors
+    shoulder = Rotation.from_euler("YZ", [0.4, -0.3])  # intrinsic: y first, then the new z
+    assert np.allclose(f[3:6], shoulder.as_rotvec())
+    assert np.allclose(f[6:], [0.0, 0.0, 0.9])
+    # turning on the spot or moving does not change a pose's features; tilting does
+    turned = q.copy()
+    turned[:3] = (2.0, 1.0, 1.0)
+    turned[3:7] = _quat_z(1.3)
+    assert np.allclose(pose_features(model, turned, PAIRS), f)
+    tilted = q.copy()
+    tilted[3:7] = [math.cos(0.2), math.sin(0.2), 0.0, 0.0]
+    assert np.isclose(np.linalg.norm(pose_features(model, tilted, PAIRS)[0, :3]), 0.4)
+    with pytest.raises(ConfigError, match="poses must be"):
+        pose_features(model, np.zeros(5), PAIRS)
+
+
+def test_random_poses_stay_in_their_ranges_and_the_svm_learns_a_valid_region(textured_arm):
+    model = textured_arm[0]()
+    rng = np.random.default_rng(0)
+    ranges = np.array([[-1.5, 1.5], [-1.5, 1.5], [0.0, 2.5]])
+    Q = random_poses(model, ranges, 500, rng)
+    assert np.all((Q[:, 7:] >= ranges[:, 0]) & (Q[:, 7:] <= ranges[:, 1]))
+    assert np.allclose(np.linalg.norm(Q[:, 3:7], axis=1), 1.0)
+    # "valid": upright, elbow bent 0.5-1.5 rad, shoulder within 0.4 rad
+    valid = np.zeros((400, 10))
+    valid[:, 2], valid[:, 3] = 1.0, 1.0
+    valid[:, 7:9] = rng.uniform(-0.4, 0.4, (400, 2))
+    valid[:, 9] = rng.uniform(0.5, 1.5, 400)
+    fv, fn = pose_features(model, valid, PAIRS), pose_features(model, Q, PAIRS)
+    svm = ValidPoseSvm(C=100.0, sigma=0.5).fit(fv[:300], fn[:400])
+    assert np.mean(svm.decision(fv[300:]) > 0) > 0.9
+    assert np.mean(svm.decision(fn[400:]) < 0) > 0.9
+    assert 0 < svm.n_support < 700
+    with pytest.raises(ConfigError, match="fit"):
+        ValidPoseSvm().decision(fv[:1])
