@@ -1,7 +1,7 @@
 """Human body kinematics acquisition by articulated SFS (paper 000 §3.4), in the capture studio.
 
     python experiments/kinematics.py --out runs/kinematics [--frames 8] [--joints lshoulder,...]
-        [--seed 0]
+        [--seed 0] [--amplitude 0.3]
 
 As in the paper, the joints are acquired one at a time: the person stands
 in the rest pose and moves one limb about one joint while the rest of the
@@ -43,15 +43,18 @@ JOINTS = {
 AMPLITUDE_RAD, HINGE_RAD = 0.3, 1.2
 
 
-def exercise(q_rest: np.ndarray, adr: list[int], hinge: bool, k: int, n: int) -> np.ndarray:
+def exercise(
+    q_rest: np.ndarray, adr: list[int], hinge: bool, k: int, n: int,
+    amplitude: float = AMPLITUDE_RAD, hinge_rad: float = HINGE_RAD,
+) -> np.ndarray:  # fmt: skip
     """The pose of frame k of n: one limb moved, the rest at q_rest."""
     q = q_rest.copy()
     if hinge:
-        q[adr[0]] += HINGE_RAD * k / (n - 1)
+        q[adr[0]] += hinge_rad * k / (n - 1)
     else:
         for i, a in enumerate(adr):
             phase = 2 * np.pi * i / 3
-            q[a] += AMPLITUDE_RAD * (np.sin(2 * np.pi * k / n + phase) - np.sin(phase))
+            q[a] += amplitude * (np.sin(2 * np.pi * k / n + phase) - np.sin(phase))
     return q
 
 
@@ -69,7 +72,7 @@ def on_subtree(model, q: np.ndarray, body: int, points: np.ndarray) -> np.ndarra
     return inside[model.capsule_body[np.argmin(d - radius[None], axis=1)]]
 
 
-def acquire(studio, backgrounds, joint: str, n_frames: int) -> dict:
+def acquire(studio, backgrounds, joint: str, n_frames: int, amplitude: float) -> dict:
     from servo.human import VoxelGrid, carve, colored_surface_points
     from servo.human.articulated_sfs import PART_A, articulated_sfs
     from servo.human.csp import CspConfig
@@ -86,7 +89,7 @@ def acquire(studio, backgrounds, joint: str, n_frames: int) -> dict:
     csps, frames = [], []
     t = time.perf_counter()
     for k in range(n_frames):
-        studio.set_pose(exercise(q_rest, adr, hinge, k, n_frames))
+        studio.set_pose(exercise(q_rest, adr, hinge, k, n_frames, amplitude))
         images = [studio.render(n) for n in names]
         sils = [backgrounds[n].segment(im) for n, im in zip(names, images, strict=True)]
         hull = carve(grid, sils, cams, poses)
@@ -154,6 +157,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--joints", default=",".join(JOINTS))
     ap.add_argument("--seed", type=int, default=0, help="the studio's pixel-noise seed")
+    ap.add_argument("--amplitude", type=float, default=AMPLITUDE_RAD,
+                    help="shoulder and hip hinges' amplitude [rad]")  # fmt: skip
     args = ap.parse_args()
     joints = [j for j in args.joints.split(",") if j]
     unknown = [j for j in joints if j not in JOINTS]
@@ -169,7 +174,7 @@ def main() -> None:
     results = []
     path = args.out / "joints.csv"
     for joint in joints:
-        results.append(acquire(studio, backgrounds, joint, args.frames))
+        results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude))
         with open(path, "a" if len(results) > 1 else "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(results[0]["row"]))
             if len(results) == 1:
@@ -182,8 +187,8 @@ def main() -> None:
     md = [
         "# Kinematics acquisition by articulated SFS (8 views, 320x240)",
         "",
-        f"{args.frames} frames per joint, pixel-noise seed {args.seed}; joint error against "
-        "the studio's joint centres",
+        f"{args.frames} frames per joint, 3-DOF amplitude {args.amplitude:g} rad, pixel-noise "
+        f"seed {args.seed}; joint error against the studio's joint centres",
         "",
         "| " + " | ".join(keys) + " |",
         "|" + "---|" * len(keys),
