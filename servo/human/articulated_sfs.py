@@ -8,7 +8,9 @@ alternates (an EM scheme, §3.1.3):
 
 1. alignment with known segmentation (§3.1.1): each part's motion from
    frame 0 to frame k by temporal SFS (servo.human.temporal_sfs.align_rigid)
-   on that part's CSPs of the two frames, started from the previous estimate;
+   on that part's CSPs of the two frames, started from the previous estimate
+   (in the first round A's start comes from aligning consecutive frames,
+   whose small steps lie within the alignment's basin, chained);
 2. segmentation with known alignment (§3.1.2): each CSP of frame k is
    carried by either part's motion to the other frames and its errors e_A,
    e_B against their colour and silhouette images compared (eq. 7: A when
@@ -23,11 +25,10 @@ alternates (an EM scheme, §3.1.3):
 
 Initialisation by the dominant motion (§3.2): B's motion is first taken as
 the motion of all CSPs between consecutive frames, chained (trimmed:
-re-estimated from the best-fitting 70 %),
-and a CSP starts on A when its error under that motion, averaged over the
-other frames, exceeds its error in its own frame (its colour spread over
-the views and its distance to the silhouettes, the CSP's own noise) by
-``init_threshold``.
+re-estimated from the best-fitting 70 %), and a CSP starts on A when its
+error under that motion, averaged over the other frames, exceeds its error
+in its own frame (its colour spread over the views and its distance to the
+silhouettes, the CSP's own noise) by ``init_threshold``.
 
 The joint (§3.3, eq. 9) solves R_A,k y + t_A,k = R_B,k y + t_B,k over all
 frames by SVD least squares (servo.human.registration.articulation_point).
@@ -89,6 +90,10 @@ class ArticulatedConfig:
             raise ConfigError(f"ArticulatedConfig: margin >= 0, threshold > 0, k >= 0: {self}")
         if self.iterations < 1 or self.hinge_radius_m <= 0:
             raise ConfigError(f"ArticulatedConfig: iterations >= 1, hinge radius > 0: {self}")
+        if self.max_align_points < 10 or self.dominant_rounds < 0:
+            raise ConfigError(f"ArticulatedConfig: >= 10 align points, rounds >= 0: {self}")
+        if not 0.0 < self.dominant_keep <= 1.0:
+            raise ConfigError(f"ArticulatedConfig.dominant_keep must be in (0, 1]: {self}")
 
 
 @dataclass

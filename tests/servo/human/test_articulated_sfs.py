@@ -80,5 +80,7 @@ def test_eq7_and_the_coherency_rules_on_hand_made_labels():
     # sample 4's left neighbour (3) is missing, so its right one decides
     assert spatial_coherency(labels, csp, 1).tolist() == [PART_A, NEITHER, NEITHER, PART_A, PART_A]
     assert temporal_consistency(np.array([0, 1, 1]), np.array([0, 1, 0])).tolist() == [0, 1, -1]
+    with pytest.raises(ConfigError, match="dominant_keep"):
+        ArticulatedConfig(dominant_keep=0.0)
     with pytest.raises(ConfigError, match=">= 3 frames"):
         articulated_sfs([csp, csp], [([], []), ([], [])], [CAM], [np.eye(4)])
