@@ -245,8 +245,10 @@ class CorrectiveMotionField:
                     continue
                 x1, x2 = self.vertices.world(m, q)[0][sel], goals[sel]
                 if g == ("root",):
-                    R, t = absolute_orientation(x1, x2)
-                    q = self._apply(q, g, self._clip(R), t, pos, rot)
+                    R, _ = absolute_orientation(x1, x2)
+                    R = self._clip(R)
+                    t = x2.mean(axis=0) - R @ x1.mean(axis=0)  # the centroids, for the kept R
+                    q = self._apply(q, g, R, t, pos, rot)
                 elif len(g) == 1:
                     axis_world = rot[body] @ m.joint_axis[g[0]]
                     angle = hinge_angle(x1 - pos[body], x2 - pos[body], axis_world)
