@@ -1,7 +1,7 @@
 """Human body kinematics acquisition by articulated SFS (paper 000 §3.4), in the capture studio.
 
     python experiments/kinematics.py --out runs/kinematics [--frames 8] [--joints lshoulder,...]
-        [--seed 0] [--amplitude 0.3]
+        [--seed 0] [--amplitude 0.3] [--hull-resolution 128] [--visibility-tolerance 0.015]
 
 As in the paper, the joints are acquired one at a time: the person stands
 in the rest pose and moves one limb about one joint while the rest of the
@@ -14,8 +14,9 @@ segments the CSPs into the moving part and the rest, aligns both over the
 frames and solves for the joint (elbows and knees are hinges: the joint is
 placed along the recovered axis). Judged against the studio's joint
 centres (the body origins of humerus, radius, femur and tibia at frame 0):
-error [mm], and the segmentation against the body model's geometry (share
-of the CSPs labelled "moving part" that lie on it, share of its CSPs found).
+error [mm], the share of the moving part's true turn its alignments recover,
+and the segmentation against the body model's geometry (share of the CSPs
+labelled "moving part" that lie on it, share of its CSPs found).
 
 Writes joints.csv (one row per joint as it finishes), summary.md, kinematics.png.
 """
@@ -58,6 +59,11 @@ def exercise(
     return q
 
 
+def _angle(R: np.ndarray) -> float:
+    """Rotation angle [rad] of R (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))
+
+
 def on_subtree(model, q: np.ndarray, body: int, points: np.ndarray) -> np.ndarray:
     """(N,) whether each point's nearest capsule belongs to ``body``'s subtree (evaluation)."""
     inside = np.zeros(len(model.body_names), bool)
@@ -72,7 +78,10 @@ def on_subtree(model, q: np.ndarray, body: int, points: np.ndarray) -> np.ndarra
     return inside[model.capsule_body[np.argmin(d - radius[None], axis=1)]]
 
 
-def acquire(studio, backgrounds, joint: str, n_frames: int, amplitude: float) -> dict:
+def acquire(
+    studio, backgrounds, joint: str, n_frames: int, amplitude: float,
+    hull_resolution: int = 128, visibility_tolerance_m: float = 0.015,
+) -> dict:  # fmt: skip
     from servo.human import VoxelGrid, carve, colored_surface_points
     from servo.human.articulated_sfs import PART_A, articulated_sfs
     from servo.human.csp import CspConfig
@@ -84,19 +93,24 @@ def acquire(studio, backgrounds, joint: str, n_frames: int, amplitude: float) ->
     model = studio.body_model()
     q_rest = studio.model.qpos0.copy()
     adr = [model.joint_qadr[model.joint(h)] for h in hinges]
-    grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128)
-    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
-    csps, frames = [], []
+    grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), hull_resolution)
+    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6,
+                       visibility_tolerance_m=visibility_tolerance_m)  # fmt: skip
+    b = model.body(body_name)
+    csps, frames, true_turn = [], [], []
     t = time.perf_counter()
     for k in range(n_frames):
-        studio.set_pose(exercise(q_rest, adr, hinge, k, n_frames, amplitude))
+        q = exercise(q_rest, adr, hinge, k, n_frames, amplitude)
+        # the moving part's true turn from frame 0 (evaluation only)
+        R0, Rk = model.forward(q_rest)[1][b], model.forward(q)[1][b]
+        true_turn.append(_angle(Rk @ R0.T))
+        studio.set_pose(q)
         images = [studio.render(n) for n in names]
         sils = [backgrounds[n].segment(im) for n, im in zip(names, images, strict=True)]
         hull = carve(grid, sils, cams, poses)
         csps.append(colored_surface_points(images, sils, cams, poses, hull.points(), config))
         frames.append((images, sils))
     t_csp = (time.perf_counter() - t) / n_frames
-    b = model.body(body_name)
     truth = model.forward(q_rest)[0][b]
     result = articulated_sfs(csps, frames, cams, poses, hinge=hinge)
     on_part = on_subtree(model, q_rest, b, csps[0].points)
@@ -107,6 +121,18 @@ def acquire(studio, backgrounds, joint: str, n_frames: int, amplitude: float) ->
         "error_mm": round(1000 * float(np.linalg.norm(result.joint - truth)), 1),
         "error_xyz_mm": " ".join(f"{1000 * v:.0f}" for v in result.joint - truth),
         "residual_mm": round(1000 * result.residual_m, 1),
+        # the share of the moving part's true turn its alignments recover, mean over frames
+        "rotation_recovered": round(
+            float(
+                np.mean(
+                    [
+                        _angle(T[:3, :3]) / a
+                        for T, a in zip(result.motions_a[1:], true_turn[1:], strict=True)
+                    ]
+                )
+            ),
+            2,
+        ),  # fmt: skip
         "csps_per_frame": int(np.mean([len(c.points) for c in csps])),
         "moving_part_precision": round(float(on_part[labelled].mean()), 3) if labelled.any() else 0,
         "moving_part_recall": round(float((labelled & on_part).sum() / max(1, on_part.sum())), 3),
@@ -159,6 +185,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="the studio's pixel-noise seed")
     ap.add_argument("--amplitude", type=float, default=AMPLITUDE_RAD,
                     help="shoulder and hip hinges' amplitude [rad]")  # fmt: skip
+    ap.add_argument("--hull-resolution", type=int, default=128,
+                    help="voxels per side of the visibility hull")  # fmt: skip
+    ap.add_argument("--visibility-tolerance", type=float, default=0.015,
+                    help="CSP visibility tolerance behind the hull's front [m]")  # fmt: skip
     args = ap.parse_args()
     joints = [j for j in args.joints.split(",") if j]
     unknown = [j for j in joints if j not in JOINTS]
@@ -174,7 +204,8 @@ def main() -> None:
     results = []
     path = args.out / "joints.csv"
     for joint in joints:
-        results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude))
+        results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude,
+                               args.hull_resolution, args.visibility_tolerance))  # fmt: skip
         with open(path, "a" if len(results) > 1 else "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(results[0]["row"]))
             if len(results) == 1:

@@ -108,13 +108,7 @@ def _capsule_boxes(ends, radius, camera: CameraModel, T_world_cam: np.ndarray) -
 def pixel_rays(camera: CameraModel, T_world_cam: np.ndarray, pixels: np.ndarray):
     """Unit world directions (P, 3) of pixels (P, 2) (row, col), and their optical-axis
     component (P,) (depth = distance x that)."""
-    d = np.column_stack(
-        [
-            (pixels[:, 1] - camera.cx) / camera.fx,
-            (pixels[:, 0] - camera.cy) / camera.fy,
-            np.ones(len(pixels)),
-        ]
-    )
+    d = camera.back_project(pixels[:, ::-1], 1.0)  # (u, v) = (col, row) at unit depth
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     return d @ np.asarray(T_world_cam, float)[:3, :3].T, d[:, 2]
 

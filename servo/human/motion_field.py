@@ -36,7 +36,7 @@ from servo.geometry.camera import CameraModel
 from servo.human.body import BodyModel, axis_angle_matrices
 from servo.human.model_render import ViewGeometry, cast_views, project, render_textured, visible_in
 from servo.human.registration import absolute_orientation, hinge_angle, scene_flow
-from servo.human.xor_fit import LEVELS, _rotvec_quat
+from servo.human.xor_fit import LEVELS, turned_quaternion
 
 
 @dataclass(frozen=True)
@@ -225,7 +225,6 @@ class CorrectiveMotionField:
         flow3d[cand[keep]] = d[keep]
         d = flow3d
         stats = {"vertices": N, "with_flow": int(keep.sum()), "flows": int(okc.sum())}
-        self._rendered, self._geometry = rendered, geometry  # for inspection
         return X, d, stats
 
     # -- the differential pose update ----------------------------------------------------
@@ -279,7 +278,7 @@ class CorrectiveMotionField:
             if norm > self.config.max_translation_m:
                 step *= self.config.max_translation_m / norm
             q[:3] += step
-            q[3:7] = _rotvec_quat(q[3:7], Rotation.from_matrix(R).as_rotvec())
+            q[3:7] = turned_quaternion(q[3:7], Rotation.from_matrix(R).as_rotvec())
             return q
         if len(group) == 1:
             q[m.joint_qadr[group[0]]] += float(R)

@@ -75,7 +75,7 @@ class XorFitConfig:
             raise ConfigError(f"XorFitConfig: evaluations_per_dof >= 2, passes >= 1, got {self}")
 
 
-def _rotvec_quat(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+def turned_quaternion(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """The quaternion q (w, x, y, z) turned by the rotation vector w (world frame)."""
     angle = float(np.linalg.norm(w))
     if angle < 1e-12:
@@ -186,7 +186,7 @@ class XorFitter:
             def apply(x):
                 out = q.copy()
                 out[:3] = q[:3] + x[:3]
-                out[3:7] = _rotvec_quat(q[3:7], x[3:])
+                out[3:7] = turned_quaternion(q[3:7], x[3:])
                 return out
         else:
             body = int(m.joint_body[group[0]])

@@ -157,6 +157,8 @@ def test_the_oracle_human_tracker_reports_the_pose_it_was_given(studio, rng):
 
 def test_the_body_model_matches_the_simulated_person(studio, rng):
     """servo's kinematics and capsule silhouettes against MuJoCo's for random poses."""
+    from servo.human.model_render import cast_views
+
     model = studio.body_model()
     assert len(model.joint_names) == 56
     for _ in range(5):
@@ -172,10 +174,15 @@ def test_the_body_model_matches_the_simulated_person(studio, rng):
     # the rasterised capsules against the renderer's silhouette, in every view
     studio.set_pose(studio.model.qpos0)
     q = studio.model.qpos0.copy()
-    for name in studio.camera_names:
+    names = studio.camera_names
+    cast = cast_views(model, q, [studio.camera(n) for n in names],
+                      [studio.T_world_cam(n) for n in names])  # fmt: skip
+    for name, geometry in zip(names, cast, strict=True):
         ours = model.silhouette(q, studio.camera(name), studio.T_world_cam(name))
         truth = studio.silhouette(name)
         assert (ours & truth).sum() / (ours | truth).sum() > 0.95
+        # the ray-cast model (the motion field's renderer) too, pixel for pixel
+        assert (geometry.mask & truth).sum() / (geometry.mask | truth).sum() > 0.965
 
 
 @pytest.mark.render
