@@ -55,7 +55,10 @@ class StudioConfig:
         fovy_deg: vertical field of view [deg].
         first_azimuth_deg: azimuth of camera 0 (the others follow at 360/n).
         pixel_noise: std of the Gaussian pixel noise of every view [grey levels].
-        seed: seeds the pixel noise.
+        stereo_baseline_m, stereo_disparity_noise_px: the stereo head a depth view
+            stands for: its baseline [m] and disparity noise [px] (depth noise grows
+            with the square of the distance).
+        seed: seeds the pixel and depth noise.
     """
 
     n_cameras: int = 8
@@ -67,6 +70,8 @@ class StudioConfig:
     fovy_deg: float = 42.0
     first_azimuth_deg: float = 10.0
     pixel_noise: float = 2.0
+    stereo_baseline_m: float = 0.12
+    stereo_disparity_noise_px: float = 0.1
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -82,6 +87,11 @@ class StudioConfig:
         if not 0.0 <= self.pixel_noise <= 50.0:
             raise ConfigError(
                 f"StudioConfig.pixel_noise must be in [0, 50] grey levels, got {self.pixel_noise}"
+            )
+        if self.stereo_baseline_m <= 0 or not 0 <= self.stereo_disparity_noise_px <= 5:
+            raise ConfigError(
+                "StudioConfig: stereo_baseline_m > 0 and stereo_disparity_noise_px in [0, 5] "
+                f"required, got {self.stereo_baseline_m}, {self.stereo_disparity_noise_px}"
             )
         if not 10.0 <= self.fovy_deg <= 120.0:
             raise ConfigError(f"StudioConfig.fovy_deg must be in [10, 120], got {self.fovy_deg}")
@@ -224,6 +234,33 @@ class CaptureStudio:
             img = np.clip(img + self._noise.normal(0.0, c.pixel_noise, img.shape), 0, 255)
             img = img.astype(np.uint8)
         return img
+
+    def depth(self, name: str, noise: bool = True) -> np.ndarray:
+        """(H, W) float depth [m] along the optical axis of camera ``name``, as a stereo
+        head there would measure it: the renderer's depth with Gaussian noise of std
+        z² σ_d / (f b) (disparity noise ``stereo_disparity_noise_px`` over the
+        ``stereo_baseline_m`` baseline); inf where nothing is seen."""
+        c = self.config
+        z = self._renderers.render(self.data, self._cam_id(name), c.width, c.height, depth=True)
+        z = np.where(z < 0.99 * self.model.vis.map.zfar * self.model.stat.extent, z, np.inf)
+        if noise and c.stereo_disparity_noise_px > 0:
+            f = self.camera(name).fx
+            sigma = z**2 * c.stereo_disparity_noise_px / (f * c.stereo_baseline_m)
+            finite = np.isfinite(z)
+            z[finite] += self._noise.normal(0.0, 1.0, int(finite.sum())) * sigma[finite]
+        return z
+
+    def empty_depth(self, name: str, n_frames: int = 5) -> np.ndarray:
+        """(n_frames, H, W) depths of the empty studio from camera ``name`` (the person sent
+        under the floor), for a depth background model; the pose is restored."""
+        q = self.data.qpos.copy()
+        away = q.copy()
+        away[:3] = (0.0, 0.0, -5.0)
+        self.set_pose(away)
+        try:
+            return np.stack([self.depth(name) for _ in range(n_frames)])
+        finally:
+            self.set_pose(q)
 
     def empty_views(self, n_frames: int = 5) -> dict[str, np.ndarray]:
         """name -> (n_frames, H, W, 3) views of the empty studio (the person sent under the

@@ -36,17 +36,29 @@ class RendererPool:
         return self._renderers[key]
 
     def render(
-        self, data: mujoco.MjData, cam_id: int, width: int, height: int, segmentation: bool = False
+        self,
+        data: mujoco.MjData,
+        cam_id: int,
+        width: int,
+        height: int,
+        segmentation: bool = False,
+        depth: bool = False,
     ) -> np.ndarray:
+        """RGB (H, W, 3) uint8, or the segmentation (H, W, 2) ids, or the depth (H, W) [m]
+        along the optical axis."""
         r = self.get(width, height)
         if segmentation:
             r.enable_segmentation_rendering()
+        if depth:
+            r.enable_depth_rendering()
         try:
             r.update_scene(data, camera=cam_id)
             return r.render()
         finally:
             if segmentation:
                 r.disable_segmentation_rendering()
+            if depth:
+                r.disable_depth_rendering()
 
     def upload_texture(self, tex_id: int) -> None:
         """Send a changed texture (model.tex_data) to every GL context."""

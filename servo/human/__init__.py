@@ -1,8 +1,9 @@
-"""Multi-view human capture (papers 000 and 001): silhouettes, visual hulls, body tracking.
+"""Multi-view human capture (papers 000–003): silhouettes, visual hulls, body tracking.
 
 Perception only: calibrated images in, shapes and poses out; no simulator imports.
 """
 
+from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid
 from servo.human.articulated_sfs import ArticulatedConfig, ArticulatedResult, articulated_sfs
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
@@ -15,12 +16,26 @@ from servo.human.registration import (
     hinge_angle,
     scene_flow,
 )
+from servo.human.segmented_template import hull_mesh, segment_mesh
 from servo.human.silhouette import BackgroundConfig, BackgroundModel
+from servo.human.surface_refine import RefineConfig, refine_surface
 from servo.human.temporal_sfs import AlignConfig, align_rigid, refined_hull
 from servo.human.tracker import SilhouetteXorTracker
+from servo.human.twist_skeleton import TwistSkeleton, skeleton_from_body
+from servo.human.volume_tracker import VolumeApfTracker
 from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
 
 __all__ = [
+    "AnnealedParticleFilter",
+    "ApfConfig",
+    "OccupancyGrid",
+    "RefineConfig",
+    "TwistSkeleton",
+    "VolumeApfTracker",
+    "hull_mesh",
+    "refine_surface",
+    "segment_mesh",
+    "skeleton_from_body",
     "ArticulatedConfig",
     "ArticulatedResult",
     "PIXEL_TESTS",

@@ -36,30 +36,44 @@ LIMB_PAIRS = (
 )
 
 
+def rest_rotations(model: BodyModel, pairs=LIMB_PAIRS) -> dict[str, np.ndarray]:
+    """Body name -> rotation (3, 3) in the world at the model's zero pose (all hinges at
+    their reference), for the bodies of ``pairs``."""
+    q_zero = np.zeros(model.nq)
+    q_zero[3] = 1.0
+    q_zero[model.joint_qadr] = model.joint_ref
+    _, rot0 = model.forward(q_zero)
+    names = {n for pair in pairs for n in pair if n is not None}
+    return {n: rot0[model.body(n)] for n in names}
+
+
+def rotation_features(
+    rotations: dict[str, np.ndarray], rest: dict[str, np.ndarray], pairs=LIMB_PAIRS
+) -> np.ndarray:
+    """(3 x len(pairs),) features of one pose from its bodies' world rotations (3, 3) and
+    their rest rotations (see the module docstring)."""
+    out = np.zeros(3 * len(pairs))
+    for k, (p, c) in enumerate(pairs):
+        if p is None:  # the torso in the world, its heading removed
+            R = rotations[c] @ rest[c].T
+            heading = np.arctan2(R[1, 0], R[0, 0])
+            rel = Rotation.from_euler("z", -heading).as_matrix() @ R
+        else:
+            rel = (rotations[p].T @ rotations[c]) @ (rest[p].T @ rest[c]).T
+        out[3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
+    return out
+
+
 def pose_features(model: BodyModel, poses: np.ndarray, pairs=LIMB_PAIRS) -> np.ndarray:
     """(N, 3 x len(pairs)) features of poses (N, nq) (see the module docstring)."""
     Q = np.atleast_2d(np.asarray(poses, dtype=float))
     if Q.shape[1] != model.nq:
         raise ConfigError(f"pose_features: poses must be (N, {model.nq}), got {Q.shape}")
-    ids = [(None if p is None else model.body(p), model.body(c)) for p, c in pairs]
-    q_zero = np.zeros(model.nq)
-    q_zero[3] = 1.0
-    q_zero[model.joint_qadr] = model.joint_ref
-    _, rot0 = model.forward(q_zero)
-    rest = [rot0[c] if p is None else rot0[p].T @ rot0[c] for p, c in ids]
-    out = np.zeros((len(Q), 3 * len(ids)))
+    rest = rest_rotations(model, pairs)
+    out = np.zeros((len(Q), 3 * len(pairs)))
     for n, q in enumerate(Q):
         _, rot = model.forward(q)
-        for k, ((p, c), R0) in enumerate(zip(ids, rest, strict=True)):
-            if p is None:  # the torso in the world, its heading removed
-                R = rot[c] @ R0.T
-                forward = R[:, 0]
-                heading = np.arctan2(forward[1], forward[0])
-                Rz = Rotation.from_euler("z", -heading).as_matrix()
-                rel = Rz @ R
-            else:
-                rel = (rot[p].T @ rot[c]) @ R0.T
-            out[n, 3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
+        out[n] = rotation_features({b: rot[model.body(b)] for b in rest}, rest, pairs)
     return out
 
 

@@ -120,3 +120,39 @@ def textured_arm():
     local)): a 3-part articulated body and its ray-cast renders with a pattern fixed to
     each body (view-independent: no shading)."""
     return _arm_model, _images, _texture
+
+
+@pytest.fixture(scope="session")
+def humanoid():
+    """The capture studio person's body model (humanoid_CMU, no rendering) and its
+    rest pose q (nq,): standing, arms out."""
+    from envs.capture import CaptureStudio
+
+    studio = CaptureStudio()
+    model, q = studio.body_model(), studio.model.qpos0.copy()
+    studio.close()
+    return model, q
+
+
+def _capsule_hull(model: BodyModel, q: np.ndarray, grid):
+    """The exact volume of the body model at q as a VisualHull on ``grid``: the voxels
+    whose centre lies inside a capsule."""
+    from servo.human.hull import VisualHull
+
+    ends, radius = model.capsules_world(q)
+    P = grid.centres()
+    inside = np.zeros(len(P), dtype=bool)
+    for (a, b), r in zip(ends, radius, strict=True):
+        lo, hi = np.minimum(a, b) - r, np.maximum(a, b) + r
+        near = np.flatnonzero(np.all((P >= lo) & (P <= hi), axis=1))
+        ab = b - a
+        t = np.clip((P[near] - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0)
+        d = np.linalg.norm(P[near] - (a + t[:, None] * ab), axis=1)
+        inside[near[d <= r]] = True
+    return VisualHull(grid, np.flatnonzero(inside))
+
+
+@pytest.fixture(scope="session")
+def capsule_hull():
+    """capsule_hull(model, q, grid) -> VisualHull of the voxels inside the model's capsules."""
+    return _capsule_hull

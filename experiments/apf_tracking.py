@@ -1,0 +1,279 @@
+"""Articulated tracking through visual hulls: APF against APF with local memorisation
+(paper 003 §IV, Figs. 5–11 analogue) on fast motion clips.
+
+    python experiments/apf_tracking.py --out runs/apf_tracking
+        [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
+        [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
+        [--mocap ../shared/data/cmu_mocap]
+
+The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
+every frame's visual hull is carved (10 mm voxels, as in the paper) from
+background-subtracted silhouettes (or the renderer's exact ones) once, and
+each method tracks the same hull sequence from the clip's first frame (the
+template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker):
+
+* ``no motion``: the previous frame's labelled model left where it was — the
+  paper's first comparison, the mismatch between consecutive hulls;
+* ``apf``: Deutscher and Reid's annealed particle filter, M = 10, N = 300;
+* ``apf + local memorisation``: the paper's variant (§IV-D);
+* ``apf + local memorisation, template samples``: the same with the first
+  frame's labelled hull as the sample model throughout (no relabelling).
+
+The two former take their sample model from the previous frame's hull,
+labelled by the surface moved by the estimate and refined to the
+silhouettes (§V, eq. 8), as the paper does.
+
+Per frame: the mismatch of every segment, Diff(X_χ(i), Z) of eq. 4 over all
+the model's labelled voxels moved by the estimate against the new hull; its
+mean (SDiff, eq. 5); the share of the model inside the hull (1 − Diff of the
+whole model, the paper's "cover about 93 %"); the share of the hull's voxels
+the moved model covers; MPJPE against the studio's 15 joint positions; the
+filter's seconds. Writes frames.csv (one row per frame, appended as it
+goes), summary.md, segment_mismatch.png (mean Diff per segment and method,
+Fig. 5 analogue) and limb_mismatch.png (Diff against frame for head, left
+hand, right foot and right calf, Figs. 8–11 analogue).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+METHODS = (
+    "no motion",
+    "apf",
+    "apf + local memorisation",
+    "apf + local memorisation, template samples",
+)
+FIGURE_SEGMENTS = ("head", "lhand", "rfoot", "rcalf")  # paper 003 Figs. 8-11
+
+
+def clip_hulls(path: Path, n_frames: int, fps: float, voxel_m: float, source: str):
+    """The clip's hulls, the studio's joint positions and the start pose, frame by frame."""
+    from envs.capture import CaptureStudio
+    from envs.motion import load_clip
+    from servo.human import BackgroundModel, VoxelGrid, carve
+
+    studio = CaptureStudio()
+    clip = load_clip(path, studio.physics, fps=fps).centred()
+    q_all = clip.qpos if n_frames <= 0 else clip.qpos[: n_frames + 1]
+    names = sorted(studio.camera_names)
+    cams = [studio.camera(n) for n in names]
+    poses = [studio.T_world_cam(n) for n in names]
+    empty = studio.empty_views()
+    backgrounds = {n: BackgroundModel(empty[n]) for n in names}
+    n = int(round(2.2 / voxel_m))
+    grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), n - n % 4)
+    hulls, views, truth, seconds = [], [], [], []
+    for k in range(len(q_all)):
+        studio.set_pose(q_all[k])
+        if source == "exact":
+            sils = [studio.silhouette(c) for c in names]
+        else:
+            frames = studio.frames(t=k / fps)
+            sils = [backgrounds[c].segment(frames[c].image) for c in names]
+        hull = carve(grid, sils, cams, poses)
+        hulls.append(hull)
+        views.append((sils, cams, poses))
+        seconds.append(hull.seconds)
+        truth.append(studio.joint_positions())
+    model = studio.body_model()
+    studio.close()
+    return clip.name, model, q_all[0], grid, hulls, views, truth, float(np.median(seconds))
+
+
+def track(method: str, model, q0, grid, hulls, views, truth, seed: int, write_row) -> None:
+    from envs.capture import JOINT_BODIES
+    from servo.human.apf import ApfConfig
+    from servo.human.surface_refine import RefineConfig
+    from servo.human.volume_tracker import VolumeApfTracker
+
+    config = ApfConfig(local_memorisation="local memorisation" in method, seed=seed)
+    samples_from = "template" if method.endswith("template samples") else "previous"
+    tracker = VolumeApfTracker(
+        model, q0, grid, config=config, landmark_bodies=JOINT_BODIES,
+        samples_from=samples_from, refine=RefineConfig(),
+    )  # fmt: skip
+    if samples_from == "template" or method == "no motion":  # nothing to refine for
+        views = [None] * len(views)
+    tracker.update_hull(hulls[0])
+    names = tracker.skeleton.segment_names
+    for k in range(1, len(hulls)):
+        t = time.perf_counter()
+        if method == "no motion":
+            pose = tracker.follow(hulls[k], tracker.chi, views[k])
+        else:
+            pose = tracker.update_hull(hulls[k], views[k])
+        seconds = time.perf_counter() - t
+        stats = tracker.last_stats
+        err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
+        write_row({
+            "method": method,
+            "frame": k,
+            "mpjpe_mm": 1000 * float(err.mean()),
+            "sdiff": stats["sdiff"],
+            "model_inside_hull": stats["model_inside_hull"],
+            "hull_covered": stats["hull_covered"],
+            "seconds": seconds,
+            "filter_s": stats.get("filter_s", 0.0),
+            "refine_s": stats.get("refine_s", 0.0),
+            **{f"diff_{n}": float(d) for n, d in zip(names, stats["segment_diff"], strict=True)},
+            **{f"err_{j}_mm": 1000 * float(e) for j, e in zip(JOINT_BODIES, err, strict=True)},
+        })  # fmt: skip
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    out = []
+    for key in sorted(
+        {(r["clip"], r["method"]) for r in rows}, key=lambda k: (k[0], METHODS.index(k[1]))
+    ):
+        sel = [r for r in rows if (r["clip"], r["method"]) == key]
+        keys = [k for k in sel[0] if k.startswith("diff_")]
+        per_segment = np.nanmean(np.array([[r[k] for k in keys] for r in sel]), axis=0)
+        worst = int(np.nanargmax(per_segment))
+        out.append({
+            "clip": key[0],
+            "method": key[1],
+            "frames": len(sel),
+            "SDiff_mean_%": round(100 * float(np.nanmean(per_segment)), 1),
+            "worst_segment": f"{keys[worst][5:]} {100 * per_segment[worst]:.0f} %",
+            "model_inside_hull_%": round(100 * np.mean([r["model_inside_hull"] for r in sel]), 1),
+            "hull_covered_%": round(100 * float(np.mean([r["hull_covered"] for r in sel])), 1),
+            "MPJPE_mm": round(float(np.mean([r["mpjpe_mm"] for r in sel])), 1),
+            "filter_s_per_frame": round(float(np.median([r["filter_s"] for r in sel])), 2),
+            "refine_s_per_frame": round(float(np.median([r["refine_s"] for r in sel])), 2),
+        })  # fmt: skip
+    return out
+
+
+def per_segment_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
+    segs = [k[5:] for k in rows[0] if k.startswith("diff_")]
+    header = ["clip", "method", *segs]
+    body = []
+    for key in sorted(
+        {(r["clip"], r["method"]) for r in rows}, key=lambda k: (k[0], METHODS.index(k[1]))
+    ):
+        sel = [r for r in rows if (r["clip"], r["method"]) == key]
+        body.append(
+            [*key, *[f"{100 * np.nanmean([r[f'diff_{s}'] for r in sel]):.0f}" for s in segs]]
+        )
+    return header, body
+
+
+def plot(rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    segs = [k[5:] for k in rows[0] if k.startswith("diff_")]
+    clips = sorted({r["clip"] for r in rows})
+    fig, axes = plt.subplots(len(clips), 1, figsize=(9, 2.8 * len(clips)), squeeze=False)
+    width = 0.8 / len(METHODS)
+    for ax, clip in zip(axes[:, 0], clips, strict=True):
+        for m, method in enumerate(METHODS):
+            sel = [r for r in rows if r["clip"] == clip and r["method"] == method]
+            if sel:
+                mean = [100 * np.nanmean([r[f"diff_{s}"] for r in sel]) for s in segs]
+                offset = (m - (len(METHODS) - 1) / 2) * width
+                ax.bar(np.arange(len(segs)) + offset, mean, width, label=method)
+        ax.set_xticks(range(len(segs)), segs, fontsize=7, rotation=30)
+        ax.set_ylabel("mismatch Diff [%]")
+        ax.set_title(clip, fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "segment_mismatch.png", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(len(FIGURE_SEGMENTS), len(clips), figsize=(3.6 * len(clips), 8),
+                             squeeze=False, sharey=True)  # fmt: skip
+    for c, clip in enumerate(clips):
+        for i, seg in enumerate(FIGURE_SEGMENTS):
+            ax = axes[i, c]
+            for method in METHODS:
+                sel = [r for r in rows if r["clip"] == clip and r["method"] == method]
+                ax.plot([r["frame"] for r in sel], [100 * r[f"diff_{seg}"] for r in sel],
+                        label=method, lw=1)  # fmt: skip
+            ax.set_title(f"{clip}: {seg}", fontsize=8)
+            if c == 0:
+                ax.set_ylabel("Diff [%]")
+    axes[0, 0].legend(fontsize=6)
+    for ax in axes[-1]:
+        ax.set_xlabel("frame")
+    fig.tight_layout()
+    fig.savefig(out / "limb_mismatch.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/apf_tracking"))
+    ap.add_argument("--clips", default="charleston1,pirouette,backflip")
+    ap.add_argument("--frames", type=int, default=0, help="frames after the first; 0: all")
+    ap.add_argument("--fps", type=float, default=20.0)
+    ap.add_argument("--voxel", type=float, default=0.01, help="voxel size [m]")
+    ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mocap", type=Path, default=SHARED)
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    csv_path = args.out / "frames.csv"
+    csv_path.unlink(missing_ok=True)
+    rows: list[dict] = []
+    carve_s = {}
+    with csv_path.open("w", newline="") as fh:
+        writer = None
+        for name in args.clips.split(","):
+            clip, model, q0, grid, hulls, views, truth, carve_s[name] = clip_hulls(
+                args.mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
+            )
+            for method in METHODS:
+
+                def write(row, clip=clip):
+                    nonlocal writer
+                    row = {"clip": clip, **row}
+                    if writer is None:
+                        writer = csv.DictWriter(fh, fieldnames=list(row))
+                        writer.writeheader()
+                    writer.writerow(row)
+                    fh.flush()  # a killed run keeps its finished frames
+                    rows.append(row)
+
+                track(method, model, q0, grid, hulls, views, truth, args.seed, write)
+                done = [r for r in rows if r["clip"] == clip and r["method"] == method]
+                sd = 100 * np.mean([r["sdiff"] for r in done])
+                mp = np.mean([r["mpjpe_mm"] for r in done])
+                print(f"{clip} {method}: SDiff {sd:.1f} %, MPJPE {mp:.1f} mm", flush=True)
+    summary = summarise(rows)
+    header, table = per_segment_table(rows)
+    lines = [
+        "# APF and APF with local memorisation on visual hulls (paper 003)",
+        "",
+        f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
+        f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}; "
+        f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame.",
+        "",
+        "| " + " | ".join(summary[0]) + " |",
+        "|" + "---|" * len(summary[0]),
+        *["| " + " | ".join(str(v) for v in s.values()) + " |" for s in summary],
+        "",
+        "Mean mismatch Diff(X_χ(i), Z) per segment [%]:",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *["| " + " | ".join(r) + " |" for r in table],
+        "",
+    ]
+    (args.out / "summary.md").write_text("\n".join(lines))
+    plot(rows, args.out)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

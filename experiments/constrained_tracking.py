@@ -1,0 +1,240 @@
+"""Constraint-based upper-body tracking on stereo points (paper 002 §8, Figs. 3 and 5
+analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM).
+
+    python experiments/constrained_tracking.py --out runs/constrained_tracking
+        [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip,09_01]
+        [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seed 0]
+        [--mocap ../shared/data/cmu_mocap]
+
+The capture studio plays each clip at 20 fps; one stereo head (camera
+``--views``; depth noise of a 0.12 m baseline with 0.1 px disparity noise)
+gives the person's points by depth background subtraction
+(servo.human.depth). servo.human.ConstrainedBodyTracker follows the six
+upper-body limbs from the clip's first pose: T1 with the articulated
+projection only; T2 with the valid-pose SVM too, trained (C, σ) on the
+poses of the other clips and 6 000 random poses — "T2 (clip left out)";
+and, to show what the constraint does when the library covers the
+activity, "T2 (clip in library)" whose SVM also holds the clip's poses
+sampled half a frame away from the tracked ones. The easy set holds slow
+clips, the hard set fast ones (their mean upper-body speed relative to the
+thorax is printed). A frame is tracked correctly when all 8 upper-body
+landmarks (thorax, head, shoulders, elbows, wrists) are within 10 cm of the
+studio's. Writes frames.csv (appended as it goes), summary.md, correct.png
+(Fig. 3 analogue) and decision.png (the SVM's f along the hard clip where
+T1 and T2 differ most, Fig. 5 analogue).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+TRACKERS = ("T1", "T2 (clip left out)", "T2 (clip in library)")
+
+
+def train_svms(mocap: Path, model, studio, clips: list[str], C: float, sigma: float, seed: int):
+    """Per tracked clip: (SVM without the clip, SVM with the clip's half-frame samples)."""
+    from envs.motion import load_clip
+    from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+
+    ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+    library = {
+        p.stem: pose_features(model, load_clip(p, studio.physics, fps=20.0).qpos)
+        for p in sorted(mocap.glob("*.amc"))
+    }
+    negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
+    out = {}
+    for clip in clips:
+        others = np.concatenate([f for name, f in library.items() if name != clip])
+        # the same performance half a frame later (the odd frames at 40 fps): poses near,
+        # never equal to, the tracked ones
+        at_40 = load_clip(mocap / f"{clip}.amc", studio.physics, fps=40.0).qpos
+        half = pose_features(model, at_40[1::2])
+        out[clip] = (
+            ValidPoseSvm(C, sigma).fit(others, negatives),
+            ValidPoseSvm(C, sigma).fit(np.concatenate([others, half]), negatives),
+        )
+    return out
+
+
+def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write) -> float:
+    """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
+    Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
+    from servo.human.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.limb_icp import LANDMARKS
+
+    ids = [model.body(b) for b in LANDMARKS]
+    trackers = {
+        name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, seed=seed)
+        for name, svm in zip(TRACKERS, (None, *svms), strict=True)
+    }
+    truth = np.array([model.forward(x)[0][ids] for x in q])
+    for k in range(1, len(q)):
+        studio.set_pose(q[k])
+        frames = {n: (studio.depth(n), studio.camera(n), studio.T_world_cam(n)) for n in views}
+        for name, tracker in trackers.items():
+            pose = tracker.update(frames)
+            err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
+            write({
+                "tracker": name, "frame": k, "correct": int(err.max() <= 0.10),
+                "mean_err_mm": 1000 * err.mean(), "max_err_mm": 1000 * err.max(),
+                "decision": float(svms[0].decision(tracker.features(tracker.R))[0]),
+                "seconds": tracker.last_stats["seconds"],
+                "svm_steps": tracker.last_stats["svm_steps"],
+            })  # fmt: skip
+    rel = truth - truth[:, :1]
+    return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * 20)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/constrained_tracking"))
+    ap.add_argument("--easy", default="49_18,49_19,lambada,14_24")
+    ap.add_argument("--hard", default="charleston1,pirouette,backflip,09_01")
+    ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--views", default="cam0")
+    ap.add_argument("--C", type=float, default=100.0)
+    ap.add_argument("--sigma", type=float, default=2.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mocap", type=Path, default=SHARED)
+    args = ap.parse_args()
+    from envs.capture import CaptureStudio
+    from envs.motion import load_clip
+    from servo.human.depth import DepthBackground
+
+    sets = {"easy": args.easy.split(","), "hard": args.hard.split(",")}
+    clips = [c for names in sets.values() for c in names]
+    missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
+    if missing:
+        raise SystemExit(
+            f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
+        )
+    studio = CaptureStudio()
+    model = studio.body_model()
+    views = args.views.split(",")
+    backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
+    svms = train_svms(args.mocap, model, studio, clips, args.C, args.sigma, args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    speeds = {}
+    with (args.out / "frames.csv").open("w", newline="") as fh:
+        writer = None
+
+        def write(row):
+            nonlocal writer
+            if writer is None:
+                writer = csv.DictWriter(fh, fieldnames=list(row))
+                writer.writeheader()
+            writer.writerow(row)
+            fh.flush()  # a killed run keeps its finished frames
+            rows.append(row)
+
+        for set_name, names in sets.items():
+            for clip in names:
+                q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=20.0).centred().qpos
+                speeds[clip] = track_clip(
+                    studio, model, q[: args.frames + 1], views, backgrounds, svms[clip],
+                    args.seed, lambda row, c=clip, s=set_name: write({"set": s, "clip": c, **row}),
+                )  # fmt: skip
+                for name in TRACKERS:
+                    sel = [r for r in rows if r["clip"] == clip and r["tracker"] == name]
+                    ok = 100 * np.mean([r["correct"] for r in sel])
+                    err = np.mean([r["mean_err_mm"] for r in sel])
+                    print(f"{set_name} {clip} {name}: {ok:.0f} % correct, {err:.0f} mm", flush=True)
+    studio.close()
+    write_summary(rows, speeds, sets, args)
+    plot(rows, sets, args.out)
+
+
+def write_summary(rows, speeds, sets, args) -> None:
+    def share(sel):
+        return 100 * np.mean([r["correct"] for r in sel]) if sel else float("nan")
+
+    lines = [
+        "# Constraint-based upper-body tracking (paper 002): T1 against T2",
+        "",
+        f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
+        f"{args.C:g}, σ = {args.sigma:g}; correct: all 8 landmarks within 10 cm.",
+        "",
+        "| set | " + " | ".join(TRACKERS) + " |",
+        "|---|" + "---|" * len(TRACKERS),
+    ]
+    for set_name in sets:
+        cells = [f"{share([r for r in rows if r['set'] == set_name and r['tracker'] == t]):.1f} %"
+                 for t in TRACKERS]  # fmt: skip
+        lines.append(f"| {set_name} | " + " | ".join(cells) + " |")
+    lines += ["", "| set | clip | speed [m/s] | frames | " + " | ".join(
+        f"{t} correct / mean error" for t in TRACKERS) + " |",
+        "|---|---|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
+    for set_name, names in sets.items():
+        for clip in names:
+            cells = []
+            for t in TRACKERS:
+                sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
+                cells.append(
+                    f"{share(sel):.0f} % / {np.mean([r['mean_err_mm'] for r in sel]):.0f} mm"
+                )
+            n = len([r for r in rows if r["clip"] == clip and r["tracker"] == "T1"])
+            lines.append(
+                f"| {set_name} | {clip} | {speeds[clip]:.2f} | {n} | " + " | ".join(cells) + " |"
+            )
+    lines += ["", "| tracker | median s/frame | frames/s |", "|---|---|---|"]
+    for t in TRACKERS:
+        s = float(np.median([r["seconds"] for r in rows if r["tracker"] == t]))
+        lines.append(f"| {t} | {s:.3f} | {1 / s:.1f} |")
+    lines.append("")
+    (args.out / "summary.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+def plot(rows, sets, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3))
+    width = 0.8 / len(TRACKERS)
+    for k, t in enumerate(TRACKERS):
+        vals = [100 * np.mean([r["correct"] for r in rows if r["set"] == s and r["tracker"] == t])
+                for s in sets]  # fmt: skip
+        ax.bar(np.arange(len(sets)) + (k - 1) * width, vals, width, label=t)
+    ax.set_xticks(range(len(sets)), list(sets))
+    ax.set_ylabel("frames correctly tracked [%]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "correct.png", dpi=110)
+    plt.close(fig)
+    hard = sets["hard"]
+
+    def gap(clip):
+        c = {t: np.mean([r["correct"] for r in rows if r["clip"] == clip and r["tracker"] == t])
+             for t in TRACKERS}  # fmt: skip
+        return abs(c[TRACKERS[2]] - c["T1"])
+
+    clip = max(hard, key=gap)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for t in TRACKERS:
+        sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
+        ax.plot([r["frame"] for r in sel], [r["decision"] for r in sel], label=f"f, {t}")
+    t1 = [r for r in rows if r["clip"] == clip and r["tracker"] == "T1"]
+    lost = [r["frame"] for r in t1 if not r["correct"]]
+    ax.scatter(lost, np.full(len(lost), ax.get_ylim()[0]), marker="|", color="k", label="T1 wrong")
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.set_xlabel("frame")
+    ax.set_ylabel("SVM decision f (clip left out)")
+    ax.set_title(clip, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "decision.png", dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,246 @@
+"""Annealed particle filtering on labelled visual hulls (paper 003 §IV-B–D).
+
+The likelihood compares the sample model — an equal number of labelled
+voxels per segment, in the template frame — moved by a candidate state χ
+with the target hull Z, an occupancy grid over Z's bounding box: a moved
+voxel scores when it falls on an occupied cell. Diff of eq. 4 is the share
+that miss, per segment Diff(X_χ(i), Z); SDiff (eq. 5) their mean over the
+15 segments; the weight w = exp(−SDiff) (eq. 6). All particles of a layer
+are scored together: one batched rigid motion per segment and one lookup.
+
+:class:`AnnealedParticleFilter` is Deutscher and Reid's filter — M layers;
+in each, the particles weighted by w^β, β set so that a share ``survival``
+of them survives resampling, resampled, and diffused with Gaussian noise
+whose variance shrinks by that share each layer — and, with
+``local_memorisation``, the variant of §IV-D: each particle split into its
+15 per-segment elements χ^i (the state elements that move segment i, eq. 7)
+with their own fitness Diff(X_χ(i), Z); per segment the particles sorted by
+that fitness; the r-th new particle takes, for each element k, the mean of
+the k-th element of the r-th best particles of the segments that k moves;
+these N/2 combinations replace the globally worst half before resampling.
+The estimate is the weighted mean of the last layer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.human.twist_skeleton import TwistSkeleton
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """The target hull Z over its bounding box: ``occupied`` (nx, ny, nz) bool, the
+    grid's ``lower_m`` (3,) corner [m] and ``voxel_m`` cell size [m]."""
+
+    occupied: np.ndarray
+    lower_m: np.ndarray
+    voxel_m: float
+
+    @classmethod
+    def of_points(cls, points_m: np.ndarray, voxel_m: float) -> OccupancyGrid:
+        """The grid of voxel centres (M, 3) [m] on a regular lattice of pitch voxel_m."""
+        points_m = np.asarray(points_m, dtype=float)
+        if points_m.ndim != 2 or points_m.shape[1] != 3 or len(points_m) == 0:
+            raise ConfigError(f"OccupancyGrid: points must be (M, 3), M > 0, got {points_m.shape}")
+        lower = points_m.min(axis=0) - 0.5 * voxel_m
+        ijk = np.floor((points_m - lower) / voxel_m).astype(np.int64)
+        occ = np.zeros(tuple(ijk.max(axis=0) + 1), dtype=bool)
+        occ[tuple(ijk.T)] = True
+        return cls(occ, lower, float(voxel_m))
+
+    def contains(self, points_m: np.ndarray) -> np.ndarray:
+        """(...,) bool: the points (..., 3) [m] fall in an occupied cell."""
+        ijk = np.floor((points_m - self.lower_m) / self.voxel_m).astype(np.int32)
+        shape = np.array(self.occupied.shape)
+        inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
+        ijk = np.where(inside[..., None], ijk, 0)
+        return inside & self.occupied[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+
+
+def segment_diff(
+    skeleton: TwistSkeleton, chi: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
+) -> np.ndarray:
+    """(N, S) Diff(X_χ(i), Z) (eq. 4 per segment) for states χ (N, 42).
+
+    samples_m: per segment its sample voxels (n_i, 3) [m] in the template frame; NaN
+    for a segment without samples.
+    """
+    R, p = skeleton.transforms(chi)
+    out = np.full((len(R), len(samples_m)), np.nan)
+    for s, pts in enumerate(samples_m):
+        if len(pts) == 0:  # a segment without voxels: NaN, left out of SDiff
+            continue
+        moved = np.einsum("nij,mj->nmi", R[:, s], pts) + p[:, s, None, :]
+        out[:, s] = 1.0 - target.contains(moved).mean(axis=1)
+    return out
+
+
+def sdiff(diffs: np.ndarray) -> np.ndarray:
+    """SDiff (eq. 5): the mean of the per-segment Diff (..., S) over the segments (those
+    with samples)."""
+    return np.nanmean(np.asarray(diffs), axis=-1)
+
+
+def weight(diffs: np.ndarray) -> np.ndarray:
+    """w = exp(−SDiff) (eq. 6) of per-segment Diff (..., S)."""
+    return np.exp(-sdiff(diffs))
+
+
+def annealing_exponent(log_w: np.ndarray, survival: float) -> float:
+    """β such that the weights w^β keep an effective share ``survival`` of the particles,
+    (Σπ)² / (N Σπ²) = survival (Deutscher and Reid's particle survival rate), by bisection.
+    log_w: (N,) log-weights."""
+    log_w = np.asarray(log_w, dtype=float)
+    n = len(log_w)
+
+    def share(beta: float) -> float:
+        x = beta * (log_w - log_w.max())
+        pi = np.exp(x)
+        return float(pi.sum() ** 2 / (n * (pi * pi).sum()))
+
+    if np.ptp(log_w) == 0.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    while share(hi) > survival and hi < 1e8:
+        lo, hi = hi, hi * 4.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if share(mid) > survival else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True)
+class ApfConfig:
+    """Annealed particle filter settings (paper 003 §IV-D: M = 10, N = 300).
+
+    Attributes:
+        layers: M.
+        particles: N.
+        survival: the share α of particles each layer keeps (Deutscher and Reid: 0.5).
+        sigma_translation_m: diffusion std of the global translation at the first layer [m].
+        sigma_root_rad: that of the three global rotations [rad].
+        sigma_joint_rad: that of the joint angles [rad] (the expected motion in a frame).
+        local_memorisation: the paper's variant (recombination of the best segments).
+        adaptive_diffusion: the diffusion's covariance from the particle set's (α times
+            the weighted covariance, capped at the first layer's) rather than a fixed
+            schedule.
+        keep_below: keep the previous pose when its SDiff on the new hull is below this
+            (the paper's 5 % rule); 0 disables.
+        seed: the filter's random stream.
+    """
+
+    layers: int = 10
+    particles: int = 300
+    survival: float = 0.5
+    sigma_translation_m: float = 0.05
+    sigma_root_rad: float = 0.06
+    sigma_joint_rad: float = 0.15
+    local_memorisation: bool = True
+    adaptive_diffusion: bool = False
+    keep_below: float = 0.05
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.layers < 1 or self.particles < 4:
+            raise ConfigError(
+                f"ApfConfig: layers >= 1 and particles >= 4, got {self.layers}, {self.particles}"
+            )
+        if not 0.0 < self.survival < 1.0:
+            raise ConfigError(f"ApfConfig.survival must be in (0, 1), got {self.survival}")
+        if min(self.sigma_translation_m, self.sigma_root_rad, self.sigma_joint_rad) < 0:
+            raise ConfigError("ApfConfig: diffusion stds must be >= 0")
+
+
+@dataclass
+class ApfResult:
+    """A frame's estimate: the state (42,), its per-segment Diff on the samples (S,), the
+    number of likelihood evaluations (particles scored) and the layers' exponents β."""
+
+    chi: np.ndarray
+    diffs: np.ndarray
+    evaluations: int
+    betas: list[float] = field(default_factory=list)
+    kept: bool = False
+
+
+def combine_by_segment(
+    particles: np.ndarray, diffs: np.ndarray, affects: np.ndarray, count: int
+) -> np.ndarray:
+    """(count, 42) new particles by local memorisation (paper 003 §IV-D step 4).
+
+    particles (N, 42), diffs (N, S) their per-segment Diff, affects (S, 42). The r-th
+    new particle's element k is the mean of element k of the r-th best particle (by
+    that segment's Diff) of every segment that k moves.
+    """
+    order = np.argsort(diffs, axis=0, kind="stable")[:count]  # (count, S): rank r, segment s
+    chosen = particles[order]  # (count, S, 42)
+    mask = affects.astype(float)  # (S, 42)
+    return (chosen * mask[None]).sum(axis=1) / mask.sum(axis=0).clip(min=1)[None]
+
+
+class AnnealedParticleFilter:
+    """APF over the 42-DOF state of a :class:`TwistSkeleton` (with or without local
+    memorisation, :class:`ApfConfig`)."""
+
+    def __init__(self, skeleton: TwistSkeleton, config: ApfConfig | None = None) -> None:
+        self.skeleton, self.config = skeleton, config or ApfConfig()
+        c = self.config
+        sigma = np.full(skeleton.n_state, c.sigma_joint_rad)
+        sigma[:3], sigma[3:6] = c.sigma_translation_m, c.sigma_root_rad
+        self.sigma = sigma
+        self.rng = np.random.default_rng([c.seed, 0xA9F])
+
+    def _diffusion(self, particles: np.ndarray, pi: np.ndarray, layer: int) -> np.ndarray:
+        """(N, 42) Gaussian noise for the next layer: the variance shrinks by the survival
+        rate each layer; with ``adaptive_diffusion`` it is α times the weighted particle
+        covariance (Deutscher and Reid 2005), never above the first layer's."""
+        c = self.config
+        z = self.rng.normal(size=particles.shape)
+        if not c.adaptive_diffusion:
+            return z * self.sigma * c.survival ** (layer / 2.0)
+        mean = pi @ particles
+        d = particles - mean
+        cov = c.survival * (d.T * pi) @ d
+        cap = self.sigma**2
+        scale = np.sqrt(np.minimum(1.0, cap / np.maximum(np.diag(cov), 1e-18)))
+        cov = cov * np.outer(scale, scale) + np.diag(1e-10 * cap + 1e-12)
+        return z @ np.linalg.cholesky(cov).T
+
+    def estimate(
+        self, chi_prev: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
+    ) -> ApfResult:
+        """The state for the target hull, searched around the previous state (42,)."""
+        c, sk = self.config, self.skeleton
+        chi_prev = sk.check_state(chi_prev)[0]
+        prev_diff = segment_diff(sk, chi_prev[None], samples_m, target)[0]
+        if sdiff(prev_diff) < c.keep_below:
+            return ApfResult(chi_prev.copy(), prev_diff, 1, kept=True)
+        N, evaluations, betas = c.particles, 1, []
+        particles = chi_prev + self.rng.normal(size=(N, sk.n_state)) * self.sigma
+        for m in range(c.layers, 0, -1):
+            diffs = segment_diff(sk, particles, samples_m, target)
+            evaluations += N
+            if c.local_memorisation:
+                half = N // 2
+                combos = combine_by_segment(particles, diffs, sk.affects, half)
+                combo_diffs = segment_diff(sk, combos, samples_m, target)
+                evaluations += half
+                keep = np.argsort(sdiff(diffs), kind="stable")[: N - half]
+                particles = np.concatenate([particles[keep], combos])
+                diffs = np.concatenate([diffs[keep], combo_diffs])
+            log_w = -sdiff(diffs)
+            beta = annealing_exponent(log_w, c.survival)
+            betas.append(beta)
+            pi = np.exp(beta * (log_w - log_w.max()))
+            pi /= pi.sum()
+            if m == 1:
+                chi = pi @ particles
+                break
+            pick = self.rng.choice(N, size=N, p=pi)
+            particles = particles[pick] + self._diffusion(particles, pi, c.layers - m + 1)
+        final = segment_diff(sk, chi[None], samples_m, target)[0]
+        return ApfResult(chi, final, evaluations + 1, betas)

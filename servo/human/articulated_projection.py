@@ -1,0 +1,57 @@
+"""Articulated constraints on independently tracked limbs (paper 002 §5, eqs. 3–9).
+
+A multi-body motion Δ (6N,) stacks one small rigid motion per limb,
+ξ_i = (ω_i, t_i): a point x of limb i moves to x + ω_i × x + t_i. A
+spherical joint at M_ij between limbs i and j holds when both limbs move
+M_ij alike (eq. 3): −[M_ij]×(ω_i − ω_j) + t_i − t_j = 0, i.e. S_ij Δ = 0
+with S_ij = (… [M]× −I … −[M]× I …) (eq. 5). Stacking every joint's S_ij
+gives Φ (eq. 6); the articulated motions near the previous pose are its
+nullspace, spanned by an orthonormal basis V from the SVD (eqs. 7–8). The
+articulated motion closest to Δ in the Mahalanobis metric of Δ's
+covariance Σ is Δ̂ = P Δ with P = V (Vᵀ Σ⁻¹ V)⁻¹ Vᵀ Σ⁻¹ (eq. 9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.geometry.se3 import hat
+
+
+def joint_constraint_matrix(joints_m: np.ndarray, pairs: np.ndarray, n_limbs: int) -> np.ndarray:
+    """Φ (3J, 6N) of eq. 6 for joints (J, 3) [m] linking limbs ``pairs`` (J, 2)."""
+    joints_m = np.asarray(joints_m, dtype=float).reshape(-1, 3)
+    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    if len(joints_m) != len(pairs) or np.any(pairs < 0) or np.any(pairs >= n_limbs):
+        raise ConfigError(
+            f"joint_constraint_matrix: one limb pair (J, 2) in [0, {n_limbs}) per joint (J, 3),"
+            f" got {joints_m.shape} joints and {pairs.shape} pairs"
+        )
+    Phi = np.zeros((3 * len(pairs), 6 * n_limbs))
+    for k, ((i, j), M) in enumerate(zip(pairs, joints_m, strict=True)):
+        Mx = hat(M)
+        rows = slice(3 * k, 3 * k + 3)
+        Phi[rows, 6 * i : 6 * i + 3], Phi[rows, 6 * i + 3 : 6 * i + 6] = Mx, -np.eye(3)
+        Phi[rows, 6 * j : 6 * j + 3], Phi[rows, 6 * j + 3 : 6 * j + 6] = -Mx, np.eye(3)
+    return Phi
+
+
+def nullspace_basis(Phi: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """V (6N, K): an orthonormal basis of Φ's nullspace, by SVD (eq. 7)."""
+    Phi = np.asarray(Phi, dtype=float)
+    _, s, Vt = np.linalg.svd(Phi)
+    rank = int(np.sum(s > tol * max(1.0, s.max(initial=0.0))))
+    return Vt[rank:].T
+
+
+def projection_matrix(V: np.ndarray, Sigma: np.ndarray) -> np.ndarray:
+    """P = V (Vᵀ Σ⁻¹ V)⁻¹ Vᵀ Σ⁻¹ (eq. 9) for the covariance Σ (6N, 6N) of Δ."""
+    Si = np.linalg.inv(np.asarray(Sigma, dtype=float))
+    return V @ np.linalg.solve(V.T @ Si @ V, V.T @ Si)
+
+
+def articulated_coordinates(V: np.ndarray, Sigma: np.ndarray, Delta: np.ndarray) -> np.ndarray:
+    """δ (K,): the minimiser of (Vδ − Δ)ᵀ Σ⁻¹ (Vδ − Δ), δ = (Vᵀ Σ⁻¹ V)⁻¹ Vᵀ Σ⁻¹ Δ."""
+    Si = np.linalg.inv(np.asarray(Sigma, dtype=float))
+    return np.linalg.solve(V.T @ Si @ V, V.T @ Si @ np.asarray(Delta, dtype=float))

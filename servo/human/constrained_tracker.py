@@ -1,0 +1,179 @@
+"""Constraint-based upper-body tracking on 3-D points (paper 002 §4–7).
+
+Per frame, from the previous pose (§7): (1) every limb's rigid motion by an
+ICP step against the observed points, with its covariance (servo.human.
+limb_icp); (2) the articulated motion closest to it, Δ̂ = P Δ (eq. 9, Φ, V
+and P from the previous pose's joints, servo.human.articulated_projection);
+(3) for tracker T2, the valid-pose constraint: the articulated coordinates
+δ* nearest δ in the metric Vᵀ Σ⁻¹ V (eq. 11) with f(pose(δ*)) ≥ 0, f the
+valid-pose SVM's decision (eq. 10), by a variant of Rosen's gradient
+projection — Newton steps along ∇f back to the boundary, then descent of
+eq. 11's criterion along the boundary's tangent plane, ∇f by finite
+differences. The steps repeat ``iterations`` times per frame (ICP's
+re-matching), the SVM step on the last. T1 is the same without step 3.
+
+Implements the HumanTracker protocol on depth views (servo.human.depth):
+joint angles are not estimated (an empty array); joint positions are the
+LANDMARKS of the upper-body model.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.human.articulated_projection import (
+    articulated_coordinates,
+    joint_constraint_matrix,
+    nullspace_basis,
+)
+from servo.human.body import BodyModel
+from servo.human.depth import DepthBackground, depth_points
+from servo.human.limb_icp import (
+    LIMBS,
+    UpperBody,
+    apply_motions,
+    close_joints,
+    icp_motions,
+)
+from servo.human.pose_prior import ValidPoseSvm, rest_rotations, rotation_features
+from servo.interfaces import HumanPose, TrackStatus
+
+
+@dataclass(frozen=True)
+class ConstrainedConfig:
+    """iterations: ICP + projection rounds per frame; gate_m: the farthest a point may be
+    from the model to be matched [m]; max_points: observed points used (a fixed random
+    subset when more); rosen_steps: gradient-projection iterations; margin: the decision
+    value the SVM step aims at (> 0: strictly valid); fd_step: finite-difference step on δ."""
+
+    iterations: int = 8
+    gate_m: float = 0.06
+    max_points: int = 3000
+    rosen_steps: int = 10
+    margin: float = 0.1
+    fd_step: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10:
+            raise ConfigError(f"ConstrainedConfig: bad settings {self}")
+
+
+class ConstrainedBodyTracker:
+    """HumanTracker: per-limb ICP + articulated projection (T1), + valid-pose SVM (T2).
+
+    Args:
+        model: the person's body model (limb shapes and the first pose's joints).
+        q_start: the known pose (nq,) of the first frame.
+        svm: a trained ValidPoseSvm (T2), or None (T1).
+        backgrounds: depth view name -> DepthBackground, for update(frames).
+        config: the iteration budget.
+    """
+
+    def __init__(
+        self,
+        model: BodyModel,
+        q_start: np.ndarray,
+        svm: ValidPoseSvm | None = None,
+        backgrounds: dict[str, DepthBackground] | None = None,
+        config: ConstrainedConfig | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.body, self.R, self.p = UpperBody.of_body(model, q_start)
+        self.svm, self.config = svm, config or ConstrainedConfig()
+        self.backgrounds = dict(backgrounds or {})
+        self.rest = rest_rotations(model)
+        self._frame_body = {name: frame for name, frame, _ in LIMBS}
+        self.rng = np.random.default_rng([seed, 0x002])
+        self.last_stats: dict = {}
+
+    # ---------------------------------------------------------------- features
+    def features(self, R: np.ndarray) -> np.ndarray:
+        """The valid-pose SVM's features of limb rotations R (N, 3, 3)."""
+        rot = {self._frame_body[n]: R[i] for i, n in enumerate(self.body.limb_names)}
+        return rotation_features(rot, self.rest)
+
+    def decision(self, R: np.ndarray) -> float:
+        """f(pose) of eq. 10 for limb rotations R (N, 3, 3) (NaN without an SVM)."""
+        return float(self.svm.decision(self.features(R))[0]) if self.svm else float("nan")
+
+    # ---------------------------------------------------------------- tracking
+    def update(self, depth_frames: dict) -> HumanPose:
+        """Track from depth views: name -> (depth (H, W) [m], CameraModel, T_world_cam)."""
+        missing = [n for n in depth_frames if n not in self.backgrounds]
+        if missing:
+            raise ConfigError(f"no depth background for views {missing}")
+        pts = [
+            depth_points(z, self.backgrounds[n].foreground(z), cam, T)
+            for n, (z, cam, T) in sorted(depth_frames.items())
+        ]
+        return self.update_points(np.concatenate(pts) if pts else np.zeros((0, 3)))
+
+    def update_points(self, points_m: np.ndarray) -> HumanPose:
+        """Track from the person's 3-D points (M, 3) [m] of this frame."""
+        t0 = time.perf_counter()
+        c = self.config
+        Y = np.asarray(points_m, dtype=float)
+        if Y.ndim != 2 or Y.shape[1] != 3 or not np.all(np.isfinite(Y)):
+            raise ConfigError(f"points must be finite (M, 3) [m], got {Y.shape}")
+        if len(Y) > c.max_points:
+            Y = Y[self.rng.choice(len(Y), c.max_points, replace=False)]
+        R, p = self.R, self.p
+        stats = {"svm_steps": 0}
+        for it in range(c.iterations):
+            Delta, Sigma, counts = icp_motions(self.body, R, p, Y, c.gate_m)
+            joints = self.body.joints_world(R, p)[:, 0]
+            Phi = joint_constraint_matrix(joints, self.body.joint_pairs, len(self.body.limb_names))
+            V = nullspace_basis(Phi)
+            delta = articulated_coordinates(V, Sigma, Delta)
+            if self.svm is not None and it == c.iterations - 1:
+                delta, stats["svm_steps"] = self._valid(R, p, V, Sigma, delta)
+            R, p = apply_motions(R, p, V @ delta)
+            p = close_joints(self.body, R, p)
+        self.R, self.p = R, p
+        matched = int(counts.sum())
+        stats.update(
+            matched_points=matched, points=len(Y), decision=self.decision(R),
+            seconds=time.perf_counter() - t0, limb_points=counts,
+        )  # fmt: skip
+        self.last_stats = stats
+        status = TrackStatus.OK if matched >= 0.2 * max(len(Y), 1) else TrackStatus.LOST
+        return HumanPose(np.zeros(0), self.body.landmarks(R, p), status)
+
+    def _valid(self, R, p, V, Sigma, delta) -> tuple[np.ndarray, int]:
+        """δ* nearest δ (eq. 11's metric) with f(pose(δ*)) >= margin: Rosen's gradient
+        projection (see the module docstring)."""
+        c = self.config
+        H = V.T @ np.linalg.solve(Sigma, V)
+
+        def g(d):
+            Rn, _ = apply_motions(R, p, V @ d)
+            return self.decision(Rn)
+
+        def grad(d, g0):
+            e = np.eye(len(d)) * c.fd_step
+            return np.array([(g(d + e[k]) - g0) / c.fd_step for k in range(len(d))])
+
+        x, steps = delta.copy(), 0
+        g0 = g(x)
+        if g0 >= 0.0:
+            return x, 0
+        step = 1.0 / max(np.linalg.eigvalsh(H).max(), 1e-12)
+        for steps in range(1, c.rosen_steps + 1):  # noqa: B007
+            n = grad(x, g0)
+            nn = float(n @ n)
+            if nn < 1e-18:
+                break
+            if g0 < c.margin:  # restoration: a Newton step onto the boundary (+ margin)
+                x = x + (c.margin - g0) / nn * n
+            # descent of (x − δ)ᵀ H (x − δ) along the boundary's tangent plane
+            d = -2.0 * H @ (x - delta)
+            d -= (d @ n) / nn * n
+            x = x + 0.5 * step * d
+            g0 = g(x)
+            if g0 >= 0.0 and np.linalg.norm(d) * step < 1e-6:
+                break
+        return x, steps

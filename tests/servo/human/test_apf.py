@@ -1,0 +1,196 @@
+"""Annealed particle filtering on labelled hulls (paper 003 §IV-C–D) and the hull tracker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from servo.errors import ConfigError
+from servo.human.apf import (
+    AnnealedParticleFilter,
+    ApfConfig,
+    OccupancyGrid,
+    annealing_exponent,
+    combine_by_segment,
+    sdiff,
+    segment_diff,
+    weight,
+)
+from servo.human.hull import VoxelGrid
+from servo.human.twist_skeleton import skeleton_from_body
+from servo.human.volume_tracker import VolumeApfTracker, coverage
+from servo.interfaces import TrackStatus
+
+GRID = VoxelGrid.cube((-0.9, -0.5, 0.0), (0.9, 0.5, 1.8), 90)  # 2 cm voxels
+LANDMARKS = ("root", "head", "lradius", "lwrist", "rwrist", "lfoot", "rtibia")
+
+
+@pytest.fixture(scope="module")
+def body(humanoid, capsule_hull):
+    model, q = humanoid
+    skeleton, _ = skeleton_from_body(model, q, LANDMARKS)
+    return model, q, skeleton, capsule_hull
+
+
+def test_the_occupancy_lookup():
+    centres = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0.2]])
+    grid = OccupancyGrid.of_points(centres, 0.1)
+    probe = np.array([[0.04, 0.04, -0.04], [0.06, 0, 0], [0.1, 0.1, 0.21], [0.0, 0.1, 0.0],
+                      [5.0, 0, 0], [-0.2, 0, 0]])  # fmt: skip
+    assert grid.contains(probe).tolist() == [True, True, True, False, False, False]
+
+
+def test_diff_sdiff_and_weight_follow_eqs_4_to_6(body):
+    _, _, skeleton, _ = body
+    target = OccupancyGrid.of_points(np.array([[0.0, 0, 0]]), 0.1)
+    inside, outside = np.zeros((1, 3)), np.array([[1.0, 0, 0]])
+    samples = [np.zeros((0, 3))] * 15
+    samples[0] = np.concatenate([inside, inside, inside, outside])  # Diff 1/4
+    samples[5] = np.concatenate([outside, outside])  # Diff 1
+    d = segment_diff(skeleton, np.zeros(42), samples, target)
+    assert d.shape == (1, 15)
+    assert np.isclose(d[0, 0], 0.25) and np.isclose(d[0, 5], 1.0)
+    assert np.isnan(d[0, 1])  # a segment without samples has no say
+    assert np.isclose(sdiff(d)[0], 0.625) and np.isclose(weight(d)[0], np.exp(-0.625))
+
+
+def test_the_annealing_exponent_gives_the_survival_rate():
+    log_w = -np.random.default_rng(0).uniform(0.1, 0.6, size=300)
+    for alpha in (0.3, 0.5, 0.8):
+        beta = annealing_exponent(log_w, alpha)
+        pi = np.exp(beta * (log_w - log_w.max()))
+        assert np.isclose(pi.sum() ** 2 / (300 * (pi**2).sum()), alpha, atol=1e-4)
+    assert annealing_exponent(np.zeros(10), 0.5) == 1.0  # equal weights: nothing to anneal
+
+
+def test_local_memorisation_takes_each_element_from_the_best_of_its_segments():
+    affects = np.array([[True, True, False], [True, False, True]])  # 2 segments, 3 elements
+    particles = np.array([[1.0, 10, 100], [2.0, 20, 200], [3.0, 30, 300]])
+    diffs = np.array([[0.5, 0.1], [0.2, 0.9], [0.9, 0.3]])  # best: seg 0 -> 1, seg 1 -> 0
+    new = combine_by_segment(particles, diffs, affects, 2)
+    # element 0 moves both segments: the mean of their best; 1 only seg 0; 2 only seg 1
+    assert np.allclose(new[0], [(2.0 + 1.0) / 2, 20, 100])
+    assert np.allclose(new[1], [(1.0 + 3.0) / 2, 10, 300])  # the second best of each
+
+
+def _moved_voxels(skeleton, voxels, chi):
+    R, p = skeleton.transforms(chi)
+    return [v @ R[0, s].T + p[0, s] for s, v in enumerate(voxels)]
+
+
+def _labelled_template(body):
+    model, q, skeleton, capsule_hull = body
+    tracker = VolumeApfTracker(model, q, GRID, landmark_bodies=LANDMARKS)
+    tracker.update_hull(capsule_hull(model, q, GRID))
+    return tracker
+
+
+def test_apf_recovers_a_known_motion_better_with_local_memorisation(body):
+    skeleton = body[2]
+    voxels = _labelled_template(body)._voxels_template
+    rng = np.random.default_rng(5)
+    truth = np.zeros(42)
+    truth[:3] = [0.03, -0.02, 0.01]
+    truth[3:6] = rng.normal(scale=0.03, size=3)
+    truth[6:] = rng.normal(scale=0.1, size=36)
+    target = OccupancyGrid.of_points(np.concatenate(_moved_voxels(skeleton, voxels, truth)), 0.02)
+    samples = [v[np.random.default_rng(s).choice(len(v), 60)] for s, v in enumerate(voxels)]
+    result = {}
+    for lm in (False, True):
+        f = AnnealedParticleFilter(skeleton, ApfConfig(local_memorisation=lm, keep_below=0.0))
+        r = f.estimate(np.zeros(42), samples, target)
+        err = np.linalg.norm(skeleton.landmarks(r.chi) - skeleton.landmarks(truth), axis=1)
+        result[lm] = (np.nanmean(r.diffs), err.mean())
+        assert r.evaluations == 1 + 10 * (300 + (150 if lm else 0)) + 1
+    start = np.linalg.norm(skeleton.landmarks(np.zeros(42)) - skeleton.landmarks(truth), axis=1)
+    assert result[True][0] < result[False][0]  # lower mismatch
+    assert result[True][1] < 0.6 * start.mean()  # 62 mm at the start
+
+
+def test_the_filter_keeps_a_pose_that_already_fits(body):
+    skeleton = body[2]
+    voxels = _labelled_template(body)._voxels_template
+    target = OccupancyGrid.of_points(np.concatenate(voxels), 0.02)
+    r = AnnealedParticleFilter(skeleton).estimate(np.zeros(42), voxels, target)
+    assert r.kept and np.all(r.chi == 0) and r.evaluations == 1
+
+
+def test_the_tracker_follows_a_bending_arm(body):
+    model, q, _, capsule_hull = body
+    # 2 cm voxels: 30 % of the hull gives ~100 samples per segment (the paper: 5 % of 1 cm)
+    tracker = VolumeApfTracker(model, q, GRID, landmark_bodies=LANDMARKS, sample_share=0.3)
+    elbow, shoulder = (
+        model.joint_qadr[model.joint("lradiusrx")],
+        model.joint_qadr[model.joint("lhumerusrz")],
+    )
+    start = model.forward(q)[0][model.body("lwrist")]
+    errors, travel = [], []
+    wrist = LANDMARKS.index("lwrist")
+    for k in range(4):
+        qk = q.copy()
+        qk[elbow] += 0.25 * k
+        qk[shoulder] += 0.12 * k
+        pose = tracker.update_hull(capsule_hull(model, qk, GRID))
+        pos, _ = model.forward(qk)
+        truth = np.array([pos[model.body(b)] for b in LANDMARKS])
+        errors.append(np.linalg.norm(pose.joint_positions - truth, axis=1))
+        travel.append(np.linalg.norm(truth[wrist] - start))
+        assert pose.status is TrackStatus.OK
+    assert errors[0][wrist] < 1e-9  # the template's own pose
+    # the wrist travels 0.07-0.2 m (14 deg of elbow a frame); the track follows it (an
+    # unmoved model would be off by the whole travel) within half of it
+    assert travel[-1] > 0.15
+    assert all(e[wrist] < 0.5 * d for e, d in zip(errors[1:], travel[1:], strict=True))
+    stats = tracker.last_stats
+    assert 0.0 <= stats["sdiff"] < 0.25 and stats["hull_covered"] > 0.7
+
+
+def test_coverage_counts_the_target_cells_hit():
+    target = OccupancyGrid.of_points(
+        np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.3, 0, 0]]), 0.1
+    )
+    assert coverage(np.array([[0.0, 0, 0], [0.01, 0, 0], [0.2, 0.0, 0], [9, 9, 9]]), target) == 0.5
+
+
+def test_bad_settings_are_refused(body):
+    model, q, _, _ = body
+    with pytest.raises(ConfigError, match="survival"):
+        ApfConfig(survival=1.0)
+    with pytest.raises(ConfigError, match="samples_from"):
+        VolumeApfTracker(model, q, GRID, samples_from="mean")
+    with pytest.raises(ConfigError, match="prediction"):
+        VolumeApfTracker(model, q, GRID, prediction=2.0)
+    with pytest.raises(ConfigError, match="background"):
+        VolumeApfTracker(model, q, GRID).update({"cam0": None})
+
+
+def test_update_carves_the_subtracted_silhouettes(body, camera_ring):
+    """The HumanTracker path: images -> background subtraction -> hull -> APF."""
+    from servo.geometry.camera import CameraModel
+    from servo.human.body import rasterise_views
+    from servo.human.silhouette import BackgroundModel
+    from servo.interfaces import CameraFrame
+
+    model, q, _, _ = body
+    cam = CameraModel(np.array([[220.0, 0, 160], [0, 220.0, 120], [0, 0, 1]]), 320, 240)
+    poses = camera_ring(8, 3.0, 1.5, (0.0, 0.0, 0.9))
+    rng = np.random.default_rng(2)
+    empty = [rng.integers(60, 120, size=(240, 320, 3)).astype(np.uint8) for _ in poses]
+    backgrounds = {f"c{k}": BackgroundModel(e) for k, e in enumerate(empty)}
+    tracker = VolumeApfTracker(model, q, GRID, backgrounds, landmark_bodies=LANDMARKS)
+    elbow = model.joint_qadr[model.joint("lradiusrx")]
+    for k in range(2):
+        qk = q.copy()
+        qk[elbow] += 0.6 * k
+        ends, radius = model.capsules_world(qk)
+        frames = {}
+        for v, (sil, T) in enumerate(zip(rasterise_views(ends, radius, [cam] * 8, poses),
+                                         poses, strict=True)):  # fmt: skip
+            image = empty[v].copy()
+            image[sil] = (200, 40, 40)
+            frames[f"c{v}"] = CameraFrame(f"c{v}", image, cam, T, 0.05 * k)
+        pose = tracker.update(frames)
+    pos, _ = model.forward(qk)
+    wrist = np.linalg.norm(pose.joint_positions[3] - pos[model.body("lwrist")])
+    travel = np.linalg.norm(pos[model.body("lwrist")] - model.forward(q)[0][model.body("lwrist")])
+    assert pose.status is TrackStatus.OK and travel > 0.09 and wrist < 0.4 * travel

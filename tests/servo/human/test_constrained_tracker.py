@@ -1,0 +1,140 @@
+"""Constraint-based upper-body tracking (paper 002 §4-7) and depth points."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.human.constrained_tracker import ConstrainedBodyTracker
+from servo.human.depth import DepthBackground, depth_points
+from servo.human.limb_icp import UpperBody
+from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+from servo.interfaces import TrackStatus
+
+_spec = importlib.util.spec_from_file_location(
+    "limb_icp_test", Path(__file__).with_name("test_limb_icp.py")
+)
+_mod = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_mod)
+capsule_surface_points = _mod.capsule_surface_points
+
+
+def _observed(model, q, rng, per_capsule=150):
+    body, R, p = UpperBody.of_body(model, q)
+    return capsule_surface_points(body.capsules_world(R, p), body.capsule_radius, per_capsule, rng)
+
+
+def _bent(model, q, elbow_rad, shoulder_rad=0.0):
+    qk = q.copy()
+    qk[model.joint_qadr[model.joint("lradiusrx")]] += elbow_rad
+    qk[model.joint_qadr[model.joint("lhumerusrz")]] += shoulder_rad
+    return qk
+
+
+def _truth(model, q):
+    body, R, p = UpperBody.of_body(model, q)
+    return body.landmarks(R, p)
+
+
+def test_t1_follows_moving_limbs_and_keeps_the_joints(humanoid):
+    model, q = humanoid
+    rng = np.random.default_rng(1)
+    tracker = ConstrainedBodyTracker(model, q)
+    for k in range(1, 7):
+        qk = _bent(model, q, 0.12 * k, 0.06 * k)
+        qk[:3] += [0.01 * k, 0.0, 0.0]  # the whole body drifts too
+        pose = tracker.update_points(_observed(model, qk, rng))
+        err = np.linalg.norm(pose.joint_positions - _truth(model, qk), axis=1)
+        assert pose.status is TrackStatus.OK
+        assert err.max() < 0.002, (k, err)  # exact points: ICP converges
+    J = tracker.body.joints_world(tracker.R, tracker.p)
+    assert np.allclose(J[:, 0], J[:, 1], atol=1e-9)  # articulated throughout
+
+
+@pytest.fixture(scope="module")
+def elbow_svm(humanoid):
+    """Valid: the rest pose with the left elbow bent 0-1 rad (other joints jittered)."""
+    model, q = humanoid
+    rng = np.random.default_rng(4)
+    valid = []
+    for e in rng.uniform(0.0, 1.0, 400):
+        qk = _bent(model, q, e)
+        qk[7:] += rng.normal(scale=0.03, size=len(qk) - 7)
+        valid.append(qk)
+    ranges = np.tile([-np.pi, np.pi], (len(model.joint_names), 1))
+    invalid = random_poses(model, ranges, 1500, rng)
+    bent = [_bent(model, q, e) for e in np.linspace(1.6, 2.6, 100)]
+    X_valid = pose_features(model, np.array(valid))
+    X_invalid = np.vstack([pose_features(model, invalid), pose_features(model, np.array(bent))])
+    return ValidPoseSvm(C=100.0, sigma=1.0).fit(X_valid, X_invalid)
+
+
+def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm):
+    model, q = humanoid
+    rng = np.random.default_rng(2)
+    t1 = ConstrainedBodyTracker(model, q)
+    t2 = ConstrainedBodyTracker(model, q, svm=elbow_svm)
+    for k in range(1, 12):  # the elbow bends to 2.2 rad, beyond the learnt 0-1 rad
+        Y = _observed(model, _bent(model, q, 0.2 * k), rng)
+        t1.update_points(Y)
+        t2.update_points(Y)
+    f1, f2 = (float(elbow_svm.decision(t.features(t.R))[0]) for t in (t1, t2))
+    assert f1 < 0.0  # T1 went where the points are, an invalid pose
+    assert f2 > -0.2 and f2 > f1 + 0.5  # T2 held near the valid boundary
+    assert t2.last_stats["svm_steps"] > 0
+
+
+def test_depth_foreground_and_points():
+    cam = CameraModel(np.array([[100.0, 0, 32], [0, 100.0, 24], [0, 0, 1]]), 64, 48)
+    rng = np.random.default_rng(0)
+    wall = 5.0 + rng.normal(scale=0.02, size=(6, 48, 64))
+    bg = DepthBackground(wall)
+    z = 5.0 + rng.normal(scale=0.02, size=(48, 64))
+    z[10:20, 30:40] = 2.0  # something in front
+    z[0, 0] = np.inf  # no measurement
+    fg = bg.foreground(z)
+    assert fg[10:20, 30:40].all() and fg.sum() == 100
+    T = np.eye(4)
+    T[:3, 3] = [1.0, 2.0, 3.0]
+    P = depth_points(z, fg, cam, T)
+    assert np.allclose(P[:, 2], 5.0)  # 2 m along the optical axis + the camera's height
+    v, u = 10, 30
+    assert np.allclose(P[0], [1 + (u - 32) / 100 * 2, 2 + (v - 24) / 100 * 2, 5.0])
+    with pytest.raises(ConfigError, match="like the background"):
+        bg.foreground(np.zeros((10, 10)))
+
+
+def test_bad_points_are_refused(humanoid):
+    model, q = humanoid
+    tracker = ConstrainedBodyTracker(model, q)
+    with pytest.raises(ConfigError, match="finite"):
+        tracker.update_points(np.full((10, 3), np.nan))
+    with pytest.raises(ConfigError, match="no depth background"):
+        tracker.update({"cam0": (np.zeros((4, 4)), None, np.eye(4))})
+
+
+def test_three_lines_initialise_the_canonical_pose(humanoid):
+    from servo.human.line_init import initial_pose
+
+    model, q = humanoid  # the rest pose: upright, arms stretched
+    body, R0, p0 = UpperBody.of_body(model, q)
+    rng = np.random.default_rng(6)
+    for heading in (0.4, 2.5, -1.8):
+        qk = q.copy()
+        qk[:3] += [0.4, -0.3, 0.02]
+        qk = _bent(model, qk, 0.0, 0.25)  # the left arm raised 14 deg
+        c, s = np.cos(heading / 2), np.sin(heading / 2)
+        w, x, y, z = qk[3:7]  # turn about the vertical: q_turn * q
+        qk[3:7] = [c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w]
+        bk, Rk, pk = UpperBody.of_body(model, qk)
+        Y = capsule_surface_points(bk.capsules_world(Rk, pk), bk.capsule_radius, 150, rng)
+        Y += rng.normal(scale=0.01, size=Y.shape)  # stereo noise
+        Rk_forward = Rk[0] @ R0[0].T @ np.array([0.0, -1.0, 0.0])  # the rest pose faces -y
+        R, p = initial_pose(body, R0, p0, Y, toward_camera=Rk_forward)
+        err = np.linalg.norm(body.landmarks(R, p) - bk.landmarks(Rk, pk), axis=1)
+        assert err.max() < 0.08, (heading, err)  # 2-6 cm; a flipped heading: > 0.3 m
