@@ -276,10 +276,20 @@ class CaptureStudio:
         finally:
             self.set_pose(q)
 
-    def frames(self, t: float = 0.0, cameras: tuple[str, ...] | None = None) -> dict:
-        """Calibrated views: name -> CameraFrame (T_base_cam is the world pose here)."""
+    def frames(
+        self, t: float = 0.0, cameras: tuple[str, ...] | None = None, depth: bool = False
+    ) -> dict:
+        """Calibrated views: name -> CameraFrame (T_base_cam is the world pose here), with
+        the stereo depth of each view when ``depth``."""
         return {
-            n: CameraFrame(n, self.render(n), self.camera(n), self.T_world_cam(n), t)
+            n: CameraFrame(
+                n,
+                self.render(n),
+                self.camera(n),
+                self.T_world_cam(n),
+                t,
+                depth=self.depth(n) if depth else None,
+            )  # fmt: skip
             for n in (cameras or self.camera_names)
         }
 

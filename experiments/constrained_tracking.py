@@ -2,7 +2,7 @@
 analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM).
 
     python experiments/constrained_tracking.py --out runs/constrained_tracking
-        [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip,09_01]
+        [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip]
         [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seed 0]
         [--mocap ../shared/data/cmu_mocap]
 
@@ -17,11 +17,12 @@ and, to show what the constraint does when the library covers the
 activity, "T2 (clip in library)" whose SVM also holds the clip's poses
 sampled half a frame away from the tracked ones. The easy set holds slow
 clips, the hard set fast ones (their mean upper-body speed relative to the
-thorax is printed). A frame is tracked correctly when all 8 upper-body
-landmarks (thorax, head, shoulders, elbows, wrists) are within 10 cm of the
-studio's. Writes frames.csv (appended as it goes), summary.md, correct.png
-(Fig. 3 analogue) and decision.png (the SVM's f along the hard clip where
-T1 and T2 differ most, Fig. 5 analogue).
+thorax is printed; the walks and the run cross the studio and leave a single
+static stereo head's view, so they are in neither). A frame is tracked
+correctly when all 8 upper-body landmarks (thorax, head, shoulders, elbows,
+wrists) are within 10 cm of the studio's. Writes frames.csv (appended as it
+goes), summary.md, correct.png (Fig. 3 analogue) and decision.png (the
+SVM's f along the hard clip where T1 and T2 differ most, Fig. 5 analogue).
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write) -> 
     truth = np.array([model.forward(x)[0][ids] for x in q])
     for k in range(1, len(q)):
         studio.set_pose(q[k])
-        frames = {n: (studio.depth(n), studio.camera(n), studio.T_world_cam(n)) for n in views}
+        frames = studio.frames(t=k / 20.0, cameras=tuple(views), depth=True)
         for name, tracker in trackers.items():
             pose = tracker.update(frames)
             err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
@@ -96,7 +97,7 @@ def main() -> None:
     )
     ap.add_argument("--out", type=Path, default=Path("runs/constrained_tracking"))
     ap.add_argument("--easy", default="49_18,49_19,lambada,14_24")
-    ap.add_argument("--hard", default="charleston1,pirouette,backflip,09_01")
+    ap.add_argument("--hard", default="charleston1,pirouette,backflip")
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--views", default="cam0")
     ap.add_argument("--C", type=float, default=100.0)

@@ -44,6 +44,8 @@ class CameraFrame:
             (servo.geometry.boxes.OrientedBox), e.g. the robot's own gripper
             placed by its kinematics; a model tracker ignores the model
             edges they hide. Empty: nothing known.
+        depth: (H, W) depth [m] along the optical axis where the camera is a stereo
+            head or a depth camera (inf: no measurement); None for a colour camera.
     """
 
     name: str
@@ -52,6 +54,7 @@ class CameraFrame:
     T_base_cam: np.ndarray
     t: float
     occluders: tuple = ()
+    depth: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         img = np.asarray(self.image)
@@ -60,6 +63,11 @@ class CameraFrame:
             raise ConfigError(
                 f"CameraFrame '{self.name}': image must be {expected} uint8, "
                 f"got {img.shape} {img.dtype}"
+            )
+        if self.depth is not None and np.shape(self.depth) != expected[:2]:
+            raise ConfigError(
+                f"CameraFrame '{self.name}': depth must be {expected[:2]} [m], "
+                f"got {np.shape(self.depth)}"
             )
 
 

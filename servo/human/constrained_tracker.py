@@ -12,9 +12,9 @@ eq. 11's criterion along the boundary's tangent plane, ∇f by finite
 differences. The steps repeat ``iterations`` times per frame (ICP's
 re-matching), the SVM step on the last. T1 is the same without step 3.
 
-Implements the HumanTracker protocol on depth views (servo.human.depth):
-joint angles are not estimated (an empty array); joint positions are the
-LANDMARKS of the upper-body model.
+Implements the HumanTracker protocol on the frames of stereo heads
+(CameraFrame.depth; servo.human.depth): joint angles are not estimated (an
+empty array); joint positions are the LANDMARKS of the upper-body model.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from servo.human.limb_icp import (
     icp_motions,
 )
 from servo.human.pose_prior import ValidPoseSvm, rest_rotations, rotation_features
-from servo.interfaces import HumanPose, TrackStatus
+from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,9 @@ class ConstrainedConfig:
     """iterations: ICP + projection rounds per frame; gate_m: the farthest a point may be
     from the model to be matched [m]; max_points: observed points used (a fixed random
     subset when more); rosen_steps: gradient-projection iterations; margin: the decision
-    value the SVM step aims at (> 0: strictly valid); fd_step: finite-difference step on δ."""
+    value the SVM step aims at (> 0: strictly valid); fd_step: finite-difference step on δ;
+    max_step, max_change: the largest restoration step and the largest change of δ the SVM
+    step may make (δ in rad and m, the nullspace basis being orthonormal)."""
 
     iterations: int = 8
     gate_m: float = 0.06
@@ -56,6 +58,8 @@ class ConstrainedConfig:
     rosen_steps: int = 10
     margin: float = 0.1
     fd_step: float = 1e-3
+    max_step: float = 0.2
+    max_change: float = 0.6
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10:
@@ -101,16 +105,20 @@ class ConstrainedBodyTracker:
         return float(self.svm.decision(self.features(R))[0]) if self.svm else float("nan")
 
     # ---------------------------------------------------------------- tracking
-    def update(self, depth_frames: dict) -> HumanPose:
-        """Track from depth views: name -> (depth (H, W) [m], CameraModel, T_world_cam)."""
-        missing = [n for n in depth_frames if n not in self.backgrounds]
+    def update(self, frames: dict[str, CameraFrame]) -> HumanPose:
+        """Track from the frames of stereo heads (CameraFrame.depth [m]) with a depth
+        background each; colour-only frames are ignored."""
+        views = {n: f for n, f in frames.items() if f.depth is not None}
+        if not views:
+            raise ConfigError("ConstrainedBodyTracker.update needs frames with depth")
+        missing = [n for n in views if n not in self.backgrounds]
         if missing:
             raise ConfigError(f"no depth background for views {missing}")
         pts = [
-            depth_points(z, self.backgrounds[n].foreground(z), cam, T)
-            for n, (z, cam, T) in sorted(depth_frames.items())
+            depth_points(f.depth, self.backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
+            for n, f in sorted(views.items())
         ]
-        return self.update_points(np.concatenate(pts) if pts else np.zeros((0, 3)))
+        return self.update_points(np.concatenate(pts))
 
     def update_points(self, points_m: np.ndarray) -> HumanPose:
         """Track from the person's 3-D points (M, 3) [m] of this frame."""
@@ -162,18 +170,24 @@ class ConstrainedBodyTracker:
         if g0 >= 0.0:
             return x, 0
         step = 1.0 / max(np.linalg.eigvalsh(H).max(), 1e-12)
+        best = (g0, x.copy())
         for steps in range(1, c.rosen_steps + 1):  # noqa: B007
             n = grad(x, g0)
             nn = float(n @ n)
-            if nn < 1e-18:
+            if nn < 1e-12:  # far from every support vector f is flat: no direction
                 break
-            if g0 < c.margin:  # restoration: a Newton step onto the boundary (+ margin)
-                x = x + (c.margin - g0) / nn * n
+            if g0 < c.margin:  # restoration: a Newton step towards the boundary (+ margin)
+                move = (c.margin - g0) / nn * n
+                x = x + move * min(1.0, c.max_step / np.linalg.norm(move))
             # descent of (x − δ)ᵀ H (x − δ) along the boundary's tangent plane
             d = -2.0 * H @ (x - delta)
             d -= (d @ n) / nn * n
             x = x + 0.5 * step * d
+            off = x - delta  # never farther than max_change from the articulated estimate
+            x = delta + off * min(1.0, c.max_change / max(np.linalg.norm(off), 1e-12))
             g0 = g(x)
+            if g0 > best[0] or (g0 >= 0.0 and best[0] >= 0.0):
+                best = (g0, x.copy())
             if g0 >= 0.0 and np.linalg.norm(d) * step < 1e-6:
                 break
-        return x, steps
+        return best[1], steps

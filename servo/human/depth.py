@@ -3,7 +3,8 @@
 A :class:`DepthBackground` learns each pixel's depth of the empty scene
 (mean and spread over a few frames); a pixel is the person's when it is
 nearer than its background by more than ``k_sigma`` spreads and at least
-``min_m``. The foreground pixels are back-projected with the calibration
+``min_m``; a 3×3 opening then drops isolated pixels (the noise
+outliers of the far background). The foreground pixels are back-projected with the calibration
 into world points.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from servo.errors import ConfigError
@@ -56,7 +58,10 @@ class DepthBackground:
         c = self.config
         margin = np.maximum(c.min_m, c.k_sigma * self.std)
         with np.errstate(invalid="ignore"):
-            return np.isfinite(z) & (z < c.max_depth_m) & (z < self.mean - margin)
+            fg = np.isfinite(z) & (z < c.max_depth_m) & (z < self.mean - margin)
+        # isolated pixels are the far background's noise outliers: an opening removes them
+        kernel = np.ones((3, 3), np.uint8)
+        return cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
 
 
 def depth_points(

@@ -112,9 +112,35 @@ def test_the_body_projects_into_its_silhouettes(studio, rng):
         assert image[sil].std(axis=0).mean() > 10
 
 
+@pytest.mark.render
+def test_depth_views_see_the_body_surface_with_stereo_noise(studio):
+    from servo.human.depth import DepthBackground, depth_points
+
+    studio.set_pose(studio.model.qpos0)
+    name = "cam0"
+    cam, T = studio.camera(name), studio.T_world_cam(name)
+    clean = studio.depth(name, noise=False)
+    sil = studio.silhouette(name)
+    P = depth_points(clean, sil, cam, T)
+    rays = (P - T[:3, 3]) / np.linalg.norm(P - T[:3, 3], axis=1, keepdims=True)
+    # each seen point is on the surface: 1 cm further along its ray is inside the body
+    assert studio.inside_body(P + 0.01 * rays).mean() > 0.95
+    assert not studio.inside_body(P - 0.01 * rays).mean() > 0.05
+    noisy = studio.depth(name)
+    c = studio.config
+    sigma = clean**2 * c.stereo_disparity_noise_px / (cam.fx * c.stereo_baseline_m)
+    z = np.isfinite(clean)
+    assert np.isclose(np.std((noisy[z] - clean[z]) / sigma[z]), 1.0, atol=0.05)
+    # the person is what a depth background model of the empty studio finds
+    fg = DepthBackground(studio.empty_depth(name)).foreground(noisy)
+    assert (fg & sil).sum() / sil.sum() > 0.9 and (fg & ~sil).sum() < 0.05 * sil.sum()
+
+
 def test_bad_studio_input_is_named(studio):
     with pytest.raises(ConfigError, match="n_cameras"):
         StudioConfig(n_cameras=1)
+    with pytest.raises(ConfigError, match="stereo_baseline_m"):
+        StudioConfig(stereo_baseline_m=0.0)
     with pytest.raises(ConfigError, match="unknown studio camera 'cam9'"):
         studio.render("cam9")
     with pytest.raises(ConfigError, match="qpos must be finite"):
