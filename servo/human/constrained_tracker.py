@@ -30,7 +30,7 @@ from servo.human.articulated_projection import (
     joint_constraint_matrix,
     nullspace_basis,
 )
-from servo.human.body import BodyModel
+from servo.human.body import BodyModel, axis_angle_matrices
 from servo.human.depth import DepthBackground, depth_points
 from servo.human.limb_icp import (
     LIMBS,
@@ -157,13 +157,20 @@ class ConstrainedBodyTracker:
         c = self.config
         H = V.T @ np.linalg.solve(Sigma, V)
 
+        def decisions(D):  # f for the poses of several δ (B, K) at once
+            W = (D @ V.T).reshape(len(D), -1, 6)[..., :3]  # (B, N, 3) limb rotations ω
+            angle = np.linalg.norm(W, axis=2).reshape(-1)
+            axis = W.reshape(-1, 3) / np.maximum(angle, 1e-12)[:, None]
+            dR = axis_angle_matrices(axis, angle).reshape(len(D), -1, 3, 3)
+            Rn = dR @ R[None]  # (B, N, 3, 3)
+            rot = {self._frame_body[n]: Rn[:, i] for i, n in enumerate(self.body.limb_names)}
+            return self.svm.decision(rotation_features(rot, self.rest))
+
         def g(d):
-            Rn, _ = apply_motions(R, p, V @ d)
-            return self.decision(Rn)
+            return float(decisions(d[None])[0])
 
         def grad(d, g0):
-            e = np.eye(len(d)) * c.fd_step
-            return np.array([(g(d + e[k]) - g0) / c.fd_step for k in range(len(d))])
+            return (decisions(d + np.eye(len(d)) * c.fd_step) - g0) / c.fd_step
 
         x, steps = delta.copy(), 0
         g0 = g(x)

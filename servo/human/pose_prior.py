@@ -50,18 +50,22 @@ def rest_rotations(model: BodyModel, pairs=LIMB_PAIRS) -> dict[str, np.ndarray]:
 def rotation_features(
     rotations: dict[str, np.ndarray], rest: dict[str, np.ndarray], pairs=LIMB_PAIRS
 ) -> np.ndarray:
-    """(3 x len(pairs),) features of one pose from its bodies' world rotations (3, 3) and
-    their rest rotations (see the module docstring)."""
-    out = np.zeros(3 * len(pairs))
+    """Features of poses from their bodies' world rotations — (3, 3) each for one pose,
+    giving (3 x len(pairs),), or (B, 3, 3) for B poses, giving (B, 3 x len(pairs)) — and
+    the rest rotations (see the module docstring)."""
+    single = np.ndim(next(iter(rotations.values()))) == 2
+    rot = {n: np.asarray(r, dtype=float).reshape(-1, 3, 3) for n, r in rotations.items()}
+    B = len(next(iter(rot.values())))
+    out = np.zeros((B, 3 * len(pairs)))
     for k, (p, c) in enumerate(pairs):
         if p is None:  # the torso in the world, its heading removed
-            R = rotations[c] @ rest[c].T
-            heading = np.arctan2(R[1, 0], R[0, 0])
-            rel = Rotation.from_euler("z", -heading).as_matrix() @ R
+            R = rot[c] @ rest[c].T
+            heading = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+            rel = Rotation.from_euler("z", -heading[:, None]).as_matrix() @ R
         else:
-            rel = (rotations[p].T @ rotations[c]) @ (rest[p].T @ rest[c]).T
-        out[3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
-    return out
+            rel = (rot[p].transpose(0, 2, 1) @ rot[c]) @ (rest[p].T @ rest[c]).T
+        out[:, 3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
+    return out[0] if single else out
 
 
 def pose_features(model: BodyModel, poses: np.ndarray, pairs=LIMB_PAIRS) -> np.ndarray:
