@@ -22,7 +22,7 @@ static stereo head's view, so they are in neither). A frame is tracked
 correctly when all 8 upper-body landmarks (thorax, head, shoulders, elbows,
 wrists) are within 10 cm of the studio's. Writes frames.csv (appended as it
 goes), summary.md, correct.png (Fig. 3 analogue) and decision.png (the
-SVM's f along the hard clip where T1 and T2 differ most, Fig. 5 analogue).
+SVM's f along the clip where T2 gains most over T1, Fig. 5 analogue).
 """
 
 from __future__ import annotations
@@ -212,14 +212,13 @@ def plot(rows, sets, out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "correct.png", dpi=110)
     plt.close(fig)
-    hard = sets["hard"]
 
     def gap(clip):
         c = {t: np.mean([r["correct"] for r in rows if r["clip"] == clip and r["tracker"] == t])
              for t in TRACKERS}  # fmt: skip
-        return abs(c[TRACKERS[2]] - c["T1"])
+        return c[TRACKERS[1]] - c["T1"]
 
-    clip = max(hard, key=gap)
+    clip = max((c for names in sets.values() for c in names), key=gap)
     fig, ax = plt.subplots(figsize=(7, 3))
     for t in TRACKERS:
         sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
