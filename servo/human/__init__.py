@@ -6,8 +6,11 @@ Perception only: calibrated images in, shapes and poses out; no simulator import
 from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid
 from servo.human.articulated_sfs import ArticulatedConfig, ArticulatedResult, articulated_sfs
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
+from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
+from servo.human.depth import DepthBackground, depth_points
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
+from servo.human.line_init import initial_pose
 from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
 from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.human.registration import (
@@ -26,6 +29,11 @@ from servo.human.volume_tracker import VolumeApfTracker
 from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
 
 __all__ = [
+    "ConstrainedBodyTracker",
+    "ConstrainedConfig",
+    "DepthBackground",
+    "depth_points",
+    "initial_pose",
     "AnnealedParticleFilter",
     "ApfConfig",
     "OccupancyGrid",

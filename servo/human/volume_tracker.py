@@ -53,11 +53,6 @@ class Template:
         vertices, faces = hull_mesh(hull)
         return cls(vertices, faces, segment_mesh(vertices, faces, skeleton))
 
-    def moved(self, R: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """(V, 3) vertices moved by per-segment motions R (S, 3, 3), p (S, 3)."""
-        s = self.labels
-        return np.einsum("vij,vj->vi", R[s], self.vertices_m) + p[s]
-
 
 def coverage(points_m: np.ndarray, target: OccupancyGrid) -> float:
     """Share of the target's occupied cells hit by at least one of the points (M, 3) [m]."""
@@ -117,7 +112,7 @@ class VolumeApfTracker:
         if not 0.0 < sample_share <= 1.0:
             raise ConfigError(f"sample_share must be in (0, 1], got {sample_share}")
         self.samples_from, self.prediction, self.refine = samples_from, prediction, refine
-        self.skeleton, self.capsule_segment = skeleton_from_body(model, q_start, landmark_bodies)
+        self.skeleton, _ = skeleton_from_body(model, q_start, landmark_bodies)
         self.grid, self.backgrounds = grid, dict(backgrounds or {})
         self.filter = AnnealedParticleFilter(self.skeleton, config)
         self.sample_share, self.lost_sdiff = sample_share, lost_sdiff
