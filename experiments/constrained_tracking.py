@@ -3,7 +3,7 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
 
     python experiments/constrained_tracking.py --out runs/constrained_tracking
         [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip]
-        [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seed 0]
+        [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
         [--mocap ../shared/data/cmu_mocap]
 
 The capture studio plays each clip at 20 fps; one stereo head (camera
@@ -102,10 +102,10 @@ def main() -> None:
     ap.add_argument("--views", default="cam0")
     ap.add_argument("--C", type=float, default=100.0)
     ap.add_argument("--sigma", type=float, default=2.0)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default="0,1,2", help="depth-noise and SVM seeds, one run each")
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
-    from envs.capture import CaptureStudio
+    from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
     from servo.human.depth import DepthBackground
 
@@ -116,11 +116,8 @@ def main() -> None:
         raise SystemExit(
             f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
         )
-    studio = CaptureStudio()
-    model = studio.body_model()
+    seeds = [int(v) for v in args.seeds.split(",")]
     views = args.views.split(",")
-    backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
-    svms = train_svms(args.mocap, model, studio, clips, args.C, args.sigma, args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     speeds = {}
@@ -136,52 +133,71 @@ def main() -> None:
             fh.flush()  # a killed run keeps its finished frames
             rows.append(row)
 
-        for set_name, names in sets.items():
-            for clip in names:
-                q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=20.0).centred().qpos
-                speeds[clip] = track_clip(
-                    studio, model, q[: args.frames + 1], views, backgrounds, svms[clip],
-                    args.seed, lambda row, c=clip, s=set_name: write({"set": s, "clip": c, **row}),
-                )  # fmt: skip
-                for name in TRACKERS:
-                    sel = [r for r in rows if r["clip"] == clip and r["tracker"] == name]
-                    ok = 100 * np.mean([r["correct"] for r in sel])
-                    err = np.mean([r["mean_err_mm"] for r in sel])
-                    print(f"{set_name} {clip} {name}: {ok:.0f} % correct, {err:.0f} mm", flush=True)
-    studio.close()
+        for seed in seeds:
+            studio = CaptureStudio()
+            model = studio.body_model()
+            svms = train_svms(args.mocap, model, studio, clips, args.C, args.sigma, seed)
+            studio.close()
+            for set_name, names in sets.items():
+                for clip in names:  # a studio per clip: its noise does not depend on the order
+                    studio = CaptureStudio(StudioConfig(seed=seed))
+                    backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
+                    q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=20.0)
+                    speeds[clip] = track_clip(
+                        studio, model, q.centred().qpos[: args.frames + 1], views, backgrounds,
+                        svms[clip], seed,
+                        lambda row, c=clip, s=set_name, sd=seed: write(
+                            {"seed": sd, "set": s, "clip": c, **row}),
+                    )  # fmt: skip
+                    studio.close()
+                    for name in TRACKERS:
+                        sel = [r for r in rows if (r["clip"], r["tracker"], r["seed"]) ==
+                               (clip, name, seed)]  # fmt: skip
+                        ok = 100 * np.mean([r["correct"] for r in sel])
+                        err = np.mean([r["mean_err_mm"] for r in sel])
+                        print(f"seed {seed} {set_name} {clip} {name}: {ok:.0f} % correct, "
+                              f"{err:.0f} mm", flush=True)  # fmt: skip
     write_summary(rows, speeds, sets, args)
     plot(rows, sets, args.out)
 
 
 def write_summary(rows, speeds, sets, args) -> None:
+    seeds = sorted({r["seed"] for r in rows})
+
     def share(sel):
         return 100 * np.mean([r["correct"] for r in sel]) if sel else float("nan")
+
+    def cell(sel):
+        """pooled share, and each seed's"""
+        per = " / ".join(f"{share([r for r in sel if r['seed'] == sd]):.0f}" for sd in seeds)
+        return f"{share(sel):.1f} % ({per})"
 
     lines = [
         "# Constraint-based upper-body tracking (paper 002): T1 against T2",
         "",
         f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
-        f"{args.C:g}, σ = {args.sigma:g}; correct: all 8 landmarks within 10 cm.",
+        f"{args.C:g}, σ = {args.sigma:g}; correct: all 8 landmarks within 10 cm; seeds "
+        f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
+        "share over all of them, and each seed's in brackets.",
         "",
         "| set | " + " | ".join(TRACKERS) + " |",
         "|---|" + "---|" * len(TRACKERS),
     ]
     for set_name in sets:
-        cells = [f"{share([r for r in rows if r['set'] == set_name and r['tracker'] == t]):.1f} %"
+        cells = [cell([r for r in rows if r["set"] == set_name and r["tracker"] == t])
                  for t in TRACKERS]  # fmt: skip
         lines.append(f"| {set_name} | " + " | ".join(cells) + " |")
     lines += ["", "| set | clip | speed [m/s] | frames | " + " | ".join(
-        f"{t} correct / mean error" for t in TRACKERS) + " |",
+        f"{t} correct, mean error" for t in TRACKERS) + " |",
         "|---|---|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
     for set_name, names in sets.items():
         for clip in names:
             cells = []
             for t in TRACKERS:
                 sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
-                cells.append(
-                    f"{share(sel):.0f} % / {np.mean([r['mean_err_mm'] for r in sel]):.0f} mm"
-                )
-            n = len([r for r in rows if r["clip"] == clip and r["tracker"] == "T1"])
+                cells.append(f"{cell(sel)}, {np.mean([r['mean_err_mm'] for r in sel]):.0f} mm")
+            n = len([r for r in rows if (r["clip"], r["tracker"], r["seed"]) ==
+                     (clip, "T1", seeds[0])])  # fmt: skip
             lines.append(
                 f"| {set_name} | {clip} | {speeds[clip]:.2f} | {n} | " + " | ".join(cells) + " |"
             )
@@ -212,6 +228,9 @@ def plot(rows, sets, out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "correct.png", dpi=110)
     plt.close(fig)
+
+    first = min(r["seed"] for r in rows)
+    rows = [r for r in rows if r["seed"] == first]  # the decision plot: one seed's runs
 
     def gap(clip):
         c = {t: np.mean([r["correct"] for r in rows if r["clip"] == clip and r["tracker"] == t])

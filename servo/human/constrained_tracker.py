@@ -23,8 +23,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
+from servo.geometry.se3 import so3_exp
 from servo.human.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
@@ -50,7 +52,9 @@ class ConstrainedConfig:
     subset when more); rosen_steps: gradient-projection iterations; margin: the decision
     value the SVM step aims at (> 0: strictly valid); fd_step: finite-difference step on δ;
     max_step, max_change: the largest restoration step and the largest change of δ the SVM
-    step may make (δ in rad and m, the nullspace basis being orthonormal)."""
+    step may make (δ in rad and m, the nullspace basis being orthonormal); prediction: the
+    ICP starts from the last pose moved on by this share of the last frame's limb motions
+    (0: from the last pose, as paper 002)."""
 
     iterations: int = 8
     gate_m: float = 0.06
@@ -60,6 +64,7 @@ class ConstrainedConfig:
     fd_step: float = 1e-3
     max_step: float = 0.2
     max_change: float = 0.6
+    prediction: float = 0.0
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10:
@@ -87,6 +92,7 @@ class ConstrainedBodyTracker:
         seed: int = 0,
     ) -> None:
         self.body, self.R, self.p = UpperBody.of_body(model, q_start)
+        self.R_prev, self.p_prev = self.R, self.p
         self.svm, self.config = svm, config or ConstrainedConfig()
         self.backgrounds = dict(backgrounds or {})
         self.rest = rest_rotations(model)
@@ -129,7 +135,7 @@ class ConstrainedBodyTracker:
             raise ConfigError(f"points must be finite (M, 3) [m], got {Y.shape}")
         if len(Y) > c.max_points:
             Y = Y[self.rng.choice(len(Y), c.max_points, replace=False)]
-        R, p = self.R, self.p
+        R, p = self._predicted()
         stats = {"svm_steps": 0}
         for it in range(c.iterations):
             Delta, Sigma, counts = icp_motions(self.body, R, p, Y, c.gate_m)
@@ -141,6 +147,7 @@ class ConstrainedBodyTracker:
                 delta, stats["svm_steps"] = self._valid(R, p, V, Sigma, delta)
             R, p = apply_motions(R, p, V @ delta)
             p = close_joints(self.body, R, p)
+        self.R_prev, self.p_prev = self.R, self.p
         self.R, self.p = R, p
         matched = int(counts.sum())
         stats.update(
@@ -150,6 +157,21 @@ class ConstrainedBodyTracker:
         self.last_stats = stats
         status = TrackStatus.OK if matched >= 0.2 * max(len(Y), 1) else TrackStatus.LOST
         return HumanPose(np.zeros(0), self.body.landmarks(R, p), status)
+
+    def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ICP's start: each limb moved on by ``prediction`` times its last frame's
+        motion (a damped constant velocity), the joints closed again."""
+        a = self.config.prediction
+        if a == 0.0:
+            return self.R, self.p
+        R, p = self.R.copy(), self.p.copy()
+        for i in range(len(R)):
+            dR = self.R[i] @ self.R_prev[i].T
+            w = Rotation.from_matrix(dR).as_rotvec() * a
+            dRa = so3_exp(w)
+            t = self.p[i] - dR @ self.p_prev[i]  # x -> dR x + t took the limb on
+            R[i], p[i] = dRa @ self.R[i], dRa @ self.p[i] + a * t
+        return R, close_joints(self.body, R, p)
 
     def _valid(self, R, p, V, Sigma, delta) -> tuple[np.ndarray, int]:
         """δ* nearest δ (eq. 11's metric) with f(pose(δ*)) >= margin: Rosen's gradient

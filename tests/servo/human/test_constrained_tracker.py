@@ -148,3 +148,19 @@ def test_three_lines_initialise_the_canonical_pose(humanoid):
         R, p = initial_pose(body, R0, p0, Y, toward_camera=Rk_forward)
         err = np.linalg.norm(body.landmarks(R, p) - bk.landmarks(Rk, pk), axis=1)
         assert err.max() < 0.08, (heading, err)  # 2-6 cm; a flipped heading: > 0.3 m
+
+
+def test_a_constant_motion_is_predicted(humanoid):
+    from servo.human.constrained_tracker import ConstrainedConfig
+
+    model, q = humanoid
+    rng = np.random.default_rng(3)
+    tracker = ConstrainedBodyTracker(model, q, config=ConstrainedConfig(prediction=1.0))
+    for k in range(1, 4):  # the body drifts 1 cm and the elbow bends 0.1 rad a frame
+        qk = _bent(model, q, 0.1 * k)
+        qk[:3] += [0.01 * k, 0.0, 0.0]
+        tracker.update_points(_observed(model, qk, rng))
+    R, p = tracker._predicted()
+    q4 = _bent(model, q, 0.4)
+    q4[:3] += [0.04, 0.0, 0.0]
+    assert np.max(np.linalg.norm(tracker.body.landmarks(R, p) - _truth(model, q4), axis=1)) < 0.005
