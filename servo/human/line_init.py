@@ -1,15 +1,19 @@
 """Initial upper-body pose by fitting three lines to the 3-D points (paper 002 §7).
 
 The person stands in a canonical configuration — upright, arms stretched
-sideways (the body model's rest pose) — somewhere in the scene, facing any
-way. The torso's line is the vertical through the median of the points
-near the vertical through their centroid, above the hips; the points farther than
-``arm_reach_m`` from that axis at shoulder height and above are the arms,
-split by the side of the torso they lie on; each arm's line is their
-principal axis. The pose is the rest pose turned about the vertical so its
-shoulders face the two arms, moved so its torso lies on the torso line, and
-each arm turned about its shoulder onto its line (upper arm and forearm
-together: stretched).
+sideways (the body model's rest pose) — somewhere in the scene, facing the
+stereo head. The torso's line is the vertical through the median of the
+points near the vertical through their centroid, above the hips; the points
+farther than ``arm_reach_m`` from that axis at shoulder height and above
+are the arms, split by the side of the torso they lie on; each arm's line
+is their principal axis (or, where that axis points more than 45° away
+from the torso — an arm seen only in part — the line from the torso
+through them). A stereo head sees the front of the body only, so the lines
+are moved back, away from it, by the model's torso and arm radii. The pose
+is the rest pose turned about the vertical so its shoulders face the two
+arms, moved so its shoulders' midpoint lies on the torso line at the
+height where the arm lines reach the shoulders, and each arm turned about
+its shoulder onto its line (upper arm and forearm together: stretched).
 """
 
 from __future__ import annotations
@@ -71,8 +75,28 @@ def fit_lines(
         if sel.sum() < min_arm_points:
             raise ConfigError(f"fit_lines: arm {name} has {int(sel.sum())} points")
         c, d = _principal_axis(P[arms][sel])
-        out[name] = (c, d if d @ off[arms][sel].mean(axis=0) > 0 else -d)  # outwards
+        outward = off[arms][sel].mean(axis=0)
+        outward /= np.linalg.norm(outward)
+        d = d if d @ outward > 0 else -d
+        if d @ outward < np.cos(np.radians(45)):  # a part-hidden arm's points are a blob:
+            d = outward  # the line from the torso through them
+        out[name] = (c, d)
     return out
+
+
+def _shoulder_point(line, c_t: np.ndarray, half_width: float) -> np.ndarray:
+    """The point of an arm's line (point, direction) at horizontal distance half_width from
+    the vertical through c_t, on the torso's side of the line's point."""
+    c, d = line
+    h0, hd = (c - c_t)[:2], d[:2]
+    a, b, cc = hd @ hd, 2 * h0 @ hd, h0 @ h0 - half_width**2
+    disc = b * b - 4 * a * cc
+    if a < 1e-12 or disc < 0:  # the line never comes that close: its nearest point
+        s = -b / (2 * a) if a > 1e-12 else 0.0
+    else:
+        roots = ((-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a))
+        s = min(roots, key=abs)
+    return c + s * d
 
 
 def _horizontal(v: np.ndarray) -> np.ndarray:
@@ -105,13 +129,24 @@ def initial_pose(
     sign = 1.0 if np.cross(across, z) @ np.asarray(toward_camera, float) > 0 else -1.0
     left, right = (lines["a"], lines["b"]) if sign > 0 else (lines["b"], lines["a"])
     c_t, d_t = lines["torso"]
+    # the points are the surfaces the camera sees, in front of the limbs' axes by the
+    # limbs' radii: the lines go back by them, away from the camera
+    back = -_horizontal(np.asarray(toward_camera, dtype=float))
+    radius = {n: float(np.mean(body.capsule_radius[body.capsule_limb == names.index(n)]))
+              for n in ("torso", "lupperarm")}  # fmt: skip
+    c_t = c_t + radius["torso"] * back
+    left = (left[0] + radius["lupperarm"] * back, left[1])
+    right = (right[0] + radius["lupperarm"] * back, right[1])
     target = sign * across
     yaw = np.arctan2(np.cross(lateral_rest, target) @ z, lateral_rest @ target)
     c, s_ = np.cos(yaw), np.sin(yaw)
     R_yaw = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
     R_g = _rotation_between(z, d_t) @ R_yaw
-    arm_mid = 0.5 * (left[0] + right[0])
-    mid_world = c_t + ((arm_mid - c_t) @ d_t) * d_t  # on the torso line, at the arms
+    # each shoulder where its arm's line comes within the model's half shoulder width of
+    # the torso's line; the shoulders' midpoint on the torso line at their mean height
+    half_width = 0.5 * float(np.linalg.norm(shoulders[0] - shoulders[1]))
+    heights = [_shoulder_point(line, c_t, half_width)[2] for line in (left, right)]
+    mid_world = np.array([c_t[0], c_t[1], float(np.mean(heights))])
     t_g = mid_world - R_g @ shoulders.mean(axis=0)
     R = np.einsum("ij,njk->nik", R_g, R_rest)
     p = p_rest @ R_g.T + t_g
