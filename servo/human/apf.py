@@ -125,9 +125,6 @@ class ApfConfig:
         sigma_root_rad: that of the three global rotations [rad].
         sigma_joint_rad: that of the joint angles [rad] (the expected motion in a frame).
         local_memorisation: the paper's variant (recombination of the best segments).
-        adaptive_diffusion: the diffusion's covariance from the particle set's (α times
-            the weighted covariance, capped at the first layer's) rather than a fixed
-            schedule.
         keep_below: keep the previous pose when its SDiff on the new hull is below this
             (the paper's 5 % rule); 0 disables.
         seed: the filter's random stream.
@@ -140,7 +137,6 @@ class ApfConfig:
     sigma_root_rad: float = 0.06
     sigma_joint_rad: float = 0.15
     local_memorisation: bool = True
-    adaptive_diffusion: bool = False
     keep_below: float = 0.05
     seed: int = 0
 
@@ -194,21 +190,15 @@ class AnnealedParticleFilter:
         self.sigma = sigma
         self.rng = np.random.default_rng([c.seed, 0xA9F])
 
-    def _diffusion(self, particles: np.ndarray, pi: np.ndarray, layer: int) -> np.ndarray:
-        """(N, 42) Gaussian noise for the next layer: the variance shrinks by the survival
-        rate each layer; with ``adaptive_diffusion`` it is α times the weighted particle
-        covariance (Deutscher and Reid 2005), never above the first layer's."""
+    def _diffusion(self, n: int, layer: int) -> np.ndarray:
+        """(n, 42) Gaussian noise for the next layer: the first layer's stds, the variance
+        shrunk by the survival rate for each layer passed."""
         c = self.config
-        z = self.rng.normal(size=particles.shape)
-        if not c.adaptive_diffusion:
-            return z * self.sigma * c.survival ** (layer / 2.0)
-        mean = pi @ particles
-        d = particles - mean
-        cov = c.survival * (d.T * pi) @ d
-        cap = self.sigma**2
-        scale = np.sqrt(np.minimum(1.0, cap / np.maximum(np.diag(cov), 1e-18)))
-        cov = cov * np.outer(scale, scale) + np.diag(1e-10 * cap + 1e-12)
-        return z @ np.linalg.cholesky(cov).T
+        return (
+            self.rng.normal(size=(n, self.skeleton.n_state))
+            * self.sigma
+            * c.survival ** (layer / 2.0)
+        )
 
     def estimate(
         self, chi_prev: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
@@ -232,7 +222,7 @@ class AnnealedParticleFilter:
                 keep = np.argsort(sdiff(diffs), kind="stable")[: N - half]
                 particles = np.concatenate([particles[keep], combos])
                 diffs = np.concatenate([diffs[keep], combo_diffs])
-            log_w = -sdiff(diffs)
+            log_w = -sdiff(diffs)  # log of eq. 6's weight
             beta = annealing_exponent(log_w, c.survival)
             betas.append(beta)
             pi = np.exp(beta * (log_w - log_w.max()))
@@ -241,6 +231,6 @@ class AnnealedParticleFilter:
                 chi = pi @ particles
                 break
             pick = self.rng.choice(N, size=N, p=pi)
-            particles = particles[pick] + self._diffusion(particles, pi, c.layers - m + 1)
+            particles = particles[pick] + self._diffusion(N, c.layers - m + 1)
         final = segment_diff(sk, chi[None], samples_m, target)[0]
         return ApfResult(chi, final, evaluations + 1, betas)

@@ -7,10 +7,10 @@ background-subtracted silhouettes; the previous frame's labelled voxels,
 brought back to the template frame and sampled 5 % with equal counts per
 segment, are the sample model the annealed particle filter moves onto the
 new hull (servo.human.apf), its search started from the last state moved
-on by a damped constant velocity; the surface — the last frame's mesh
-moved segment by segment by the estimate and, given the silhouettes,
-refined to them by eq. 8 (servo.human.surface_refine) — then labels the
-new hull's voxels by nearest vertex, for the next frame. Implements the
+on by a damped constant velocity; the surface — the template mesh moved
+segment by segment by the estimate and, given the silhouettes, refined to
+them by eq. 8 (servo.human.surface_refine) — then labels the new hull's
+voxels by nearest vertex, for the next frame. Implements the
 HumanTracker protocol (the 36 joint angles of the twist model and the
 landmarks' positions).
 """
@@ -85,8 +85,8 @@ class VolumeApfTracker:
         samples_from: "previous" (the paper: the last frame's hull, labelled by the
             moved surface) or "template" (the first frame's labelled hull throughout).
         refine: the surface refinement to the silhouettes (paper 003 §V, eq. 8) after
-            each frame, when the frame's silhouettes are given; None: the rigidly moved
-            surface only.
+            each frame, when the frame's silhouettes are given (update() gives them);
+            None: the rigidly moved surface only.
     """
 
     def __init__(
@@ -101,7 +101,7 @@ class VolumeApfTracker:
         lost_sdiff: float = 0.5,
         prediction: float = 0.5,
         samples_from: str = "previous",
-        refine: RefineConfig | None = None,
+        refine: RefineConfig | None = RefineConfig(),  # noqa: B008 (frozen, immutable)
     ) -> None:
         if samples_from not in ("previous", "template"):
             raise ConfigError(
