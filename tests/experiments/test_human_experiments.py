@@ -53,3 +53,35 @@ def test_the_acquisition_moves_one_limb_from_the_rest_pose(experiment):
     points = np.array([[0.1, 0, 1.0], [0.7, 0.05, 1.0], [0.0, 0.0, 1.3]])
     assert kin.on_subtree(model, q, 1, points).tolist() == [False, True, False]
     assert kin.on_subtree(model, q, 0, points).all()
+
+
+def test_apf_summary_averages_segments_and_names_the_worst(experiment):
+    apf = experiment("apf_tracking")
+    rows = [
+        {"clip": "c", "method": "apf", "frame": k, "mpjpe_mm": 10.0 * k, "sdiff": 0.0,
+         "model_inside_hull": 0.8, "hull_covered": 0.6, "seconds": 1.0, "filter_s": 1.0,
+         "refine_s": 0.5, "diff_head": 0.1 * k, "diff_lhand": 0.5, "diff_rfoot": float("nan")}
+        for k in (1, 2)
+    ]  # fmt: skip
+    (s,) = apf.summarise(rows)
+    # head 0.15 and left hand 0.5 on average; the foot has no voxels and no say
+    assert s["SDiff_mean_%"] == round(100 * (0.15 + 0.5) / 2, 1)
+    assert s["worst_segment"] == "lhand 50 %" and s["MPJPE_mm"] == 15.0
+    header, table = apf.per_segment_table(rows)
+    assert header[2:] == ["head", "lhand", "rfoot"] and table[0][2:4] == ["15", "50"]
+
+
+def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
+    ct = experiment("constrained_tracking")
+    rows = [
+        {"seed": sd, "set": "easy", "clip": "a", "tracker": t, "frame": k,
+         "correct": int(k <= (2 if sd == 0 else 4)), "mean_err_mm": 20.0, "seconds": 0.1}
+        for sd in (0, 1) for t in ct.TRACKERS for k in range(1, 5)
+    ]  # fmt: skip
+
+    class Args:
+        views, frames, C, sigma, out = "cam0", 4, 100.0, 2.0, tmp_path
+
+    ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
+    text = (tmp_path / "summary.md").read_text()
+    assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
