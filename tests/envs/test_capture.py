@@ -134,6 +134,9 @@ def test_depth_views_see_the_body_surface_with_stereo_noise(studio):
     # the person is what a depth background model of the empty studio finds
     fg = DepthBackground(studio.empty_depth(name)).foreground(noisy)
     assert (fg & sil).sum() / sil.sum() > 0.9 and (fg & ~sil).sum() < 0.05 * sil.sum()
+    (frame,) = studio.frames(cameras=(name,), depth=True).values()
+    assert frame.depth.shape == clean.shape and np.allclose(frame.depth[sil], clean[sil], atol=0.2)
+    assert studio.frames(cameras=(name,))[name].depth is None  # colour only unless asked
 
 
 def test_bad_studio_input_is_named(studio):
