@@ -37,27 +37,35 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
 TRACKERS = ("T1", "T2 (clip left out)", "T2 (clip in library)")
 
 
-def train_svms(mocap: Path, model, studio, clips: list[str], C: float, sigma: float, seed: int):
-    """Per tracked clip: (SVM without the clip, SVM with the clip's half-frame samples)."""
+def pose_library(mocap: Path, model, studio, clips: list[str]) -> tuple[dict, dict]:
+    """Features of every clip's poses at 20 fps, and of each tracked clip half a frame
+    later (the odd frames at 40 fps: poses near, never equal to, the tracked ones)."""
     from envs.motion import load_clip
-    from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+    from servo.human.pose_prior import pose_features
 
-    ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
     library = {
         p.stem: pose_features(model, load_clip(p, studio.physics, fps=20.0).qpos)
         for p in sorted(mocap.glob("*.amc"))
     }
+    half = {}
+    for clip in clips:
+        at_40 = load_clip(mocap / f"{clip}.amc", studio.physics, fps=40.0).qpos
+        half[clip] = pose_features(model, at_40[1::2])
+    return library, half
+
+
+def train_svms(library, half, model, ranges, C: float, sigma: float, seed: int) -> dict:
+    """Per tracked clip: (SVM without the clip, SVM with the clip's half-frame samples);
+    ranges: (J, 2) hinge ranges [rad] for the random negatives."""
+    from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+
     negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
     out = {}
-    for clip in clips:
+    for clip, extra in half.items():
         others = np.concatenate([f for name, f in library.items() if name != clip])
-        # the same performance half a frame later (the odd frames at 40 fps): poses near,
-        # never equal to, the tracked ones
-        at_40 = load_clip(mocap / f"{clip}.amc", studio.physics, fps=40.0).qpos
-        half = pose_features(model, at_40[1::2])
         out[clip] = (
             ValidPoseSvm(C, sigma).fit(others, negatives),
-            ValidPoseSvm(C, sigma).fit(np.concatenate([others, half]), negatives),
+            ValidPoseSvm(C, sigma).fit(np.concatenate([others, extra]), negatives),
         )
     return out
 
@@ -133,11 +141,13 @@ def main() -> None:
             fh.flush()  # a killed run keeps its finished frames
             rows.append(row)
 
+        studio = CaptureStudio()
+        model = studio.body_model()
+        ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+        library, half = pose_library(args.mocap, model, studio, clips)  # once for all seeds
+        studio.close()
         for seed in seeds:
-            studio = CaptureStudio()
-            model = studio.body_model()
-            svms = train_svms(args.mocap, model, studio, clips, args.C, args.sigma, seed)
-            studio.close()
+            svms = train_svms(library, half, model, ranges, args.C, args.sigma, seed)
             for set_name, names in sets.items():
                 for clip in names:  # a studio per clip: its noise does not depend on the order
                     studio = CaptureStudio(StudioConfig(seed=seed))

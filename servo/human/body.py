@@ -46,6 +46,30 @@ def axis_angle_matrices(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1 - c) * (K @ K)
 
 
+def rotation_matrices(rotvecs: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) of rotation vectors (..., 3) [rad]."""
+    w = np.asarray(rotvecs, dtype=float)
+    angle = np.linalg.norm(w, axis=-1).reshape(-1)
+    axis = w.reshape(-1, 3) / np.maximum(angle, 1e-12)[:, None]
+    return axis_angle_matrices(axis, angle).reshape(*w.shape[:-1], 3, 3)
+
+
+def closest_on_capsules(points: np.ndarray, ends: np.ndarray, radius: np.ndarray):
+    """For points (M, 3): the nearest capsule (M,), the signed distance to its surface (M,)
+    [m], the closest surface point (M, 3) [m] and the surface's unit normal there (M, 3)."""
+    a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
+    t = np.einsum("mcj,cj->mc", points[:, None] - a, ab) / np.maximum(
+        np.einsum("cj,cj->c", ab, ab), 1e-12
+    )
+    foot = a + np.clip(t, 0.0, 1.0)[..., None] * ab  # (M, C, 3)
+    d_axis = np.linalg.norm(points[:, None] - foot, axis=2)
+    c = np.argmin(d_axis - radius, axis=1)
+    m = np.arange(len(points))
+    f, d = foot[m, c], d_axis[m, c]
+    direction = (points - f) / np.maximum(d, 1e-9)[:, None]
+    return c, d - radius[c], f + radius[c][:, None] * direction, direction
+
+
 @dataclass(frozen=True)
 class BodyModel:
     """Kinematic tree and capsules (all arrays read-only by convention).

@@ -26,13 +26,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
-from servo.geometry.se3 import so3_exp
 from servo.human.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
     nullspace_basis,
 )
-from servo.human.body import BodyModel, axis_angle_matrices
+from servo.human.body import BodyModel, rotation_matrices
 from servo.human.depth import DepthBackground, depth_points
 from servo.human.limb_icp import (
     LIMBS,
@@ -168,7 +167,7 @@ class ConstrainedBodyTracker:
         for i in range(len(R)):
             dR = self.R[i] @ self.R_prev[i].T
             w = Rotation.from_matrix(dR).as_rotvec() * a
-            dRa = so3_exp(w)
+            dRa = rotation_matrices(w)
             t = self.p[i] - dR @ self.p_prev[i]  # x -> dR x + t took the limb on
             R[i], p[i] = dRa @ self.R[i], dRa @ self.p[i] + a * t
         return R, close_joints(self.body, R, p)
@@ -181,10 +180,7 @@ class ConstrainedBodyTracker:
 
         def decisions(D):  # f for the poses of several δ (B, K) at once
             W = (D @ V.T).reshape(len(D), -1, 6)[..., :3]  # (B, N, 3) limb rotations ω
-            angle = np.linalg.norm(W, axis=2).reshape(-1)
-            axis = W.reshape(-1, 3) / np.maximum(angle, 1e-12)[:, None]
-            dR = axis_angle_matrices(axis, angle).reshape(len(D), -1, 3, 3)
-            Rn = dR @ R[None]  # (B, N, 3, 3)
+            Rn = rotation_matrices(W) @ R[None]  # (B, N, 3, 3)
             rot = {self._frame_body[n]: Rn[:, i] for i, n in enumerate(self.body.limb_names)}
             return self.svm.decision(rotation_features(rot, self.rest))
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from servo.errors import ConfigError
-from servo.geometry.se3 import hat, so3_exp
-from servo.human.body import BodyModel
+from servo.geometry.se3 import hat
+from servo.human.body import BodyModel, closest_on_capsules, rotation_matrices
 
 # limb name, the body whose frame is the limb's, the bodies of its capsules
 LIMBS = (
@@ -113,22 +113,6 @@ class UpperBody:
         return np.einsum("kab,kb->ka", R[L], self.landmark_limb_m) + p[L]
 
 
-def closest_on_capsules(points: np.ndarray, ends: np.ndarray, radius: np.ndarray):
-    """For points (M, 3): the nearest capsule (M,), the signed distance to its surface (M,)
-    [m], the closest surface point (M, 3) [m] and the surface's unit normal there (M, 3)."""
-    a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
-    t = np.einsum("mcj,cj->mc", points[:, None] - a, ab) / np.maximum(
-        np.einsum("cj,cj->c", ab, ab), 1e-12
-    )
-    foot = a + np.clip(t, 0.0, 1.0)[..., None] * ab  # (M, C, 3)
-    d_axis = np.linalg.norm(points[:, None] - foot, axis=2)
-    c = np.argmin(d_axis - radius, axis=1)
-    m = np.arange(len(points))
-    f, d = foot[m, c], d_axis[m, c]
-    direction = (points - f) / np.maximum(d, 1e-9)[:, None]
-    return c, d - radius[c], f + radius[c][:, None] * direction, direction
-
-
 def icp_motions(
     body: UpperBody,
     R: np.ndarray,
@@ -187,11 +171,8 @@ def icp_motions(
 def apply_motions(R: np.ndarray, p: np.ndarray, Delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Limb poses after the small motions Δ (6N,): x → exp([ω]×) x + t for each limb."""
     D = np.asarray(Delta, dtype=float).reshape(-1, 6)
-    Rn, pn = np.empty_like(R), np.empty_like(p)
-    for i, (w, t) in enumerate(zip(D[:, :3], D[:, 3:], strict=True)):
-        dR = so3_exp(w)
-        Rn[i], pn[i] = dR @ R[i], dR @ p[i] + t
-    return Rn, pn
+    dR = rotation_matrices(D[:, :3])
+    return dR @ R, np.einsum("nij,nj->ni", dR, p) + D[:, 3:]
 
 
 def close_joints(body: UpperBody, R: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from servo.errors import ConfigError
+from servo.human.body import closest_on_capsules
 from servo.human.hull import VisualHull
 from servo.human.twist_skeleton import TwistSkeleton
 
@@ -72,17 +73,6 @@ def _geodesic(edges, weights, n, free, sources):
     vals = np.concatenate([w, np.full(len(src), 1e-9)])
     graph = coo_matrix((vals, (rows, cols)), shape=(n + 1, n + 1)).tocsr()
     return dijkstra(graph, directed=False, indices=n)[:n]
-
-
-def _bone_distances(points: np.ndarray, skeleton: TwistSkeleton) -> np.ndarray:
-    """(M, S) distances [m] of points (M, 3) to each segment's bone (joint to distal end)."""
-    a, b = skeleton.joint_m, skeleton.distal_m
-    ab = b - a
-    t = np.einsum("msj,sj->ms", points[:, None] - a[None], ab) / np.maximum(
-        np.einsum("sj,sj->s", ab, ab), 1e-12
-    )
-    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
-    return np.linalg.norm(points[:, None] - foot, axis=2)
 
 
 def _neighbours(skeleton: TwistSkeleton) -> np.ndarray:
@@ -137,7 +127,8 @@ def segment_mesh(vertices: np.ndarray, faces: np.ndarray, skeleton: TwistSkeleto
         shape=(n, n),
     ).tocsr()
     neighbours = _neighbours(skeleton)
-    nearest_bone = np.argmin(_bone_distances(vertices, skeleton), axis=1)
+    bones = np.stack([skeleton.joint_m, skeleton.distal_m], axis=1)  # as capsules of radius 0
+    nearest_bone = closest_on_capsules(vertices, bones, np.zeros(len(bones)))[0]
     for s in order:
         # a vertex nearest a bone other than the segment's, its parent's or its children's
         # is never the segment's: limbs touching in the first frame do not leak into each

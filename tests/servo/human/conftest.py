@@ -156,3 +156,40 @@ def _capsule_hull(model: BodyModel, q: np.ndarray, grid):
 def capsule_hull():
     """capsule_hull(model, q, grid) -> VisualHull of the voxels inside the model's capsules."""
     return _capsule_hull
+
+
+def _capsule_surface_points(ends, radius, per_capsule, rng):
+    """Points on the outer surface of the union of capsules (C, 2, 3) with radii (C,):
+    cylinders and end caps sampled, those inside another capsule dropped."""
+    out = []
+    for (a, b), r in zip(ends, radius, strict=True):
+        axis = b - a
+        length = np.linalg.norm(axis)
+        n_cap = per_capsule // 3
+        caps = rng.normal(size=(n_cap, 3))
+        caps = r * caps / np.linalg.norm(caps, axis=1, keepdims=True)
+        if length < 1e-6:
+            out.append(a + caps)
+            continue
+        e = axis / length
+        side = caps @ e
+        out.append(np.where(side[:, None] >= 0, b + caps, a + caps))
+        u = np.cross(e, [0.0, 0.0, 1.0] if abs(e[2]) < 0.9 else [1.0, 0, 0])
+        u /= np.linalg.norm(u)
+        v = np.cross(e, u)
+        t = rng.uniform(0, 1, per_capsule)[:, None]
+        th = rng.uniform(0, 2 * np.pi, per_capsule)[:, None]
+        out.append(a + t * axis + r * (np.cos(th) * u + np.sin(th) * v))
+    P = np.concatenate(out)
+    a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
+    t = np.clip(np.einsum("mcj,cj->mc", P[:, None] - a, ab)
+                / np.maximum(np.einsum("cj,cj->c", ab, ab), 1e-12), 0, 1)  # fmt: skip
+    depth = radius - np.linalg.norm(P[:, None] - (a + t[..., None] * ab), axis=2)
+    return P[np.max(depth, axis=1) < 1e-4]  # on no capsule's inside
+
+
+@pytest.fixture(scope="session")
+def capsule_surface_points():
+    """capsule_surface_points(ends (C, 2, 3), radius (C,), per_capsule, rng) -> points on
+    the outer surface of the union of the capsules (what a depth camera would see)."""
+    return _capsule_surface_points

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -16,17 +13,18 @@ from servo.human.limb_icp import UpperBody
 from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.interfaces import TrackStatus
 
-_spec = importlib.util.spec_from_file_location(
-    "limb_icp_test", Path(__file__).with_name("test_limb_icp.py")
-)
-_mod = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_mod)
-capsule_surface_points = _mod.capsule_surface_points
 
+@pytest.fixture
+def observe(humanoid, capsule_surface_points):
+    """observe(q, rng) -> exact points on the upper body's surface at pose q."""
 
-def _observed(model, q, rng, per_capsule=150):
-    body, R, p = UpperBody.of_body(model, q)
-    return capsule_surface_points(body.capsules_world(R, p), body.capsule_radius, per_capsule, rng)
+    def points(q, rng, per_capsule=150):
+        body, R, p = UpperBody.of_body(humanoid[0], q)
+        return capsule_surface_points(
+            body.capsules_world(R, p), body.capsule_radius, per_capsule, rng
+        )
+
+    return points
 
 
 def _bent(model, q, elbow_rad, shoulder_rad=0.0):
@@ -41,14 +39,14 @@ def _truth(model, q):
     return body.landmarks(R, p)
 
 
-def test_t1_follows_moving_limbs_and_keeps_the_joints(humanoid):
+def test_t1_follows_moving_limbs_and_keeps_the_joints(humanoid, observe):
     model, q = humanoid
     rng = np.random.default_rng(1)
     tracker = ConstrainedBodyTracker(model, q)
     for k in range(1, 7):
         qk = _bent(model, q, 0.12 * k, 0.06 * k)
         qk[:3] += [0.01 * k, 0.0, 0.0]  # the whole body drifts too
-        pose = tracker.update_points(_observed(model, qk, rng))
+        pose = tracker.update_points(observe(qk, rng))
         err = np.linalg.norm(pose.joint_positions - _truth(model, qk), axis=1)
         assert pose.status is TrackStatus.OK
         assert err.max() < 0.002, (k, err)  # exact points: ICP converges
@@ -74,13 +72,13 @@ def elbow_svm(humanoid):
     return ValidPoseSvm(C=100.0, sigma=1.0).fit(X_valid, X_invalid)
 
 
-def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm):
+def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm, observe):
     model, q = humanoid
     rng = np.random.default_rng(2)
     t1 = ConstrainedBodyTracker(model, q)
     t2 = ConstrainedBodyTracker(model, q, svm=elbow_svm)
     for k in range(1, 12):  # the elbow bends to 2.2 rad, beyond the learnt 0-1 rad
-        Y = _observed(model, _bent(model, q, 0.2 * k), rng)
+        Y = observe(_bent(model, q, 0.2 * k), rng)
         t1.update_points(Y)
         t2.update_points(Y)
     f1, f2 = (float(elbow_svm.decision(t.features(t.R))[0]) for t in (t1, t2))
@@ -128,7 +126,7 @@ def test_bad_points_are_refused(humanoid):
         CameraFrame("c", colour.image, cam, np.eye(4), 0.0, depth=np.ones((4, 4)))
 
 
-def test_three_lines_initialise_the_canonical_pose(humanoid):
+def test_three_lines_initialise_the_canonical_pose(humanoid, capsule_surface_points):
     from servo.human.line_init import initial_pose
 
     model, q = humanoid  # the rest pose: upright, arms stretched
@@ -150,7 +148,7 @@ def test_three_lines_initialise_the_canonical_pose(humanoid):
         assert err.max() < 0.08, (heading, err)  # 2-6 cm; a flipped heading: > 0.3 m
 
 
-def test_a_constant_motion_is_predicted(humanoid):
+def test_a_constant_motion_is_predicted(humanoid, observe):
     from servo.human.constrained_tracker import ConstrainedConfig
 
     model, q = humanoid
@@ -159,7 +157,7 @@ def test_a_constant_motion_is_predicted(humanoid):
     for k in range(1, 4):  # the body drifts 1 cm and the elbow bends 0.1 rad a frame
         qk = _bent(model, q, 0.1 * k)
         qk[:3] += [0.01 * k, 0.0, 0.0]
-        tracker.update_points(_observed(model, qk, rng))
+        tracker.update_points(observe(qk, rng))
     R, p = tracker._predicted()
     q4 = _bent(model, q, 0.4)
     q4[:3] += [0.04, 0.0, 0.0]

@@ -7,45 +7,15 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_exp
+from servo.human.body import closest_on_capsules
 from servo.human.limb_icp import (
     LANDMARKS,
     UNSEEN_VARIANCE,
     UpperBody,
     apply_motions,
     close_joints,
-    closest_on_capsules,
     icp_motions,
 )
-
-
-def capsule_surface_points(ends, radius, per_capsule, rng):
-    """Points on the outer surface of the union of capsules (C, 2, 3) with radii (C,):
-    cylinders and end caps sampled, those inside another capsule dropped."""
-    out = []
-    for (a, b), r in zip(ends, radius, strict=True):
-        axis = b - a
-        length = np.linalg.norm(axis)
-        n_cap = per_capsule // 3
-        caps = rng.normal(size=(n_cap, 3))
-        caps = r * caps / np.linalg.norm(caps, axis=1, keepdims=True)
-        if length < 1e-6:
-            out.append(a + caps)
-            continue
-        e = axis / length
-        side = caps @ e
-        out.append(np.where(side[:, None] >= 0, b + caps, a + caps))
-        u = np.cross(e, [0.0, 0.0, 1.0] if abs(e[2]) < 0.9 else [1.0, 0, 0])
-        u /= np.linalg.norm(u)
-        v = np.cross(e, u)
-        t = rng.uniform(0, 1, per_capsule)[:, None]
-        th = rng.uniform(0, 2 * np.pi, per_capsule)[:, None]
-        out.append(a + t * axis + r * (np.cos(th) * u + np.sin(th) * v))
-    P = np.concatenate(out)
-    a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
-    t = np.clip(np.einsum("mcj,cj->mc", P[:, None] - a, ab)
-                / np.maximum(np.einsum("cj,cj->c", ab, ab), 1e-12), 0, 1)  # fmt: skip
-    depth = radius - np.linalg.norm(P[:, None] - (a + t[..., None] * ab), axis=2)
-    return P[np.max(depth, axis=1) < 1e-4]  # on no capsule's inside
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +42,7 @@ def test_closest_points_lie_on_the_surface_at_the_distance():
     assert np.allclose(n, [[0, 1, 0], [1, 0, 0]])
 
 
-def test_one_icp_step_recovers_small_limb_motions(upper):
+def test_one_icp_step_recovers_small_limb_motions(upper, capsule_surface_points):
     _, _, body, R, p = upper
     rng = np.random.default_rng(3)
     true = np.zeros(36)
@@ -92,7 +62,7 @@ def test_one_icp_step_recovers_small_limb_motions(upper):
     assert np.max(np.diag(Sigma)) < 1e-3  # well measured
 
 
-def test_a_limb_without_points_is_left_to_the_joints(upper):
+def test_a_limb_without_points_is_left_to_the_joints(upper, capsule_surface_points):
     _, _, body, R, p = upper
     rng = np.random.default_rng(0)
     ends = body.capsules_world(R, p)

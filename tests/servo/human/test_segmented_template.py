@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
+from servo.human.body import closest_on_capsules
 from servo.human.hull import VisualHull, VoxelGrid
 from servo.human.segmented_template import (
     hull_mesh,
@@ -27,11 +28,7 @@ def standing(humanoid, capsule_hull):
 
 def _nearest_capsule_segment(model, q, capsule_segment, points):
     ends, radius = model.capsules_world(q)
-    a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
-    t = np.clip(np.einsum("pcj,cj->pc", points[:, None] - a, ab) / np.maximum(
-        np.einsum("cj,cj->c", ab, ab), 1e-12), 0, 1)  # fmt: skip
-    d = np.linalg.norm(points[:, None] - (a + t[..., None] * ab), axis=2) - radius
-    return capsule_segment[np.argmin(d, axis=1)]
+    return capsule_segment[closest_on_capsules(points, ends, radius)[0]]
 
 
 def test_the_mesh_lies_on_the_hull_surface():
