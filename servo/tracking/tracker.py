@@ -9,9 +9,12 @@ updates. The target's size follows the spread of its colour response.
 
 Loss and recovery (§4.4.1): when the target's colour all but vanishes from
 the window for a few frames (it left the field of view, or is occluded), the
-track is LOST and the whole image is searched with the colour selector,
-candidates being verified against the SSD template; once the target is
-found again the track is REACQUIRED there.
+track is LOST and the whole image is searched with the colour selector:
+its blobs, and pairs of blobs that fit in one target (a label splits a
+target's colour in two), are verified against the first appearance at a few
+scales, in pattern (normalised correlation) and colour (chromaticity
+histogram; a same-coloured distractor with another colour mix fails it);
+once the target is found again the track is REACQUIRED there.
 """
 
 from __future__ import annotations
@@ -31,8 +34,11 @@ METHODS = ("RF", "AF", "colour", "motion", "ssd")
 ATTENTION_MARGIN = 1.5  # window of attention = target size x this, plus the speed
 LOST_SUPPORT = 0.15  # colour support below this share of the initial one ...
 LOST_FRAMES = 3  # ... for this many frames: LOST
-REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs
+REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs ...
+REACQUIRE_COLOUR = 0.65  # ... and colour likeness (a same-coloured distractor has less)
 LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support
+MIN_SCALE, MAX_SCALE = 0.7, 1.6  # size of a reacquired target / its first size
+SCALE_STEPS = np.array([0.8, 1.0, 1.25])  # scales tried about the one a blob's area gives
 APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
 
 
@@ -165,21 +171,27 @@ class CueTracker:
 
     def _appearance(self, rgb: np.ndarray, gray: np.ndarray, z) -> float:
         """How much the image around z looks like the target's first appearance, in [-1, 1]:
-        the mean of the template's best normalised correlation nearby and the
-        colour-histogram similarity (1 - Bhattacharyya distance)."""
+        the mean of the two likenesses of :meth:`_likeness`."""
+        ncc, similarity = self._likeness(rgb, gray, z)
+        return 0.5 * (ncc + similarity)
+
+    def _likeness(self, rgb: np.ndarray, gray: np.ndarray, z) -> tuple[float, float]:
+        """(pattern, colour) likeness of the image around z to the target's first
+        appearance: the template's best normalised correlation nearby, in [-1, 1], and
+        the colour-histogram similarity (1 - Bhattacharyya distance), in [0, 1]."""
         if z is None:
-            return -1.0
+            return -1.0, -1.0
         template = self._scaled_template0()
         th, tw = template.shape
         area = Window.around(z, (tw + 8, th + 8), gray.shape[1], gray.shape[0])
         search = gray[area.slices]
         if search.shape[0] < th or search.shape[1] < tw:
-            return -1.0
+            return -1.0, -1.0
         ncc = float(cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED).max())
         box = Window.around(z, (tw, th), gray.shape[1], gray.shape[0])
         hist = chroma_histogram(rgb[box.slices])
         similarity = 1.0 - cv2.compareHist(self.hist0, hist, cv2.HISTCMP_BHATTACHARYYA)
-        return 0.5 * (ncc + similarity)
+        return ncc, similarity
 
     def _scaled_template0(self) -> np.ndarray:
         """The first appearance resized to the target's current size (approach, retreat)."""
@@ -238,6 +250,67 @@ class CueTracker:
         measured = np.clip(measured, 0.7 * self.size, 1.3 * self.size)
         self.size = 0.8 * self.size + 0.2 * measured
 
+    # --------------------------------------------------------------- recovery
+    def _reacquire(self, rgb: np.ndarray, gray: np.ndarray) -> bool:
+        """Colour selector over the whole image, candidates verified against the
+        first appearance at several scales (the target may come back nearer or
+        farther, and the size estimate from before the loss is not trusted).
+
+        The candidates are the colour blobs and the pairs of blobs that fit in
+        one target (a label between two coloured bands splits a target seen up
+        close into two blobs, neither centred on it).
+        """
+        mask = (self.colour.response_of(rgb) > 128).astype(np.uint8)
+        # Join the pieces of a printed target (text, stripes) into one blob.
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
+        n, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        area0 = self.size0[0] * self.size0[1] * self._support0
+        best, best_score, best_scale = None, REACQUIRE_APPEARANCE, 1.0
+        size_before = self.size.copy()
+        for centre, area in self._candidates(stats, centroids, area0):
+            # the blob's area gives the scale only roughly (closing, shading, the border)
+            scales = np.clip(np.sqrt(area / area0) * SCALE_STEPS, MIN_SCALE, MAX_SCALE)
+            for scale in sorted({round(float(s), 3) for s in scales}):
+                self.size = self.size0 * scale
+                ncc, similarity = self._likeness(rgb, gray, centre)
+                score = 0.5 * (ncc + similarity)
+                if score > best_score and similarity >= REACQUIRE_COLOUR:
+                    best_score, best_scale = score, scale
+                    best = self._refine(gray, centre)
+        self.size = self.size0 * best_scale if best is not None else size_before
+        if best is None:
+            return False
+        self.filter.reset(best)
+        self._weak_frames = 0
+        self.attention = Window.around(
+            best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
+        )
+        return True
+
+    def _candidates(self, stats: np.ndarray, centroids: np.ndarray, area0: float):
+        """Candidate (centre (u, v) [px], area [px^2]): every colour blob, and every
+        pair of blobs whose joint bounding box fits in the target at MAX_SCALE (the
+        pair's area-weighted centroid and summed area); kept when the area is 0.3 to
+        5 times the target's first colour area ``area0``.
+
+        stats, centroids: as cv2.connectedComponentsWithStats returns them (label 0
+        is the background)."""
+        blobs = [
+            (centroids[i], float(stats[i, cv2.CC_STAT_AREA]), stats[i, :4])
+            for i in range(1, len(stats))
+            if stats[i, cv2.CC_STAT_AREA] >= 0.05 * area0
+        ]
+        candidates = [(c, a) for c, a, _ in blobs]
+        largest = self.size0 * MAX_SCALE
+        for i, (ci, ai, bi) in enumerate(blobs):
+            for cj, aj, bj in blobs[i + 1 :]:
+                u0, v0 = min(bi[0], bj[0]), min(bi[1], bj[1])
+                u1 = max(bi[0] + bi[2], bj[0] + bj[2])
+                v1 = max(bi[1] + bi[3], bj[1] + bj[3])
+                if u1 - u0 <= largest[0] and v1 - v0 <= largest[1]:
+                    candidates.append(((ai * ci + aj * cj) / (ai + aj), ai + aj))
+        return [(c, a) for c, a in candidates if 0.3 * area0 <= a <= 5.0 * area0]
+
     def _refine(self, gray: np.ndarray, centre) -> np.ndarray:
         """The template's best match near a candidate blob's centroid."""
         template = self._scaled_template0()
@@ -249,35 +322,3 @@ class CueTracker:
         ncc = cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED)
         _, _, _, (mu, mv) = cv2.minMaxLoc(ncc)
         return np.array([area.u0 + mu + (tw - 1) / 2, area.v0 + mv + (th - 1) / 2])
-
-    # --------------------------------------------------------------- recovery
-    def _reacquire(self, rgb: np.ndarray, gray: np.ndarray) -> bool:
-        """Colour selector over the whole image, candidates verified against the
-        first appearance at several scales (the target may come back nearer or
-        farther, and the size estimate from before the loss is not trusted)."""
-        mask = (self.colour.response_of(rgb) > 128).astype(np.uint8)
-        # Join the pieces of a printed target (text, stripes) into one blob.
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask)
-        area0 = self.size0[0] * self.size0[1] * self._support0
-        best, best_score, best_scale = None, REACQUIRE_APPEARANCE, 1.0
-        size_before = self.size.copy()
-        for i in range(1, n):
-            area = stats[i, cv2.CC_STAT_AREA]
-            if not 0.3 * area0 <= area <= 5.0 * area0:
-                continue
-            scale = float(np.clip(np.sqrt(area / area0), 0.7, 1.6))
-            self.size = self.size0 * scale
-            score = self._appearance(rgb, gray, centroids[i])
-            if score > best_score:
-                best_score, best_scale = score, scale
-                best = self._refine(gray, centroids[i])
-        self.size = self.size0 * best_scale if best is not None else size_before
-        if best is None:
-            return False
-        self.filter.reset(best)
-        self._weak_frames = 0
-        self.attention = Window.around(
-            best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
-        )
-        return True
