@@ -15,7 +15,11 @@ from servo.tracking.window import Window
 
 MOTION_THRESHOLD_G = 10  # eq. (8): grey-level change that counts as motion
 SSD_SIGMA_PX = 5.0  # eq. (16): s
-TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed every 25 frames
+TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed on a 25-frame cycle ...
+TEMPLATE_MIN_NCC = 0.65  # ... when the new patch still correlates this well with the old one
+# (the most permissive threshold that keeps response fusion as reliable as without renewal
+# on experiments/tracking_cues.py --runs 30: 0.5 / 0.55 / 0.6 / 0.65 / 0.7 give 25 / 26 /
+# 27 / 28 / 28 of 30, renewing at about 70 / 60 / 45 / 27 / 11 % of the cycles' ends)
 VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
 TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
 LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table
@@ -71,6 +75,9 @@ class ColourCue:
         rg = chromaticity(rgb[core.slices]).reshape(-1, 2)
         k = min(3, max(1, len(rg) // 20))
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 1e-4)
+        # k-means++ starts draw on OpenCV's global generator: seeded here, a track does not
+        # depend on what ran before it in the process
+        cv2.setRNGSeed(0)
         _, labels, centres = cv2.kmeans(
             rg.astype(np.float32), k, None, criteria, 3, cv2.KMEANS_PP_CENTERS
         )
@@ -156,14 +163,17 @@ class MotionCue:
 class SsdCue:
     """Correlation: SSD against a grey template (eq. 7), Gaussian response (eq. 16).
 
-    The search area around the prediction grows with the estimated velocity;
-    the template is renewed every 25 frames at the tracked position.
+    The search area around the prediction grows with the estimated velocity.
+    The template is renewed on a TEMPLATE_UPDATE_FRAMES cycle (§4.2) from the
+    patch at the SSD peak, unless the drift guards refuse it (:meth:`renew`);
+    a refused renewal waits for the next cycle.
     """
 
     name = "ssd"
 
     def __init__(self) -> None:
         self.template: np.ndarray | None = None
+        self.template0: np.ndarray | None = None
         self.peak: np.ndarray | None = None
         self.score = np.inf
         self.frames = 0
@@ -172,16 +182,44 @@ class SsdCue:
         if gray is None:
             gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
         self.template = gray[target.slices].copy()
+        self.template0 = self.template.copy()
         self.frames = 0
 
-    def maybe_update(self, gray: np.ndarray, position, size) -> None:
+    def reset(self) -> None:
+        """Back to the first appearance, a new cycle (the target was found again)."""
+        self.template = self.template0.copy()
+        self.frames = 0
+
+    def cycle_ends(self) -> bool:
+        """Count a tracked frame; True on every TEMPLATE_UPDATE_FRAMES-th (the counter
+        restarts whether or not the template is then renewed)."""
         self.frames += 1
-        if self.frames >= TEMPLATE_UPDATE_FRAMES:
-            h, w = self.template.shape
-            win = Window.around(position, (w - 1, h - 1), gray.shape[1], gray.shape[0])
-            if win.shape == (h, w):
-                self.template = gray[win.slices].copy()
-            self.frames = 0
+        if self.frames < TEMPLATE_UPDATE_FRAMES:
+            return False
+        self.frames = 0
+        return True
+
+    def box_at(self, peak, width: int, height: int) -> Window:
+        """The template-sized box centred on ``peak`` (u, v) [px] in a width x height image:
+        at an SSD peak, exactly the patch the template matched best."""
+        h, w = self.template.shape
+        return Window.around(peak, (w, h), width, height)
+
+    def renew(self, gray: np.ndarray, peak) -> bool:
+        """Replace the template by the patch at ``peak`` (u, v) [px], this frame's SSD
+        minimum, if the patch still looks like the template: normalised correlation
+        >= TEMPLATE_MIN_NCC (a faster change is occlusion, a neighbour or misalignment
+        more often than the target's own change, and is not learnt). A box clipped by
+        the image border is refused. Returns whether the template was renewed."""
+        box = self.box_at(peak, gray.shape[1], gray.shape[0])
+        if box.shape != self.template.shape:
+            return False
+        patch = gray[box.slices]
+        ncc = float(cv2.matchTemplate(patch, self.template, cv2.TM_CCOEFF_NORMED)[0, 0])
+        if ncc < TEMPLATE_MIN_NCC:
+            return False
+        self.template = patch.copy()
+        return True
 
     def locate(self, gray: np.ndarray, predicted, velocity):
         """SSD minimum (u, v) [px] in a search area around the prediction, and its score."""

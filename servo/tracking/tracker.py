@@ -37,6 +37,8 @@ LOST_FRAMES = 3  # ... for this many frames: LOST
 REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs ...
 REACQUIRE_COLOUR = 0.65  # ... and colour likeness (a same-coloured distractor has less)
 LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support
+RENEW_COLOUR = 0.8  # the SSD template is renewed only when the target's colour fills the
+# new patch this well (share of its first appearance's); occluded patches measure <= 0.72
 MIN_SCALE, MAX_SCALE = 0.7, 1.6  # size of a reacquired target / its first size
 SCALE_STEPS = np.array([0.8, 1.0, 1.25])  # scales tried about the one a blob's area gives
 APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
@@ -101,7 +103,7 @@ class CueTracker:
         target = Window.around((u0 + w / 2, v0 + h / 2), (w, h), rgb.shape[1], rgb.shape[0])
         self.colour.train(rgb, target)
         self.ssd.train(rgb, target, gray)
-        self.template0 = self.ssd.template.copy()  # for verification; SSD's is renewed
+        self.template0 = self.ssd.template0  # for verification; SSD's is renewed
         self.hist0 = chroma_histogram(rgb[target.slices])
         self.variation.train(rgb, target, gray)
         centre = np.array([(target.u0 + target.u1 - 1) / 2, (target.v0 + target.v1 - 1) / 2])
@@ -163,11 +165,23 @@ class CueTracker:
             if z is not None:
                 self.filter.update(z)
             self._update_size(rgb)
-            self.ssd.maybe_update(gray, self.filter.position, self.size)
+            if self.method in ("RF", "AF", "ssd"):  # the methods that use the SSD cue
+                self._renew_template(rgb, gray, weak)
             self.status = TrackStatus.OK
             return self._result()
         finally:
             self.prev_gray = gray
+
+    def _renew_template(self, rgb: np.ndarray, gray: np.ndarray, weak: bool) -> None:
+        """The SSD template's 25-frame cycle (§4.2): at its end, renew it at this frame's
+        SSD peak while the track is OK (this frame not weak) and the target's colour
+        fills the new patch as it did the first (not occluded), and if the SSD cue's own
+        check (:meth:`SsdCue.renew`) passes; else keep it for another cycle."""
+        if not self.ssd.cycle_ends() or weak or self.ssd.peak is None:
+            return
+        box = self.ssd.box_at(self.ssd.peak, gray.shape[1], gray.shape[0])
+        if self._colour_support(rgb, box) / self._support0 >= RENEW_COLOUR:
+            self.ssd.renew(gray, self.ssd.peak)
 
     def _appearance(self, rgb: np.ndarray, gray: np.ndarray, z) -> float:
         """How much the image around z looks like the target's first appearance, in [-1, 1]:
@@ -209,7 +223,8 @@ class CueTracker:
     def _measure(self, rgb, gray, predicted):
         win, vel = self.attention, self.filter.velocity
         if self.method == "ssd":
-            return self.ssd.locate(gray, predicted, vel)[0]
+            self.ssd.peak, self.ssd.score = self.ssd.locate(gray, predicted, vel)
+            return self.ssd.peak
         if self.method == "colour":
             return self.colour.estimate(self._colour_win, win)
         single = {"motion": self.cues[1]}.get(self.method)
@@ -282,6 +297,7 @@ class CueTracker:
             return False
         self.filter.reset(best)
         self._weak_frames = 0
+        self.ssd.reset()  # "after the target is located a template is initialized" (§4.4.2)
         self.attention = Window.around(
             best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
         )

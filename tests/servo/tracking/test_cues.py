@@ -1,7 +1,14 @@
 import cv2
 import numpy as np
 
-from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, chromaticity
+from servo.tracking.cues import (
+    TEMPLATE_UPDATE_FRAMES,
+    ColourCue,
+    MotionCue,
+    SsdCue,
+    VariationCue,
+    chromaticity,
+)
 from servo.tracking.window import Window
 
 from .conftest import H, W, compose
@@ -107,3 +114,26 @@ def test_the_integer_cell_tables_equal_the_float_chromaticity_cells():
     padded = np.pad(gray, ((0, 3), (0, 2)), mode="edge")  # 40 x 55 = 8 x 11 blocks of 5
     var = padded.reshape(8, 5, 11, 5).var(axis=(1, 3))
     assert np.allclose(block_variance(gray, 5), np.repeat(np.repeat(var, 5, 0), 5, 1)[:37, :53])
+
+
+def test_ssd_template_is_renewed_on_its_cycle_only_from_a_like_patch(scene):
+    """The 25-frame cycle of §4.2; the renewal takes the patch at the SSD peak when it
+    still correlates with the template, and refuses an unlike one or one at the border."""
+    bg, p = scene
+    c0 = np.array([150.0, 120.0])
+    target = Window.around(c0, (41, 41), W, H)
+    cue = SsdCue()
+    cue.train(compose(bg, p, c0), target)
+    assert [cue.cycle_ends() for _ in range(2 * TEMPLATE_UPDATE_FRAMES)].count(True) == 2
+    assert not cue.cycle_ends()  # the counter restarted at each end
+    dimmer = gray(compose(bg, (p * 0.8).round().astype(np.uint8), c0))
+    peak, _ = cue.locate(dimmer, c0, np.zeros(2))
+    assert np.array_equal(cue.box_at(peak, W, H).slices, target.slices)
+    other = gray(compose(bg, np.random.default_rng(7).permutation(p), c0))  # shuffled rows
+    assert not cue.renew(other, peak)  # normalised correlation < TEMPLATE_MIN_NCC
+    assert not cue.renew(dimmer, (3.0, 120.0))  # clipped by the image border
+    assert np.array_equal(cue.template, cue.template0)
+    assert cue.renew(dimmer, peak)
+    assert np.array_equal(cue.template, dimmer[target.slices])
+    cue.reset()
+    assert np.array_equal(cue.template, cue.template0) and cue.frames == 0

@@ -5,8 +5,11 @@ import pytest
 from servo.errors import ConfigError
 from servo.interfaces import Detection, TrackStatus
 from servo.tracking import CueTracker
+from servo.tracking.cues import TEMPLATE_MIN_NCC, TEMPLATE_UPDATE_FRAMES
+from servo.tracking.tracker import RENEW_COLOUR
+from servo.tracking.window import Window
 
-from .conftest import compose, frame
+from .conftest import H, W, compose, frame
 
 
 @pytest.mark.parametrize("method", ["RF", "AF", "colour", "ssd"])
@@ -39,6 +42,70 @@ def test_target_removed_then_shown_again_is_reacquired_where_it_is(scene):
     assert np.linalg.norm(track.position - c1) < 3.0
     track = tracker.update(frame(compose(bg, p, c1), 2.04))
     assert track.status is TrackStatus.OK
+
+
+def _track_still(tracker, img, frames, t0=0.04):
+    for k in range(frames):
+        track = tracker.update(frame(img, t0 + 0.04 * k))
+    return track
+
+
+@pytest.mark.parametrize("method", ["RF", "AF", "ssd"])
+def test_the_ssd_template_is_renewed_after_25_frames(scene, method):
+    """The target dims by 20 % (the SSD, unlike NCC, is not gain-invariant): the
+    template is the first appearance for 24 frames, the new one after the 25th."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    tracker = CueTracker(method)
+    tracker.start(frame(compose(bg, p, c0)), Detection("t", (100, 100, 41, 41), 2.0))
+    first = tracker.ssd.template.copy()
+    dimmer = compose(bg, (p * 0.8).round().astype(np.uint8), c0)
+    _track_still(tracker, dimmer, TEMPLATE_UPDATE_FRAMES - 1)
+    assert np.array_equal(tracker.ssd.template, first)
+    assert tracker.update(frame(dimmer, 1.0)).status is TrackStatus.OK
+    target = Window.around((120.5, 120.5), (41, 41), W, H)  # the detection's window
+    grey = cv2.cvtColor(dimmer, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    assert np.array_equal(tracker.ssd.template, grey[target.slices])
+    tracker.update(frame(dimmer, 1.04))
+    assert tracker.ssd.score < 1e-2  # the new template matches exactly
+
+
+def test_the_ssd_template_is_not_renewed_from_an_occluded_target(scene):
+    """At the cycle's end a grey occluder hides 30 % of the target: its colour fills
+    the patch less than RENEW_COLOUR of the first time, so the template is kept, though
+    the patch would pass the SSD cue's own correlation check."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    tracker = CueTracker("RF")
+    tracker.start(frame(compose(bg, p, c0)), Detection("t", (100, 100, 41, 41), 2.0))
+    first = tracker.ssd.template.copy()
+    _track_still(tracker, compose(bg, p, c0), TEMPLATE_UPDATE_FRAMES - 1)
+    occluded = compose(bg, p, c0)
+    occluded[100:141, 100:112] = (110, 110, 150)
+    assert tracker.update(frame(occluded, 1.0)).status is TrackStatus.OK
+    box = tracker.ssd.box_at(tracker.ssd.peak, W, H)
+    assert tracker._colour_support(occluded, box) / tracker._support0 < RENEW_COLOUR
+    grey = cv2.cvtColor(occluded, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    ncc = cv2.matchTemplate(grey[box.slices], first, cv2.TM_CCOEFF_NORMED)[0, 0]
+    assert ncc >= TEMPLATE_MIN_NCC
+    assert np.array_equal(tracker.ssd.template, first)
+
+
+def test_a_reacquired_target_gets_its_first_template_back(scene):
+    """§4.4.2: once the target is located a template is initialised; the recovery
+    verified it against the first appearance, so the SSD cue starts from that again."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    tracker = CueTracker("RF")
+    tracker.start(frame(compose(bg, p, c0)), Detection("t", (100, 100, 41, 41), 2.0))
+    first = tracker.ssd.template.copy()
+    dimmer = compose(bg, (p * 0.8).round().astype(np.uint8), c0)
+    _track_still(tracker, dimmer, TEMPLATE_UPDATE_FRAMES)
+    assert not np.array_equal(tracker.ssd.template, first)
+    _lose(tracker, bg, p, c0)
+    track = tracker.update(frame(compose(bg, p, np.array([230.0, 90.0])), 2.0))
+    assert track.status is TrackStatus.REACQUIRED
+    assert np.array_equal(tracker.ssd.template, first) and tracker.ssd.frames == 0
 
 
 def _lose(tracker, bg, p, c0):
