@@ -18,7 +18,12 @@ error [mm], the share of the moving part's true turn its alignments recover,
 and the segmentation against the body model's geometry (share of the CSPs
 labelled "moving part" that lie on it, share of its CSPs found).
 
-Writes joints.csv (one row per joint as it finishes), summary.md, kinematics.png.
+Writes joints.csv (one row per joint as it finishes), acquisitions.npz (the
+rest pose's CSPs and every finished acquisition's frame-0 labels, joint and
+axis, rewritten as each joint finishes), summary.md, kinematics.png, and —
+when all eight joints were acquired — model.npz, the 9-part articulated
+model assembled from them (servo.human.assemble_model; paper 000 §4.1) for
+experiments/articulated_tracking.py.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from servo.human.articulated_model import PARTS
 
 # joint -> (hinges that move, the body whose origin is the joint, hinge joint)
 JOINTS = {
@@ -83,8 +90,8 @@ def acquire(
     hull_resolution: int = 128, visibility_tolerance_m: float = 0.015,
 ) -> dict:  # fmt: skip
     from servo.human import VoxelGrid, carve, colored_surface_points
+    from servo.human.articulated_model import hinge_bend
     from servo.human.articulated_sfs import PART_A, articulated_sfs
-    from servo.human.csp import CspConfig
 
     hinges, body_name, hinge = JOINTS[joint]
     names = studio.camera_names
@@ -94,8 +101,7 @@ def acquire(
     q_rest = studio.model.qpos0.copy()
     adr = [model.joint_qadr[model.joint(h)] for h in hinges]
     grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), hull_resolution)
-    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6,
-                       visibility_tolerance_m=visibility_tolerance_m)  # fmt: skip
+    config = _config(visibility_tolerance_m)
     b = model.body(body_name)
     csps, frames, true_turn = [], [], []
     t = time.perf_counter()
@@ -140,8 +146,52 @@ def acquire(
         "articulated_sfs_s": round(result.seconds, 1),
     }
     print(row, flush=True)
+    R_rel = result.motions_b[-1][:3, :3].T @ result.motions_a[-1][:3, :3]
     return {"row": row, "points": csps[0].points, "labels": result.labels[0],
-            "joint": result.joint, "truth": truth}  # fmt: skip
+            "joint": result.joint, "truth": truth, "axis": result.axis, "csp0": csps[0],
+            "bend_rotvec": hinge_bend(R_rel)}  # fmt: skip
+
+
+def _config(visibility_tolerance_m: float):
+    from servo.human.csp import CspConfig
+
+    return CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6,
+                     visibility_tolerance_m=visibility_tolerance_m)  # fmt: skip
+
+
+def save_acquisitions(path: Path, reference, results: list[dict]) -> None:
+    """The reference CSPs and every finished acquisition, rewritten atomically."""
+    arrays = {
+        "reference_points": reference.points, "reference_colours": reference.colours,
+        "reference_variance": reference.variance, "reference_source_view": reference.source_view,
+        "reference_seen": reference.seen, "reference_boundary_index": reference.boundary_index,
+    }  # fmt: skip
+    for r in results:
+        j = r["row"]["joint"]
+        arrays[f"{j}_points"], arrays[f"{j}_labels"] = r["points"], r["labels"]
+        arrays[f"{j}_joint"] = r["joint"]
+        arrays[f"{j}_axis"] = np.full(3, np.nan) if r["axis"] is None else r["axis"]
+        arrays[f"{j}_bend_rotvec"] = r["bend_rotvec"]
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def model_from_acquisitions(path: Path):
+    """servo.human.articulated_model.assemble_model on a saved acquisitions file."""
+    from servo.human.articulated_model import Acquisition, assemble_model
+    from servo.human.csp import SurfacePoints
+
+    d = np.load(path)
+    reference = SurfacePoints(*(d[f"reference_{k}"] for k in (
+        "points", "colours", "variance", "source_view", "seen", "boundary_index")))  # fmt: skip
+    acquisitions = {}
+    for j in JOINTS:
+        axis = d[f"{j}_axis"]
+        acquisitions[j] = Acquisition(d[f"{j}_points"], d[f"{j}_labels"], d[f"{j}_joint"],
+                                      None if np.isnan(axis).any() else axis,
+                                      d[f"{j}_bend_rotvec"])  # fmt: skip
+    return assemble_model(reference, acquisitions)
 
 
 def plot(results: list[dict], out: Path) -> None:
@@ -206,6 +256,8 @@ def main() -> None:
     for joint in joints:
         results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude,
                                args.hull_resolution, args.visibility_tolerance))  # fmt: skip
+        # the model data set: the first acquisition's frame 0 (the rest pose, paper 000 §4.2)
+        save_acquisitions(args.out / "acquisitions.npz", results[0]["csp0"], results)
         with open(path, "a" if len(results) > 1 else "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(results[0]["row"]))
             if len(results) == 1:
@@ -232,6 +284,14 @@ def main() -> None:
     (args.out / "summary.md").write_text("\n".join(md))
     plot(results, args.out)
     print("\n".join(md))
+    if set(joints) == set(JOINTS):
+        model = model_from_acquisitions(args.out / "acquisitions.npz")
+        model.save(args.out / "model.npz")
+        counts = np.bincount(model.part + 1, minlength=10)
+        print(
+            f"articulated model: {len(model.part)} CSPs, unassigned {counts[0]}, per part "
+            + ", ".join(f"{n} {c}" for n, c in zip(PARTS, counts[1:], strict=True))
+        )
 
 
 if __name__ == "__main__":

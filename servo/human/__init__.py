@@ -4,11 +4,13 @@ Perception only: calibrated images in, shapes and poses out; no simulator import
 """
 
 from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid
+from servo.human.articulated_model import ArticulatedModel, assemble_model, model_from_body
 from servo.human.articulated_sfs import ArticulatedConfig, ArticulatedResult, articulated_sfs
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
 from servo.human.depth import DepthBackground, depth_points
+from servo.human.hierarchical_tracker import HierarchicalConfig, HierarchicalSfsTracker
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
 from servo.human.line_init import initial_pose
 from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
@@ -29,6 +31,11 @@ from servo.human.volume_tracker import VolumeApfTracker
 from servo.human.xor_fit import XorFitConfig, XorFitter, mean_joint_error_m
 
 __all__ = [
+    "ArticulatedModel",
+    "assemble_model",
+    "model_from_body",
+    "HierarchicalConfig",
+    "HierarchicalSfsTracker",
     "ConstrainedBodyTracker",
     "ConstrainedConfig",
     "DepthBackground",

@@ -69,7 +69,8 @@ def _bilinear(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 class FrameViews:
     """One frame's views: images (float), silhouettes, their distance maps (built once,
-    sampled by every evaluation of a motion)."""
+    sampled by every evaluation of a motion). Views of one size are also stacked, so that
+    all (point, view) pairs are sampled at once."""
 
     def __init__(self, images, silhouettes, cameras, poses) -> None:
         self.images = [np.asarray(im, np.float32) for im in images]
@@ -80,8 +81,18 @@ class FrameViews:
         ]
         self.cameras = cameras
         self.T_cam_world = [np.linalg.inv(np.asarray(T, float)) for T in poses]
+        shapes = {im.shape[:2] for im in self.images} | {(c.height, c.width) for c in cameras}
+        self._stacked = len(shapes) == 1 and all(im.ndim == 3 for im in self.images)
+        if self._stacked:
+            H, W = self.images[0].shape[:2]
+            self._shape = (H, W)
+            self._image_rows = np.stack(self.images).reshape(-1, self.images[0].shape[2])
+            self._dist_rows = np.stack(self.dist).reshape(-1)
+            self._R = np.array([T[:3, :3] for T in self.T_cam_world])
+            self._t = np.array([T[:3, 3] for T in self.T_cam_world])
+            self._K = np.array([[c.fx, c.fy, c.cx, c.cy] for c in cameras], float)
 
-    def _sample(self, j: int, P: np.ndarray):
+    def sample(self, j: int, P: np.ndarray):
         """Distance to view j's silhouette [px] (N,) and colour (N, 3) at points P (N, 3)."""
         cam, T = self.cameras[j], self.T_cam_world[j]
         Pc = P @ T[:3, :3].T + T[:3, 3]
@@ -90,13 +101,39 @@ class FrameViews:
         v = cam.fy * Pc[:, 1] / z + cam.cy
         return _bilinear(self.dist[j], u, v), _bilinear(self.images[j], u, v)
 
+    def _sample_pairs(self, view: np.ndarray, P: np.ndarray):
+        """Distance [px] (M,) and colour (M, 3) of points P (M, 3), each in its view (M,)."""
+        Pc = np.einsum("mij,mj->mi", self._R[view], P) + self._t[view]
+        K = self._K[view]
+        z = np.maximum(Pc[:, 2], 1e-3)
+        H, W = self._shape
+        u = np.clip(K[:, 0] * Pc[:, 0] / z + K[:, 2], 0, W - 1.001)
+        v = np.clip(K[:, 1] * Pc[:, 1] / z + K[:, 3], 0, H - 1.001)
+        u0, v0 = u.astype(np.intp), v.astype(np.intp)  # floor: u, v >= 0
+        a, b = u - u0, v - v0
+        i00 = (view * H + v0) * W + u0
+        w = np.stack([(1 - a) * (1 - b), a * (1 - b), (1 - a) * b, a * b])  # (4, M)
+        idx = np.stack([i00, i00 + 1, i00 + W, i00 + W + 1])
+        d = np.einsum("km,km->m", w, self._dist_rows[idx])
+        colour = np.einsum("km,kmc->mc", w, self._image_rows[idx])
+        return d, colour
+
     def residuals(
         self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float, wc: float = 1.0
     ):
+        """The residuals of eqs. 1-2 of points P (N, 3) with colours (N, 3) in the views that
+        see them (N, V): colour differences inside a silhouette, w x distance [px] outside."""
+        if self._stacked:
+            view, n = np.nonzero(seen.T)  # view-major: the colour terms, then the distances
+            d, colour = self._sample_pairs(view, P[n])
+            inside = d <= 0.5
+            return np.concatenate(
+                [(wc * (colour - colours[n]) * inside[:, None]).ravel(), w * d * ~inside]
+            )
         out = []
         for j in range(len(self.cameras)):
             idx = np.flatnonzero(seen[:, j])
-            d, colour_j = self._sample(j, P[idx])
+            d, colour_j = self.sample(j, P[idx])
             inside = d <= 0.5
             out.append((wc * (colour_j - colours[idx]) * inside[:, None]).ravel())
             out.append(w * d * ~inside)
@@ -109,7 +146,7 @@ class FrameViews:
         count = seen.sum(axis=1)
         for j in range(len(self.cameras)):
             idx = np.flatnonzero(seen[:, j])
-            d, colour_j = self._sample(j, P[idx])
+            d, colour_j = self.sample(j, P[idx])
             diff = np.sqrt(np.mean((colour_j - colours[idx]) ** 2, axis=1))
             total[idx] += np.where(d <= 0.5, diff, w * d)
         with np.errstate(invalid="ignore", divide="ignore"):

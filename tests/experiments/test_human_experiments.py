@@ -85,3 +85,37 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
     text = (tmp_path / "summary.md").read_text()
     assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
+
+
+def test_the_transition_starts_at_the_reference_pose_and_ends_next_to_the_clip(experiment):
+    at = experiment("articulated_tracking")
+    q_from, q_to = np.zeros(10), np.zeros(10)
+    q_from[3], q_to[3:7] = 1.0, (math.cos(0.5), 0.0, 0.0, math.sin(0.5))  # a 1 rad turn
+    q_to[:3], q_to[7:] = (1.0, -2.0, 0.1), (0.3, -0.6, 1.2)
+    qs = at.transition(q_from, q_to, 10)
+    assert np.array_equal(qs[0], q_from) and len(qs) == 10
+    assert np.allclose(np.linalg.norm(qs[:, 3:7], axis=1), 1.0)
+    steps = np.linalg.norm(np.diff(np.vstack([qs, q_to]), axis=0), axis=1)
+    assert steps.max() < 2.5 * steps.mean()  # smooth: no jump at either end
+    assert steps[0] < steps[4] and steps[-1] < steps[4]  # it eases in and out
+
+
+def test_the_tracking_summary_counts_the_clip_frames_only(experiment):
+    from servo.human.articulated_model import JOINTS, LIMBS
+
+    at = experiment("articulated_tracking")
+    rows = []
+    for k in range(8):
+        phase = "transition" if k < 3 else "clip"
+        err = {f"err_{j}_mm": 10.0 for j in JOINTS}
+        err["err_lknee_mm"] = 150.0 if k in (4, 5, 7) else 20.0  # beyond 10 cm: 2 in a row
+        r = {"phase": phase, "status": "ok", "mpjpe_mm": 999.0 if phase == "transition" else 12.0,
+             "track_s": 1.0, "torso_s": 0.4, "limbs_s": 0.5, **err}  # fmt: skip
+        for j_prox, j_hinge, *_ in LIMBS:
+            r |= {f"{j_prox}_{a}_{w}": 0.0 for a in "xyz" for w in ("est", "true")}
+            r[f"{j_hinge}_est"], r[f"{j_hinge}_true"] = math.radians(5), 0.0
+        rows.append(r)
+    (s,) = at.summarise([{"clip": "c", "model": "m", "rows": rows}])
+    assert s["frames"] == 5 and s["transition MPJPE [mm]"] == 999.0
+    assert s["worst joint within 10 cm"] == "lknee 40 %" and s["longest run beyond 10 cm"] == 2
+    assert s["elbow/knee angle error [deg]"] == "5.0 / 5.0 / 5.0 / 5.0"

@@ -9,7 +9,7 @@ from servo.human.body import BodyModel
 from servo.human.model_render import cast_views
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def camera_ring():
     """camera_ring(n, radius, height, target, phase) -> n OpenCV poses T_world_cam (4, 4)
     on a horizontal circle about the z axis, all looking at ``target``."""
@@ -104,21 +104,23 @@ def _texture(body: np.ndarray, local: np.ndarray) -> np.ndarray:
     )
 
 
-def _images(model, q, poses, cam):
+def _images(model, q, poses, cam, texture=_texture):
+    """Ray-cast RGB views (the pattern ``texture(body, local)`` on a grey background) and
+    the exact silhouettes of the body model at q."""
     images, sils = [], []
     for geo in cast_views(model, q, [cam] * len(poses), poses):
         img = np.full((cam.height, cam.width, 3), 40.0)
-        img[geo.pixels[:, 0], geo.pixels[:, 1]] = _texture(geo.body, geo.local)
+        img[geo.pixels[:, 0], geo.pixels[:, 1]] = texture(geo.body, geo.local)
         images.append(np.clip(img, 0, 255).astype(np.uint8))
         sils.append(geo.mask)
     return images, sils
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def textured_arm():
-    """(model(), images(model, q, poses, camera) -> (RGB images, silhouettes), texture(body,
-    local)): a 3-part articulated body and its ray-cast renders with a pattern fixed to
-    each body (view-independent: no shading)."""
+    """(model(), images(model, q, poses, camera[, texture]) -> (images, silhouettes),
+    texture(body, local)): a 3-part articulated body and its ray-cast renders with a
+    pattern fixed to each body (view-independent: no shading)."""
     return _arm_model, _images, _texture
 
 

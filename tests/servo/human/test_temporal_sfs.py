@@ -12,7 +12,7 @@ from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log, transform
 from servo.human import VoxelGrid, carve
 from servo.human.csp import CspConfig, colored_surface_points
-from servo.human.temporal_sfs import align_rigid, refined_hull
+from servo.human.temporal_sfs import FrameViews, _bilinear, align_rigid, refined_hull
 
 CAM = CameraModel.from_fovy(math.radians(40), 240, 180)
 CENTRE, RADIUS = np.array([0.05, -0.04, 1.0]), 0.3
@@ -57,3 +57,33 @@ def test_bad_input_is_named(camera_ring):
     poses = camera_ring(2, 2.0, 1.6, CENTRE, 0.1)
     with pytest.raises(ConfigError, match="one motion per frame"):
         refined_hull(VoxelGrid.cube((0, 0, 0), (1, 1, 1), 8), [[], []], [CAM] * 2, poses, [])
+
+
+def test_the_stacked_views_sample_as_each_view_does(camera_ring, rng):
+    """All (point, view) pairs sampled at once give each view's own bilinear samples:
+    eqs. 1-2's residuals in the per-view order, colour inside and distance outside."""
+    cam = CameraModel.from_fovy(math.radians(45), 320, 240)
+    poses = camera_ring(3, 3.0, 1.0, (0.0, 0.0, 0.0))
+    images = [rng.integers(0, 256, (240, 320, 3)).astype(np.uint8) for _ in poses]
+    sils = [np.zeros((240, 320), bool) for _ in poses]
+    for s in sils:
+        s[70:170, 110:210] = True
+    views = FrameViews(images, sils, [cam] * 3, poses)
+    P = rng.normal(0.0, 0.3, (300, 3))
+    colours = rng.uniform(0, 255, (300, 3))
+    seen = rng.random((300, 3)) < 0.7
+    expected_colour, expected_dist = [], []
+    for j in range(3):
+        idx = np.flatnonzero(seen[:, j])
+        d, colour = views.sample(j, P[idx])
+        inside = d <= 0.5
+        expected_colour.append(((colour - colours[idx]) * inside[:, None]).ravel())
+        expected_dist.append(10.0 * d * ~inside)
+        # the per-view sample is the bilinear interpolation of the image itself
+        Pc = P[idx] @ views.T_cam_world[j][:3, :3].T + views.T_cam_world[j][:3, 3]
+        u, v = cam.fx * Pc[:, 0] / Pc[:, 2] + cam.cx, cam.fy * Pc[:, 1] / Pc[:, 2] + cam.cy
+        np.testing.assert_allclose(colour, _bilinear(images[j].astype(np.float32), u, v),
+                                   atol=1e-3)  # fmt: skip
+    r = views.residuals(P, colours, seen, 10.0)
+    np.testing.assert_allclose(r, np.concatenate(expected_colour + expected_dist), atol=1e-3)
+    assert np.sum(r != 0) > 100  # both terms present
