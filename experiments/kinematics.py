@@ -89,8 +89,8 @@ def acquire(
     studio, backgrounds, joint: str, n_frames: int, amplitude: float,
     hull_resolution: int = 128, visibility_tolerance_m: float = 0.015,
 ) -> dict:  # fmt: skip
+    from servo.geometry.se3 import so3_log
     from servo.human import VoxelGrid, carve, colored_surface_points
-    from servo.human.articulated_model import hinge_bend
     from servo.human.articulated_sfs import PART_A, articulated_sfs
 
     hinges, body_name, hinge = JOINTS[joint]
@@ -149,7 +149,7 @@ def acquire(
     R_rel = result.motions_b[-1][:3, :3].T @ result.motions_a[-1][:3, :3]
     return {"row": row, "points": csps[0].points, "labels": result.labels[0],
             "joint": result.joint, "truth": truth, "axis": result.axis, "csp0": csps[0],
-            "bend_rotvec": hinge_bend(R_rel)}  # fmt: skip
+            "bend_rotvec": so3_log(R_rel)}  # fmt: skip
 
 
 def _config(visibility_tolerance_m: float):

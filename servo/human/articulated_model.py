@@ -38,7 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from servo.errors import ConfigError
-from servo.geometry.se3 import so3_exp, so3_log
+from servo.geometry.se3 import so3_exp
 from servo.human.csp import SurfacePoints
 
 PARTS = (
@@ -257,11 +257,6 @@ def assemble_model(
             axis = -axis
         axes.append(axis)
     return ArticulatedModel(reference, part, joints, np.array(axes))
-
-
-def hinge_bend(R_rest_moving: np.ndarray) -> np.ndarray:
-    """(3,) rotation vector of a hinge acquisition's moving part relative to the rest."""
-    return so3_log(np.asarray(R_rest_moving, float))
 
 
 # body-model bodies of each part (humanoid_CMU's names) and of each joint

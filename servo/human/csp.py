@@ -75,7 +75,7 @@ class SurfacePoints:
         return self.seen.sum(axis=1)
 
 
-def _project(P: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray):
+def project_pixels(P: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray):
     """Rounded pixels (u, v) int, depth z and in-image mask of world points P (..., 3)."""
     R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
     Pc = (P - c) @ R
@@ -89,7 +89,7 @@ def _project(P: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray):
 
 def hull_depth(points_world: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray) -> np.ndarray:
     """(H, W) depth [m] of the nearest of ``points_world`` (N, 3) per pixel (inf where none)."""
-    u, v, z, ok = _project(points_world, cam, T_world_cam)
+    u, v, z, ok = project_pixels(points_world, cam, T_world_cam)
     depth = np.full(cam.height * cam.width, np.inf)
     np.minimum.at(depth, v[ok] * cam.width + u[ok], z[ok])
     return depth.reshape(cam.height, cam.width)
@@ -147,13 +147,13 @@ def colored_surface_points(
         for j, (cam_j, T_j) in enumerate(zip(cameras, poses, strict=True)):
             if j == i:
                 continue
-            u, v, _, ok = _project(X, cam_j, T_j)
+            u, v, _, ok = project_pixels(X, cam_j, T_j)
             on_edge &= ok & sils[j][v, u]
         # colours and visibility of the edge samples in every view
         colours = np.zeros(X.shape[:2] + (V, 3), np.float32)
         seen = np.zeros(X.shape[:2] + (V,), dtype=bool)
         for j, (cam_j, T_j) in enumerate(zip(cameras, poses, strict=True)):
-            u, v, z, ok = _project(X, cam_j, T_j)
+            u, v, z, ok = project_pixels(X, cam_j, T_j)
             vis = ok & on_edge
             if depth is not None:
                 vis &= z <= depth[j][v, u] + c.visibility_tolerance_m

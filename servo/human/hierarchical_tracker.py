@@ -45,7 +45,7 @@ from scipy.optimize import least_squares
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.human.articulated_model import LIMBS, N_DOF, TORSO, ArticulatedModel, limb_slice
-from servo.human.csp import hull_depth
+from servo.human.csp import hull_depth, project_pixels
 from servo.human.hull import VoxelGrid, carve
 from servo.human.silhouette import BackgroundModel
 from servo.human.temporal_sfs import FrameViews
@@ -237,17 +237,10 @@ class HierarchicalSfsTracker:
         seen = np.zeros((len(P), len(cameras)), bool)
         for j, (cam, T) in enumerate(zip(cameras, T_world_cams, strict=True)):
             depth = hull_depth(hull, cam, T) if len(hull) else None
-            R, o = np.asarray(T)[:3, :3], np.asarray(T)[:3, 3]
-            Pc = (P - o) @ R
-            z = Pc[:, 2]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                u = np.rint(cam.fx * Pc[:, 0] / z + cam.cx)
-                v = np.rint(cam.fy * Pc[:, 1] / z + cam.cy)
-            ok = (z > 0) & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
-            ui, vi = np.where(ok, u, 0).astype(np.intp), np.where(ok, v, 0).astype(np.intp)
-            seen[:, j] = (
-                ok if depth is None else ok & (z <= depth[vi, ui] + c.visibility_tolerance_m)
-            )
+            u, v, z, ok = project_pixels(P, cam, T)
+            if depth is not None:
+                ok &= z <= depth[v, u] + c.visibility_tolerance_m
+            seen[:, j] = ok
         return seen & self._used[:, None]
 
     def _fit(self, views, seen, x, slots, parts, scale, bound) -> tuple[np.ndarray, int]:
