@@ -44,11 +44,18 @@ def chromaticity(rgb: np.ndarray) -> np.ndarray:
 
 def first_moment(response: np.ndarray, window: Window, min_mass: float = 255.0 * 4):
     """Response-weighted mean pixel (u, v) in image coordinates, or None when too weak."""
-    mass = float(response.sum())
+    # from the response's column and row sums: two passes over the window, not four
+    columns = response.sum(axis=0, dtype=np.float64)
+    mass = float(columns.sum())
     if mass < min_mass:
         return None
-    u, v = window.grid()
-    return np.array([(response * u).sum() / mass, (response * v).sum() / mass])
+    rows = response.sum(axis=1, dtype=np.float64)
+    return np.array(
+        [
+            window.u0 + float(columns @ np.arange(len(columns))) / mass,
+            window.v0 + float(rows @ np.arange(len(rows))) / mass,
+        ]
+    )
 
 
 class ColourCue:
@@ -240,9 +247,11 @@ class SsdCue:
         self.peak, self.score = self.locate(gray, predicted, velocity)
         if self.peak is None:
             return np.zeros(window.shape, np.float32)
-        u, v = window.grid()
-        d2 = (u - self.peak[0]) ** 2 + (v - self.peak[1]) ** 2
-        return (255.0 * np.exp(-d2 / (2 * SSD_SIGMA_PX**2))).astype(np.float32)
+        # the Gaussian is separable: the outer product of its row and column factors
+        u = np.arange(window.u0, window.u1, dtype=np.float32) - np.float32(self.peak[0])
+        v = np.arange(window.v0, window.v1, dtype=np.float32) - np.float32(self.peak[1])
+        s2 = np.float32(2 * SSD_SIGMA_PX**2)
+        return np.outer(255.0 * np.exp(-(v**2) / s2), np.exp(-(u**2) / s2))
 
     def estimate(self, response: np.ndarray, window: Window):
         return None if self.peak is None else self.peak.copy()
@@ -255,7 +264,9 @@ def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
     # edge padding (as numpy's "edge" mode; OpenCV's is ~10x faster on these small windows)
     padded = cv2.copyMakeBorder(gray, 0, H - h, 0, W - w, cv2.BORDER_REPLICATE)
     blocks = padded.reshape(H // m, m, W // m, m)
-    var = blocks.var(axis=(1, 3))
+    # E[x^2] - E[x]^2 per block, in float64 (grey levels <= 255: no cancellation to fear)
+    mean = blocks.mean(axis=(1, 3), dtype=np.float64)
+    var = np.maximum(np.square(blocks).mean(axis=(1, 3), dtype=np.float64) - mean**2, 0.0)
     return np.repeat(np.repeat(var, m, axis=0), m, axis=1)[:h, :w]
 
 

@@ -238,7 +238,10 @@ class CueTracker:
             else c.response(rgb, gray, self.prev_gray, win, predicted, vel)
             for c in self.cues
         ]
-        estimates = [c.estimate(r, win) for c, r in zip(self.cues, responses, strict=True)]
+        if self.method == "AF" or self.weighting.uses_estimates:
+            estimates = [c.estimate(r, win) for c, r in zip(self.cues, responses, strict=True)]
+        else:  # response fusion weighted by presets: the cues' own estimates are not needed
+            estimates = [None] * len(self.cues)
         weights = self.weighting.weights(self.names, estimates, predicted)
         if self.method == "RF":
             # Approval: a cue approves of a pixel whose response is in its upper half.
@@ -252,15 +255,17 @@ class CueTracker:
 
     def _update_size(self, rgb: np.ndarray) -> None:
         """Follow scale changes: the target's extent from its colour response's spread."""
-        win = self.attention
         r = self._colour_win
-        mass = r.sum()
+        mass = float(r.sum(dtype=np.float64))
         if mass < 255.0 * 20:
             return
-        u, v = win.grid()
-        cu, cv = (r * u).sum() / mass, (r * v).sum() / mass
-        su = np.sqrt((r * (u - cu) ** 2).sum() / mass)
-        sv = np.sqrt((r * (v - cv) ** 2).sum() / mass)
+        # second moments from the response's column and row sums (marginals)
+        spreads = []
+        for marginal in (r.sum(axis=0, dtype=np.float64), r.sum(axis=1, dtype=np.float64)):
+            x = np.arange(len(marginal))
+            mean = marginal @ x / mass
+            spreads.append(np.sqrt(max(marginal @ (x - mean) ** 2 / mass, 0.0)))
+        su, sv = spreads
         measured = np.sqrt(12.0) * np.array([su, sv])  # extent of a uniform blob
         measured = np.clip(measured, 0.7 * self.size, 1.3 * self.size)
         self.size = 0.8 * self.size + 0.2 * measured

@@ -43,8 +43,17 @@ def response_fusion(responses: list[np.ndarray], weights, window: Window):
     if votes.max() <= 0.0:
         return None, votes
     winners = plurality_winners(votes)
-    u, v = window.grid()
-    return np.array([u[winners].mean(), v[winners].mean()]), votes
+    # the winners' mean pixel from their column and row counts
+    columns = winners.sum(axis=0)
+    rows = winners.sum(axis=1)
+    count = float(columns.sum())
+    z = np.array(
+        [
+            window.u0 + float(columns @ np.arange(len(columns))) / count,
+            window.v0 + float(rows @ np.arange(len(rows))) / count,
+        ]
+    )
+    return z, votes
 
 
 def direction_bin(action: np.ndarray) -> int:

@@ -25,6 +25,7 @@ class UniformWeighting:
     """Scheme 1: w_i = 1 / n."""
 
     name = "uniform"
+    uses_estimates = False  # the cues' position estimates need not be computed for it
 
     def weights(self, names, estimates, predicted) -> np.ndarray:
         return np.full(len(names), 1.0 / len(names))
@@ -34,6 +35,7 @@ class TextureWeighting:
     """Scheme 2: preset weights for a textured or a uniform target region."""
 
     name = "texture"
+    uses_estimates = False
 
     def __init__(self, textured: bool = True) -> None:
         self.textured = textured
@@ -48,6 +50,7 @@ class OneStepDistanceWeighting:
     d_i = ||z_i - z_{k|k-1}||. A cue without an estimate gets no weight."""
 
     name = "one_step"
+    uses_estimates = True
 
     def __init__(self, floor_px: float = 0.5) -> None:
         self.floor = floor_px  # a cue exactly on the prediction would get infinite weight
@@ -74,6 +77,7 @@ class HistoryWeighting:
     """
 
     name = "history"
+    uses_estimates = True
 
     def __init__(self, threshold_px: float = 5.0, cycles: int = 10) -> None:
         self.threshold = threshold_px

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
-
-import numpy as np
 
 
 @dataclass(frozen=True)
@@ -40,14 +37,3 @@ class Window:
     @property
     def shape(self) -> tuple[int, int]:
         return self.v1 - self.v0, self.u1 - self.u0
-
-    def grid(self) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel coordinates (u, v), each of shape ``self.shape`` (read-only, cached)."""
-        return _grid(self.u0, self.v0, self.u1, self.v1)
-
-
-@lru_cache(maxsize=64)
-def _grid(u0: int, v0: int, u1: int, v1: int) -> tuple[np.ndarray, np.ndarray]:
-    u = np.broadcast_to(np.arange(u0, u1, dtype=np.float32), (v1 - v0, u1 - u0))
-    v = np.broadcast_to(np.arange(v0, v1, dtype=np.float32)[:, None], (v1 - v0, u1 - u0))
-    return u, v
