@@ -4,7 +4,10 @@
 
 A rendered living-room sequence (moving sensor) at 320x240, the target
 initialised with a 60 x 60 window; every method runs on the same frames on
-one thread. Figures: median and p95 milliseconds per update, rendering excluded.
+one thread. Figures: median and p95 milliseconds per update, rendering excluded;
+for the voting tracker also split into tracking frames (the track was OK or
+REACQUIRED before the update) and search frames (it was LOST: the whole image
+is searched), as the sequence has the target out of view for a third of it.
 """
 
 from __future__ import annotations
@@ -16,6 +19,28 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
+
+def time_cue_tracker(tc, method: str, frames, box):
+    """Update times [s] of the voting tracker: all (N-1,) and, by the status before
+    each update, {"tracking": ..., "search": ...}."""
+    import time
+
+    from servo.interfaces import Detection, TrackStatus
+    from servo.tracking import CueTracker
+
+    tracker = CueTracker(method)
+    tracker.start(tc.frame_of(frames[0], 0.0), Detection("target", tuple(box), 2.0))
+    times, kinds = [], {"tracking": [], "search": []}
+    for k in range(1, len(frames)):
+        frame = tc.frame_of(frames[k], 0.04 * k)
+        searching = tracker.status is TrackStatus.LOST
+        t0 = time.perf_counter()
+        tracker.update(frame)
+        dt = time.perf_counter() - t0
+        times.append(dt)
+        kinds["search" if searching else "tracking"].append(dt)
+    return np.array(times), kinds
 
 
 def main() -> None:
@@ -34,8 +59,9 @@ def main() -> None:
     cu, cv = seq.centre[0]
     box = (cu - 30, cv - 30, 60, 60)
     out = {}
+    split = {}
     for m in ("RF", "AF"):
-        _, _, t = tc.run_cue_tracker(m, seq.frames, box)
+        t, split[m] = time_cue_tracker(tc, m, seq.frames, box)
         out[m] = t
     for name, make in tc.opencv_peers().items():
         _, _, t = tc.run_opencv(make, seq.frames, box)
@@ -48,6 +74,16 @@ def main() -> None:
                     "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
                 }
                 for m, t in out.items()
+            }
+            | {
+                f"{m} {kind}": {
+                    "frames": len(t),
+                    "median_ms": round(1000 * float(np.median(t)), 3),
+                    "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
+                }
+                for m, kinds in split.items()
+                for kind, t in kinds.items()
+                if len(t)
             }
             | {"frames": args.frames, "window": "60x60", "resolution": "320x240"},
             indent=2,

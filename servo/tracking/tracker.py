@@ -280,10 +280,15 @@ class CueTracker:
         one target (a label between two coloured bands splits a target seen up
         close into two blobs, neither centred on it).
         """
-        mask = (self.colour.response_of(rgb) > 128).astype(np.uint8)
+        # The selector runs on every second pixel and row (a quarter of the look-ups; the
+        # candidates are then verified at full resolution).
+        mask = (self.colour.response_of(rgb[::2, ::2]) > 128).astype(np.uint8)
         # Join the pieces of a printed target (text, stripes) into one blob.
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((7, 7), np.uint8))
-        n, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((4, 4), np.uint8))
+        _, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        # back to full-resolution pixels: half-resolution pixel i covers pixels 2i, 2i + 1
+        stats = stats * np.array([2, 2, 2, 2, 4])
+        centroids = 2.0 * centroids + 0.5
         area0 = self.size0[0] * self.size0[1] * self._support0
         best, best_score, best_scale = None, REACQUIRE_APPEARANCE, 1.0
         size_before = self.size.copy()
