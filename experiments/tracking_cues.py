@@ -16,6 +16,8 @@ CSRT and KCF when opencv-contrib is importable). Writes to --out:
   (frames within 10 of its re-entry into view excepted: time to reacquire);
 - fig8.png: error against frame for each method on one occlusion sequence;
 - timings.json: per-frame update time (median, p95) per method;
+- coalitions.md: which cues response fusion's winning pixels had the approval of
+  (per configuration: share of frames, RMS error in them);
 - otb_deer.md: centre error and success on ../shared/data/otb/deer (skipped
   with a reason when absent).
 """
@@ -58,11 +60,17 @@ def frame_of(image: np.ndarray, t: float) -> CameraFrame:
     return CameraFrame("hand", image, CameraModel.from_fovy(1.0, w, h), np.eye(4), t)
 
 
-def run_cue_tracker(method: str, frames, box0, weighting: str = "texture"):
-    """Positions (N, 2), boxes (N, 4) and per-frame update times [s]."""
+def run_cue_tracker(method: str, frames, box0, weighting: str = "texture", coalitions=None):
+    """Positions (N, 2), boxes (N, 4) and per-frame update times [s].
+
+    coalitions: a list to append, per frame, response fusion's winning coalition (the
+    names of the cues approving of most winning pixels, "+"-joined; "" when no
+    measurement was fused), frame 0 included as ""."""
     tracker = CueTracker(method, weighting)
     track = tracker.start(frame_of(frames[0], 0.0), Detection("target", tuple(box0), 2.0))
     pos, boxes, times = [track.position], [track.window], []
+    if coalitions is not None:
+        coalitions.append("")
     for k in range(1, len(frames)):
         f = frame_of(frames[k], 0.04 * k)
         t0 = time.perf_counter()
@@ -70,7 +78,42 @@ def run_cue_tracker(method: str, frames, box0, weighting: str = "texture"):
         times.append(time.perf_counter() - t0)
         pos.append(track.position if track.status is not TrackStatus.LOST else np.full(2, np.nan))
         boxes.append(track.window)
+        if coalitions is not None:
+            coalitions.append(coalition(tracker))
     return np.array(pos), np.array(boxes, float), np.array(times)
+
+
+def coalition(tracker: CueTracker) -> str:
+    """The cues that approve of most of response fusion's last winning pixels."""
+    if tracker.winners is None:
+        return ""
+    return "+".join(
+        name
+        for name, approved in zip(tracker.names, tracker.approvals, strict=True)
+        if approved[tracker.winners].mean() > 0.5
+    )
+
+
+def coalition_table(records: list[dict]) -> str:
+    """Markdown: per configuration and coalition, its share of RF's fused in-view frames
+    and the RMS error [px] of the track in them. records: {"config", "coalition",
+    "error"} per frame."""
+    lines = [
+        "| configuration | winning coalition | share of frames | RMS error [px] |",
+        "|---|---|---|---|",
+    ]
+    for config in dict.fromkeys(r["config"] for r in records):
+        rows = [r for r in records if r["config"] == config and np.isfinite(r["error"])]
+        by = {}
+        for r in rows:
+            by.setdefault(r["coalition"], []).append(r["error"])
+        for name, errors in sorted(by.items(), key=lambda kv: -len(kv[1])):
+            e = np.asarray(errors)
+            lines.append(
+                f"| {config} | {name} | {100.0 * len(e) / len(rows):.0f} % | "
+                f"{float(np.sqrt(np.mean(e**2))):.1f} |"
+            )
+    return "\n".join(lines) + "\n"
 
 
 def run_opencv(make, frames, box0):
@@ -122,6 +165,7 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
     methods = list(METHODS) + list(peers)
     results = {c: {m: [] for m in methods} for c in CONFIGURATIONS}
     times = {m: [] for m in methods}
+    coalitions: list[dict] = []
     example = None
     for i in range(runs):
         config = CONFIGURATIONS[i % len(CONFIGURATIONS)]
@@ -129,11 +173,18 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
         box0 = seq.target_box[0]
         curves = {}
         for m in methods:
+            names: list[str] = []
             if m in peers:
                 pos, boxes, t = run_opencv(peers[m], seq.frames, box0)
             else:
-                pos, boxes, t = run_cue_tracker(m, seq.frames, box0)
+                pos, boxes, t = run_cue_tracker(m, seq.frames, box0, coalitions=names)
             rms, std, ok, err, lost = score(pos, boxes, seq.centre, seq.visible)
+            if m == "RF":
+                coalitions += [
+                    {"config": config, "coalition": n, "error": e}
+                    for n, e, v in zip(names, err, seq.visible, strict=True)
+                    if n and v
+                ]
             results[config][m].append(
                 {"seed": i, "rms": rms, "std": std, "success": ok, "lost_share": lost}
             )
@@ -148,7 +199,13 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
             ),
             flush=True,
         )
-    return {"results": results, "times": times, "example": example, "methods": methods}
+    return {
+        "results": results,
+        "times": times,
+        "example": example,
+        "methods": methods,
+        "coalitions": coalitions,
+    }
 
 
 def write_tables(data: dict, out: Path) -> dict:
@@ -194,6 +251,7 @@ def write_tables(data: dict, out: Path) -> dict:
         if t
     }
     (out / "timings.json").write_text(json.dumps(timing, indent=2) + "\n")
+    (out / "coalitions.md").write_text(coalition_table(data["coalitions"]))
     return {"table1": rows1, "table2": rows2, "timings": timing}
 
 

@@ -26,7 +26,7 @@ from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
 from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, cell_table
 from servo.tracking.filter import AlphaBetaFilter
-from servo.tracking.voting import action_fusion, response_fusion
+from servo.tracking.voting import action_fusion, plurality_winners, response_fusion
 from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
 from servo.tracking.window import Window
 
@@ -92,6 +92,10 @@ class CueTracker:
         self.prev_gray: np.ndarray | None = None
         self.status = TrackStatus.LOST
         self.attention: Window | None = None
+        # response fusion's last approvals (one boolean (h, w) mask per cue, in self.names'
+        # order) and the winning pixels over the window of attention: for monitoring
+        self.approvals: list[np.ndarray] | None = None
+        self.winners: np.ndarray | None = None
         self._support0 = 1.0
         self._weak_frames = 0
 
@@ -147,6 +151,7 @@ class CueTracker:
                 if self.recover and self._reacquire(rgb, gray):
                     self.status = TrackStatus.REACQUIRED
                 return self._result()
+            self.approvals = self.winners = None
             predicted = self.filter.predict()
             speed = float(np.linalg.norm(self.filter.velocity))
             self.attention = Window.around(
@@ -245,9 +250,9 @@ class CueTracker:
         weights = self.weighting.weights(self.names, estimates, predicted)
         if self.method == "RF":
             # Approval: a cue approves of a pixel whose response is in its upper half.
-            z, _ = response_fusion(
-                [(r > APPROVAL).astype(np.float32) for r in responses], weights, win
-            )
+            self.approvals = [r > APPROVAL for r in responses]
+            z, votes = response_fusion([a.astype(np.float32) for a in self.approvals], weights, win)
+            self.winners = None if z is None else plurality_winners(votes)
             return z
         actions = [None if e is None else e - predicted for e in estimates]
         z, _, _ = action_fusion(actions, weights, predicted)
