@@ -11,8 +11,10 @@ with J_i = n_i^T dpi/dP [I | -[P_i]x] the derivative of the normal distance
 for a twist xi = (v, w) [m, rad] applied in the camera frame (left
 perturbation). The weights w_i come from Tukey's biweight with a scale from
 1.4826 x the median absolute residual (iteratively reweighted least
-squares; the first step is plain least squares), so occluded and
-mismatched nodes drop out.
+squares, robust from the first step), so occluded and mismatched nodes drop
+out. (A first step of plain least squares let a few matches 3-4 px off
+carry the pose of a box 28 mm along its thin side, onto its other face's
+edges, on a coarse pyramid level at the start.)
 """
 
 from __future__ import annotations
@@ -124,10 +126,11 @@ def fit_pose(
     weights = np.ones(n)
     scale = scale_floor
     P, r = _residuals(camera, T, points_obj, normals, edge_points)
-    it = 0
+    iterations = 0
     JtWJ = np.eye(6)
-    for it in range(1, max_iterations + 1):
-        if robust and it > 1:  # the first step is plain least squares
+    while iterations < max_iterations:
+        iterations += 1
+        if robust:  # from the first step: the residuals at the initial pose set the scale
             scale = robust_scale(r, scale_floor)
             weights = tukey_weights(r, scale)
         J = normal_distance_jacobian(camera, P, normals)
@@ -145,4 +148,4 @@ def fit_pose(
     dof = max(float(np.sum(weights > 0)) - 6.0, 1.0)
     sigma2 = float(np.sum(weights * prior * r**2)) / dof
     covariance = sigma2 * np.linalg.pinv(JtWJ)
-    return PoseFit(T, r, weights, scale, covariance, it)
+    return PoseFit(T, r, weights, scale, covariance, iterations)

@@ -1,19 +1,28 @@
 """1-D search for image edges along the normals of projected model edges (paper 004 §5.3).
 
 At each tracking node p_i the search visits pixels ``p_i + j * d`` for
-``j in [-s, s]``, where ``d`` is the edge normal quantised to one of the four
-directions {-45°, 0°, 45°, 90°}, and takes the first local maximum of the
-intensity gradient along the normal, traversing both directions from the
-node at once (the one nearest to the node; ties to the stronger). A parabola
-through the maximum and its neighbours gives the sub-pixel position. The
-result is the signed distance d_i along the true edge normal.
+``j in [-s - 2, s + 2]``, where ``d`` is the edge normal quantised to one of the
+four directions {-45°, 0°, 45°, 90°}. The intensity is averaged over a few
+pixels along the edge (texture not parallel to the model edge averages out),
+and the edge strength between two neighbouring samples is their difference
+(per colour channel, the strongest; levels per pixel of the true normal).
+The search takes the local maximum of strength nearest to the node
+(traversing both directions at once; ties to the stronger), with the
+sub-pixel position from a parabola through it and its neighbours. The result
+is the signed distance d_i along the true edge normal.
+
+Differences of neighbouring samples locate a step between the two pixels it
+separates; a wider derivative kernel (Sobel's central difference) mixes in
+the shading or print next to an outline and pulls the maximum towards it.
+On rendered cans, whose lids and sides darken towards the rim, the Sobel
+maximum of a lid's outline sat 0.4 px inside it at the true pose and the
+difference maximum 0.2 px (median over two sequences at 0.3-0.8 m).
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from servo.errors import ConfigError
@@ -23,15 +32,8 @@ _DIRECTIONS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1]], dtype=int)
 _DIRECTION_UNIT = _DIRECTIONS / np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)
 
 
-class Gradient(NamedTuple):
-    """Intensity gradient of an image per colour channel: gx, gy (H, W, C) float32 [levels / px]."""
-
-    gx: np.ndarray
-    gy: np.ndarray
-
-
-def image_gradient(image: np.ndarray) -> Gradient:
-    """Sobel gradient of each channel of an (H, W, 3) uint8 RGB or (H, W) grey image.
+def search_image(image: np.ndarray) -> np.ndarray:
+    """(H, W, C) float32 intensities of an (H, W, 3) uint8 RGB or (H, W) grey image.
 
     Colour channels are kept apart: a yellow box on a light-blue cloth has
     almost no grey-level contrast, but a strong one in the blue channel.
@@ -41,20 +43,18 @@ def image_gradient(image: np.ndarray) -> Gradient:
         img = img[:, :, None]
     if img.ndim != 3 or img.shape[2] not in (1, 3):
         raise ConfigError(f"image must be (H, W, 3) RGB or (H, W) grey, got shape {img.shape}")
-    f = img.astype(np.float32)
-    gx = cv2.Sobel(f, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-    gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    if gx.ndim == 2:
-        gx, gy = gx[:, :, None], gy[:, :, None]
-    return Gradient(gx, gy)
+    return img.astype(np.float32)
 
 
 class EdgeMatches(NamedTuple):
-    """Per node: distance (N,) [px] along the normal, found (N,) bool, strength (N,)."""
+    """Per node: distance (N,) [px] along the normal, found (N,) bool, strength (N,), and
+    contrast (N, C): the edge's intensity step per channel in the normal's direction
+    (levels; beyond the edge minus before it)."""
 
     distance: np.ndarray
     found: np.ndarray
     strength: np.ndarray
+    contrast: np.ndarray
 
 
 def quantised_directions(normals: np.ndarray) -> np.ndarray:
@@ -63,36 +63,44 @@ def quantised_directions(normals: np.ndarray) -> np.ndarray:
 
 
 def search_along_normals(
-    gradient: Gradient,
+    image: np.ndarray,
     pixels: np.ndarray,
     normals: np.ndarray,
     search_range: int,
     threshold: float,
     half_length: int = 2,
     nearest: bool = True,
+    expected: np.ndarray | None = None,
 ) -> EdgeMatches:
-    """Nearest gradient maximum along each node's normal.
+    """Nearest edge-strength maximum along each node's normal.
 
     Args:
-        gradient: image gradient.
+        image: (H, W, C) float32 intensities (:func:`search_image`).
         pixels: (N, 2) [px] node positions (u, v).
         normals: (N, 2) unit image normals of the model edges.
-        search_range: s, half-length of the search [steps].
-        threshold: least gradient magnitude along the normal for an edge [levels / px].
-        half_length: the gradient is averaged over 2 * half_length + 1 pixels
+        search_range: s: edges are sought up to s steps from the node.
+        threshold: least edge strength [levels / px].
+        half_length: intensities are averaged over 2 * half_length + 1 pixels
             along the edge direction (0: the single pixel).
         nearest: take the maximum nearest to the node (paper 004 §5.3);
             False: the strongest in range (for coarse pyramid levels, where
             the outline is the strongest edge left).
+        expected: (N, C) the contrast each node's edge had before (NaN rows:
+            unknown); maxima of the opposite polarity (a negative dot product
+            with it) are passed over, as a moving-edge site keeps to the
+            contrast it tracks (a printed ring inside a can's lid runs beside
+            its outline, dark to light where the outline is light to dark).
     """
-    h, w = gradient.gx.shape[:2]
+    h, w = image.shape[:2]
     n = len(pixels)
     if n == 0:
         z = np.zeros(0)
-        return EdgeMatches(z, np.zeros(0, dtype=bool), z)
+        return EdgeMatches(z, np.zeros(0, dtype=bool), z, np.zeros((0, image.shape[2])))
     q = quantised_directions(normals)
     step = _DIRECTIONS[q]  # (N, 2)
-    j = np.arange(-search_range - 1, search_range + 2)  # one extra each side for maxima
+    # samples j = -s-2 .. s+2; their differences lie at -s-3/2 .. s+3/2: the positions
+    # within s + 1/2 of the node, and one more each side to tell a maximum
+    j = np.arange(-search_range - 2, search_range + 3)
     base = np.rint(pixels).astype(int)
     # pixel steps along the edge (perpendicular to the search direction)
     along_edge = np.column_stack([-step[:, 1], step[:, 0]])
@@ -107,35 +115,46 @@ def search_along_normals(
         + j[None, :, None] * step[:, None, None, 1]
         + l[None, None, :] * along_edge[:, None, None, 1]
     )
-    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    uc, vc = np.clip(u, 0, w - 1), np.clip(v, 0, h - 1)
-    # signed gradient along the normal, averaged along the edge: an oriented edge
-    # detector (texture not parallel to the model edge averages out); the
-    # strongest colour channel
-    gn = (
-        gradient.gx[vc, uc] * normals[:, None, None, 0, None]
-        + gradient.gy[vc, uc] * normals[:, None, None, 1, None]
-    )  # (N, J, L, C)
-    g = np.abs(np.where(inside[..., None], gn, 0.0).mean(axis=2)).max(axis=2)
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)  # (N, J, L)
+    samples = image[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)]  # (N, J, L, C)
+    diff = samples[:, 1:] - samples[:, :-1]
+    if not inside.all():  # a difference needs both its samples in the image
+        diff *= (inside[:, 1:] & inside[:, :-1])[..., None]
+    # strength at j + 1/2: |mean difference along the edge|, strongest channel, per pixel
+    # of the step (a diagonal step is sqrt(2) px long)
+    step_px = np.hypot(step[:, 0], step[:, 1])
+    mean_diff = diff.mean(axis=2)  # (N, J - 1, C)
+    g = np.abs(mean_diff).max(axis=2) / step_px[:, None]  # (N, J - 1)
     centre = g[:, 1:-1]
+    position = j[1:-2] + 0.5  # of centre's columns, in steps from the node
     is_max = (centre > g[:, :-2]) & (centre >= g[:, 2:]) & (centre > threshold)
-    # nearest to the node; among equally near, the stronger (|j| then -strength)
-    jj = j[1:-1]
+    # the contrast in the true normal's direction (the quantised step may point against it)
+    along = np.einsum("ij,ij->i", step.astype(float), normals)
+    contrast = mean_diff[:, 1:-1] * np.sign(along)[:, None, None]  # (N, J - 3, C)
+    if expected is not None:
+        known = np.all(np.isfinite(expected), axis=1)
+        agrees = np.einsum("npc,nc->np", contrast, np.where(known[:, None], expected, 0.0)) > 0
+        is_max &= agrees | ~known[:, None]
+    # nearest to the node; among equally near, the stronger (|position| then -strength)
     if nearest:
-        rank = np.where(is_max, np.abs(jj)[None, :] * 1e6 - centre, np.inf)
+        rank = np.where(is_max, np.abs(position)[None, :] * 1e6 - centre, np.inf)
     else:  # the strongest maximum in range
         rank = np.where(is_max, -centre, np.inf)
     best = np.argmin(rank, axis=1)
-    found = np.isfinite(rank[np.arange(n), best])
-    k = best + 1  # index into g
     rows = np.arange(n)
+    found = np.isfinite(rank[rows, best])
+    k = best + 1  # index into g
     g_m, g_0, g_p = g[rows, k - 1], g[rows, k], g[rows, k + 1]
     denom = g_m - 2 * g_0 + g_p
     offset = np.where(denom < 0, 0.5 * (g_m - g_p) / np.where(denom < 0, denom, -1.0), 0.0)
     offset = np.clip(offset, -0.5, 0.5)
     # signed distance along the true normal: steps times the step's projection on it,
     # plus the rounding of the node to its pixel
-    along = np.einsum("ij,ij->i", step.astype(float), normals)
     rounding = np.einsum("ij,ij->i", base - pixels, normals)
-    distance = (jj[best] + offset) * along + rounding
-    return EdgeMatches(np.where(found, distance, 0.0), found, np.where(found, g_0, 0.0))
+    distance = (position[best] + offset) * along + rounding
+    return EdgeMatches(
+        np.where(found, distance, 0.0),
+        found,
+        np.where(found, g_0, 0.0),
+        np.where(found[:, None], contrast[rows, best], 0.0),
+    )

@@ -2,7 +2,7 @@
 
 Per frame: predict the pose (§5.1), find the visible edges of the wire-frame
 and project them (§5.3), place tracking nodes at regular image intervals
-along them, search each node's normal for the nearest intensity-gradient
+along them, search each node's normal for the nearest edge-strength
 maximum, and refine the pose from the normal distances by robust
 Gauss-Newton in se(3) (Drummond-Cipolla); the refined pose is the filter's
 measurement. A few passes per frame (search, fit, search again from the
@@ -35,8 +35,10 @@ from servo.interfaces import CameraFrame, ModelTrack, TrackStatus
 from servo.objects import object_model
 from servo.pose.estimator import PoseFit, fit_pose
 from servo.pose.filter import PoseFilter, PoseFilterConfig
-from servo.pose.moving_edges import Gradient, image_gradient, search_along_normals
+from servo.pose.moving_edges import search_along_normals, search_image
 from servo.pose.wireframe import Wireframe, wireframe_for
+
+CONTRAST_CELL_M = 0.005  # places on the model whose edge contrast is remembered (keep_polarity)
 
 
 @dataclass(frozen=True)
@@ -55,13 +57,18 @@ class EdgeTrackerConfig:
             initialisation, §5.2).
         start_levels: image pyramid levels the first frame's refinement
             starts on (coarse to fine), coarse_passes passes each, taking
-            the nearest gradient maximum (coarse_nearest) or the strongest,
+            the nearest edge-strength maximum (coarse_nearest) or the strongest,
             over coarse_range_scale times the full-resolution range [coarse
             px]. One level, strongest: a random 1 cm / 5° start converges in
             about 70 % of cases against about 50 % without (measured). A
             level is skipped where the object would be smaller than
             min_coarse_size_px across.
-        gradient_threshold: least gradient along the normal for an edge [levels/px].
+        gradient_threshold: least edge strength (intensity difference of neighbouring
+            pixels along the normal) for an edge [levels/px].
+        keep_polarity: remember the contrast (per colour channel, across the
+            edge) each place on the model was last matched with, and pass over
+            edges of the opposite polarity there (the moving-edges sites'
+            contrast test; places are CONTRAST_CELL_M cells of the model).
         max_face_angle_deg: faces seen more obliquely are hidden.
         robust: Tukey M-estimator (False: plain least squares baseline).
         min_nodes: fewer visible nodes in the image -> LOST.
@@ -98,6 +105,7 @@ class EdgeTrackerConfig:
     coarse_range_scale: float = 0.5
     min_coarse_size_px: float = 40.0
     gradient_threshold: float = 6.0
+    keep_polarity: bool = True
     max_face_angle_deg: float = 87.0
     robust: bool = True
     min_nodes: int = 20
@@ -138,6 +146,7 @@ class Measurement(NamedTuple):
     found: np.ndarray  # (N,) edge found along the normal
     match_share: float  # share of nodes found with weight > 0.5
     ok: bool
+    contrast: np.ndarray | None = None  # (N, C) of the edges found (moving_edges.EdgeMatches)
 
 
 def project_nodes(
@@ -174,6 +183,46 @@ def project_nodes(
     return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep])
 
 
+class ContrastMemory:
+    """The edge contrast (C,) last matched at each place on a model: a node's place is its
+    edge and the CONTRAST_CELL_M cell of its model point."""
+
+    def __init__(self) -> None:
+        self._rows: dict[int, int] = {}
+        self._values = np.zeros((0, 0))
+
+    @staticmethod
+    def _codes(nodes: Nodes) -> list[int]:
+        cells = np.floor(nodes.points_obj / CONTRAST_CELL_M).astype(np.int64) + 4096
+        cells = np.clip(cells, 0, 8191)  # 8192 cells of 5 mm: 41 m, more than any prop
+        codes = (nodes.edge_id.astype(np.int64) * 8192 + cells[:, 0]) * 8192 + cells[:, 1]
+        return (codes * 8192 + cells[:, 2]).tolist()
+
+    def recall(self, nodes: Nodes, channels: int) -> np.ndarray:
+        """(N, C) the contrast remembered at each node's place (NaN rows: none)."""
+        out = np.full((len(nodes.pixels), channels), np.nan)
+        if self._values.shape[1] != channels:
+            return out
+        rows = np.array([self._rows.get(c, -1) for c in self._codes(nodes)], dtype=int)
+        known = rows >= 0
+        out[known] = self._values[rows[known]]
+        return out
+
+    def store(self, nodes: Nodes, which: np.ndarray, contrast: np.ndarray) -> None:
+        """Remember ``contrast`` (M, C) at the places of nodes[which] (M indices)."""
+        if len(which) == 0:
+            return
+        if self._values.shape[1] != contrast.shape[1]:
+            self._rows, self._values = {}, np.zeros((0, contrast.shape[1]))
+        codes = self._codes(nodes)
+        rows = [self._rows.setdefault(codes[i], len(self._rows)) for i in which.tolist()]
+        if len(self._rows) > len(self._values):
+            grown = np.zeros((max(len(self._rows), 2 * len(self._values)), contrast.shape[1]))
+            grown[: len(self._values)] = self._values
+            self._values = grown
+        self._values[rows] = contrast
+
+
 class EdgeModelTracker:
     """ModelTracker by edges (paper 004 §5): start from a pose, then update per frame.
 
@@ -192,6 +241,7 @@ class EdgeModelTracker:
         self.label: str | None = None
         self.wireframe: Wireframe | None = None
         self.last: Measurement | None = None
+        self._contrast = ContrastMemory()  # see keep_polarity
         self.failed_frames = 0  # consecutive frames without an accepted measurement
         self._t: float | None = None
 
@@ -211,6 +261,7 @@ class EdgeModelTracker:
         self.label = label
         self.wireframe = self._wireframe(label)
         self.failed_frames = 0
+        self._contrast = ContrastMemory()
         c = self.config
         m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
         dT = invert(T) @ m.T_cam_obj
@@ -246,6 +297,8 @@ class EdgeModelTracker:
         self.failed_frames = 0 if m.ok else self.failed_frames + 1
         if not m.ok:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
+        if self.config.keep_polarity:
+            self._remember_contrast(m)
         T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
         return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.OK)
 
@@ -302,25 +355,27 @@ class EdgeModelTracker:
             pyramid.append((small, CameraModel(K, small.shape[1], small.shape[0])))
         for level in range(coarse_levels, 0, -1):
             img, cam = pyramid[level]
-            gradient = image_gradient(img)
+            intensities = search_image(img)
             for _ in range(c.coarse_passes):
                 s = max(round(self.search_range(T[2, 3]) * c.coarse_range_scale), c.min_range_px)
-                _, _, fit = self._pass(
-                    gradient, cam, T, s, nearest=c.coarse_nearest, occluders=frame.occluders
+                _, _, fit, _ = self._pass(
+                    intensities, cam, T, s, nearest=c.coarse_nearest, occluders=frame.occluders
                 )
                 if fit is None:
                     break
                 T = fit.T_cam_obj
-        gradient = image_gradient(image)
-        fit, nodes, found = None, None, None
+        intensities = search_image(image)
+        fit, nodes, found, contrast = None, None, None, None
         for k in range(passes):
             s = self.search_range(T[2, 3]) if k == 0 else c.refine_range_px
-            nodes, found, fit = self._pass(gradient, frame.camera, T, s, occluders=frame.occluders)
+            nodes, found, fit, contrast = self._pass(
+                intensities, frame.camera, T, s, occluders=frame.occluders, polarity=True
+            )
             if fit is None:
                 break
             T = fit.T_cam_obj
         if fit is None or len(nodes.pixels) < c.min_nodes:
-            return Measurement(T, fit, nodes, found, 0.0, False)
+            return Measurement(T, fit, nodes, found, 0.0, False, contrast)
         matched = np.zeros(len(nodes.pixels), dtype=bool)
         matched[np.flatnonzero(found)] = fit.weights > 0.5
         share = float(matched.mean())
@@ -330,17 +385,28 @@ class EdgeModelTracker:
             and T[2, 3] > 0.05
             and np.all(np.isfinite(T))
         )
-        return Measurement(T, fit, nodes, found, share, ok)
+        return Measurement(T, fit, nodes, found, share, ok, contrast)
+
+    def _remember_contrast(self, m: Measurement) -> None:
+        """After an accepted frame: the contrast of every node matched with weight > 0.5."""
+        if m.contrast is None or m.fit is None:
+            return
+        found = np.flatnonzero(m.found)
+        matched = found[m.fit.weights > 0.5]
+        self._contrast.store(m.nodes, matched, m.contrast[matched])
 
     def _pass(
         self,
-        gradient: Gradient,
+        intensities: np.ndarray,
         camera: CameraModel,
         T: np.ndarray,
         s: int,
         nearest: bool = True,
         occluders: tuple = (),
+        polarity: bool = False,
     ):
+        """One search-and-fit: (nodes, found (N,), fit or None, contrast (N, C) or None).
+        polarity: pass over edges of the opposite contrast to the one remembered."""
         c = self.config
         nodes = project_nodes(
             self.wireframe,
@@ -351,12 +417,23 @@ class EdgeModelTracker:
             occluders=occluders,
         )
         if len(nodes.pixels) < 6:
-            return nodes, np.zeros(len(nodes.pixels), dtype=bool), None
+            return nodes, np.zeros(len(nodes.pixels), dtype=bool), None, None
+        expected = (
+            self._contrast.recall(nodes, intensities.shape[2])
+            if polarity and c.keep_polarity
+            else None
+        )
         m = search_along_normals(
-            gradient, nodes.pixels, nodes.normals, s, c.gradient_threshold, nearest=nearest
+            intensities,
+            nodes.pixels,
+            nodes.normals,
+            s,
+            c.gradient_threshold,
+            nearest=nearest,
+            expected=expected,
         )
         if m.found.sum() < 6:
-            return nodes, m.found, None
+            return nodes, m.found, None, m.contrast
         f = m.found
         edge_points = nodes.pixels[f] + m.distance[f, None] * nodes.normals[f]
         straight = nodes.edge_id[f] < len(self.wireframe.edges)
@@ -365,4 +442,4 @@ class EdgeModelTracker:
         fit = fit_pose(
             camera, T, nodes.points_obj[f], nodes.normals[f], edge_points, c.robust, prior=prior
         )
-        return nodes, m.found, fit
+        return nodes, m.found, fit, m.contrast

@@ -89,3 +89,19 @@ def test_start_refines_a_coarse_initial_pose(box_sequence):
             err_r = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ track.T_cam_obj[:3, :3])))
             converged += track.status is TrackStatus.OK and err_t < 3e-3 and err_r < 1.5
     assert converged >= 8  # of 9 (7 without the pyramid level)
+
+
+def test_contrast_memory_recalls_by_edge_and_place():
+    from servo.pose.tracker import ContrastMemory, Nodes
+
+    pts = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    nodes = Nodes(pts, np.zeros((3, 2)), np.zeros((3, 2)), np.array([0, 0, 1]), np.ones(3, bool))
+    memory = ContrastMemory()
+    assert np.isnan(memory.recall(nodes, 3)).all()
+    memory.store(nodes, np.array([0, 2]), np.array([[1.0, 2.0, 3.0], [-4.0, -5.0, -6.0]]))
+    recalled = memory.recall(nodes, 3)
+    assert np.allclose(recalled[0], [1, 2, 3]) and np.allclose(recalled[2], [-4, -5, -6])
+    assert np.isnan(recalled[1]).all()  # another place on the same edge: nothing yet
+    moved = nodes._replace(points_obj=pts + 0.001)  # within the same 5 mm cell
+    assert np.allclose(memory.recall(moved, 3)[0], [1, 2, 3])
+    assert np.isnan(memory.recall(nodes, 1)).all()  # grey images: another channel count

@@ -1,0 +1,113 @@
+"""The 1-D edge search along model-edge normals (paper 004 §5.3) on synthetic images."""
+
+import numpy as np
+import pytest
+
+from servo.errors import ConfigError
+from servo.pose.moving_edges import search_along_normals, search_image
+
+
+def step_image(edge_u: float, ramp: float = 0.0, size=(40, 50)) -> np.ndarray:
+    """(H, W, 3) float32: dark (50) left of the vertical line u = edge_u, bright (150)
+    right of it, each pixel the area-weighted mix (pixel centres at integers); ``ramp``
+    levels per pixel of shading on the bright side, darkest at the edge, for 3 px."""
+    h, w = size
+    u = np.arange(w, dtype=float)
+    bright = np.clip(u + 0.5 - edge_u, 0.0, 1.0)  # share of the pixel right of the edge
+    beyond = np.clip(u - edge_u, 0.0, 3.0)
+    row = 50.0 + bright * (100.0 + ramp * (beyond - 3.0))
+    return np.repeat(np.tile(row, (h, 1))[..., None], 3, axis=2).astype(np.float32)
+
+
+def oblique_step(normal, offset: float, node=(24.0, 20.0), size=(40, 50)) -> np.ndarray:
+    """(H, W, 3) float32: 50 where (x - node) . normal < offset, 150 beyond, each pixel the
+    mean of 8 x 8 sub-samples (an anti-aliased straight edge)."""
+    h, w = size
+    sub = (np.arange(8) + 0.5) / 8 - 0.5
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    uu = u[..., None, None] + sub[None, None, None, :]
+    vv = v[..., None, None] + sub[None, None, :, None]
+    side = (uu - node[0]) * normal[0] + (vv - node[1]) * normal[1] >= offset
+    img = 50.0 + 100.0 * side.mean(axis=(2, 3))
+    return np.repeat(img[..., None], 3, axis=2).astype(np.float32)
+
+
+@pytest.mark.parametrize("edge_u", [24.0, 24.25, 24.5, 24.8, 25.6, 22.3])
+def test_a_step_is_found_at_its_sub_pixel_position_with_the_normal_sign(edge_u):
+    node, normal = np.array([[24.0, 20.0]]), np.array([[1.0, 0.0]])
+    m = search_along_normals(step_image(edge_u), node, normal, 4, 6.0)
+    assert m.found[0]
+    assert abs(m.distance[0] - (edge_u - 24.0)) < 0.2
+    flipped = search_along_normals(step_image(edge_u), node, -normal, 4, 6.0)
+    assert abs(flipped.distance[0] + m.distance[0]) < 1e-9
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 20.0, 45.0, 70.0, 90.0, 120.0, 160.0])
+def test_every_quantised_direction_finds_an_edge_parallel_to_the_model_edge(angle_deg):
+    a = np.radians(angle_deg)
+    normal = np.array([np.cos(a), np.sin(a)])
+    # the samples are one step apart along the quantised direction: 1 px, or sqrt(2) px
+    # diagonally; the parabola through three edge strengths errs by up to ~1/4 step
+    q = np.radians(45.0) * np.round(a / np.radians(45.0))
+    step_px = np.sqrt(2.0) if round(np.degrees(q)) % 90 else 1.0
+    for offset in (-2.6, -0.8, 0.3, 1.7):
+        m = search_along_normals(
+            oblique_step(normal, offset), np.array([[24.0, 20.0]]), normal[None], 4, 6.0
+        )
+        assert m.found[0] and abs(m.distance[0] - offset) < 0.3 * step_px, (angle_deg, offset)
+
+
+def test_shading_next_to_the_edge_pulls_it_little():
+    # 20 levels/px of shading over 3 px inside the bright side: a central-difference
+    # (Sobel) search puts this edge ~0.4 px into the shading
+    m = search_along_normals(
+        step_image(24.5, ramp=20.0), np.array([[24.0, 20.0]]), np.array([[1.0, 0.0]]), 4, 6.0
+    )
+    assert m.found[0] and abs(m.distance[0] - 0.5) < 0.2
+
+
+def test_the_nearest_maximum_wins_over_a_stronger_farther_one():
+    img = step_image(27.5)
+    img[:, 21:] += 0.0
+    img[:, :21] -= 30.0  # a weaker step at u = 20.5, nearer the node at 22
+    m = search_along_normals(img, np.array([[22.0, 20.0]]), np.array([[1.0, 0.0]]), 7, 6.0)
+    assert m.found[0] and abs(m.distance[0] - (20.5 - 22.0)) < 0.2
+    strongest = search_along_normals(
+        img, np.array([[22.0, 20.0]]), np.array([[1.0, 0.0]]), 7, 6.0, nearest=False
+    )
+    assert abs(strongest.distance[0] - (27.5 - 22.0)) < 0.2
+
+
+def test_no_edge_in_range_or_below_threshold_is_not_found():
+    flat = np.full((40, 50, 3), 90.0, np.float32)
+    m = search_along_normals(flat, np.array([[24.0, 20.0]]), np.array([[1.0, 0.0]]), 4, 6.0)
+    assert not m.found[0]
+    far = search_along_normals(
+        step_image(34.5), np.array([[24.0, 20.0]]), np.array([[1.0, 0.0]]), 4, 6.0
+    )
+    assert not far.found[0]
+
+
+def test_search_image_names_a_wrong_shape():
+    with pytest.raises(ConfigError, match="shape"):
+        search_image(np.zeros((4, 5, 2), np.uint8))
+    assert search_image(np.zeros((4, 5), np.uint8)).shape == (4, 5, 1)
+
+
+def test_a_remembered_polarity_passes_over_the_nearer_edge_of_the_other_sign():
+    # dark 50 | bright 150 from u = 20.5 | dark 60 from u = 26.5: the node at 22 is nearer the
+    # first edge (rising along +u); remembering a falling edge there selects the second
+    img = step_image(20.5)
+    img[:, 27:] = 60.0
+    node, normal = np.array([[22.0, 20.0]]), np.array([[1.0, 0.0]])
+    free = search_along_normals(img, node, normal, 6, 6.0)
+    assert abs(free.distance[0] - (20.5 - 22.0)) < 0.2
+    assert np.all(free.contrast[0] > 0)  # rising along the normal
+    falling = search_along_normals(img, node, normal, 6, 6.0, expected=np.full((1, 3), -90.0))
+    assert falling.found[0] and abs(falling.distance[0] - (26.5 - 22.0)) < 0.2
+    assert np.all(falling.contrast[0] < 0)
+    # the contrast is signed along the normal, whichever way the search steps
+    flipped = search_along_normals(img, node, -normal, 6, 6.0, expected=np.full((1, 3), 90.0))
+    assert abs(flipped.distance[0] + (26.5 - 22.0)) < 0.2 and np.all(flipped.contrast[0] > 0)
+    unknown = search_along_normals(img, node, normal, 6, 6.0, expected=np.full((1, 3), np.nan))
+    assert unknown.distance[0] == free.distance[0]
