@@ -175,6 +175,7 @@ class PoseFilter:
         T_ref_obj: np.ndarray,
         twist_covariance: np.ndarray | None = None,
         gate: float | None = None,
+        spin_free: bool = False,
     ) -> np.ndarray | None:
         """Correct with a measured pose (4, 4) (eq. 29); returns the estimate T_ref_obj.
 
@@ -184,7 +185,9 @@ class PoseFilter:
         hardly constrains (a box seen face-on turning about its axis) follow
         the motion model instead of the measurement. With ``gate``, a
         measurement whose squared Mahalanobis innovation exceeds it is
-        rejected (returns None, the state stays predicted).
+        rejected (returns None, the state stays predicted); ``spin_free``
+        leaves the turn about the object's z axis out of that test (a
+        cylinder's spin, which its image does not show).
         """
         T = np.asarray(T_ref_obj, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -201,6 +204,8 @@ class PoseFilter:
         if gate is not None:  # against the nominal noise: a poor fit must not widen its gate
             y = z - (self._kf.H @ self._kf.x)[:, 0]
             S = self._kf.H @ self._kf.P @ self._kf.H.T + self._R_nominal
+            if spin_free:  # yaw: the turn about the object's own z axis (angles near zero)
+                y, S = y[:5], S[:5, :5]
             self.last_innovation_distance = float(y @ np.linalg.solve(S, y))
             if self.last_innovation_distance > gate:
                 return None

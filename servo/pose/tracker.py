@@ -265,9 +265,13 @@ class EdgeModelTracker:
         c = self.config
         m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
         dT = invert(T) @ m.T_cam_obj
-        if np.linalg.norm(dT[:3, 3]) > self.config.max_start_correction_m or np.linalg.norm(
-            so3_log(dT[:3, :3])
-        ) > math.radians(self.config.max_start_correction_deg):
+        if self.wireframe.spin_free:  # the turn of the axis; the spin about it is free
+            turned = math.acos(float(np.clip(dT[2, 2], -1.0, 1.0)))
+        else:
+            turned = float(np.linalg.norm(so3_log(dT[:3, :3])))
+        if np.linalg.norm(dT[:3, 3]) > self.config.max_start_correction_m or turned > math.radians(
+            self.config.max_start_correction_deg
+        ):
             m = m._replace(T_cam_obj=T, ok=False)  # the refinement ran off: keep the given pose
         self.filter.reset(frame.T_base_cam @ m.T_cam_obj)
         self._t = frame.t
@@ -287,7 +291,8 @@ class EdgeModelTracker:
             Ad = adjoint(frame.T_base_cam)
             cov = self.config.covariance_scale * Ad @ m.fit.covariance @ Ad.T
             gate = self.config.innovation_gate
-            if self.filter.update(frame.T_base_cam @ m.T_cam_obj, cov, gate) is None:
+            spin_free = self.wireframe.spin_free
+            if self.filter.update(frame.T_base_cam @ m.T_cam_obj, cov, gate, spin_free) is None:
                 m = m._replace(ok=False)  # inconsistent with the motion: an outlier frame
         return self._track(m, frame)
 

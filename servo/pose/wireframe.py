@@ -115,6 +115,12 @@ class Wireframe:
         self.edges = np.array(list(edges), dtype=int).reshape(-1, 2)  # (E, 2) vertex indices
         self.edge_faces = [faces_ for faces_ in edges.values()]
 
+    @property
+    def spin_free(self) -> bool:
+        """True when the model is only cylinders (all about the object z axis): its edges
+        look the same after any turn about z, so the image cannot tell that spin."""
+        return bool(self.cylinders) and not len(self.faces)
+
     def face_angles(self, c_obj: np.ndarray) -> np.ndarray:
         """(F,) [rad] angle between each face's outward normal and the direction to the camera."""
         if not len(self.faces):

@@ -65,6 +65,23 @@ def test_gate_rejects_a_jump_and_keeps_the_prediction():
     assert abs(f.pose[0, 3] - _pose(0.0)[0, 3]) < 1e-3
 
 
+def test_a_spin_free_model_is_not_gated_for_its_spin():
+    # a measurement turned 40 deg about the object's own z axis (a can's unseen spin)
+    spun = _pose(0.0)
+    spun[:3, :3] = spun[:3, :3] @ so3_exp(np.array([0.0, 0.0, math.radians(40)]))
+    for spin_free, accepted in ((False, False), (True, True)):
+        f = PoseFilter()
+        f.reset(_pose(0.0))
+        f.predict(0.04)
+        assert (f.update(spun, gate=40.0, spin_free=spin_free) is not None) == accepted
+    tilted = _pose(0.0)  # a turn about another axis is still tested
+    tilted[:3, :3] = tilted[:3, :3] @ so3_exp(np.array([math.radians(40), 0.0, 0.0]))
+    f = PoseFilter()
+    f.reset(_pose(0.0))
+    f.predict(0.04)
+    assert f.update(tilted, gate=40.0, spin_free=True) is None
+
+
 def test_bad_input_is_named():
     f = PoseFilter()
     with pytest.raises(ConfigError, match="before reset"):

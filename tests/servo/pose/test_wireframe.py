@@ -112,3 +112,9 @@ def test_edges_of_a_grazing_face_are_dropped_and_outline_edges_flagged():
     T_cam_obj = invert(look_at(c_obj * 0.5, np.zeros(3)))
     s = wf.visible_samples(T_cam_obj, CAMERA, 3.0)
     assert np.all(s.outline)  # the other neighbours of x+ face away: all outline
+
+
+def test_only_a_model_of_cylinders_is_spin_free():
+    assert wireframe_for(object_model("soup_can")).spin_free
+    assert wireframe_for(object_model("cup")).spin_free
+    assert not box_wireframe((0.1, 0.05, 0.2)).spin_free
