@@ -9,9 +9,13 @@ body twist ``xi`` for ``t`` seconds ends at ``T0 @ se3_exp(t * xi)``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _EPS = 1e-9
+_I3 = np.eye(3)
+_I3.setflags(write=False)
 
 
 def hat(w: np.ndarray) -> np.ndarray:
@@ -68,14 +72,29 @@ def _left_jacobian(w: np.ndarray) -> np.ndarray:
 
 
 def se3_exp(xi: np.ndarray) -> np.ndarray:
-    """Homogeneous transform (4, 4) of the twist xi = (v [m], w [rad]) (6,)."""
+    """Homogeneous transform (4, 4) of the twist xi = (v [m], w [rad]) (6,).
+
+    R = I + A K + B K^2 (Rodrigues) and t = (I + B K + C K^2) v (the left
+    Jacobian), K = hat(w), with A = sin(theta)/theta, B = (1 - cos(theta))/theta^2,
+    C = (theta - sin(theta))/theta^3 (their limits 1, 1/2, 1/6 at theta -> 0).
+    """
     xi = np.asarray(xi, dtype=float)
     if xi.shape != (6,):
         raise ValueError(f"twist must have shape (6,), got {xi.shape}")
-    v, w = xi[:3], xi[3:]
+    v = xi[:3]
+    wx, wy, wz = float(xi[3]), float(xi[4]), float(xi[5])
+    theta = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if theta < _EPS:
+        A, B, C = 1.0, 0.5, 1.0 / 6.0
+    else:
+        s, c = math.sin(theta), math.cos(theta)
+        A, B, C = s / theta, (1.0 - c) / theta**2, (theta - s) / theta**3
+    K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+    K2 = K @ K
     T = np.eye(4)
-    T[:3, :3] = so3_exp(w)
-    T[:3, 3] = _left_jacobian(w) @ v
+    T[:3, :3] = A * K + B * K2
+    T[:3, :3] += _I3
+    T[:3, 3] = v + (B * K + C * K2) @ v
     return T
 
 

@@ -38,9 +38,53 @@ def tukey_weights(residuals: np.ndarray, scale: float) -> np.ndarray:
 
 def robust_scale(residuals: np.ndarray, floor: float) -> float:
     """sigma = 1.4826 * median |r| (residuals are zero-mean at the solution), at least ``floor``."""
-    if len(residuals) == 0:
+    n = len(residuals)
+    if n == 0:
         return floor
-    return max(MAD_TO_SIGMA * float(np.median(np.abs(residuals))), floor)
+    a = np.abs(residuals)
+    k = n // 2
+    if n % 2:
+        median = float(np.partition(a, k)[k])
+    else:  # the mean of the two middle values, as np.median
+        part = np.partition(a, (k - 1, k))
+        median = 0.5 * float(part[k - 1] + part[k])
+    return max(MAD_TO_SIGMA * median, floor)
+
+
+class _NormalDistances:
+    """The normal distances r_i = n_i . (pi(R X_i + t) - e_i) [px] of fixed nodes and their
+    Jacobian w.r.t. a camera-frame twist, evaluated at any pose (the loop of fit_pose).
+
+    Per node the constant parts are kept as contiguous rows: the model points
+    X (3, N), n_u fx and n_v fy, and k = n . (c - e) with c the principal point.
+    """
+
+    def __init__(self, camera: CameraModel, points_obj, normals, edge_points) -> None:
+        self.X = np.ascontiguousarray(np.asarray(points_obj, dtype=float).T)  # (3, N)
+        self.a = normals[:, 0] * camera.fx
+        self.b = normals[:, 1] * camera.fy
+        self.k = normals[:, 0] * (camera.cx - edge_points[:, 0]) + normals[:, 1] * (
+            camera.cy - edge_points[:, 1]
+        )
+
+    def at(self, R: np.ndarray, t: np.ndarray, jacobian: bool = True):
+        """(r (N,) [px], J^T (6, N) [px/m, px/rad] or None) at the pose (R, t)."""
+        x, y, z = R @ self.X + t[:, None]
+        inv_z = 1.0 / z
+        image = (self.a * x + self.b * y) * inv_z  # n . (pi(P) - c)
+        r = image + self.k
+        if not jacobian:
+            return r, None
+        Jt = np.empty((6, len(z)))
+        # n^T dpi/dP: (a / z, b / z, -(a x + b y) / z^2) with a = n_u fx, b = n_v fy
+        ja = Jt[0] = self.a * inv_z
+        jb = Jt[1] = self.b * inv_z
+        jc = Jt[2] = -image * inv_z
+        # dP/dxi = [I | -[P]x]:  d . ([P]x^T) = P x d  ->  the rotation part is P x dP
+        Jt[3] = y * jc - z * jb
+        Jt[4] = z * ja - x * jc
+        Jt[5] = x * jb - y * ja
+        return r, Jt
 
 
 def normal_distance_jacobian(
@@ -52,17 +96,8 @@ def normal_distance_jacobian(
         points_cam: (N, 3) [m] model points in the camera frame (z > 0).
         normals: (N, 2) unit image normals.
     """
-    x, y, z = points_cam.T
-    inv_z = 1.0 / z
-    a = normals[:, 0] * camera.fx
-    b = normals[:, 1] * camera.fy
-    # n^T dpi/dP: (N, 3)
-    dP = np.column_stack([a * inv_z, b * inv_z, -(a * x + b * y) * inv_z**2])
-    # dP/dxi = [I | -[P]x]:  d . ([P]x^T) = P x d  ->  the rotation part is P x dP
-    rot = np.column_stack(
-        [y * dP[:, 2] - z * dP[:, 1], z * dP[:, 0] - x * dP[:, 2], x * dP[:, 1] - y * dP[:, 0]]
-    )
-    return np.hstack([dP, rot])
+    nodes = _NormalDistances(camera, points_cam, normals, np.zeros((len(points_cam), 2)))
+    return nodes.at(np.eye(3), np.zeros(3))[1].T
 
 
 class PoseFit(NamedTuple):
@@ -86,11 +121,11 @@ class PoseFit(NamedTuple):
 
 
 def _residuals(camera, T, points_obj, normals, edge_points):
-    P = points_obj @ T[:3, :3].T + T[:3, 3]
-    uv = np.column_stack(
-        [camera.fx * P[:, 0] / P[:, 2] + camera.cx, camera.fy * P[:, 1] / P[:, 2] + camera.cy]
+    """Camera-frame points (N, 3) [m] and normal distances (N,) [px] at the pose T."""
+    r, _ = _NormalDistances(camera, points_obj, normals, edge_points).at(
+        T[:3, :3], T[:3, 3], jacobian=False
     )
-    return P, np.einsum("ij,ij->i", normals, uv - edge_points)
+    return points_obj @ T[:3, :3].T + T[:3, 3], r
 
 
 def fit_pose(
@@ -125,22 +160,23 @@ def fit_pose(
     prior = np.ones(n) if prior is None else np.asarray(prior, dtype=float)
     weights = np.ones(n)
     scale = scale_floor
-    P, r = _residuals(camera, T, points_obj, normals, edge_points)
+    nodes = _NormalDistances(camera, points_obj, normals, edge_points)
+    r, Jt = nodes.at(T[:3, :3], T[:3, 3])
     iterations = 0
-    JtWJ = np.eye(6)
+    eye6 = np.eye(6)
+    JtWJ = eye6
     while iterations < max_iterations:
         iterations += 1
         if robust:  # from the first step: the residuals at the initial pose set the scale
             scale = robust_scale(r, scale_floor)
             weights = tukey_weights(r, scale)
-        J = normal_distance_jacobian(camera, P, normals)
-        JtW = J.T * (weights * prior)
-        JtWJ = JtW @ J
+        JtW = Jt * (weights * prior)
+        JtWJ = JtW @ Jt.T
         lam = damping * max(np.trace(JtWJ) / 6.0, 1e-12)
-        xi = -np.linalg.solve(JtWJ + lam * np.eye(6), JtW @ r)
+        xi = -np.linalg.solve(JtWJ + lam * eye6, JtW @ r)
         T = se3_exp(xi) @ T
-        P, r = _residuals(camera, T, points_obj, normals, edge_points)
-        if np.linalg.norm(xi) < tolerance:
+        r, Jt = nodes.at(T[:3, :3], T[:3, 3])
+        if float(xi @ xi) < tolerance**2:
             break
     if robust:
         scale = robust_scale(r, scale_floor)

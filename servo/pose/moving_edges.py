@@ -102,29 +102,43 @@ def search_along_normals(
     # within s + 1/2 of the node, and one more each side to tell a maximum
     j = np.arange(-search_range - 2, search_range + 3)
     base = np.rint(pixels).astype(int)
-    # pixel steps along the edge (perpendicular to the search direction)
-    along_edge = np.column_stack([-step[:, 1], step[:, 0]])
+    # sample offsets (L, 4, J) per direction: j steps along it, l pixel steps along the edge
+    # (perpendicular to the search direction)
     l = np.arange(-half_length, half_length + 1)
-    u = (
-        base[:, None, None, 0]
-        + j[None, :, None] * step[:, None, None, 0]
-        + l[None, None, :] * along_edge[:, None, None, 0]
-    )
-    v = (
-        base[:, None, None, 1]
-        + j[None, :, None] * step[:, None, None, 1]
-        + l[None, None, :] * along_edge[:, None, None, 1]
-    )
-    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)  # (N, J, L)
-    samples = image[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)]  # (N, J, L, C)
-    diff = samples[:, 1:] - samples[:, :-1]
-    if not inside.all():  # a difference needs both its samples in the image
-        diff *= (inside[:, 1:] & inside[:, :-1])[..., None]
+    along_edge = np.column_stack([-_DIRECTIONS[:, 1], _DIRECTIONS[:, 0]])
+    off_u = l[:, None, None] * along_edge[None, :, 0, None] + j * _DIRECTIONS[None, :, 0, None]
+    off_v = l[:, None, None] * along_edge[None, :, 1, None] + j * _DIRECTIONS[None, :, 1, None]
+    u = base[None, :, 0, None] + off_u[:, q]  # (L, N, J)
+    v = base[None, :, 1, None] + off_v[:, q]
+    reach = search_range + 2 + half_length  # the farthest sample from a node, per axis
+    interior = bool(
+        np.all((base >= reach) & (base < np.array([w, h]) - reach))
+    )  # every sample in the image
+    if not interior:
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        u, v = np.clip(u, 0, w - 1), np.clip(v, 0, h - 1)
+    # gather whole pixels (C float32 as one opaque item: one lookup per sample, not C)
+    channels = image.shape[2]
+    image_rows = np.ascontiguousarray(image, dtype=np.float32).reshape(h * w, channels)
+    items = image_rows.view(np.dtype((np.void, 4 * channels))).reshape(-1)
+    samples = np.take(items, v * w + u).view(np.float32).reshape(*u.shape, channels)
+    # the mean difference along the edge (N, J - 1, C); on 8-bit images the sums and
+    # differences are exact, so equal strengths (a plateau) compare equal
+    if interior:
+        total = samples.sum(axis=0)  # (N, J, C)
+        mean_diff = (total[:, 1:] - total[:, :-1]) / len(l)
+    else:  # a difference needs both its samples in the image
+        diff = samples[:, :, 1:] - samples[:, :, :-1]
+        diff *= (inside[:, :, 1:] & inside[:, :, :-1])[..., None]
+        mean_diff = diff.sum(axis=0) / len(l)
     # strength at j + 1/2: |mean difference along the edge|, strongest channel, per pixel
     # of the step (a diagonal step is sqrt(2) px long)
     step_px = np.hypot(step[:, 0], step[:, 1])
-    mean_diff = diff.mean(axis=2)  # (N, J - 1, C)
-    g = np.abs(mean_diff).max(axis=2) / step_px[:, None]  # (N, J - 1)
+    strength = np.abs(mean_diff)
+    g = strength[..., 0]
+    for c in range(1, channels):  # (np.max over a short last axis is slow)
+        g = np.maximum(g, strength[..., c])
+    g = g / step_px[:, None]  # (N, J - 1)
     centre = g[:, 1:-1]
     position = j[1:-2] + 0.5  # of centre's columns, in steps from the node
     is_max = (centre > g[:, :-2]) & (centre >= g[:, 2:]) & (centre > threshold)
@@ -133,7 +147,8 @@ def search_along_normals(
     contrast = mean_diff[:, 1:-1] * np.sign(along)[:, None, None]  # (N, J - 3, C)
     if expected is not None:
         known = np.all(np.isfinite(expected), axis=1)
-        agrees = np.einsum("npc,nc->np", contrast, np.where(known[:, None], expected, 0.0)) > 0
+        reference = np.where(known[:, None], expected, 0.0)[:, :, None]  # (N, C, 1)
+        agrees = np.matmul(contrast, reference)[..., 0] > 0
         is_max &= agrees | ~known[:, None]
     # nearest to the node; among equally near, the stronger (|position| then -strength)
     if nearest:

@@ -114,6 +114,16 @@ class Wireframe:
                 edges.setdefault((min(a, b), max(a, b)), []).append(fi)
         self.edges = np.array(list(edges), dtype=int).reshape(-1, 2)  # (E, 2) vertex indices
         self.edge_faces = [faces_ for faces_ in edges.values()]
+        # the same as arrays: faces of each edge (E, K) padded with -1; the polygons'
+        # corners (vertex, next vertex, face) and each face's first corner
+        k = max((len(fs) for fs in self.edge_faces), default=1)
+        self._edge_faces = np.full((len(self.edge_faces), k), -1, dtype=int)
+        for i, fs in enumerate(self.edge_faces):
+            self._edge_faces[i, : len(fs)] = fs
+        self._corner = np.array([i for f in self.faces for i in f], dtype=int)
+        self._corner_next = np.array([i for f in self.faces for i in f[1:] + f[:1]], dtype=int)
+        self._corner_face = np.repeat(np.arange(len(self.faces)), [len(f) for f in self.faces])
+        self._face_start = np.cumsum([0] + [len(f) for f in self.faces[:-1]]).astype(int)
 
     @property
     def spin_free(self) -> bool:
@@ -153,23 +163,25 @@ class Wireframe:
         if face_width_px is not None:
             visible &= face_width_px >= min_face_width_px
         grazing = front & ~visible
-        return np.array(
-            [
-                any(visible[f] for f in fs) and not any(grazing[f] for f in fs)
-                for fs in self.edge_faces
-            ],
-            dtype=bool,
-        )
+        return self._any_face(visible) & ~self._any_face(grazing)
+
+    def _any_face(self, per_face: np.ndarray) -> np.ndarray:
+        """(E,) bool: any face of the edge has the flag of ``per_face`` (F,) bool."""
+        if not len(self._edge_faces):
+            return np.zeros(0, dtype=bool)
+        padded = np.append(per_face, False)  # index -1: no face
+        return padded[self._edge_faces].any(axis=1)
 
     def face_widths_px(self, uv: np.ndarray) -> np.ndarray:
         """(F,) image width [px] of each face, area over longest side, from vertex pixels (V, 2)."""
-        widths = np.zeros(len(self.faces))
-        for i, f in enumerate(self.faces):
-            p = uv[f]
-            q = np.roll(p, -1, axis=0)
-            area = 0.5 * abs(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
-            widths[i] = area / max(np.max(np.linalg.norm(q - p, axis=1)), 1e-9)
-        return widths
+        if not len(self.faces):
+            return np.zeros(0)
+        p, q = uv[self._corner], uv[self._corner_next]
+        cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+        area = 0.5 * np.abs(np.bincount(self._corner_face, cross, minlength=len(self.faces)))
+        side = np.hypot(q[:, 0] - p[:, 0], q[:, 1] - p[:, 1])
+        longest = np.maximum.reduceat(side, self._face_start)
+        return area / np.maximum(longest, 1e-9)
 
     def visible_samples(
         self,
@@ -219,9 +231,7 @@ class Wireframe:
             pts.append(p0 + s3[:, None] * (p1 - p0))
             tans.append(d[edge_of])
             ids.append(index[edge_of])
-            on_outline = np.array(
-                [not all(front_face[f] for f in self.edge_faces[i]) for i in index]
-            )
+            on_outline = self._any_face(~front_face)[index]  # a face beside it turns away
             outl.append(on_outline[edge_of])
         base = len(self.edges)
         for ci, cyl in enumerate(self.cylinders):

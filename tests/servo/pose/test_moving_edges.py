@@ -111,3 +111,20 @@ def test_a_remembered_polarity_passes_over_the_nearer_edge_of_the_other_sign():
     assert abs(flipped.distance[0] + (26.5 - 22.0)) < 0.2 and np.all(flipped.contrast[0] > 0)
     unknown = search_along_normals(img, node, normal, 6, 6.0, expected=np.full((1, 3), np.nan))
     assert unknown.distance[0] == free.distance[0]
+
+
+def test_a_node_at_the_border_averages_only_the_samples_inside():
+    """The mean along the edge uses only pixels inside the image: at the top row a
+    vertical step keeps its position and 3/5 of its strength; a batch with a border
+    node (the path that masks samples) gives the interior node its own result."""
+    img, normal = step_image(24.3), np.array([[1.0, 0.0]])
+    inside = search_along_normals(img, np.array([[24.0, 20.0]]), normal, 4, 6.0)
+    top = search_along_normals(img, np.array([[24.0, 0.0]]), normal, 4, 6.0)
+    assert top.found[0]
+    assert top.distance[0] == pytest.approx(inside.distance[0], abs=1e-6)
+    assert top.strength[0] == pytest.approx(0.6 * inside.strength[0], rel=1e-6)
+    both = search_along_normals(
+        img, np.array([[24.0, 20.0], [24.0, 0.0]]), normal.repeat(2, 0), 4, 6.0
+    )
+    assert both.distance[0] == pytest.approx(inside.distance[0], abs=1e-9)
+    assert both.strength[0] == pytest.approx(inside.strength[0], rel=1e-9)

@@ -118,3 +118,16 @@ def test_only_a_model_of_cylinders_is_spin_free():
     assert wireframe_for(object_model("soup_can")).spin_free
     assert wireframe_for(object_model("cup")).spin_free
     assert not box_wireframe((0.1, 0.05, 0.2)).spin_free
+
+
+def test_face_widths_are_area_over_longest_side():
+    """A box's faces in pixels: a 40 x 10 px rectangle is 10 px wide, a
+    square of side 8 px is 8 px wide (vertex pixels given directly)."""
+    wf = box_wireframe((0.1, 0.2, 0.3))
+    uv = np.zeros((8, 2))
+    f_rect, f_square = wf.faces[0], wf.faces[1]
+    uv[f_rect] = [[0, 0], [40, 0], [40, 10], [0, 10]]
+    uv[f_square] = [[100, 100], [108, 100], [108, 108], [100, 108]]
+    widths = wf.face_widths_px(uv)
+    assert widths[0] == pytest.approx(10.0)
+    assert widths[1] == pytest.approx(8.0)
