@@ -14,7 +14,10 @@ with the edge model tracker's first-frame step. Writes to --out:
   between the axes), initial and refined, and the query time;
 - summary.md / summary.csv: per prop and grid the median errors, the share
   within 2 cm / 15° (the basin the refinement is meant for) and, refined,
-  within 1 cm / 3°; render, training and query times;
+  within 1 cm / 3°; render, training and query times; and the same shares
+  for the mission's initialiser, which refines the eigenspace pose and the 5
+  nearest training poses on the edges and keeps the best supported
+  (``edge_verifier``), with its time;
 - errors.png: cumulative distributions of the initial errors.
 """
 
@@ -32,7 +35,7 @@ from servo.geometry.se3 import so3_log
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.objects import object_model
 from servo.pose import EdgeModelTracker
-from servo.pose.eigenspace import EigenspaceInitializer, EigenspacePoseModel
+from servo.pose.eigenspace import EigenspaceInitializer, EigenspacePoseModel, edge_verifier
 
 TARGETS = (
     "rice_package",
@@ -60,6 +63,7 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
     t_render = time.perf_counter() - t0
     model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
     init = EigenspaceInitializer({prop: model})
+    verified = EigenspaceInitializer({prop: model}, verifier=edge_verifier())
     held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
     symmetric = object_model(prop).shape == "cylinder"
     rows = []
@@ -71,8 +75,12 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
         T0 = init.initialize(frame, Detection(prop, tuple(win), 2.0))
         t_query = time.perf_counter() - t
         track = EdgeModelTracker().start(frame, prop, T0)
+        t = time.perf_counter()
+        T2 = verified.initialize(frame, Detection(prop, tuple(win), 2.0))
+        t_verified = time.perf_counter() - t
         e0 = pose_errors(T0, T_true, symmetric)
         e1 = pose_errors(track.T_cam_obj, T_true, symmetric)
+        e2 = pose_errors(T2, T_true, symmetric)
         rows.append(
             {
                 "prop": prop,
@@ -85,12 +93,17 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
                 "refined_t_mm": round(e1[0] * 1000, 2),
                 "refined_r_deg": round(e1[1], 2),
                 "query_ms": round(t_query * 1000, 2),
+                "verified_t_mm": round(e2[0] * 1000, 2),
+                "verified_r_deg": round(e2[1], 2),
+                "verified_ms": round(t_verified * 1000, 1),
             }
         )
     t_mm = np.array([r["init_t_mm"] for r in rows])
     r_deg = np.array([r["init_r_deg"] for r in rows])
     rt = np.array([r["refined_t_mm"] for r in rows])
     rr = np.array([r["refined_r_deg"] for r in rows])
+    vt = np.array([r["verified_t_mm"] for r in rows])
+    vr = np.array([r["verified_r_deg"] for r in rows])
     summary = {
         "prop": prop,
         "grid": grid,
@@ -104,6 +117,9 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
         "refined_median_r_deg": round(float(np.median(rr)), 2),
         "refined_within_1cm_3deg": round(float(np.mean((rt < 10) & (rr < 3))), 3),
         "query_ms_median": round(float(np.median([r["query_ms"] for r in rows])), 2),
+        "verified_within_2cm_15deg": round(float(np.mean((vt < 20) & (vr < 15))), 3),
+        "verified_within_1cm_3deg": round(float(np.mean((vt < 10) & (vr < 3))), 3),
+        "verified_ms_median": round(float(np.median([r["verified_ms"] for r in rows])), 1),
     }
     return rows, summary
 

@@ -6,10 +6,15 @@ each, a square window around the object's detection box, resized to
 100 x 100 colour pixels and normalised to unit intensity norm, is projected
 into a PCA eigenspace (scikit-learn), and the pose is stored with its point.
 
-Query: the crop around the detected object is projected, the nearest
-training points (the pose manifold) are found and their poses interpolated
-(inverse-distance weights, rotations averaged in the tangent space of the
-nearest). Each neighbour's pose is first turned about the camera centre
+Query: the crop around the detected object is projected and its pose read
+off the closest point of the pose manifold, interpolated between training
+views: around each of the nearest training points the manifold is the fan
+of segments and triangles it forms with the training views nearest to it in
+rotation (at its distance), and the rotation is interpolated with the
+closest point's barycentric weights (:class:`ManifoldPatch`). (The plain
+inverse-distance mean of the nearest training points, also available, mixes
+one rotation seen at neighbouring distances, which scale normalisation makes
+alike.) Each training pose is first turned about the camera centre
 from its own box centre onto the optical axis, and at the end onto the ray
 through the detected box's centre (offset compensation: the object may sit
 anywhere in the image); crops being scale-normalised, the distance is set
@@ -19,6 +24,7 @@ is the starting pose that the edge tracker refines (§5.3).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,17 +51,39 @@ class EigenspaceConfig:
             normalised, and the distance comes from the box size against
             the neighbours' (scale compensation, beside the offset one).
         components: eigenspace dimension.
-        neighbours: training points interpolated per query.
+        interpolation: how a query's pose is read off the pose manifold:
+            ``manifold`` the closest point of the manifold linearised around
+            the nearest training point (its patch: the training views nearest
+            to it in rotation at its distance); ``inverse_distance`` the
+            inverse-distance mean of the ``neighbours`` nearest training
+            points (in a grid with several distances these are one rotation
+            at neighbouring distances, which scale normalisation makes look
+            alike, so this is in effect the nearest rotation).
+        neighbours: training points interpolated per query (inverse_distance).
+        patch_size: training views in each point's manifold patch (the 3 x 3
+            block of a grid of rotations around it).
+        patch_candidates: the nearest training points whose patches are tried;
+            the patch whose closest point is nearest to the query wins.
     """
 
     crop_px: int = 100
     window_scale: float = 1.25
     components: int = 24
+    interpolation: str = "manifold"
     neighbours: int = 3
+    patch_size: int = 8
+    patch_candidates: int = 4
 
     def __post_init__(self) -> None:
         if self.crop_px < 8 or self.window_scale <= 0 or self.neighbours < 1:
             raise ConfigError(f"EigenspaceConfig out of range: {self}")
+        if self.interpolation not in ("manifold", "inverse_distance"):
+            raise ConfigError(
+                f"EigenspaceConfig.interpolation must be 'manifold' or 'inverse_distance', "
+                f"got {self.interpolation!r}"
+            )
+        if self.patch_size < 2:
+            raise ConfigError(f"EigenspaceConfig.patch_size must be >= 2, got {self.patch_size}")
 
 
 def crop_around(
@@ -136,6 +164,7 @@ class EigenspacePoseModel:
         self.poses: np.ndarray | None = None  # (N, 4, 4) T_cam_obj of the training views
         self.windows: np.ndarray | None = None  # (N, 4) [px] detection boxes in the training views
         self.camera: CameraModel | None = None
+        self.patches: list[ManifoldPatch | None] = []  # per training point (interpolation)
         self.train_seconds = 0.0
 
     def fit(
@@ -158,8 +187,23 @@ class EigenspacePoseModel:
         self.pca = PCA(n_components=k, svd_solver="randomized", random_state=0).fit(X)
         self.points = self.pca.transform(X)
         self.poses = poses
+        self.patches = manifold_patches(
+            self.points, self._centred_rotations(), self._depths(), self.config.patch_size
+        )
         self.train_seconds = time.perf_counter() - t0
         return self
+
+    def _centred_rotations(self) -> np.ndarray:
+        """(N, 3, 3) training rotations turned so each view's box centre is on the axis."""
+        return np.array(
+            [
+                rotation_onto_ray(self.camera, window_centre(w)).T @ T[:3, :3]
+                for w, T in zip(self.windows, self.poses, strict=True)
+            ]
+        )
+
+    def _depths(self) -> np.ndarray:
+        return np.linalg.norm(self.poses[:, :3, 3], axis=1)
 
     def query(self, crop: np.ndarray, size_px: float) -> tuple[np.ndarray, np.ndarray]:
         """(T_cam_obj (4, 4) for an object on the optical axis, distances (k,) to the neighbours).
@@ -169,8 +213,26 @@ class EigenspacePoseModel:
         centre lies on the optical axis and its distance is scaled by the
         ratio of box sizes; then the poses are interpolated.
         """
-        poses, d = self.hypotheses(crop, size_px, self.config.neighbours)
-        return interpolate_poses(poses, d), d
+        if self.config.interpolation == "inverse_distance":
+            poses, d = self.hypotheses(crop, size_px, self.config.neighbours)
+            return interpolate_poses(poses, d), d
+        k = self.config.patch_candidates
+        poses, d = self.hypotheses(crop, size_px, k)
+        p = self.pca.transform(np.asarray(crop, np.float32).reshape(1, -1))[0]
+        nearest = np.argsort(np.linalg.norm(self.points - p, axis=1))[:k]
+        best, best_residual = poses[0], np.inf
+        for T, i in zip(poses, nearest, strict=True):
+            patch = self.patches[i] if i < len(self.patches) else None
+            if patch is None:
+                residual = float(np.linalg.norm(p - self.points[i]))
+                if residual < best_residual:
+                    best, best_residual = T, residual
+                continue
+            delta, residual = patch.closest(p - self.points[i])
+            if residual < best_residual:
+                best, best_residual = T.copy(), residual
+                best[:3, :3] = T[:3, :3] @ so3_exp(delta)
+        return best, d
 
     def hypotheses(self, crop: np.ndarray, size_px: float, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The k nearest training poses (k, 4, 4), centred as in :meth:`query`, and distances."""
@@ -216,7 +278,91 @@ class EigenspacePoseModel:
         model.windows = np.asarray(arrays["windows"])
         w, h = (int(v) for v in arrays["image_size"])
         model.camera = CameraModel(np.asarray(arrays["K"]), w, h)
+        model.patches = manifold_patches(
+            model.points, model._centred_rotations(), model._depths(), config.patch_size
+        )
         return model
+
+
+@dataclass(frozen=True)
+class ManifoldPatch:
+    """The pose manifold around one training point p0, as the fan of triangles it
+    forms with its neighbours (paper 004 §5.2: the closest point on the manifold,
+    interpolated between the training views).
+
+    The neighbours j are the training views nearest to it in rotation at its
+    depth, with eigenspace offsets d_j = p_j - p0 and rotation vectors
+    delta_j = log(R0^T R_j). The manifold is taken as the segments p0 p_j and
+    the triangles p0 p_j p_k; a query p0 + dp maps to its closest point
+    p0 + a d_j + b d_k (a, b >= 0, a + b <= 1) and to the rotation
+    R0 exp(a delta_j + b delta_k). Nothing is extrapolated past the
+    neighbours, so a coarse grid (the paper's 45° steps) interpolates as
+    safely as a dense one.
+
+    Attributes:
+        offsets: (K, C) d_j; rotations: (K, 3) delta_j [rad].
+    """
+
+    offsets: np.ndarray
+    rotations: np.ndarray
+
+    def closest(self, dp: np.ndarray) -> tuple[np.ndarray, float]:
+        """(delta (3,) [rad] from R0 of the manifold point closest to p0 + dp, the distance
+        from p0 + dp to it [eigenspace units])."""
+        D = self.offsets
+        G = D @ D.T  # (K, K) Gram matrix of the offsets
+        r = D @ dp  # (K,)
+        dd = float(dp @ dp)
+        g = np.diag(G)
+        # the vertex p0 and the segments p0 p_j
+        best_delta, best = np.zeros(3), dd
+        lam = np.clip(r / np.maximum(g, 1e-18), 0.0, 1.0)
+        seg = dd - 2 * lam * r + lam**2 * g
+        j = int(np.argmin(seg))
+        if seg[j] < best:
+            best_delta, best = lam[j] * self.rotations[j], float(seg[j])
+        # the triangles p0 p_j p_k: unconstrained least squares, kept where inside
+        jj, kk = np.triu_indices(len(D), 1)
+        gjj, gkk, gjk = g[jj], g[kk], G[jj, kk]
+        det = gjj * gkk - gjk**2
+        ok = det > 1e-12 * np.maximum(gjj * gkk, 1e-30)
+        det = np.where(ok, det, 1.0)
+        a = (gkk * r[jj] - gjk * r[kk]) / det
+        b = (gjj * r[kk] - gjk * r[jj]) / det
+        inside = ok & (a >= 0) & (b >= 0) & (a + b <= 1)
+        if np.any(inside):
+            tri = dd - 2 * (a * r[jj] + b * r[kk]) + a**2 * gjj + 2 * a * b * gjk + b**2 * gkk
+            tri = np.where(inside, tri, np.inf)
+            t = int(np.argmin(tri))
+            if tri[t] < best:
+                best = float(tri[t])
+                best_delta = a[t] * self.rotations[jj[t]] + b[t] * self.rotations[kk[t]]
+        return best_delta, math.sqrt(max(best, 0.0))
+
+
+def manifold_patches(
+    points: np.ndarray, rotations: np.ndarray, depths: np.ndarray, size: int
+) -> list[ManifoldPatch | None]:
+    """Per training point (N, C) its :class:`ManifoldPatch` from the ``size`` training views
+    nearest to it in rotation (N, 3, 3) among those at its depth (N,) [m] (within 5 %; all
+    views where none is); None where no other view differs in rotation."""
+    n = len(points)
+    # relative rotation angles of every pair: |log(R_i^T R_j)| from the trace
+    traces = np.einsum("iab,jab->ij", rotations, rotations)
+    angles = np.arccos(np.clip((traces - 1.0) / 2.0, -1.0, 1.0))
+    same_depth = np.abs(np.log(depths[:, None] / depths[None, :])) < 0.05
+    patches: list[ManifoldPatch | None] = []
+    for i in range(n):
+        candidates = np.flatnonzero(same_depth[i] & (angles[i] > 1e-6))
+        if len(candidates) < 2:
+            candidates = np.flatnonzero(angles[i] > 1e-6)
+        nearest = candidates[np.argsort(angles[i, candidates])[:size]]
+        if len(nearest) == 0:
+            patches.append(None)
+            continue
+        delta = np.array([so3_log(rotations[i].T @ rotations[j]) for j in nearest])  # (K, 3)
+        patches.append(ManifoldPatch(points[nearest] - points[i], delta))
+    return patches
 
 
 def interpolate_poses(poses: np.ndarray, distances: np.ndarray) -> np.ndarray:

@@ -11,8 +11,10 @@ from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log
 from servo.interfaces import CameraFrame, Detection
 from servo.pose.eigenspace import (
+    EigenspaceConfig,
     EigenspaceInitializer,
     EigenspacePoseModel,
+    ManifoldPatch,
     crop_around,
     interpolate_poses,
     rotation_onto_ray,
@@ -43,6 +45,26 @@ def test_interpolation_lands_between_the_neighbours():
     np.testing.assert_array_equal(interpolate_poses(np.stack([A, B]), np.array([0.0, 1.0])), A)
 
 
+def test_the_closest_manifold_point_interpolates_inside_its_triangles():
+    """Two neighbours at eigenspace offsets e1, e2 and rotation vectors w1, w2: a point
+    inside their triangle reads a d1 + b d2 -> a w1 + b w2 exactly; beyond a neighbour
+    it stops there; behind p0 it stays at p0 (no extrapolation)."""
+    w = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.0]])
+    patch = ManifoldPatch(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), w)
+    delta, dist = patch.closest(np.array([0.5, 0.25, 0.0]))
+    np.testing.assert_allclose(delta, 0.5 * w[0] + 0.25 * w[1], atol=1e-12)
+    assert dist == pytest.approx(0.0, abs=1e-9)
+    delta, dist = patch.closest(np.array([0.5, 0.25, 0.3]))  # off the manifold
+    np.testing.assert_allclose(delta, 0.5 * w[0] + 0.25 * w[1], atol=1e-12)
+    assert dist == pytest.approx(0.3)
+    delta, dist = patch.closest(np.array([2.0, 0.0, 0.0]))
+    np.testing.assert_allclose(delta, w[0], atol=1e-12)
+    assert dist == pytest.approx(1.0)
+    delta, dist = patch.closest(np.array([-1.0, -0.5, 0.0]))
+    np.testing.assert_allclose(delta, 0.0, atol=1e-12)
+    assert dist == pytest.approx(math.hypot(1.0, 0.5))
+
+
 def test_rotation_onto_ray_turns_the_axis_onto_the_pixel_ray(rng):
     for uv in rng.uniform([0, 0], [320, 240], (10, 2)):
         R = rotation_onto_ray(CAMERA, uv)
@@ -53,8 +75,6 @@ def test_rotation_onto_ray_turns_the_axis_onto_the_pixel_ray(rng):
 
 def test_crop_is_scale_normalised_and_unit_norm(rng):
     img = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)
-    from servo.pose.eigenspace import EigenspaceConfig
-
     c = crop_around(img, (100, 80, 40, 30), EigenspaceConfig())
     assert c.shape == (100, 100, 3)
     assert abs(np.linalg.norm(c) - 1.0) < 1e-5
@@ -91,7 +111,14 @@ def test_a_training_view_maps_back_to_its_own_pose(trained):
 
 @pytest.mark.render
 def test_offset_and_roll_compensation_follow_the_object(trained):
-    views, model, shifted = trained
+    """A training pose seen off-centre and rolled: placed as when centred. (Read with the
+    nearest training poses: the manifold would read the resampled crop's small changes as
+    a turn, up to a quarter of the paper's 45° grid step.)"""
+    views, _, shifted = trained
+    config = EigenspaceConfig(interpolation="inverse_distance")
+    model = EigenspacePoseModel(config).fit(
+        views.images, views.T_cam_obj, views.windows, views.camera
+    )
     init = EigenspaceInitializer({"rice_package": model})
     errors = []
     for k in (0, 1, 2):  # off-centre, centred, off-centre with the camera rolled by 34°
@@ -106,6 +133,34 @@ def test_offset_and_roll_compensation_follow_the_object(trained):
     # without compensation the same view would be off by the aim offset
     no_comp = np.linalg.norm(views.T_cam_obj[27][:3, 3] - shifted.T_cam_obj[0][:3, 3])
     assert no_comp > 0.05
+
+
+@pytest.mark.render
+def test_a_view_between_grid_poses_is_read_between_them(trained):
+    """Views between the paper's grid poses (22.5° from the nearest azimuths): the
+    closest point on the manifold is within 5° of the truth and less than half as far
+    off as the inverse-distance mean of the nearest training poses."""
+    from envs.tasks.views import render_views
+
+    views, model, _ = trained
+    nearest = EigenspacePoseModel(EigenspaceConfig(interpolation="inverse_distance")).fit(
+        views.images, views.T_cam_obj, views.windows, views.camera
+    )
+    spec = [
+        (2 * math.pi * a / 8, math.radians(e), 0.6, (0.0, 0.0))
+        for a, e in ((3.5, 40.0), (6.5, 47.5), (4.25, 40.0))
+    ]
+    between = render_views("rice_package", spec)
+    for k in range(len(spec)):
+        window = between.windows[k]
+        R = rotation_onto_ray(between.camera, window[:2] + window[2:] / 2)
+        errors = []
+        for m in (model, nearest):
+            T, _ = m.query(crop_around(between.images[k], window, m.config), window_size(window))
+            R_true = between.T_cam_obj[k][:3, :3]
+            errors.append(np.degrees(np.linalg.norm(so3_log(R_true.T @ R @ T[:3, :3]))))
+        assert errors[0] < 5.0
+        assert errors[0] < 0.5 * errors[1]
 
 
 @pytest.mark.render
