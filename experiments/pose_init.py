@@ -18,7 +18,13 @@ with the edge model tracker's first-frame step. Writes to --out:
   for the mission's initialiser, which refines the eigenspace pose and the 5
   nearest training poses on the edges and keeps the best supported
   (``edge_verifier``), with its time;
+- box_fit.md / box_fit.csv: the depth error of the box fit (distance from the
+  detected box's size) at the true rotation and with it turned by 2° and 5°;
 - errors.png: cumulative distributions of the initial errors.
+
+views.csv also splits the initial translation error along the viewing ray
+and across it, and gives the edge refinement's error along the ray when it
+starts from the true pose.
 """
 
 from __future__ import annotations
@@ -31,11 +37,16 @@ from pathlib import Path
 
 import numpy as np
 
-from servo.geometry.se3 import so3_log
+from servo.geometry.se3 import so3_exp, so3_log
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.objects import object_model
 from servo.pose import EdgeModelTracker
-from servo.pose.eigenspace import EigenspaceInitializer, EigenspacePoseModel, edge_verifier
+from servo.pose.eigenspace import (
+    EigenspaceInitializer,
+    EigenspacePoseModel,
+    edge_verifier,
+    fit_box,
+)
 
 TARGETS = (
     "rice_package",
@@ -53,6 +64,14 @@ def pose_errors(T: np.ndarray, T_true: np.ndarray, symmetric: bool) -> tuple[flo
     if symmetric:
         return et, math.degrees(math.acos(float(np.clip(T[:3, 2] @ T_true[:3, 2], -1, 1))))
     return et, math.degrees(float(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3]))))
+
+
+def along_ray(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    """Translation error [m] along the camera's ray to the true object and across it."""
+    d = T[:3, 3] - T_true[:3, 3]
+    ray = T_true[:3, 3] / np.linalg.norm(T_true[:3, 3])
+    along = float(d @ ray)
+    return along, float(np.linalg.norm(d - along * ray))
 
 
 def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
@@ -78,9 +97,11 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
         t = time.perf_counter()
         T2 = verified.initialize(frame, Detection(prop, tuple(win), 2.0))
         t_verified = time.perf_counter() - t
+        from_truth = EdgeModelTracker().start(frame, prop, T_true).T_cam_obj
         e0 = pose_errors(T0, T_true, symmetric)
         e1 = pose_errors(track.T_cam_obj, T_true, symmetric)
         e2 = pose_errors(T2, T_true, symmetric)
+        along, across = along_ray(T0, T_true)
         rows.append(
             {
                 "prop": prop,
@@ -89,6 +110,8 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
                 "distance_m": round(float(np.linalg.norm(T_true[:3, 3])), 3),
                 "init_t_mm": round(e0[0] * 1000, 2),
                 "init_r_deg": round(e0[1], 2),
+                "init_along_ray_mm": round(along * 1000, 2),
+                "init_across_ray_mm": round(across * 1000, 2),
                 "refined_ok": track.status is TrackStatus.OK,
                 "refined_t_mm": round(e1[0] * 1000, 2),
                 "refined_r_deg": round(e1[1], 2),
@@ -96,6 +119,7 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
                 "verified_t_mm": round(e2[0] * 1000, 2),
                 "verified_r_deg": round(e2[1], 2),
                 "verified_ms": round(t_verified * 1000, 1),
+                "from_truth_along_ray_mm": round(along_ray(from_truth, T_true)[0] * 1000, 2),
             }
         )
     t_mm = np.array([r["init_t_mm"] for r in rows])
@@ -120,8 +144,31 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
         "verified_within_2cm_15deg": round(float(np.mean((vt < 20) & (vr < 15))), 3),
         "verified_within_1cm_3deg": round(float(np.mean((vt < 10) & (vr < 3))), 3),
         "verified_ms_median": round(float(np.median([r["verified_ms"] for r in rows])), 1),
+        "from_truth_along_ray_mm_median": round(
+            float(np.median([r["from_truth_along_ray_mm"] for r in rows])), 1
+        ),
     }
     return rows, summary
+
+
+def box_fit_sensitivity(prop: str, n_views: int, rng: np.random.Generator) -> dict:
+    """Depth error [mm] of the box fit (the initialiser's distance from the detected box's
+    size) when the true rotation is turned by 2° and 5° about random axes."""
+    from envs.tasks.views import random_views
+
+    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
+    outline = object_model(prop).outline_points(16)
+    row = {"prop": prop}
+    for deg in (0.0, 2.0, 5.0):
+        errors = []
+        for T_true, window in zip(held.T_cam_obj, held.windows, strict=True):
+            w = rng.normal(size=3)
+            T = T_true.copy()
+            T[:3, :3] = T_true[:3, :3] @ so3_exp(w / np.linalg.norm(w) * math.radians(deg))
+            T[:3, 3] *= 1.1  # start 10 % too far
+            errors.append(abs(along_ray(fit_box(T, outline, held.camera, window), T_true)[0]))
+        row[f"depth_error_mm_median_at_{deg:g}deg"] = round(1000 * float(np.median(errors)), 1)
+    return row
 
 
 def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
@@ -176,6 +223,10 @@ def main() -> None:
             print(s, flush=True)
     write_table(rows, args.out, "views", "Initial pose per held-out view")
     write_table(summaries, args.out, "summary", "Eigenspace initial pose")
+    rng = np.random.default_rng(0)
+    sensitivity = [box_fit_sensitivity(p, n, rng) for p in props]
+    write_table(sensitivity, args.out, "box_fit", "Depth from the box size against rotation error")
+    print((args.out / "box_fit.md").read_text())
     plot(rows, args.out)
     print((args.out / "summary.md").read_text())
 

@@ -26,7 +26,13 @@ from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
 from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, cell_table
 from servo.tracking.filter import AlphaBetaFilter
-from servo.tracking.voting import action_fusion, plurality_winners, response_fusion
+from servo.tracking.voting import (
+    PAPER_BINS,
+    ActionBins,
+    action_fusion,
+    plurality_winners,
+    response_fusion,
+)
 from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
 from servo.tracking.window import Window
 
@@ -66,6 +72,8 @@ class CueTracker:
         weighting: ``texture`` (default), ``uniform``, ``one_step``, ``history``.
         sigma_a, sigma_z: alpha-beta filter noise [px/frame^2], [px].
         recover: search the image for the target after a loss.
+        action_bins: the direction and speed bins of action fusion (default the
+            paper's 8 directions and 20 speeds of 0.5 px).
     """
 
     def __init__(
@@ -75,6 +83,7 @@ class CueTracker:
         sigma_a: float = 1.5,
         sigma_z: float = 2.0,
         recover: bool = True,
+        action_bins: ActionBins = PAPER_BINS,
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"unknown tracking method '{method}'; methods: {', '.join(METHODS)}")
@@ -84,6 +93,7 @@ class CueTracker:
             )
         self.method, self.weighting_name = method, weighting
         self.sigma_a, self.sigma_z, self.recover = sigma_a, sigma_z, recover
+        self.action_bins = action_bins
         self.cues = [ColourCue(), MotionCue(), SsdCue(), VariationCue()]
         self.names = [c.name for c in self.cues]
         self.colour, self.ssd, self.variation = self.cues[0], self.cues[2], self.cues[3]
@@ -96,6 +106,9 @@ class CueTracker:
         # order) and the winning pixels over the window of attention: for monitoring
         self.approvals: list[np.ndarray] | None = None
         self.winners: np.ndarray | None = None
+        # the last tracked frame's prediction and fused measurement (u, v) [px], or None
+        self.predicted: np.ndarray | None = None
+        self.measured: np.ndarray | None = None
         self._support0 = 1.0
         self._weak_frames = 0
 
@@ -151,14 +164,16 @@ class CueTracker:
                 if self.recover and self._reacquire(rgb, gray):
                     self.status = TrackStatus.REACQUIRED
                 return self._result()
-            self.approvals = self.winners = None
+            self.approvals = self.winners = self.predicted = self.measured = None
             predicted = self.filter.predict()
+            self.predicted = predicted.copy()
             speed = float(np.linalg.norm(self.filter.velocity))
             self.attention = Window.around(
                 predicted, self.size * ATTENTION_MARGIN + 2 * speed, W, H
             )
             self._colour_win = self.colour.response_of(rgb[self.attention.slices])
             z = self._measure(rgb, gray, predicted)
+            self.measured = None if z is None else np.array(z, dtype=float)
             support = float((self._colour_win > 128).mean()) / self._support0
             # Weak: the target's colour has all but gone, or what is there does
             # not look like the target did (a same-coloured distractor).
@@ -255,7 +270,7 @@ class CueTracker:
             self.winners = None if z is None else plurality_winners(votes)
             return z
         actions = [None if e is None else e - predicted for e in estimates]
-        z, _, _ = action_fusion(actions, weights, predicted)
+        z, _, _ = action_fusion(actions, weights, predicted, self.action_bins)
         return z
 
     def _update_size(self, rgb: np.ndarray) -> None:

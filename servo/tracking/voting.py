@@ -12,8 +12,11 @@ is the prediction moved by the winning direction at the winning speed.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from servo.errors import ConfigError
 from servo.tracking.window import Window
 
 N_DIRECTIONS = 8  # R, RU, U, LU, L, LD, D, RD (eq. 20)
@@ -56,44 +59,81 @@ def response_fusion(responses: list[np.ndarray], weights, window: Window):
     return z, votes
 
 
-def direction_bin(action: np.ndarray) -> int:
-    """Bin 0..7 of an image displacement (du, dv): 0 = right, counter-clockwise, up = 2."""
+@dataclass(frozen=True)
+class ActionBins:
+    """The bins of action fusion's vote: ``directions`` sectors of the image plane and
+    ``speeds`` bins of ``speed_bin_px`` [px per frame]; a larger motion falls in the last
+    speed bin. Default: the paper's 8 directions and 20 bins of 0.5 px (§4.4.2)."""
+
+    directions: int = N_DIRECTIONS
+    speeds: int = N_SPEEDS
+    speed_bin_px: float = SPEED_BIN_PX
+
+    def __post_init__(self) -> None:
+        if self.directions < 4 or self.speeds < 2 or not self.speed_bin_px > 0:
+            raise ConfigError(
+                f"ActionBins needs >= 4 directions, >= 2 speeds and a positive bin width, "
+                f"got {self}"
+            )
+
+
+PAPER_BINS = ActionBins()
+
+
+def direction_bin(action: np.ndarray, directions: int = N_DIRECTIONS) -> int:
+    """Bin of an image displacement (du, dv): 0 = right, counter-clockwise (with 8 bins
+    up = 2)."""
     angle = np.arctan2(-action[1], action[0])  # image v points down
-    return int(np.round(angle / (np.pi / 4))) % N_DIRECTIONS
+    return int(np.round(angle / (2 * np.pi / directions))) % directions
 
 
-def direction_vector(bin_index: int) -> np.ndarray:
+def direction_vector(bin_index: int, directions: int = N_DIRECTIONS) -> np.ndarray:
     """Unit image displacement (du, dv) of a direction bin (the S of eq. 25)."""
-    angle = bin_index * np.pi / 4
+    angle = bin_index * 2 * np.pi / directions
     return np.array([np.cos(angle), -np.sin(angle)])
 
 
-def speed_bin(action: np.ndarray) -> int:
-    return int(min(N_SPEEDS - 1, np.linalg.norm(action) // SPEED_BIN_PX))
+def speed_bin(action: np.ndarray, bins: ActionBins = PAPER_BINS) -> int:
+    return int(min(bins.speeds - 1, np.linalg.norm(action) // bins.speed_bin_px))
 
 
-def action_fusion(actions: list[np.ndarray | None], weights, predicted: np.ndarray):
+def action_fusion(
+    actions: list[np.ndarray | None],
+    weights,
+    predicted: np.ndarray,
+    bins: ActionBins = PAPER_BINS,
+):
     """Measurement (u, v): the prediction moved by the voted direction and speed (eq. 25).
 
-    Returns (measurement or None, direction histogram (8,), speed histogram (20,)).
+    Returns (measurement or None, direction histogram (directions,), speed histogram
+    (speeds,)).
     """
-    directions = np.zeros(N_DIRECTIONS)
-    speeds = np.zeros(N_SPEEDS)
+    n_dir, n_speed = bins.directions, bins.speeds
+    directions = np.zeros(n_dir)
+    speeds = np.zeros(n_speed)
     for a, w in zip(actions, weights, strict=True):
         if a is None or w == 0.0:
             continue
-        d, s = direction_bin(a), speed_bin(a)
+        d, s = direction_bin(a, n_dir), speed_bin(a, bins)
         directions[d] += w
-        directions[(d - 1) % N_DIRECTIONS] += NEIGHBOUR_VOTE * w
-        directions[(d + 1) % N_DIRECTIONS] += NEIGHBOUR_VOTE * w
+        directions[(d - 1) % n_dir] += NEIGHBOUR_VOTE * w
+        directions[(d + 1) % n_dir] += NEIGHBOUR_VOTE * w
         speeds[s] += w
         if s > 0:
             speeds[s - 1] += NEIGHBOUR_VOTE * w
-        if s < N_SPEEDS - 1:
+        if s < n_speed - 1:
             speeds[s + 1] += NEIGHBOUR_VOTE * w
     if speeds.sum() == 0.0:
         return None, directions, speeds
     d_star = int(np.argmax(directions))
     s_star = int(np.argmax(speeds))
-    step = 0.0 if s_star == 0 else (s_star + 0.5) * SPEED_BIN_PX  # bin 0: "wait"
-    return predicted + step * direction_vector(d_star), directions, speeds
+    step = 0.0 if s_star == 0 else (s_star + 0.5) * bins.speed_bin_px  # bin 0: "wait"
+    return predicted + step * direction_vector(d_star, n_dir), directions, speeds
+
+
+def quantised_action(action: np.ndarray, bins: ActionBins = PAPER_BINS) -> np.ndarray:
+    """The displacement action fusion moves by when every cue votes ``action`` (2,) [px]:
+    the floor its bins put under its error."""
+    s = speed_bin(action, bins)
+    step = 0.0 if s == 0 else (s + 0.5) * bins.speed_bin_px
+    return step * direction_vector(direction_bin(action, bins.directions), bins.directions)

@@ -1,11 +1,14 @@
 import numpy as np
 import pytest
 
+from servo.errors import ConfigError
 from servo.tracking.voting import (
+    ActionBins,
     action_fusion,
     direction_bin,
     direction_vector,
     plurality_winners,
+    quantised_action,
     response_fusion,
     weighted_plurality,
 )
@@ -48,3 +51,24 @@ def test_action_fusion_neighbourhood_voting():
     z, _, _ = action_fusion([np.array([0.1, 0.0])], [1.0], pred)
     np.testing.assert_allclose(z, pred)  # speed bin 0: wait
     assert action_fusion([None], [1.0], pred)[0] is None
+
+
+def test_action_bins_set_the_quantisation_of_the_vote():
+    """The paper's bins: 45° sectors, 0.5 px speeds up to 9.75 px; 16 sectors halve the
+    direction error; a 12 px motion saturates 20 bins but not 40."""
+    pred = np.array([50.0, 50.0])
+    action = 6.0 * np.array([np.cos(np.radians(20.0)), -np.sin(np.radians(20.0))])
+    coarse = quantised_action(action)
+    fine = quantised_action(action, ActionBins(directions=16))
+    angle = lambda v: np.degrees(np.arctan2(-v[1], v[0]))  # noqa: E731
+    assert angle(coarse) == pytest.approx(0.0)  # the nearest of 0°, 45°, ...
+    assert angle(fine) == pytest.approx(22.5)
+    assert np.linalg.norm(coarse) == pytest.approx(6.25)  # bin 12: [6, 6.5) px
+    far = np.array([12.0, 0.0])
+    assert np.linalg.norm(quantised_action(far)) == pytest.approx(9.75)
+    assert np.linalg.norm(quantised_action(far, ActionBins(speeds=40))) == pytest.approx(12.25)
+    z, dirs, speeds = action_fusion([action], [1.0], pred, ActionBins(directions=16))
+    assert len(dirs) == 16 and len(speeds) == 20
+    np.testing.assert_allclose(z, pred + fine)
+    with pytest.raises(ConfigError, match="ActionBins"):
+        ActionBins(directions=2)

@@ -1,0 +1,137 @@
+"""Why action fusion ranks below the best single cues here: its vote's bins.
+
+    python experiments/af_quantisation.py --out runs/af_quantisation [--runs 30]
+
+Action fusion (paper 004 §4.4.2, eqs. 20-25) moves the prediction by the
+voted direction (8 sectors of 45°) at the voted speed (20 bins of 0.5 px, so
+at most 9.75 px a frame). On the same seeded sequences as
+``tracking_cues.py`` (the three configurations, occluder, same-coloured
+distractor, target out of view) this script runs AF with the paper's bins and
+with finer or wider ones, and measures on the paper's bins:
+
+- the motion the vote has to represent: |true centre - prediction| per frame,
+  and the share of frames beyond the last speed bin;
+- the error floor of the bins: the error left if every cue voted exactly the
+  true motion (``voting.quantised_action``), against AF's own measurement error.
+
+Writes to --out: af_quantisation.md / .csv (success as in Table 2 and RMS
+error per bin setting) and floor.md (the measurement figures).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import tracking_cues  # noqa: E402  (the shared scoring of Tables 1-2)
+
+from servo.interfaces import Detection, TrackStatus  # noqa: E402
+from servo.tracking import CueTracker  # noqa: E402
+from servo.tracking.voting import PAPER_BINS, ActionBins, quantised_action  # noqa: E402
+
+VARIANTS = {
+    "paper: 8 directions, 20 x 0.5 px": PAPER_BINS,
+    "16 directions, 20 x 0.5 px": ActionBins(directions=16),
+    "8 directions, 40 x 0.5 px": ActionBins(speeds=40),
+    "16 directions, 40 x 0.5 px": ActionBins(directions=16, speeds=40),
+}
+
+
+def run_af(frames, box0, bins: ActionBins, centre, visible):
+    """Positions (N, 2), boxes (N, 4), and per tracked frame in view: (required motion
+    [px], error of the ideal vote [px], error of AF's measurement [px])."""
+    tracker = CueTracker("AF", "texture", action_bins=bins)
+    track = tracker.start(tracking_cues.frame_of(frames[0], 0.0), Detection("t", tuple(box0), 2.0))
+    pos, boxes, floor = [track.position], [track.window], []
+    for k in range(1, len(frames)):
+        track = tracker.update(tracking_cues.frame_of(frames[k], 0.04 * k))
+        ok = track.status is not TrackStatus.LOST
+        pos.append(track.position if ok else np.full(2, np.nan))
+        boxes.append(track.window)
+        if ok and visible[k] and tracker.predicted is not None and tracker.measured is not None:
+            need = centre[k] - tracker.predicted
+            if np.linalg.norm(need) <= 30.0:  # not a jump after a reacquisition
+                ideal = tracker.predicted + quantised_action(need, bins) - centre[k]
+                floor.append(
+                    (
+                        float(np.linalg.norm(need)),
+                        float(np.linalg.norm(ideal)),
+                        float(np.linalg.norm(tracker.measured - centre[k])),
+                    )
+                )
+    return np.array(pos), np.array(boxes, float), floor
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/af_quantisation"))
+    ap.add_argument("--runs", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=150)
+    args = ap.parse_args()
+    from envs.tasks.tracking import CONFIGURATIONS, render_sequence
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = {name: [] for name in VARIANTS}
+    floor = []
+    for i in range(args.runs):
+        config = CONFIGURATIONS[i % len(CONFIGURATIONS)]
+        seq = render_sequence(config, seed=i, n_frames=args.frames)
+        for name, bins in VARIANTS.items():
+            pos, boxes, f = run_af(seq.frames, seq.target_box[0], bins, seq.centre, seq.visible)
+            rms, _, ok, _, _ = tracking_cues.score(pos, boxes, seq.centre, seq.visible)
+            results[name].append((ok, rms))
+            if bins is PAPER_BINS:
+                floor += f
+        print(
+            f"run {i + 1}/{args.runs} {config}: "
+            + " ".join(f"[{n}] {'ok' if results[n][-1][0] else 'fail'}" for n in VARIANTS),
+            flush=True,
+        )
+    rows = [
+        {
+            "action bins": name,
+            "success": sum(ok for ok, _ in r),
+            "runs": len(r),
+            "mean rms error [px]": round(float(np.nanmean([e for _, e in r])), 2),
+        }
+        for name, r in results.items()
+    ]
+    with open(args.out / "af_quantisation.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    md = ["# Action fusion against its bins", "", "| " + " | ".join(rows[0]) + " |"]
+    md.append("|" + "---|" * len(rows[0]))
+    md += ["| " + " | ".join(str(v) for v in r.values()) + " |" for r in rows]
+    (args.out / "af_quantisation.md").write_text("\n".join(md) + "\n")
+    need, ideal, actual = (np.array(c) for c in zip(*floor, strict=True))
+    last = PAPER_BINS.speeds * PAPER_BINS.speed_bin_px - PAPER_BINS.speed_bin_px / 2
+    text = "\n".join(
+        [
+            "# The paper's bins on these sequences",
+            "",
+            f"tracked frames in view: {len(need)}",
+            f"motion from the prediction: median {np.median(need):.2f} px, "
+            f"p95 {np.percentile(need, 95):.2f} px; beyond the last speed bin "
+            f"({last:.2f} px): {100 * np.mean(need > last):.1f} %",
+            f"error if every cue voted the true motion: median {np.median(ideal):.2f} px, "
+            f"p95 {np.percentile(ideal, 95):.2f} px, rms {np.sqrt(np.mean(ideal**2)):.2f} px",
+            f"AF's measurement error: median {np.median(actual):.2f} px, "
+            f"p95 {np.percentile(actual, 95):.2f} px, rms {np.sqrt(np.mean(actual**2)):.2f} px",
+            "",
+        ]
+    )
+    (args.out / "floor.md").write_text(text)
+    print((args.out / "af_quantisation.md").read_text())
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
