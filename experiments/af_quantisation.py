@@ -32,7 +32,12 @@ import tracking_cues  # noqa: E402  (the shared scoring of Tables 1-2)
 
 from servo.interfaces import Detection, TrackStatus  # noqa: E402
 from servo.tracking import CueTracker  # noqa: E402
-from servo.tracking.voting import PAPER_BINS, ActionBins, quantised_action  # noqa: E402
+from servo.tracking.voting import (  # noqa: E402
+    PAPER_BINS,
+    ActionBins,
+    bin_speed,
+    quantised_action,
+)
 
 VARIANTS = {
     "paper: 8 directions, 20 x 0.5 px": PAPER_BINS,
@@ -112,7 +117,7 @@ def main() -> None:
     md += ["| " + " | ".join(str(v) for v in r.values()) + " |" for r in rows]
     (args.out / "af_quantisation.md").write_text("\n".join(md) + "\n")
     need, ideal, actual = (np.array(c) for c in zip(*floor, strict=True))
-    last = PAPER_BINS.speeds * PAPER_BINS.speed_bin_px - PAPER_BINS.speed_bin_px / 2
+    last = bin_speed(PAPER_BINS.speeds - 1)  # the largest step the vote can make [px]
     text = "\n".join(
         [
             "# The paper's bins on these sequences",

@@ -30,7 +30,6 @@ from servo.tracking.voting import (
     PAPER_BINS,
     ActionBins,
     action_fusion,
-    plurality_winners,
     response_fusion,
 )
 from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
@@ -266,8 +265,8 @@ class CueTracker:
         if self.method == "RF":
             # Approval: a cue approves of a pixel whose response is in its upper half.
             self.approvals = [r > APPROVAL for r in responses]
-            z, votes = response_fusion([a.astype(np.float32) for a in self.approvals], weights, win)
-            self.winners = None if z is None else plurality_winners(votes)
+            approvals = [a.astype(np.float32) for a in self.approvals]
+            z, self.winners = response_fusion(approvals, weights, win)
             return z
         actions = [None if e is None else e - predicted for e in estimates]
         z, _, _ = action_fusion(actions, weights, predicted, self.action_bins)

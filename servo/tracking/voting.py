@@ -41,10 +41,11 @@ def plurality_winners(votes: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
 
 
 def response_fusion(responses: list[np.ndarray], weights, window: Window):
-    """Measurement (u, v) [px]: first moment of the maximally voted pixels (eq. 19)."""
+    """(measurement (u, v) [px], winners): the first moment of the maximally voted pixels
+    (eq. 19) and their boolean mask over the window; (None, None) when nothing is voted."""
     votes = weighted_plurality(responses, weights)
     if votes.max() <= 0.0:
-        return None, votes
+        return None, None
     winners = plurality_winners(votes)
     # the winners' mean pixel from their column and row counts
     columns = winners.sum(axis=0)
@@ -56,7 +57,7 @@ def response_fusion(responses: list[np.ndarray], weights, window: Window):
             window.v0 + float(rows @ np.arange(len(rows))) / count,
         ]
     )
-    return z, votes
+    return z, winners
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,11 @@ def speed_bin(action: np.ndarray, bins: ActionBins = PAPER_BINS) -> int:
     return int(min(bins.speeds - 1, np.linalg.norm(action) // bins.speed_bin_px))
 
 
+def bin_speed(speed_bin_index: int, bins: ActionBins = PAPER_BINS) -> float:
+    """The step [px] a speed bin moves by: its centre; bin 0 is "wait" (no move)."""
+    return 0.0 if speed_bin_index == 0 else (speed_bin_index + 0.5) * bins.speed_bin_px
+
+
 def action_fusion(
     actions: list[np.ndarray | None],
     weights,
@@ -127,13 +133,12 @@ def action_fusion(
         return None, directions, speeds
     d_star = int(np.argmax(directions))
     s_star = int(np.argmax(speeds))
-    step = 0.0 if s_star == 0 else (s_star + 0.5) * bins.speed_bin_px  # bin 0: "wait"
+    step = bin_speed(s_star, bins)
     return predicted + step * direction_vector(d_star, n_dir), directions, speeds
 
 
 def quantised_action(action: np.ndarray, bins: ActionBins = PAPER_BINS) -> np.ndarray:
     """The displacement action fusion moves by when every cue votes ``action`` (2,) [px]:
     the floor its bins put under its error."""
-    s = speed_bin(action, bins)
-    step = 0.0 if s == 0 else (s + 0.5) * bins.speed_bin_px
+    step = bin_speed(speed_bin(action, bins), bins)
     return step * direction_vector(direction_bin(action, bins.directions), bins.directions)

@@ -68,7 +68,6 @@ def test_shading_next_to_the_edge_pulls_it_little():
 
 def test_the_nearest_maximum_wins_over_a_stronger_farther_one():
     img = step_image(27.5)
-    img[:, 21:] += 0.0
     img[:, :21] -= 30.0  # a weaker step at u = 20.5, nearer the node at 22
     m = search_along_normals(img, np.array([[22.0, 20.0]]), np.array([[1.0, 0.0]]), 7, 6.0)
     assert m.found[0] and abs(m.distance[0] - (20.5 - 22.0)) < 0.2

@@ -7,7 +7,7 @@ import pytest
 
 from envs.tasks.model_tracking import render_model_sequence
 from servo.errors import ConfigError
-from servo.geometry.se3 import se3_exp, so3_log
+from servo.geometry.se3 import se3_exp, so3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.pose import EdgeModelTracker
 
@@ -111,7 +111,6 @@ def test_view_relative_places_turn_with_the_camera_about_the_axis():
     """For a spin-free model a place is its arc from the camera's azimuth: the model's
     points and the camera turned together about z keep their places; the model turned
     alone (the same points, the camera elsewhere around it) does not."""
-    from servo.geometry.se3 import so3_exp
     from servo.pose.tracker import ContrastMemory, Nodes
 
     a = np.linspace(0, 2 * np.pi, 12, endpoint=False)

@@ -26,9 +26,10 @@ def test_weighted_plurality_by_hand():
 def test_ties_all_win_and_fusion_takes_their_first_moment():
     a = np.zeros((3, 4))
     a[0, 0] = a[2, 3] = 1.0  # two pixels tie for the maximum
-    z, votes = response_fusion([a], [1.0], Window(10, 20, 14, 23))
+    z, winners = response_fusion([a], [1.0], Window(10, 20, 14, 23))
     np.testing.assert_allclose(z, [(10 + 13) / 2, (20 + 22) / 2])
-    assert plurality_winners(votes).sum() == 2
+    assert winners.sum() == 2 and winners[0, 0] and winners[2, 3]
+    assert response_fusion([np.zeros((3, 4))], [1.0], Window(10, 20, 14, 23)) == (None, None)
 
 
 def test_direction_bins_follow_eq_20():
