@@ -4,7 +4,7 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
     python experiments/constrained_tracking.py --out runs/constrained_tracking
         [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip]
         [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
-        [--mocap ../shared/data/cmu_mocap]
+        [--joint-prior 0.01] [--no-mirror] [--mocap ../shared/data/cmu_mocap]
 
 The capture studio plays each clip at 20 fps; one stereo head (camera
 ``--views``; depth noise of a 0.12 m baseline with 0.1 px disparity noise)
@@ -12,7 +12,8 @@ gives the person's points by depth background subtraction
 (servo.human.depth). servo.human.ConstrainedBodyTracker follows the six
 upper-body limbs from the clip's first pose: T1 with the articulated
 projection only; T2 with the valid-pose SVM too, trained (C, σ) on the
-poses of the other clips and 6 000 random poses — "T2 (clip left out)";
+poses of the other clips (and their mirror images, left for right, unless
+--no-mirror) and 6 000 random poses — "T2 (clip left out)";
 and, to show what the constraint does when the library covers the
 activity, "T2 (clip in library)" whose SVM also holds the clip's poses
 sampled half a frame away from the tracked ones. The easy set holds slow
@@ -20,9 +21,11 @@ clips, the hard set fast ones (their mean upper-body speed relative to the
 thorax is printed; the walks and the run cross the studio and leave a single
 static stereo head's view, so they are in neither). A frame is tracked
 correctly when all 8 upper-body landmarks (thorax, head, shoulders, elbows,
-wrists) are within 10 cm of the studio's. Writes frames.csv (appended as it
-goes), summary.md, correct.png (Fig. 3 analogue) and decision.png (the
-SVM's f along the clip where T2 gains most over T1, Fig. 5 analogue).
+wrists) are within 10 cm of the studio's. --joint-prior weighs the prior
+that a joint the points leave free stays as it was (0: eq. 9 alone).
+Writes frames.csv (appended as it goes), summary.md, correct.png (Fig. 3
+analogue) and decision.png (the SVM's f along the clip where T2 gains most
+over T1, Fig. 5 analogue).
 """
 
 from __future__ import annotations
@@ -37,20 +40,27 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
 TRACKERS = ("T1", "T2 (clip left out)", "T2 (clip in library)")
 
 
-def pose_library(mocap: Path, model, studio, clips: list[str]) -> tuple[dict, dict]:
-    """Features of every clip's poses at 20 fps, and of each tracked clip half a frame
-    later (the odd frames at 40 fps: poses near, never equal to, the tracked ones)."""
+def pose_library(
+    mocap: Path, model, studio, clips: list[str], mirror: bool = True
+) -> tuple[dict, dict]:
+    """Features of every clip's poses at 20 fps (and of their mirror images when
+    ``mirror``), and of each tracked clip half a frame later (the odd frames at 40 fps:
+    poses near, never equal to, the tracked ones; mirrored too when ``mirror``)."""
     from envs.motion import load_clip
     from servo.human.pose_prior import pose_features
 
+    def features(q):
+        f = pose_features(model, q)
+        return np.concatenate([f, pose_features(model, q, mirror=True)]) if mirror else f
+
     library = {
-        p.stem: pose_features(model, load_clip(p, studio.physics, fps=20.0).qpos)
+        p.stem: features(load_clip(p, studio.physics, fps=20.0).qpos)
         for p in sorted(mocap.glob("*.amc"))
     }
     half = {}
     for clip in clips:
         at_40 = load_clip(mocap / f"{clip}.amc", studio.physics, fps=40.0).qpos
-        half[clip] = pose_features(model, at_40[1::2])
+        half[clip] = features(at_40[1::2])
     return library, half
 
 
@@ -70,15 +80,18 @@ def train_svms(library, half, model, ranges, C: float, sigma: float, seed: int) 
     return out
 
 
-def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write) -> float:
+def track_clip(
+    studio, model, q, views, backgrounds, svms, seed: int, write, joint_prior: float
+) -> float:
     """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
     Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
-    from servo.human.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
     from servo.human.limb_icp import LANDMARKS
 
     ids = [model.body(b) for b in LANDMARKS]
+    config = ConstrainedConfig(joint_prior=joint_prior)
     trackers = {
-        name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, seed=seed)
+        name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, config, seed=seed)
         for name, svm in zip(TRACKERS, (None, *svms), strict=True)
     }
     truth = np.array([model.forward(x)[0][ids] for x in q])
@@ -111,6 +124,8 @@ def main() -> None:
     ap.add_argument("--C", type=float, default=100.0)
     ap.add_argument("--sigma", type=float, default=2.0)
     ap.add_argument("--seeds", default="0,1,2", help="depth-noise and SVM seeds, one run each")
+    ap.add_argument("--joint-prior", type=float, default=0.01)
+    ap.add_argument("--no-mirror", action="store_true", help="no mirrored poses in the library")
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     from envs.capture import CaptureStudio, StudioConfig
@@ -144,7 +159,7 @@ def main() -> None:
         studio = CaptureStudio()
         model = studio.body_model()
         ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-        library, half = pose_library(args.mocap, model, studio, clips)  # once for all seeds
+        library, half = pose_library(args.mocap, model, studio, clips, not args.no_mirror)
         studio.close()
         for seed in seeds:
             svms = train_svms(library, half, model, ranges, args.C, args.sigma, seed)
@@ -157,7 +172,7 @@ def main() -> None:
                         studio, model, q.centred().qpos[: args.frames + 1], views, backgrounds,
                         svms[clip], seed,
                         lambda row, c=clip, s=set_name, sd=seed: write(
-                            {"seed": sd, "set": s, "clip": c, **row}),
+                            {"seed": sd, "set": s, "clip": c, **row}), args.joint_prior,
                     )  # fmt: skip
                     studio.close()
                     for name in TRACKERS:
@@ -186,7 +201,8 @@ def write_summary(rows, speeds, sets, args) -> None:
         "# Constraint-based upper-body tracking (paper 002): T1 against T2",
         "",
         f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
-        f"{args.C:g}, σ = {args.sigma:g}; correct: all 8 landmarks within 10 cm; seeds "
+        f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'out' if args.no_mirror else 'in'}; "
+        f"joint prior {args.joint_prior:g}; correct: all 8 landmarks within 10 cm; seeds "
         f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
         "share over all of them, and each seed's in brackets.",
         "",

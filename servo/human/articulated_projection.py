@@ -51,7 +51,40 @@ def projection_matrix(V: np.ndarray, Sigma: np.ndarray) -> np.ndarray:
     return V @ np.linalg.solve(V.T @ Si @ V, V.T @ Si)
 
 
-def articulated_coordinates(V: np.ndarray, Sigma: np.ndarray, Delta: np.ndarray) -> np.ndarray:
-    """δ (K,): the minimiser of (Vδ − Δ)ᵀ Σ⁻¹ (Vδ − Δ), δ = (Vᵀ Σ⁻¹ V)⁻¹ Vᵀ Σ⁻¹ Δ."""
+def articulated_coordinates(
+    V: np.ndarray, Sigma: np.ndarray, Delta: np.ndarray, prior: np.ndarray | None = None
+) -> np.ndarray:
+    """δ (K,): the minimiser of (Vδ − Δ)ᵀ Σ⁻¹ (Vδ − Δ), δ = (Vᵀ Σ⁻¹ V)⁻¹ Vᵀ Σ⁻¹ Δ (eq. 9's
+    coordinates); with ``prior`` (6N, 6N), a weak information matrix on the motion, the
+    minimiser of the criterion + (Vδ)ᵀ prior (Vδ) (see :func:`joint_rotation_prior`)."""
     Si = np.linalg.inv(np.asarray(Sigma, dtype=float))
-    return np.linalg.solve(V.T @ Si @ V, V.T @ Si @ np.asarray(Delta, dtype=float))
+    H = V.T @ Si @ V
+    if prior is not None:
+        H = H + V.T @ prior @ V
+    return np.linalg.solve(H, V.T @ Si @ np.asarray(Delta, dtype=float))
+
+
+def joint_rotation_prior(
+    pairs: np.ndarray, n_limbs: int, Sigma: np.ndarray, weight: float = 1e-2
+) -> np.ndarray:
+    """A weak information matrix (6N, 6N) against turning any joint: Σ_k λ_k G_kᵀ G_k, G_k Δ
+    the joint's relative rotation ω_child − ω_parent (pairs (J, 2): parent, child), λ_k
+    ``weight`` times the child's mean rotational information (trace of its block of Σ⁻¹
+    over 3).
+
+    What the points leave free — a capsule's spin about its own axis, the head's turn on a
+    spherical neck — eq. 9 leaves where Δ's regularised value puts it: still in the world,
+    so the limb turns against its parent whenever the parent turns, and the relative
+    rotations drift. With this prior a free direction follows the parent (the joint stays
+    as it was); a measured one takes a share ~ ``weight`` less of its step (ICP's next
+    round makes it up: at convergence Δ = 0 and the prior is void).
+    """
+    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    Si = np.linalg.inv(np.asarray(Sigma, dtype=float))
+    prior = np.zeros((6 * n_limbs, 6 * n_limbs))
+    for i, j in pairs:
+        g = np.zeros((3, 6 * n_limbs))
+        g[:, 6 * j : 6 * j + 3], g[:, 6 * i : 6 * i + 3] = np.eye(3), -np.eye(3)
+        lam = weight * np.trace(Si[6 * j : 6 * j + 3, 6 * j : 6 * j + 3]) / 3.0
+        prior += lam * g.T @ g
+    return prior

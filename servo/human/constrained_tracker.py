@@ -29,6 +29,7 @@ from servo.errors import ConfigError
 from servo.human.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
+    joint_rotation_prior,
     nullspace_basis,
 )
 from servo.human.body import BodyModel, rotation_matrices
@@ -53,7 +54,9 @@ class ConstrainedConfig:
     max_step, max_change: the largest restoration step and the largest change of δ the SVM
     step may make (δ in rad and m, the nullspace basis being orthonormal); prediction: the
     ICP starts from the last pose moved on by this share of the last frame's limb motions
-    (0: from the last pose, as paper 002)."""
+    (0: from the last pose, as paper 002); joint_prior: the weight of the weak prior that
+    a joint stays as it was (articulated_projection.joint_rotation_prior: the directions
+    the points leave free follow the parent limb; 0: eq. 9 alone)."""
 
     iterations: int = 8
     gate_m: float = 0.06
@@ -64,9 +67,10 @@ class ConstrainedConfig:
     max_step: float = 0.2
     max_change: float = 0.6
     prediction: float = 0.0
+    joint_prior: float = 1e-2
 
     def __post_init__(self) -> None:
-        if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10:
+        if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10 or self.joint_prior < 0:
             raise ConfigError(f"ConstrainedConfig: bad settings {self}")
 
 
@@ -141,9 +145,12 @@ class ConstrainedBodyTracker:
             joints = self.body.joints_world(R, p)[:, 0]
             Phi = joint_constraint_matrix(joints, self.body.joint_pairs, len(self.body.limb_names))
             V = nullspace_basis(Phi)
-            delta = articulated_coordinates(V, Sigma, Delta)
+            prior = None
+            if c.joint_prior > 0:
+                prior = joint_rotation_prior(self.body.joint_pairs, len(R), Sigma, c.joint_prior)
+            delta = articulated_coordinates(V, Sigma, Delta, prior)
             if self.svm is not None and it == c.iterations - 1:
-                delta, stats["svm_steps"] = self._valid(R, p, V, Sigma, delta)
+                delta, stats["svm_steps"] = self._valid(R, p, V, Sigma, delta, prior)
             R, p = apply_motions(R, p, V @ delta)
             p = close_joints(self.body, R, p)
         self.R_prev, self.p_prev = self.R, self.p
@@ -172,11 +179,13 @@ class ConstrainedBodyTracker:
             R[i], p[i] = dRa @ self.R[i], dRa @ self.p[i] + a * t
         return R, close_joints(self.body, R, p)
 
-    def _valid(self, R, p, V, Sigma, delta) -> tuple[np.ndarray, int]:
-        """δ* nearest δ (eq. 11's metric) with f(pose(δ*)) >= margin: Rosen's gradient
-        projection (see the module docstring)."""
+    def _valid(self, R, p, V, Sigma, delta, prior=None) -> tuple[np.ndarray, int]:
+        """δ* nearest δ (eq. 11's metric, with the joint prior's information when given)
+        with f(pose(δ*)) >= margin: Rosen's gradient projection (see the module docstring)."""
         c = self.config
         H = V.T @ np.linalg.solve(Sigma, V)
+        if prior is not None:
+            H = H + V.T @ prior @ V
 
         def decisions(D):  # f for the poses of several δ (B, K) at once
             W = (D @ V.T).reshape(len(D), -1, 6)[..., :3]  # (B, N, 3) limb rotations ω

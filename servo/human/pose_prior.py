@@ -68,16 +68,52 @@ def rotation_features(
     return out[0] if single else out
 
 
-def pose_features(model: BodyModel, poses: np.ndarray, pairs=LIMB_PAIRS) -> np.ndarray:
-    """(N, 3 x len(pairs)) features of poses (N, nq) (see the module docstring)."""
+def mirrored_rotations(
+    rotations: dict[str, np.ndarray], rest: dict[str, np.ndarray], lateral: np.ndarray
+) -> dict[str, np.ndarray]:
+    """The body rotations (3, 3) of the pose mirrored left for right: each body's turn from
+    its rest rotation, Δ_b = R_b r_bᵀ, reflected in the body's mid-plane (normal
+    ``lateral`` (3,), the rest pose's left-right axis in the world: M = I − 2 n nᵀ) and
+    given to its mirror body (l... <-> r...): R'_b' = M Δ_b M r_b'. A mirrored human pose
+    is as valid as the pose; the rest pose must be left-right symmetric."""
+    n = np.asarray(lateral, dtype=float) / np.linalg.norm(lateral)
+    M = np.eye(3) - 2.0 * np.outer(n, n)
+
+    def mirror_of(b: str) -> str:
+        other = {"l": "r", "r": "l"}.get(b[:1], "") + b[1:]
+        return other if other in rest and other != b else b
+
+    return {b: M @ (rotations[mirror_of(b)] @ rest[mirror_of(b)].T) @ M @ rest[b] for b in rest}
+
+
+def lateral_axis(model: BodyModel) -> np.ndarray:
+    """(3,) unit left-right axis of the model's zero pose (right shoulder to left) [world]."""
+    q_zero = np.zeros(model.nq)
+    q_zero[3] = 1.0
+    q_zero[model.joint_qadr] = model.joint_ref
+    pos, _ = model.forward(q_zero)
+    d = pos[model.body("lhumerus")] - pos[model.body("rhumerus")]
+    return d / np.linalg.norm(d)
+
+
+def pose_features(
+    model: BodyModel, poses: np.ndarray, pairs=LIMB_PAIRS, mirror: bool = False
+) -> np.ndarray:
+    """(N, 3 x len(pairs)) features of poses (N, nq) (see the module docstring); mirror:
+    of the poses mirrored left for right (:func:`mirrored_rotations`), to double a
+    library of valid poses."""
     Q = np.atleast_2d(np.asarray(poses, dtype=float))
     if Q.shape[1] != model.nq:
         raise ConfigError(f"pose_features: poses must be (N, {model.nq}), got {Q.shape}")
     rest = rest_rotations(model, pairs)
+    lateral = lateral_axis(model) if mirror else None
     out = np.zeros((len(Q), 3 * len(pairs)))
     for n, q in enumerate(Q):
         _, rot = model.forward(q)
-        out[n] = rotation_features({b: rot[model.body(b)] for b in rest}, rest, pairs)
+        R = {b: rot[model.body(b)] for b in rest}
+        if mirror:
+            R = mirrored_rotations(R, rest, lateral)
+        out[n] = rotation_features(R, rest, pairs)
     return out
 
 

@@ -9,6 +9,7 @@ from servo.errors import ConfigError
 from servo.human.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
+    joint_rotation_prior,
     nullspace_basis,
     projection_matrix,
 )
@@ -88,6 +89,28 @@ def test_a_well_measured_limb_keeps_its_motion(system):
     Delta = rng.normal(scale=0.01, size=36)
     projected = projection_matrix(V, Sigma) @ Delta
     assert np.allclose(projected[:6], Delta[:6], atol=1e-5)
+
+
+def test_the_joint_prior_makes_a_free_spin_follow_the_parent():
+    """The head (a sphere on the neck) gives no information on its turn about the vertical:
+    eq. 9 keeps it still in the world while the torso turns (the neck twists); with the
+    joint prior it turns with the torso, and the measured motions hardly change."""
+    V = nullspace_basis(joint_constraint_matrix(JOINTS, PAIRS, 6))
+    info = np.tile(np.r_[1e4, 1e4, 1e4, 1e6, 1e6, 1e6], 6)  # [rad⁻², m⁻²]
+    info[6 * 1 + 2] = 1e-2  # the head's spin about z: unmeasured
+    Sigma = np.diag(1.0 / info)
+    Delta = np.zeros(36)
+    Delta[2::6] = 0.05  # every limb turns 0.05 rad about the vertical through the origin
+    Delta[6 * 1 + 2] = 0.0  # the head's measurement says "no spin", but with no weight
+    plain = V @ articulated_coordinates(V, Sigma, Delta)
+    prior = joint_rotation_prior(PAIRS, 6, Sigma, weight=1e-2)
+    with_prior = V @ articulated_coordinates(V, Sigma, Delta, prior)
+    assert abs(plain[6 + 2]) < 1e-3  # eq. 9 alone: the head stays, the neck twists
+    assert abs(with_prior[6 + 2] - 0.05) < 1e-3  # with the prior it follows the torso
+    measured = np.ones(36, dtype=bool)
+    measured[6 + 2] = False
+    assert np.allclose(with_prior[measured], plain[measured], atol=1e-4)
+    assert np.allclose(prior, prior.T) and np.all(np.linalg.eigvalsh(prior) > -1e-9)
 
 
 def test_bad_joints_are_refused():

@@ -9,7 +9,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
-from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+from servo.human.pose_prior import (
+    ValidPoseSvm,
+    mirrored_rotations,
+    pose_features,
+    random_poses,
+)
 
 PAIRS = ((None, "root"), ("root", "upper"), ("upper", "lower"))
 
@@ -58,3 +63,26 @@ def test_random_poses_stay_in_their_ranges_and_the_svm_learns_a_valid_region(tex
     assert 0 < svm.n_support < 700
     with pytest.raises(ConfigError, match="fit"):
         ValidPoseSvm().decision(fv[:1])
+
+
+def test_mirrored_pose_gives_each_turn_to_the_mirror_limb_reflected():
+    rng = np.random.default_rng(3)
+    rest = {
+        n: Rotation.random(random_state=rng).as_matrix() for n in ("thorax", "lhumerus", "rhumerus")
+    }
+    lateral = np.array([1.0, 0.0, 0.0])
+    # the left upper arm turned 0.5 rad about the vertical, everything else at rest
+    turn = Rotation.from_rotvec([0.1, 0.2, 0.5]).as_matrix()
+    pose = {
+        "thorax": rest["thorax"],
+        "lhumerus": turn @ rest["lhumerus"],
+        "rhumerus": rest["rhumerus"],
+    }
+    out = mirrored_rotations(pose, rest, lateral)
+    assert np.allclose(out["thorax"], rest["thorax"])
+    assert np.allclose(out["lhumerus"], rest["lhumerus"])  # the left arm now rests
+    mirrored_turn = Rotation.from_matrix(out["rhumerus"] @ rest["rhumerus"].T).as_rotvec()
+    assert np.allclose(mirrored_turn, [0.1, -0.2, -0.5])  # axial vector: −M ω
+    assert np.isclose(np.linalg.det(out["rhumerus"]), 1.0)
+    back = mirrored_rotations(out, rest, lateral)  # mirroring twice is the pose again
+    assert all(np.allclose(back[n], pose[n]) for n in pose)
