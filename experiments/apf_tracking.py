@@ -4,7 +4,7 @@
     python experiments/apf_tracking.py --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
-        [--mocap ../shared/data/cmu_mocap]
+        [--methods "true segment motions,apf"] [--mocap ../shared/data/cmu_mocap]
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
 every frame's visual hull is carved (10 mm voxels, as in the paper) from
@@ -12,6 +12,9 @@ background-subtracted silhouettes (or the renderer's exact ones) once, and
 each method tracks the same hull sequence from the clip's first frame (the
 template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker):
 
+* ``true segment motions``: the previous frame's labelled model moved by each
+  segment's true rigid motion (fitted to its bodies' frames in the studio) —
+  what a perfect tracker of this model scores, the ceiling of the measures;
 * ``no motion``: the previous frame's labelled model left where it was — the
   paper's first comparison, the mismatch between consecutive hulls;
 * ``apf``: Deutscher and Reid's annealed particle filter, M = 10, N = 300;
@@ -44,7 +47,9 @@ from pathlib import Path
 import numpy as np
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+ORACLE = "true segment motions"
 METHODS = (
+    ORACLE,
     "no motion",
     "apf",
     "apf + local memorisation",
@@ -69,7 +74,8 @@ def clip_hulls(path: Path, n_frames: int, fps: float, voxel_m: float, source: st
     backgrounds = {n: BackgroundModel(empty[n]) for n in names}
     n = int(round(2.2 / voxel_m))
     grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), n - n % 4)
-    hulls, views, truth, seconds = [], [], [], []
+    hulls, views, truth, seconds, motions = [], [], [], [], []
+    model = studio.body_model()
     for k in range(len(q_all)):
         studio.set_pose(q_all[k])
         if source == "exact":
@@ -82,12 +88,30 @@ def clip_hulls(path: Path, n_frames: int, fps: float, voxel_m: float, source: st
         views.append((sils, cams, poses))
         seconds.append(hull.seconds)
         truth.append(studio.joint_positions())
-    model = studio.body_model()
+        motions.append(segment_motions(model, q_all[0], q_all[k]))
     studio.close()
-    return clip.name, model, q_all[0], grid, hulls, views, truth, float(np.median(seconds))
+    carve_s = float(np.median(seconds))
+    return clip.name, model, q_all[0], grid, hulls, views, truth, motions, carve_s
 
 
-def track(method: str, model, q0, grid, hulls, views, truth, seed: int, write_row) -> None:
+def segment_motions(model, q0, q) -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's rigid motion from pose q0 to q: R (S, 3, 3), p (S, 3) [m], the
+    least-squares fit to the frames (origin and 10 cm along each axis) of its bodies."""
+    from servo.geometry.se3 import fit_rigid
+    from servo.human.twist_skeleton import SEGMENT_BODIES
+
+    (pos0, rot0), (pos, rot) = model.forward(q0), model.forward(q)
+
+    def frames(P, Rb, bodies):
+        ids = [model.body(b) for b in bodies]
+        axes = 0.1 * Rb[ids].transpose(0, 2, 1)  # (B, 3 axes, 3)
+        return np.concatenate([P[ids][:, None], P[ids][:, None] + axes], axis=1).reshape(-1, 3)
+
+    fits = [fit_rigid(frames(pos0, rot0, b), frames(pos, rot, b)) for b in SEGMENT_BODIES]
+    return np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
+
+
+def track(method: str, model, q0, grid, hulls, views, truth, motions, seed: int, write_row) -> None:
     from envs.capture import JOINT_BODIES
     from servo.human.apf import ApfConfig
     from servo.human.surface_refine import RefineConfig
@@ -105,13 +129,17 @@ def track(method: str, model, q0, grid, hulls, views, truth, seed: int, write_ro
     names = tracker.skeleton.segment_names
     for k in range(1, len(hulls)):
         t = time.perf_counter()
-        if method == "no motion":
-            pose = tracker.follow(hulls[k], tracker.chi, views[k])
+        if method == ORACLE:  # no state, no joints of its own: no MPJPE
+            tracker.follow_motion(hulls[k], *motions[k], views[k])
+            err = np.full(len(truth[k]), np.nan)
         else:
-            pose = tracker.update_hull(hulls[k], views[k])
+            if method == "no motion":
+                pose = tracker.follow(hulls[k], tracker.chi, views[k])
+            else:
+                pose = tracker.update_hull(hulls[k], views[k])
+            err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
         seconds = time.perf_counter() - t
         stats = tracker.last_stats
-        err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
         write_row({
             "method": method,
             "frame": k,
@@ -220,8 +248,15 @@ def main() -> None:
     ap.add_argument("--voxel", type=float, default=0.01, help="voxel size [m]")
     ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--methods", default=",".join(METHODS), help="comma-separated, of: " + ", ".join(METHODS)
+    )
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
+    methods = args.methods.split(",")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "frames.csv"
     csv_path.unlink(missing_ok=True)
@@ -230,10 +265,10 @@ def main() -> None:
     with csv_path.open("w", newline="") as fh:
         writer = None
         for name in args.clips.split(","):
-            clip, model, q0, grid, hulls, views, truth, carve_s[name] = clip_hulls(
+            clip, model, q0, grid, hulls, views, truth, motions, carve_s[name] = clip_hulls(
                 args.mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
             )
-            for method in METHODS:
+            for method in methods:
 
                 def write(row, clip=clip):
                     nonlocal writer
@@ -245,7 +280,7 @@ def main() -> None:
                     fh.flush()  # a killed run keeps its finished frames
                     rows.append(row)
 
-                track(method, model, q0, grid, hulls, views, truth, args.seed, write)
+                track(method, model, q0, grid, hulls, views, truth, motions, args.seed, write)
                 done = [r for r in rows if r["clip"] == clip and r["method"] == method]
                 sd = 100 * np.mean([r["sdiff"] for r in done])
                 mp = np.mean([r["mpjpe_mm"] for r in done])

@@ -4,7 +4,7 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
     python experiments/constrained_tracking.py --out runs/constrained_tracking
         [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip]
         [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
-        [--joint-prior 0.01] [--no-mirror] [--mocap ../shared/data/cmu_mocap]
+        [--joint-prior 0.001] [--mirror] [--mocap ../shared/data/cmu_mocap]
 
 The capture studio plays each clip at 20 fps; one stereo head (camera
 ``--views``; depth noise of a 0.12 m baseline with 0.1 px disparity noise)
@@ -12,8 +12,8 @@ gives the person's points by depth background subtraction
 (servo.human.depth). servo.human.ConstrainedBodyTracker follows the six
 upper-body limbs from the clip's first pose: T1 with the articulated
 projection only; T2 with the valid-pose SVM too, trained (C, σ) on the
-poses of the other clips (and their mirror images, left for right, unless
---no-mirror) and 6 000 random poses — "T2 (clip left out)";
+poses of the other clips (with --mirror also their mirror images, left for
+right) and 6 000 random poses — "T2 (clip left out)";
 and, to show what the constraint does when the library covers the
 activity, "T2 (clip in library)" whose SVM also holds the clip's poses
 sampled half a frame away from the tracked ones. The easy set holds slow
@@ -41,7 +41,7 @@ TRACKERS = ("T1", "T2 (clip left out)", "T2 (clip in library)")
 
 
 def pose_library(
-    mocap: Path, model, studio, clips: list[str], mirror: bool = True
+    mocap: Path, model, studio, clips: list[str], mirror: bool = False
 ) -> tuple[dict, dict]:
     """Features of every clip's poses at 20 fps (and of their mirror images when
     ``mirror``), and of each tracked clip half a frame later (the odd frames at 40 fps:
@@ -124,8 +124,8 @@ def main() -> None:
     ap.add_argument("--C", type=float, default=100.0)
     ap.add_argument("--sigma", type=float, default=2.0)
     ap.add_argument("--seeds", default="0,1,2", help="depth-noise and SVM seeds, one run each")
-    ap.add_argument("--joint-prior", type=float, default=0.01)
-    ap.add_argument("--no-mirror", action="store_true", help="no mirrored poses in the library")
+    ap.add_argument("--joint-prior", type=float, default=0.001)
+    ap.add_argument("--mirror", action="store_true", help="mirrored poses in the library too")
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     from envs.capture import CaptureStudio, StudioConfig
@@ -159,7 +159,7 @@ def main() -> None:
         studio = CaptureStudio()
         model = studio.body_model()
         ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-        library, half = pose_library(args.mocap, model, studio, clips, not args.no_mirror)
+        library, half = pose_library(args.mocap, model, studio, clips, args.mirror)
         studio.close()
         for seed in seeds:
             svms = train_svms(library, half, model, ranges, args.C, args.sigma, seed)
@@ -201,7 +201,7 @@ def write_summary(rows, speeds, sets, args) -> None:
         "# Constraint-based upper-body tracking (paper 002): T1 against T2",
         "",
         f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
-        f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'out' if args.no_mirror else 'in'}; "
+        f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
         f"joint prior {args.joint_prior:g}; correct: all 8 landmarks within 10 cm; seeds "
         f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
         "share over all of them, and each seed's in brackets.",

@@ -136,3 +136,16 @@ def transform_points(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
     """Points (N, 3) in frame b -> (N, 3) in frame a [m]."""
     points_b = np.asarray(points_b, dtype=float)
     return points_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+
+
+def fit_rigid(points_from: np.ndarray, points_to: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation R (3, 3) and translation t (3,) minimising Σ ‖R x_i + t − y_i‖² over
+    matched points x (M, 3) -> y (M, 3), M >= 3 not collinear (Kabsch, by SVD)."""
+    X, Y = np.asarray(points_from, dtype=float), np.asarray(points_to, dtype=float)
+    if X.shape != Y.shape or X.ndim != 2 or X.shape[1] != 3 or len(X) < 3:
+        raise ValueError(f"fit_rigid: need matched (M >= 3, 3) points, got {X.shape}, {Y.shape}")
+    cx, cy = X.mean(axis=0), Y.mean(axis=0)
+    U, _, Vt = np.linalg.svd((X - cx).T @ (Y - cy))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])  # no reflection
+    R = Vt.T @ D @ U.T
+    return R, cy - R @ cx

@@ -70,6 +70,15 @@ def segment_diff(
     for a segment without samples.
     """
     R, p = skeleton.transforms(chi)
+    return motion_diff(R, p, samples_m, target)
+
+
+def motion_diff(
+    R: np.ndarray, p: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
+) -> np.ndarray:
+    """(N, S) Diff of eq. 4 per segment for N sets of segment motions from the template
+    frame, R (N, S, 3, 3), p (N, S, 3) [m] (x -> R x + p); NaN for a segment without
+    samples."""
     out = np.full((len(R), len(samples_m)), np.nan)
     for s, pts in enumerate(samples_m):
         if len(pts) == 0:  # a segment without voxels: NaN, left out of SDiff

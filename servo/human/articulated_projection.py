@@ -65,7 +65,7 @@ def articulated_coordinates(
 
 
 def joint_rotation_prior(
-    pairs: np.ndarray, n_limbs: int, Sigma: np.ndarray, weight: float = 1e-2
+    pairs: np.ndarray, n_limbs: int, Sigma: np.ndarray, weight: float = 1e-3
 ) -> np.ndarray:
     """A weak information matrix (6N, 6N) against turning any joint: Σ_k λ_k G_kᵀ G_k, G_k Δ
     the joint's relative rotation ω_child − ω_parent (pairs (J, 2): parent, child), λ_k

@@ -67,7 +67,7 @@ class ConstrainedConfig:
     max_step: float = 0.2
     max_change: float = 0.6
     prediction: float = 0.0
-    joint_prior: float = 1e-2
+    joint_prior: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.gate_m <= 0 or self.max_points < 10 or self.joint_prior < 0:

@@ -54,6 +54,7 @@ _SEGMENTS = (
     ("rfoot", "rcalf", ("rfoot", "rtoes"), "rfoot", None, ("rfootrz", "rfootrx")),
 )  # fmt: skip
 SEGMENT_NAMES = tuple(s[0] for s in _SEGMENTS)
+SEGMENT_BODIES = tuple(s[2] for s in _SEGMENTS)  # the body model's bodies of each segment
 LEAF_SEGMENTS = tuple(s[0] for s in _SEGMENTS if s[4] is None)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid, segment_diff
+from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid, motion_diff
 from servo.human.body import BodyModel
 from servo.human.hull import VisualHull, VoxelGrid, carve
 from servo.human.segmented_template import (
@@ -146,7 +146,8 @@ class VolumeApfTracker:
         if self.template is None:
             self.template = Template.of_hull(hull, self.skeleton)
             self.surface_m = self.template.vertices_m.copy()
-            self._relabel(points, self.chi)
+            R, p = self.skeleton.transforms(self.chi)
+            self._relabel(points, R[0], p[0])
             self.last_stats = {"seconds": time.perf_counter() - t0, "template": True}
             return self._pose({"sdiff": 0.0})
         target = OccupancyGrid.of_points(points, float(hull.grid.voxel_size_m[0]))
@@ -165,17 +166,35 @@ class VolumeApfTracker:
         "no motion" reference): measure it on the hull, move (and refine) the surface,
         label the hull's voxels for the next frame."""
         chi = self.skeleton.check_state(chi)[0]
+        R, p = self.skeleton.transforms(chi)
+        self.chi_prev, self.chi = self.chi, chi
+        self.last_stats = self._follow_motion(hull, R[0], p[0], views)
+        return self._pose(self.last_stats)
+
+    def follow_motion(
+        self, hull: VisualHull, R: np.ndarray, p: np.ndarray, views: Views | None = None
+    ) -> dict:
+        """The same with the segments' rigid motions from the template frame given — R
+        (S, 3, 3), p (S, 3) [m], x -> R x + p — instead of a state (a reference that knows
+        the true motion; the state χ is left as it was). Returns the stats of
+        :meth:`measure`."""
+        S = len(self.skeleton.segment_names)
+        R, p = np.asarray(R, dtype=float), np.asarray(p, dtype=float)
+        if R.shape != (S, 3, 3) or p.shape != (S, 3) or not np.all(np.isfinite(R)):
+            raise ConfigError(f"follow_motion: need R ({S}, 3, 3) and p ({S}, 3), finite")
+        self.last_stats = self._follow_motion(hull, R, p, views)
+        return self.last_stats
+
+    def _follow_motion(self, hull, R, p, views) -> dict:
         points = hull.points().astype(float)
         if self.template is None or len(points) == 0:
             raise ConfigError("follow needs a template (a first frame) and a non-empty hull")
         target = OccupancyGrid.of_points(points, float(hull.grid.voxel_size_m[0]))
-        stats = self.measure(target, chi)
-        self.chi_prev, self.chi = self.chi, chi
-        stats.update(self._move_surface(views))
+        stats = self._measure_motion(target, R, p)
+        stats.update(self._move_surface(views, R, p))
         if self.samples_from == "previous":
-            self._relabel(points, chi)
-        self.last_stats = stats
-        return self._pose(stats)
+            self._relabel(points, R, p)
+        return stats
 
     def measure(self, target: OccupancyGrid, chi: np.ndarray) -> dict:
         """How the labelled model of the last frame, moved by state χ (42,), fits a hull:
@@ -183,10 +202,13 @@ class VolumeApfTracker:
         segment without voxels), ``sdiff`` their mean (eq. 5), ``model_inside_hull`` the
         share of all the model's voxels inside the hull, ``hull_covered`` the share of the
         hull's cells the moved model covers."""
+        R, p = self.skeleton.transforms(np.asarray(chi))
+        return self._measure_motion(target, R[0], p[0])
+
+    def _measure_motion(self, target: OccupancyGrid, R: np.ndarray, p: np.ndarray) -> dict:
         voxels = self._voxels_template
-        diffs = segment_diff(self.skeleton, np.asarray(chi)[None], voxels, target)[0]
-        R, p = self.skeleton.transforms(chi)
-        moved = np.concatenate([v @ R[0, s].T + p[0, s] for s, v in enumerate(voxels)])
+        diffs = motion_diff(R[None], p[None], voxels, target)[0]
+        moved = np.concatenate([v @ R[s].T + p[s] for s, v in enumerate(voxels)])
         return {
             "segment_diff": diffs,
             "sdiff": float(np.nanmean(diffs)),
@@ -194,17 +216,13 @@ class VolumeApfTracker:
             "hull_covered": coverage(moved, target),
         }
 
-    def _segment_motion(self, chi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        R, p = self.skeleton.transforms(chi)
-        return R[0][self.template.labels], p[0][self.template.labels]  # per vertex
-
-    def _move_surface(self, views: Views | None) -> dict:
-        """The surface at the new state: the template moved segment by segment, T V*
-        (eq. 8's rigid prediction), refined to the silhouettes when views and a refinement
-        are given. The refinement starts from the template each frame: its corrections do
-        not accumulate."""
-        R, p = self._segment_motion(self.chi)
-        rigid = np.einsum("vij,vj->vi", R, self.template.vertices_m) + p
+    def _move_surface(self, views: Views | None, R: np.ndarray, p: np.ndarray) -> dict:
+        """The surface at the new segment motions R (S, 3, 3), p (S, 3): the template moved
+        segment by segment, T V* (eq. 8's rigid prediction), refined to the silhouettes
+        when views and a refinement are given. The refinement starts from the template
+        each frame: its corrections do not accumulate."""
+        labels = self.template.labels
+        rigid = np.einsum("vij,vj->vi", R[labels], self.template.vertices_m) + p[labels]
         if self.refine is None or views is None:
             self.surface_m = rigid
             return {}
@@ -213,10 +231,9 @@ class VolumeApfTracker:
         self.surface_m = refined
         return {"refine_s": time.perf_counter() - t, **info}
 
-    def _relabel(self, hull_points: np.ndarray, chi: np.ndarray) -> None:
-        """Label the hull's voxels by the surface at χ; keep them in the template frame."""
-        R, p = self.skeleton.transforms(chi)
-        R, p = R[0], p[0]
+    def _relabel(self, hull_points: np.ndarray, R: np.ndarray, p: np.ndarray) -> None:
+        """Label the hull's voxels by the surface at the segment motions R (S, 3, 3),
+        p (S, 3); keep them in the template frame."""
         labels = label_voxels(hull_points, self.surface_m, self.template.labels)
         back = np.einsum("mji,mj->mi", R[labels], hull_points - p[labels])  # R^T (x - p)
         S = len(self.skeleton.segment_names)

@@ -66,3 +66,18 @@ def test_bad_shapes_are_rejected():
         se3_exp(np.zeros(5))
     with pytest.raises(ValueError, match=r"\(4, 4\)"):
         se3_log(np.eye(3))
+
+
+def test_fit_rigid_recovers_a_motion_and_refuses_too_few_points():
+    from servo.geometry.se3 import fit_rigid, so3_exp
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(6, 3))
+    R = so3_exp(np.array([0.4, -1.1, 2.0]))  # a large turn, not near the identity
+    t = np.array([0.3, -0.2, 1.5])
+    R_fit, t_fit = fit_rigid(X, X @ R.T + t)
+    assert np.allclose(R_fit, R, atol=1e-10) and np.allclose(t_fit, t, atol=1e-10)
+    mirrored = X * [-1.0, 1.0, 1.0]  # a reflection is not a rotation: the fit stays proper
+    assert np.isclose(np.linalg.det(fit_rigid(X, mirrored)[0]), 1.0)
+    with pytest.raises(ValueError, match="fit_rigid"):
+        fit_rigid(X[:2], X[:2])

@@ -145,6 +145,31 @@ def test_the_tracker_follows_a_bending_arm(body):
     assert 0.0 <= stats["sdiff"] < 0.25 and stats["hull_covered"] > 0.7
 
 
+def test_given_true_segment_motions_fit_the_next_hull(body):
+    """follow_motion (the experiment's oracle): the labelled model moved by the segments'
+    true motions fits the bent arm's hull better than left in place."""
+    model, q, skeleton, capsule_hull = body
+    qk = q.copy()
+    qk[model.joint_qadr[model.joint("lradiusrx")]] += 0.8
+    (pos0, rot0), (pos, rot) = model.forward(q), model.forward(qk)
+    S = len(skeleton.segment_names)
+    R, p = np.tile(np.eye(3), (S, 1, 1)), np.zeros((S, 3))
+    b = model.body("lradius")
+    turn = rot[b] @ rot0[b].T
+    for seg in ("lforearm", "lhand"):  # the elbow turns both about the elbow
+        i = skeleton.segment_names.index(seg)
+        R[i], p[i] = turn, pos[b] - turn @ pos0[b]
+    hull = capsule_hull(model, qk, GRID)
+    still = _labelled_template(body).follow_motion(hull, np.tile(np.eye(3), (S, 1, 1)), p * 0)
+    moved = _labelled_template(body).follow_motion(hull, R, p)
+    forearm = skeleton.segment_names.index("lforearm")
+    assert still["segment_diff"][forearm] > 0.6 and moved["segment_diff"][forearm] < 0.2
+    assert moved["model_inside_hull"] > still["model_inside_hull"]
+    assert moved["hull_covered"] > still["hull_covered"]
+    with pytest.raises(ConfigError, match="follow_motion"):
+        _labelled_template(body).follow_motion(hull, R[:3], p)
+
+
 def test_coverage_counts_the_target_cells_hit():
     target = OccupancyGrid.of_points(
         np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.3, 0, 0]]), 0.1
