@@ -59,6 +59,36 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     )
 
 
+def so3_log_many(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad], angles in [0, pi], of rotation matrices (..., 3, 3):
+    the batched so3_log. The angle is atan2(sin, cos) (accurate near 0 and pi); near pi
+    the axis comes from the symmetric part, (R + Rᵀ)/2 − cos θ I = (1 − cos θ) u uᵀ."""
+    R = np.asarray(R, dtype=float)
+    s = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )  # 2 sin θ u
+    cos = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    s_norm = np.linalg.norm(s, axis=-1)
+    theta = np.arctan2(s_norm / 2.0, cos)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(
+            (s_norm > 1e-12)[..., None], s * (theta / s_norm)[..., None], s / 2.0
+        )  # θ u; for θ -> 0, θ u -> s / 2
+    near_pi = (s_norm < 2e-3) & (cos < 0.0)
+    if np.any(near_pi):
+        Rp, c = R[near_pi], np.clip(cos[near_pi], -1.0, 1.0)
+        B = ((Rp + Rp.transpose(0, 2, 1)) / 2.0 - c[:, None, None] * np.eye(3)) / (1.0 - c)[
+            :, None, None
+        ]  # u uᵀ
+        i = np.argmax(np.diagonal(B, axis1=1, axis2=2), axis=1)
+        u = B[np.arange(len(B)), :, i]
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        sign = np.where(np.einsum("ni,ni->n", u, s[near_pi]) < 0.0, -1.0, 1.0)
+        out[near_pi] = (sign * theta[near_pi])[:, None] * u
+    return out
+
+
 def _left_jacobian(w: np.ndarray) -> np.ndarray:
     theta = float(np.linalg.norm(w))
     K = hat(w)

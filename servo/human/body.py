@@ -58,15 +58,17 @@ def closest_on_capsules(points: np.ndarray, ends: np.ndarray, radius: np.ndarray
     """For points (M, 3): the nearest capsule (M,), the signed distance to its surface (M,)
     [m], the closest surface point (M, 3) [m] and the surface's unit normal there (M, 3)."""
     a, ab = ends[:, 0], ends[:, 1] - ends[:, 0]
-    t = np.einsum("mcj,cj->mc", points[:, None] - a, ab) / np.maximum(
-        np.einsum("cj,cj->c", ab, ab), 1e-12
-    )
-    foot = a + np.clip(t, 0.0, 1.0)[..., None] * ab  # (M, C, 3)
-    d_axis = np.linalg.norm(points[:, None] - foot, axis=2)
+    length_sq = np.maximum(np.einsum("cj,cj->c", ab, ab), 1e-12)
+    # per coordinate (M, C) planes: contiguous, no stride-3 axis in the inner loops
+    rel = [points[:, k : k + 1] - a[:, k] for k in range(3)]  # point minus each axis start
+    t = np.clip((rel[0] * ab[:, 0] + rel[1] * ab[:, 1] + rel[2] * ab[:, 2]) / length_sq, 0, 1)
+    perp = [rel[k] - t * ab[:, k] for k in range(3)]  # point minus its foot on each axis
+    d_axis = np.sqrt(perp[0] ** 2 + perp[1] ** 2 + perp[2] ** 2)
     c = np.argmin(d_axis - radius, axis=1)
     m = np.arange(len(points))
-    f, d = foot[m, c], d_axis[m, c]
-    direction = (points - f) / np.maximum(d, 1e-9)[:, None]
+    d = d_axis[m, c]
+    f = a[c] + t[m, c][:, None] * ab[c]
+    direction = np.stack([q[m, c] for q in perp], axis=1) / np.maximum(d, 1e-9)[:, None]
     return c, d - radius[c], f + radius[c][:, None] * direction, direction
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
+from servo.geometry.se3 import so3_log_many
 from servo.human.body import BodyModel
 
 # (parent, child) bodies of humanoid_CMU whose relative orientation is a feature; the
@@ -61,10 +62,14 @@ def rotation_features(
         if p is None:  # the torso in the world, its heading removed
             R = rot[c] @ rest[c].T
             heading = np.arctan2(R[:, 1, 0], R[:, 0, 0])
-            rel = Rotation.from_euler("z", -heading[:, None]).as_matrix() @ R
+            ch, sh = np.cos(heading), np.sin(heading)
+            unturn = np.zeros((B, 3, 3))  # the turn by -heading about the vertical
+            unturn[:, 0, 0], unturn[:, 0, 1], unturn[:, 1, 0], unturn[:, 1, 1] = ch, sh, -sh, ch
+            unturn[:, 2, 2] = 1.0
+            rel = unturn @ R
         else:
             rel = (rot[p].transpose(0, 2, 1) @ rot[c]) @ (rest[p].T @ rest[c]).T
-        out[:, 3 * k : 3 * k + 3] = Rotation.from_matrix(rel).as_rotvec()
+        out[:, 3 * k : 3 * k + 3] = so3_log_many(rel)
     return out[0] if single else out
 
 
@@ -158,6 +163,13 @@ class ValidPoseSvm:
         X = np.vstack([valid, invalid])
         y = np.r_[np.ones(len(valid)), -np.ones(len(invalid))]
         self._svm = SVC(C=self.C, kernel="rbf", gamma=1.0 / (2.0 * self.sigma**2)).fit(X, y)
+        # eq. 10 evaluated here, not through scikit-learn's input checks (the T2 tracker asks
+        # for f some 20 times a frame): f(x) = Σ αᵢ yᵢ k(x, xᵢ) + b over the support vectors
+        self._sv = self._svm.support_vectors_
+        self._sv_sq = np.einsum("ij,ij->i", self._sv, self._sv)
+        self._alpha_y = self._svm.dual_coef_[0]
+        self._b = float(self._svm.intercept_[0])
+        self._gamma = 1.0 / (2.0 * self.sigma**2)
         return self
 
     @property
@@ -168,7 +180,13 @@ class ValidPoseSvm:
     def decision(self, features: np.ndarray) -> np.ndarray:
         """(N,) f(x) of eq. 10: the signed distance-like score, > 0 valid."""
         self._check()
-        return self._svm.decision_function(np.atleast_2d(features))
+        X = np.atleast_2d(np.asarray(features, dtype=float))
+        if X.ndim != 2 or X.shape[1] != self._sv.shape[1]:
+            raise ConfigError(
+                f"ValidPoseSvm.decision: features must be (N, {self._sv.shape[1]}), got {X.shape}"
+            )
+        d2 = np.einsum("ij,ij->i", X, X)[:, None] + self._sv_sq[None] - 2.0 * X @ self._sv.T
+        return np.exp(-self._gamma * np.maximum(d2, 0.0)) @ self._alpha_y + self._b
 
     def _check(self) -> None:
         if self._svm is None:

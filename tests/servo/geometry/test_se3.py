@@ -81,3 +81,26 @@ def test_fit_rigid_recovers_a_motion_and_refuses_too_few_points():
     assert np.isclose(np.linalg.det(fit_rigid(X, mirrored)[0]), 1.0)
     with pytest.raises(ValueError, match="fit_rigid"):
         fit_rigid(X[:2], X[:2])
+
+
+def test_so3_log_many_matches_so3_log_near_zero_near_pi_and_in_between():
+    from scipy.spatial.transform import Rotation
+
+    from servo.geometry.se3 import so3_exp, so3_log_many
+
+    rng = np.random.default_rng(11)
+    axes = rng.normal(size=(40, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.r_[0.0, 1e-9, 1e-5, rng.uniform(0, np.pi, 31), np.pi - 1e-3, np.pi - 1e-6,
+                   np.pi - 1e-9, np.pi, np.pi, np.pi]  # fmt: skip
+    w = axes * angles[:, None]
+    R = np.array([so3_exp(v) for v in w])
+    got = so3_log_many(R)
+    assert got.shape == (40, 3)
+    # the same rotation, the angle in [0, pi] (at exactly pi, u and -u are both right)
+    assert np.allclose(np.array([so3_exp(v) for v in got]), R, atol=1e-9)
+    assert np.allclose(np.linalg.norm(got, axis=1), angles, atol=1e-9)
+    below_pi = angles < np.pi - 1e-7
+    assert np.allclose(got[below_pi], w[below_pi], atol=1e-8)
+    assert np.allclose(got[:34], Rotation.from_matrix(R[:34]).as_rotvec(), atol=1e-10)
+    assert so3_log_many(R.reshape(4, 10, 3, 3)).shape == (4, 10, 3)

@@ -61,6 +61,11 @@ def test_random_poses_stay_in_their_ranges_and_the_svm_learns_a_valid_region(tex
     assert np.mean(svm.decision(fv[300:]) > 0) > 0.9
     assert np.mean(svm.decision(fn[400:]) < 0) > 0.9
     assert 0 < svm.n_support < 700
+    # eq. 10 from the support vectors equals scikit-learn's own decision function
+    X = np.vstack([fv[300:], fn[400:]])
+    assert np.allclose(svm.decision(X), svm._svm.decision_function(X), atol=1e-9)
+    with pytest.raises(ConfigError, match="features must be"):
+        svm.decision(np.zeros((2, 5)))
     with pytest.raises(ConfigError, match="fit"):
         ValidPoseSvm().decision(fv[:1])
 
