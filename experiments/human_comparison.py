@@ -1,0 +1,212 @@
+"""All human trackers of the project (papers 000-003) on the same sequences.
+
+    python experiments/human_comparison.py --out runs/human_comparison
+        [--clips 14_24,charleston1] [--frames 40] [--fps 20] [--seed 0]
+        [--mocap ../shared/data/cmu_mocap]
+
+The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps; every
+tracker sees the same frames, through the HumanTracker protocol, with the
+input its paper uses:
+
+- 000 hierarchical SFS: colour views (background subtraction, CSPs); the
+  model is the rest pose's CSPs jointed by the body model ("known joints" of
+  experiments/articulated_tracking.py) and, as in paper 000, the person
+  starts in that pose and moves into the clip's first pose over 30 frames
+  (tracked, not scored);
+- 001 silhouette XOR + motion field: colour views, from the clip's first pose;
+- 002 T1 and T2 (valid-pose SVM of the other clips): one stereo head (cam0's
+  depth), from the clip's first pose;
+- 003 APF + local memorisation: the visual hull carved at 1 cm from the
+  subtracted silhouettes, its template the first frame's hull.
+
+Scored from the clip's second frame on.
+
+Each tracker reports its own joints; they share the shoulders and elbows,
+on which all are judged (MPJPE over those 4, "lost": a frame with one of
+them beyond 10 cm); also each tracker's MPJPE over its own joints and its
+seconds per frame (update() alone: segmentation, carving and fitting; the
+rendering excluded). Writes frames.csv (appended as frames finish) and
+summary.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+COMMON = ("lhumerus", "lradius", "rhumerus", "rradius")  # shoulders and elbows
+TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2",
+            "003 APF + local memorisation")  # fmt: skip
+LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
+
+
+def build(name: str, studio, model, q0, views: dict, svm):
+    """The tracker ``name`` and the body names of the joints it reports."""
+    from envs.capture import JOINT_BODIES
+    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker, VoxelGrid
+    from servo.human.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.depth import DepthBackground
+    from servo.human.limb_icp import LANDMARKS
+    from servo.human.volume_tracker import VolumeApfTracker
+
+    backgrounds = {n: BackgroundModel(v) for n, v in views.items()}
+    if name.startswith("000"):
+        from servo.human import HierarchicalSfsTracker
+        from servo.human.articulated_model import JOINT_BODY, JOINTS
+
+        return HierarchicalSfsTracker(known_joints_model(studio, backgrounds), backgrounds), [
+            JOINT_BODY[j] for j in JOINTS
+        ]
+    if name.startswith("001"):
+        tracker = SilhouetteXorTracker(model, backgrounds, q0, motion_field=MotionFieldConfig())
+        return tracker, list(JOINT_BODIES)
+    if name.startswith("002"):
+        depth = {"cam0": DepthBackground(studio.empty_depth("cam0"))}
+        return ConstrainedBodyTracker(model, q0, svm if name.endswith("T2") else None,
+                                      depth), list(LANDMARKS)  # fmt: skip
+    grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 220)  # 1 cm voxels
+    tracker = VolumeApfTracker(model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES)
+    return tracker, list(JOINT_BODIES)
+
+
+def known_joints_model(studio, backgrounds):
+    """Paper 000's model from the rest pose's CSPs, jointed by the body model."""
+    from servo.human import VoxelGrid, carve, colored_surface_points
+    from servo.human.articulated_model import model_from_body
+    from servo.human.csp import CspConfig
+
+    q_rest = studio.model.qpos0.copy()
+    studio.set_pose(q_rest)
+    frames = studio.frames()
+    names = sorted(frames)
+    sils = [backgrounds[n].segment(frames[n].image) for n in names]
+    cams = [frames[n].camera for n in names]
+    poses = [frames[n].T_base_cam for n in names]
+    hull = carve(VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128), sils, cams, poses)
+    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
+    csp = colored_surface_points([frames[n].image for n in names], sils, cams, poses,
+                                 hull.points(), config)  # fmt: skip
+    return model_from_body(csp, studio.body_model(), q_rest)
+
+
+def run_clip(clip: str, args, svm, write) -> None:
+    from articulated_tracking import transition
+
+    from envs.capture import CaptureStudio, StudioConfig
+    from envs.motion import load_clip
+
+    studio = CaptureStudio(StudioConfig(seed=args.seed))
+    model = studio.body_model()
+    q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=args.fps).centred().qpos
+    q = q[: args.frames + 1]
+    views = studio.empty_views()
+    lead = transition(studio.model.qpos0.copy(), q[0], LEAD_IN)
+    trackers = {n: build(n, studio, model, q[0], views, svm) for n in TRACKERS}
+    ids = {n: [model.body(b) for b in bodies] for n, (_, bodies) in trackers.items()}
+    for k in range(len(lead)):  # paper 000's lead-in from its model's pose
+        studio.set_pose(lead[k])
+        trackers[TRACKERS[0]][0].update(studio.frames(t=k / args.fps))
+    for k in range(len(q)):
+        studio.set_pose(q[k])
+        t = (LEAD_IN + k) / args.fps
+        frames = studio.frames(t=t)
+        if k == 0:  # the clip's first pose: 000's lead-in ends there, 003 takes its template
+            for name in (TRACKERS[0], TRACKERS[-1]):
+                trackers[name][0].update(frames)
+            continue
+        depth = studio.frames(t=t, cameras=("cam0",), depth=True)
+        pos, _ = model.forward(q[k])
+        for name, (tracker, bodies) in trackers.items():
+            t0 = time.perf_counter()
+            pose = tracker.update(depth if name.startswith("002") else frames)
+            seconds = time.perf_counter() - t0
+            err = np.linalg.norm(pose.joint_positions - pos[ids[name]], axis=1)
+            common = err[[bodies.index(b) for b in COMMON]]
+            write({
+                "clip": clip, "tracker": name, "frame": k,
+                "common_mpjpe_mm": 1000 * float(common.mean()),
+                "common_max_mm": 1000 * float(common.max()),
+                "own_mpjpe_mm": 1000 * float(err.mean()), "own_joints": len(bodies),
+                "status": pose.status.value, "seconds": seconds,
+            })  # fmt: skip
+    studio.close()
+
+
+def svm_for(clip: str, args):
+    """Paper 002's T2 SVM for a clip: the other clips' poses and random negatives."""
+    from constrained_tracking import pose_library, train_svms
+
+    from envs.capture import CaptureStudio
+
+    studio = CaptureStudio()
+    model = studio.body_model()
+    ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+    library, half = pose_library(args.mocap, model, studio, [clip])
+    studio.close()
+    return train_svms(library, half, model, ranges, 100.0, 2.0, args.seed)[clip][0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--out", type=Path, default=Path("runs/human_comparison"))
+    ap.add_argument("--clips", default="14_24,charleston1")
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--fps", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mocap", type=Path, default=SHARED)
+    args = ap.parse_args()
+    clips = args.clips.split(",")
+    missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
+    if missing:
+        raise SystemExit(f"clips not found in {args.mocap}: {missing} (see ../shared/data)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    with (args.out / "frames.csv").open("w", newline="") as fh:
+        writer = None
+
+        def write(row):
+            nonlocal writer
+            if writer is None:
+                writer = csv.DictWriter(fh, fieldnames=list(row))
+                writer.writeheader()
+            writer.writerow(row)
+            fh.flush()  # a killed run keeps its finished frames
+            rows.append(row)
+
+        for clip in clips:
+            run_clip(clip, args, svm_for(clip, args), write)
+    lines = [
+        "# Human trackers of papers 000-003 on the same sequences",
+        "",
+        f"8 views 320x240, {args.fps:g} fps, {args.frames} frames a clip, seed {args.seed}; "
+        "judged on the shoulders and elbows (all trackers report them); lost: one of them "
+        "beyond 10 cm; s/frame: update() alone, rendering excluded.",
+        "",
+        "| clip | tracker | MPJPE shoulders+elbows [mm] | frames lost | MPJPE own joints [mm] "
+        "(joints) | status LOST | median s/frame |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for clip in clips:
+        for name in TRACKERS:
+            sel = [r for r in rows if r["clip"] == clip and r["tracker"] == name]
+            lost = sum(r["common_max_mm"] > 100.0 for r in sel)
+            lines.append(
+                f"| {clip} | {name} | {np.mean([r['common_mpjpe_mm'] for r in sel]):.0f} | "
+                f"{lost} of {len(sel)} | {np.mean([r['own_mpjpe_mm'] for r in sel]):.0f} "
+                f"({sel[0]['own_joints']}) | {sum(r['status'] == 'lost' for r in sel)} | "
+                f"{np.median([r['seconds'] for r in sel]):.3f} |"
+            )
+    lines.append("")
+    (args.out / "summary.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
