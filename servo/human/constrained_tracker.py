@@ -3,7 +3,9 @@
 Per frame, from the previous pose (§7): (1) every limb's rigid motion by an
 ICP step against the observed points, with its covariance (servo.human.
 limb_icp); (2) the articulated motion closest to it, Δ̂ = P Δ (eq. 9, Φ, V
-and P from the previous pose's joints, servo.human.articulated_projection);
+and P from the previous pose's joints, servo.human.articulated_projection),
+with a weak prior that the joints stay as they were (joint_rotation_prior:
+what the points leave free, a capsule's spin, follows the parent limb);
 (3) for tracker T2, the valid-pose constraint: the articulated coordinates
 δ* nearest δ in the metric Vᵀ Σ⁻¹ V (eq. 11) with f(pose(δ*)) ≥ 0, f the
 valid-pose SVM's decision (eq. 10), by a variant of Rosen's gradient
