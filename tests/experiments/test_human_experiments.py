@@ -81,6 +81,7 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
 
     class Args:
         views, frames, C, sigma, out = "cam0", 4, 100.0, 2.0, tmp_path
+        mirror, joint_prior = False, 1e-3
 
     ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
     text = (tmp_path / "summary.md").read_text()
@@ -119,3 +120,27 @@ def test_the_tracking_summary_counts_the_clip_frames_only(experiment):
     assert s["frames"] == 5 and s["transition MPJPE [mm]"] == 999.0
     assert s["worst joint within 10 cm"] == "lknee 40 %" and s["longest run beyond 10 cm"] == 2
     assert s["elbow/knee angle error [deg]"] == "5.0 / 5.0 / 5.0 / 5.0"
+
+
+def test_true_segment_motions_move_only_what_a_joint_turns(experiment):
+    """apf_tracking's oracle: the rest pose to itself is no motion; bending the left elbow
+    turns the left forearm and hand about the elbow and leaves every other segment."""
+    from envs.capture import CaptureStudio
+    from servo.human.twist_skeleton import SEGMENT_NAMES
+
+    at = experiment("apf_tracking")
+    studio = CaptureStudio()
+    model, q = studio.body_model(), studio.model.qpos0.copy()
+    studio.close()
+    R, p = at.segment_motions(model, q, q)
+    assert np.allclose(R, np.eye(3), atol=1e-9) and np.allclose(p, 0.0, atol=1e-9)
+    bent = q.copy()
+    bent[model.joint_qadr[model.joint("lradiusrx")]] += 0.7
+    R, p = at.segment_motions(model, q, bent)
+    moved = {SEGMENT_NAMES[s] for s in range(len(R)) if not np.allclose(R[s], np.eye(3))}
+    assert moved == {"lforearm", "lhand"}
+    elbow = model.forward(q)[0][model.body("lradius")]
+    i = SEGMENT_NAMES.index("lforearm")
+    assert np.allclose(R[i] @ elbow + p[i], elbow, atol=1e-9)  # it turns about the elbow
+    angle = np.degrees(np.arccos((np.trace(R[i]) - 1) / 2))
+    assert abs(angle - np.degrees(0.7)) < 1e-6
