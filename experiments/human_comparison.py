@@ -2,6 +2,7 @@
 
     python experiments/human_comparison.py --out runs/human_comparison
         [--clips 14_24,charleston1] [--frames 40] [--fps 20] [--seed 0]
+        [--trackers "002 T1,003 APF + local memorisation"] [--apf-prediction 0.5]
         [--mocap ../shared/data/cmu_mocap]
 
 The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps; every
@@ -45,7 +46,7 @@ TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2"
 LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
 
 
-def build(name: str, studio, model, q0, views: dict, svm):
+def build(name: str, studio, model, q0, views: dict, svm, apf_prediction: float = 0.5):
     """The tracker ``name`` and the body names of the joints it reports."""
     from envs.capture import JOINT_BODIES
     from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker, VoxelGrid
@@ -70,7 +71,9 @@ def build(name: str, studio, model, q0, views: dict, svm):
         return ConstrainedBodyTracker(model, q0, svm if name.endswith("T2") else None,
                                       depth), list(LANDMARKS)  # fmt: skip
     grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 220)  # 1 cm voxels
-    tracker = VolumeApfTracker(model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES)
+    tracker = VolumeApfTracker(
+        model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES, prediction=apf_prediction
+    )
     return tracker, list(JOINT_BODIES)
 
 
@@ -106,9 +109,11 @@ def run_clip(clip: str, args, svm, write) -> None:
     q = q[: args.frames + 1]
     views = studio.empty_views()
     lead = transition(studio.model.qpos0.copy(), q[0], LEAD_IN)
-    trackers = {n: build(n, studio, model, q[0], views, svm) for n in TRACKERS}
+    trackers = {
+        n: build(n, studio, model, q[0], views, svm, args.apf_prediction) for n in args.trackers
+    }
     ids = {n: [model.body(b) for b in bodies] for n, (_, bodies) in trackers.items()}
-    for k in range(len(lead)):  # paper 000's lead-in from its model's pose
+    for k in range(len(lead) if TRACKERS[0] in trackers else 0):  # paper 000's lead-in
         studio.set_pose(lead[k])
         trackers[TRACKERS[0]][0].update(studio.frames(t=k / args.fps))
     for k in range(len(q)):
@@ -116,7 +121,7 @@ def run_clip(clip: str, args, svm, write) -> None:
         t = (LEAD_IN + k) / args.fps
         frames = studio.frames(t=t)
         if k == 0:  # the clip's first pose: 000's lead-in ends there, 003 takes its template
-            for name in (TRACKERS[0], TRACKERS[-1]):
+            for name in {TRACKERS[0], TRACKERS[-1]} & set(trackers):
                 trackers[name][0].update(frames)
             continue
         depth = studio.frames(t=t, cameras=("cam0",), depth=True)
@@ -160,8 +165,19 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trackers", default=",".join(TRACKERS), help="of: " + ", ".join(TRACKERS))
+    ap.add_argument(
+        "--apf-prediction",
+        type=float,
+        default=0.5,
+        help="VolumeApfTracker's constant-velocity share for the search's start",
+    )
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
+    args.trackers = args.trackers.split(",")
+    unknown = [t for t in args.trackers if t not in TRACKERS]
+    if unknown:
+        raise SystemExit(f"unknown trackers {unknown}; known: {', '.join(TRACKERS)}")
     clips = args.clips.split(",")
     missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
     if missing:
@@ -181,11 +197,13 @@ def main() -> None:
             rows.append(row)
 
         for clip in clips:
-            run_clip(clip, args, svm_for(clip, args), write)
+            svm = svm_for(clip, args) if TRACKERS[3] in args.trackers else None
+            run_clip(clip, args, svm, write)
     lines = [
         "# Human trackers of papers 000-003 on the same sequences",
         "",
-        f"8 views 320x240, {args.fps:g} fps, {args.frames} frames a clip, seed {args.seed}; "
+        f"8 views 320x240, {args.fps:g} fps, {args.frames} frames a clip, seed {args.seed}, "
+        f"APF prediction {args.apf_prediction:g}; "
         "judged on the shoulders and elbows (all trackers report them); lost: one of them "
         "beyond 10 cm; s/frame: update() alone, rendering excluded.",
         "",
@@ -194,7 +212,7 @@ def main() -> None:
         "|---|---|---|---|---|---|---|",
     ]
     for clip in clips:
-        for name in TRACKERS:
+        for name in args.trackers:
             sel = [r for r in rows if r["clip"] == clip and r["tracker"] == name]
             lost = sum(r["common_max_mm"] > 100.0 for r in sel)
             lines.append(
