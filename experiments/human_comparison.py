@@ -3,6 +3,7 @@
     python experiments/human_comparison.py --out runs/human_comparison
         [--clips 14_24,charleston1] [--frames 40] [--fps 20] [--seed 0]
         [--trackers "002 T1,003 APF + local memorisation"] [--apf-prediction 0.5]
+        [--apf-samples previous|template]
         [--mocap ../shared/data/cmu_mocap]
 
 The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps; every
@@ -46,7 +47,7 @@ TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2"
 LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
 
 
-def build(name: str, studio, model, q0, views: dict, svm, apf_prediction: float = 0.5):
+def build(name: str, studio, model, q0, views: dict, svm, args):
     """The tracker ``name`` and the body names of the joints it reports."""
     from envs.capture import JOINT_BODIES
     from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker, VoxelGrid
@@ -72,8 +73,9 @@ def build(name: str, studio, model, q0, views: dict, svm, apf_prediction: float 
                                       depth), list(LANDMARKS)  # fmt: skip
     grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 220)  # 1 cm voxels
     tracker = VolumeApfTracker(
-        model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES, prediction=apf_prediction
-    )
+        model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES,
+        prediction=args.apf_prediction, samples_from=args.apf_samples,
+    )  # fmt: skip
     return tracker, list(JOINT_BODIES)
 
 
@@ -109,9 +111,7 @@ def run_clip(clip: str, args, svm, write) -> None:
     q = q[: args.frames + 1]
     views = studio.empty_views()
     lead = transition(studio.model.qpos0.copy(), q[0], LEAD_IN)
-    trackers = {
-        n: build(n, studio, model, q[0], views, svm, args.apf_prediction) for n in args.trackers
-    }
+    trackers = {n: build(n, studio, model, q[0], views, svm, args) for n in args.trackers}
     ids = {n: [model.body(b) for b in bodies] for n, (_, bodies) in trackers.items()}
     for k in range(len(lead) if TRACKERS[0] in trackers else 0):  # paper 000's lead-in
         studio.set_pose(lead[k])
@@ -172,6 +172,12 @@ def main() -> None:
         default=0.5,
         help="VolumeApfTracker's constant-velocity share for the search's start",
     )
+    ap.add_argument(
+        "--apf-samples",
+        choices=("previous", "template"),
+        default="previous",
+        help="VolumeApfTracker's sample model: the last frame's hull or the first",
+    )
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     args.trackers = args.trackers.split(",")
@@ -203,7 +209,8 @@ def main() -> None:
         "# Human trackers of papers 000-003 on the same sequences",
         "",
         f"8 views 320x240, {args.fps:g} fps, {args.frames} frames a clip, seed {args.seed}, "
-        f"APF prediction {args.apf_prediction:g}; "
+        f"APF prediction {args.apf_prediction:g}, APF samples from the {args.apf_samples} "
+        "frame's hull; "
         "judged on the shoulders and elbows (all trackers report them); lost: one of them "
         "beyond 10 cm; s/frame: update() alone, rendering excluded.",
         "",
