@@ -95,19 +95,32 @@ def true_rotations(body, q0: np.ndarray, q: np.ndarray) -> dict:
     return out
 
 
+def known_joints_model(studio, backgrounds):
+    """The "known joints" model: the rest pose's CSPs (the studio set to its qpos0),
+    labelled and jointed by the body model; backgrounds: camera name -> BackgroundModel."""
+    from servo.human import VoxelGrid, carve, colored_surface_points
+    from servo.human.articulated_model import model_from_body
+    from servo.human.csp import CspConfig
+
+    q_rest = studio.model.qpos0.copy()
+    studio.set_pose(q_rest)
+    frames = studio.frames()
+    names = sorted(frames)
+    sils = [backgrounds[n].segment(frames[n].image) for n in names]
+    cams = [frames[n].camera for n in names]
+    poses = [frames[n].T_base_cam for n in names]
+    hull = carve(VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128), sils, cams, poses)
+    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
+    images = [frames[n].image for n in names]
+    csp = colored_surface_points(images, sils, cams, poses, hull.points(), config)
+    return model_from_body(csp, studio.body_model(), q_rest)
+
+
 def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_csv) -> dict:
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
-    from servo.human import (
-        BackgroundModel,
-        HierarchicalConfig,
-        HierarchicalSfsTracker,
-        VoxelGrid,
-        carve,
-        colored_surface_points,
-    )
-    from servo.human.articulated_model import JOINTS, LIMBS, ArticulatedModel, model_from_body
-    from servo.human.csp import CspConfig
+    from servo.human import BackgroundModel, HierarchicalConfig, HierarchicalSfsTracker
+    from servo.human.articulated_model import JOINTS, LIMBS, ArticulatedModel
 
     studio = CaptureStudio(StudioConfig(radius_m=args.radius))
     clip = load_clip(clip_path, studio.physics, fps=args.fps).centred()
@@ -120,19 +133,8 @@ def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_c
     backgrounds = {n: BackgroundModel(empty[n]) for n in names}
     if model_kind == "acquired":
         model = ArticulatedModel.load(model_path)
-    else:  # the rest pose's CSPs, labelled and jointed by the known body model
-        studio.set_pose(q0)
-        frames = studio.frames()
-        images = [frames[n].image for n in names]
-        sils = [backgrounds[n].segment(frames[n].image) for n in names]
-        cams = [frames[n].camera for n in names]
-        poses = [frames[n].T_base_cam for n in names]
-        grid = VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128)
-        hull = carve(grid, sils, cams, poses)
-        config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6,
-                           visibility_tolerance_m=0.015)  # fmt: skip
-        csp = colored_surface_points(images, sils, cams, poses, hull.points(), config)
-        model = model_from_body(csp, body, q0)
+    else:
+        model = known_joints_model(studio, backgrounds)
     tracker = HierarchicalSfsTracker(
         model, backgrounds, config=HierarchicalConfig(smoothness=args.smoothness)
     )

@@ -58,6 +58,8 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
 
     backgrounds = {n: BackgroundModel(v) for n, v in views.items()}
     if name.startswith("000"):
+        from articulated_tracking import known_joints_model
+
         from servo.human import HierarchicalSfsTracker
         from servo.human.articulated_model import JOINT_BODY, JOINTS
 
@@ -77,26 +79,6 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
         prediction=args.apf_prediction, samples_from=args.apf_samples,
     )  # fmt: skip
     return tracker, list(JOINT_BODIES)
-
-
-def known_joints_model(studio, backgrounds):
-    """Paper 000's model from the rest pose's CSPs, jointed by the body model."""
-    from servo.human import VoxelGrid, carve, colored_surface_points
-    from servo.human.articulated_model import model_from_body
-    from servo.human.csp import CspConfig
-
-    q_rest = studio.model.qpos0.copy()
-    studio.set_pose(q_rest)
-    frames = studio.frames()
-    names = sorted(frames)
-    sils = [backgrounds[n].segment(frames[n].image) for n in names]
-    cams = [frames[n].camera for n in names]
-    poses = [frames[n].T_base_cam for n in names]
-    hull = carve(VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128), sils, cams, poses)
-    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
-    csp = colored_surface_points([frames[n].image for n in names], sils, cams, poses,
-                                 hull.points(), config)  # fmt: skip
-    return model_from_body(csp, studio.body_model(), q_rest)
 
 
 def run_clip(clip: str, args, svm, write) -> None:
@@ -142,8 +124,9 @@ def run_clip(clip: str, args, svm, write) -> None:
     studio.close()
 
 
-def svm_for(clip: str, args):
-    """Paper 002's T2 SVM for a clip: the other clips' poses and random negatives."""
+def svms_for(clips: list[str], args) -> dict:
+    """Paper 002's T2 SVM for each clip: the other clips' poses and random negatives (the
+    pose library read once for all clips)."""
     from constrained_tracking import pose_library, train_svms
 
     from envs.capture import CaptureStudio
@@ -151,9 +134,10 @@ def svm_for(clip: str, args):
     studio = CaptureStudio()
     model = studio.body_model()
     ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-    library, half = pose_library(args.mocap, model, studio, [clip])
+    library, half = pose_library(args.mocap, model, studio, clips)
     studio.close()
-    return train_svms(library, half, model, ranges, 100.0, 2.0, args.seed)[clip][0]
+    svms = train_svms(library, half, model, ranges, 100.0, 2.0, args.seed)
+    return {clip: left_out for clip, (left_out, _) in svms.items()}
 
 
 def main() -> None:
@@ -202,9 +186,9 @@ def main() -> None:
             fh.flush()  # a killed run keeps its finished frames
             rows.append(row)
 
+        svms = svms_for(clips, args) if TRACKERS[3] in args.trackers else {}
         for clip in clips:
-            svm = svm_for(clip, args) if TRACKERS[3] in args.trackers else None
-            run_clip(clip, args, svm, write)
+            run_clip(clip, args, svms.get(clip), write)
     lines = [
         "# Human trackers of papers 000-003 on the same sequences",
         "",

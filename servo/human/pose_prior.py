@@ -37,13 +37,18 @@ LIMB_PAIRS = (
 )
 
 
-def rest_rotations(model: BodyModel, pairs=LIMB_PAIRS) -> dict[str, np.ndarray]:
-    """Body name -> rotation (3, 3) in the world at the model's zero pose (all hinges at
-    their reference), for the bodies of ``pairs``."""
+def zero_pose(model: BodyModel) -> np.ndarray:
+    """(nq,) the model's zero pose: at the origin, unturned, every hinge at its reference."""
     q_zero = np.zeros(model.nq)
     q_zero[3] = 1.0
     q_zero[model.joint_qadr] = model.joint_ref
-    _, rot0 = model.forward(q_zero)
+    return q_zero
+
+
+def rest_rotations(model: BodyModel, pairs=LIMB_PAIRS) -> dict[str, np.ndarray]:
+    """Body name -> rotation (3, 3) in the world at the model's zero pose (all hinges at
+    their reference), for the bodies of ``pairs``."""
+    _, rot0 = model.forward(zero_pose(model))
     names = {n for pair in pairs for n in pair if n is not None}
     return {n: rot0[model.body(n)] for n in names}
 
@@ -93,10 +98,7 @@ def mirrored_rotations(
 
 def lateral_axis(model: BodyModel) -> np.ndarray:
     """(3,) unit left-right axis of the model's zero pose (right shoulder to left) [world]."""
-    q_zero = np.zeros(model.nq)
-    q_zero[3] = 1.0
-    q_zero[model.joint_qadr] = model.joint_ref
-    pos, _ = model.forward(q_zero)
+    pos, _ = model.forward(zero_pose(model))
     d = pos[model.body("lhumerus")] - pos[model.body("rhumerus")]
     return d / np.linalg.norm(d)
 
