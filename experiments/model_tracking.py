@@ -10,6 +10,11 @@ Writes to --out:
   median and p95 translation error as % of the distance and rotation error
   (cylinders: angle between the axes, their spin is free), share of frames
   tracked (all; at 0.3-0.8 m unoccluded and occluded), losses and restarts;
+- edge_bias.md / edge_bias.csv: per prop and group of edges (a box's outline
+  and creases; a cylinder's lid outline, lid crease, bottom rim, limbs) the
+  median signed distance [px] from the model's nodes at the true pose to the
+  edge the search finds (outwards positive), with a straight search and with
+  the rims' curvature correction (unoccluded frames at 0.3-0.8 m, full light);
 - basin.md / basin.png: share of converged starts against the initial offset;
 - timings.md: ms per frame (median, p95) with node counts, robust and plain
   least squares;
@@ -125,6 +130,88 @@ def summarise(rows) -> list[dict]:
             }
         )
     return out
+
+
+def edge_groups(wireframe, nodes) -> np.ndarray:
+    """(N,) group name of each node: a cylinder's lid outline, lid crease, bottom rim,
+    limbs; a box's outline and creases."""
+    base = len(wireframe.edges)
+    rim = nodes.edge_id - base  # 0 bottom rim, 1 top rim, 2 and 3 the limbs (cylinders)
+    return np.select(
+        [
+            rim < 0,
+            rim == 0,
+            (rim == 1) & nodes.outline,
+            rim == 1,
+        ],
+        [
+            np.where(nodes.outline, "box outline", "box crease"),
+            "bottom rim",
+            "lid outline",
+            "lid crease",
+        ],
+        "limbs",
+    )
+
+
+def edge_bias(seq, tallies: dict) -> None:
+    """Add to ``tallies[(prop, group, corrected)]`` the signed distance [px] from each
+    node, projected at the true pose, to the edge its search finds, outwards positive
+    (away from the projected centre), over the unoccluded frames at 0.3-0.8 m before
+    the lights dim, with and without the curvature correction: how far the rendered
+    outline sits from the model's."""
+    from servo.pose.moving_edges import search_along_normals, search_image
+
+    tracker = EdgeModelTracker()
+    wireframe, config = tracker._wireframe(seq.prop), tracker.config
+    n = len(seq.frames)
+    for k, (img, T) in enumerate(zip(seq.frames, seq.T_cam_obj, strict=True)):
+        if seq.occluded[k] or k / max(n - 1, 1) > 2 / 3:
+            continue
+        if not 0.3 <= np.linalg.norm(T[:3, 3]) <= 0.8:
+            continue
+        nodes = project_nodes(
+            wireframe,
+            T,
+            seq.camera,
+            config.node_spacing_px,
+            math.radians(config.max_face_angle_deg),
+        )
+        centre = seq.camera.project(T[:3, 3][None])[0]
+        outward = np.sign(np.einsum("ij,ij->i", nodes.normals, nodes.pixels - centre))
+        groups = edge_groups(wireframe, nodes)
+        intensities = search_image(img)
+        for corrected in (False, True):
+            m = search_along_normals(
+                intensities,
+                nodes.pixels,
+                nodes.normals,
+                tracker.search_range(T[2, 3]),
+                config.gradient_threshold,
+                curvature=nodes.curvature if corrected else None,
+            )
+            for g in np.unique(groups):
+                sel = (groups == g) & m.found
+                key = (seq.prop, str(g), corrected)
+                tallies.setdefault(key, []).extend((m.distance * outward)[sel].tolist())
+
+
+def write_edge_bias(tallies: dict, out: Path) -> None:
+    rows = []
+    for prop, group in dict.fromkeys((p, g) for p, g, _ in tallies):
+        plain, corrected = (np.array(tallies[(prop, group, c)]) for c in (False, True))
+        rows.append(
+            {
+                "prop": prop,
+                "edges": group,
+                "nodes": len(plain),
+                "median_px_straight_search": round(float(np.median(plain)), 3),
+                "median_px_curvature_corrected": round(float(np.median(corrected)), 3),
+            }
+        )
+    write_table(
+        rows, out, "edge_bias", "Found edge from the model's outline at the true pose (outwards +)"
+    )
 
 
 def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
@@ -293,6 +380,11 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--props", default="", help="comma list (default: the seven props)")
     ap.add_argument("--quick", action="store_true", help="2 props, 1 seed, 40 frames")
+    ap.add_argument(
+        "--no-curvature",
+        action="store_true",
+        help="ablation: search without the rims' curvature correction (follow_curvature=False)",
+    )
     args = ap.parse_args()
     from envs.tasks.model_tracking import render_model_sequence
 
@@ -303,11 +395,13 @@ def main() -> None:
     seeds, n = range(args.seeds), args.frames
     if args.quick:
         props, seeds, n = ["rice_package", "soda_can"], range(1), 40
-    rows = []
+    config = EdgeTrackerConfig(follow_curvature=not args.no_curvature)
+    rows, tallies = [], {}
     for prop in props:
         for seed in seeds:
             seq = render_model_sequence(prop, seed, n_frames=n)
-            r, _ = track_sequence(seq)
+            r, _ = track_sequence(seq, config)
+            edge_bias(seq, tallies)
             rows += r
             print(
                 prop, seed, sum(x["status"] == "OK" for x in r), "/", len(r), "tracked", flush=True
@@ -316,6 +410,8 @@ def main() -> None:
     summary = summarise(rows)
     write_table(summary, args.out, "summary", "Model tracking on rendered sequences")
     print((args.out / "summary.md").read_text())
+    write_edge_bias(tallies, args.out)
+    print((args.out / "edge_bias.md").read_text())
     timings(render_model_sequence("rice_package", 0, n_frames=n), args.out)
     print((args.out / "timings.md").read_text())
     basin(props[:2] if args.quick else props, range(1), args.out, np.random.default_rng(0))

@@ -71,6 +71,7 @@ def search_along_normals(
     half_length: int = 2,
     nearest: bool = True,
     expected: np.ndarray | None = None,
+    curvature: np.ndarray | None = None,
 ) -> EdgeMatches:
     """Nearest edge-strength maximum along each node's normal.
 
@@ -90,6 +91,12 @@ def search_along_normals(
             with it) are passed over, as a moving-edge site keeps to the
             contrast it tracks (a printed ring inside a can's lid runs beside
             its outline, dark to light where the outline is light to dark).
+        curvature: (N,) [1/px] how the model edge bends towards each node's
+            normal (:func:`servo.pose.tracker.project_nodes`; None: straight).
+            The samples averaged along the edge lie on a straight line, so on
+            a curved edge they meet it displaced by c l^2 / 2 at l px from the
+            node, and the averaged step sits c <l^2> / 2 towards the bend
+            (0.3 px on a can's rim 0.5 m away); that is taken off the distance.
     """
     h, w = image.shape[:2]
     n = len(pixels)
@@ -167,6 +174,13 @@ def search_along_normals(
     # plus the rounding of the node to its pixel
     rounding = np.einsum("ij,ij->i", base - pixels, normals)
     distance = (position[best] + offset) * along + rounding
+    if curvature is not None and half_length > 0:
+        # the samples at l steps f along the edge meet the curve c (l f.t)^2 / 2 towards
+        # the bend; the averaged step sits at the mean of that
+        tangent = np.column_stack([normals[:, 1], -normals[:, 0]])
+        f_t = np.einsum("ij,ij->i", along_edge[q].astype(float), tangent)
+        mean_l2 = half_length * (half_length + 1) / 3.0  # <l^2>, l = -h..h
+        distance = distance - 0.5 * curvature * mean_l2 * f_t**2
     return EdgeMatches(
         np.where(found, distance, 0.0),
         found,

@@ -65,6 +65,10 @@ class EdgeTrackerConfig:
             min_coarse_size_px across.
         gradient_threshold: least edge strength (intensity difference of neighbouring
             pixels along the normal) for an edge [levels/px].
+        follow_curvature: correct each node's search for the curvature of its
+            projected edge (rims): the pixels averaged along the edge lie on a
+            straight line, which on a curve puts the found edge inside it
+            (:func:`servo.pose.moving_edges.search_along_normals`).
         keep_polarity: remember the contrast (per colour channel, across the
             edge) each place on the model was last matched with, and pass over
             edges of the opposite polarity there (the moving-edges sites'
@@ -105,6 +109,7 @@ class EdgeTrackerConfig:
     coarse_range_scale: float = 0.5
     min_coarse_size_px: float = 40.0
     gradient_threshold: float = 6.0
+    follow_curvature: bool = True
     keep_polarity: bool = True
     max_face_angle_deg: float = 87.0
     robust: bool = True
@@ -128,13 +133,16 @@ class EdgeTrackerConfig:
 
 
 class Nodes(NamedTuple):
-    """Tracking nodes: model points (N, 3), pixels (N, 2), unit normals (N, 2), edge, outline."""
+    """Tracking nodes: model points (N, 3), pixels (N, 2), unit normals (N, 2), edge, outline,
+    and curvature (N,) [1/px]: how the projected edge bends towards its normal (None: straight).
+    """
 
     points_obj: np.ndarray
     pixels: np.ndarray
     normals: np.ndarray
     edge_id: np.ndarray
     outline: np.ndarray
+    curvature: np.ndarray | None = None
 
 
 class Measurement(NamedTuple):
@@ -160,6 +168,11 @@ def project_nodes(
 ) -> Nodes:
     """Tracking nodes of the visible model edges that fall inside the image.
 
+    A node's curvature is that of the projected edge at it, signed along its
+    normal: the second derivative of the image point with respect to image
+    arc length, dotted with the normal (an ellipse seen from outside: negative
+    along its outward normal, 1 / its radius of curvature in px).
+
     occluders: known boxes in the camera frame (CameraFrame.occluders); the
     nodes they hide from the camera are left out.
     """
@@ -167,7 +180,7 @@ def project_nodes(
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     if len(s.points_obj) == 0:
         z2, z3 = np.zeros((0, 2)), np.zeros((0, 3))
-        return Nodes(z3, z2, z2, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+        return Nodes(z3, z2, z2, np.zeros(0, dtype=int), np.zeros(0, dtype=bool), np.zeros(0))
     P = s.points_obj @ R.T + t
     uv = camera.project(P)
     # image direction of the edge: derivative of the projection along the tangent
@@ -180,7 +193,13 @@ def project_nodes(
     if occluders:
         keep &= ~segments_blocked(P, occluders)
     normals = np.column_stack([-dv, du])[keep] / norm[keep, None]
-    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep])
+    # second derivative along the 3-D arc: the bend's projection and the perspective term
+    B = s.bends_obj @ R.T
+    duu = camera.fx * (B[:, 0] - P[:, 0] * inv_z * B[:, 2]) * inv_z - 2 * D[:, 2] * inv_z * du
+    dvv = camera.fy * (B[:, 1] - P[:, 1] * inv_z * B[:, 2]) * inv_z - 2 * D[:, 2] * inv_z * dv
+    n2 = norm[keep] ** 2
+    curvature = (normals[:, 0] * duu[keep] + normals[:, 1] * dvv[keep]) / n2
+    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep], curvature)
 
 
 class ContrastMemory:
@@ -462,6 +481,7 @@ class EdgeModelTracker:
             c.gradient_threshold,
             nearest=nearest,
             expected=expected,
+            curvature=nodes.curvature if c.follow_curvature else None,
         )
         if m.found.sum() < 6:
             return nodes, m.found, None, m.contrast

@@ -43,6 +43,9 @@ class EdgeSamples:
     Attributes:
         points_obj: (N, 3) [m] points on the edges.
         tangents_obj: (N, 3) unit edge directions at the points.
+        bends_obj: (N, 3) [1/m] the second derivative of the edge point with
+            respect to arc length (zero on straight edges; on a rim of radius
+            r, -radial / r): what the tracker needs to follow a curved edge.
         edge_id: (N,) index of the edge each point samples (for drawing and tests).
         outline: (N,) bool, the point is on the object's outline (a face or
             surface beside it turns away from the camera) rather than on a
@@ -51,6 +54,7 @@ class EdgeSamples:
 
     points_obj: np.ndarray
     tangents_obj: np.ndarray
+    bends_obj: np.ndarray
     edge_id: np.ndarray
     outline: np.ndarray
 
@@ -201,7 +205,7 @@ class Wireframe:
         """
         R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
         c_obj = -R.T @ t
-        pts, tans, ids, outl = [], [], [], []
+        pts, tans, bends, ids, outl = [], [], [], [], []
         index = np.arange(len(self.edges))  # indices into self.edges of the tracked ones
         if len(index):
             P = self.vertices @ R.T + t
@@ -230,6 +234,7 @@ class Wireframe:
             d /= np.linalg.norm(d, axis=1, keepdims=True)
             pts.append(p0 + s3[:, None] * (p1 - p0))
             tans.append(d[edge_of])
+            bends.append(np.zeros((len(edge_of), 3)))
             ids.append(index[edge_of])
             on_outline = self._any_face(~front_face)[index]  # a face beside it turns away
             outl.append(on_outline[edge_of])
@@ -238,17 +243,22 @@ class Wireframe:
             parts = _cylinder_samples(
                 cyl, c_obj, T_cam_obj, camera, spacing_px, max_face_angle, near_m
             )
-            for k, (p, tan, o) in enumerate(parts):
+            for k, (p, tan, bend, o) in enumerate(parts):
                 if len(p):
                     pts.append(p)
                     tans.append(tan)
+                    bends.append(bend)
                     ids.append(np.full(len(p), base + 4 * ci + k))
                     outl.append(o)
         if not pts:
             empty = np.zeros((0, 3))
-            return EdgeSamples(empty, empty, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+            return EdgeSamples(empty, empty, empty, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
         return EdgeSamples(
-            np.vstack(pts), np.vstack(tans), np.concatenate(ids), np.concatenate(outl)
+            np.vstack(pts),
+            np.vstack(tans),
+            np.vstack(bends),
+            np.concatenate(ids),
+            np.concatenate(outl),
         )
 
 
@@ -266,13 +276,14 @@ def _segment_samples(p0, p1, T_cam_obj, camera: CameraModel, spacing_px: float, 
     return s * z0 / ((1 - s) * z1 + s * z0)  # 3-D parameter of the same points
 
 
+_NO_SAMPLES = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool))
 _RIM_POINTS = 96  # rim points used to measure a rim's image perimeter
 
 
 def _cylinder_samples(
     cyl, c_obj, T_cam_obj, camera: CameraModel, spacing_px, max_face_angle, near_m
 ):
-    """(points, tangents, outline flags) of the visible parts of both rims and both limbs."""
+    """(points, tangents, bends, outline flags) of the visible parts of both rims and both limbs."""
     r = cyl.radius
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     cos_max = math.cos(max_face_angle)
@@ -285,7 +296,7 @@ def _cylinder_samples(
         cap_angle = math.acos(cap_normal * to_centre[2] / np.linalg.norm(to_centre))
         grazing = max_face_angle <= cap_angle < math.pi / 2  # as for a box's faces
         if grazing or np.any(P[:, 2] < near_m):
-            out.append((np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool)))
+            out.append(_NO_SAMPLES)
             continue
         uv = camera.project(P)
         perimeter = np.sum(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1))
@@ -299,10 +310,10 @@ def _cylinder_samples(
         vis = cap_vis | side_vis
         outline = ~((cap_normal * to_cam[:, 2] > 0) & side_vis)
         tangent = np.column_stack([-radial[:, 1], radial[:, 0], np.zeros_like(a)])
-        out.append((ring[vis], tangent[vis], outline[vis]))
+        out.append((ring[vis], tangent[vis], -radial[vis] / r, outline[vis]))
     rho = math.hypot(c_obj[0], c_obj[1])
     if rho <= r * 1.001:  # camera inside the cylinder's column: no limbs
-        return out + [(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool))] * 2
+        return out + [_NO_SAMPLES] * 2
     phi0, half = math.atan2(c_obj[1], c_obj[0]), math.acos(r / rho)
     for phi in (phi0 - half, phi0 + half):
         p0 = np.array([r * math.cos(phi), r * math.sin(phi), cyl.z0])
@@ -312,6 +323,7 @@ def _cylinder_samples(
             (
                 p0 + s[:, None] * (p1 - p0),
                 np.tile([0.0, 0.0, 1.0], (len(s), 1)),
+                np.zeros((len(s), 3)),
                 np.ones(len(s), dtype=bool),
             )
         )

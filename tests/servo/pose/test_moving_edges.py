@@ -127,3 +127,41 @@ def test_a_node_at_the_border_averages_only_the_samples_inside():
     )
     assert both.distance[0] == pytest.approx(inside.distance[0], abs=1e-9)
     assert both.strength[0] == pytest.approx(inside.strength[0], rel=1e-9)
+
+
+def disc_image(centre, radius: float, size=(60, 60)) -> np.ndarray:
+    """(H, W, 3) float32: 150 inside the circle, 50 outside, each pixel the mean of
+    8 x 8 sub-samples (an anti-aliased curved edge)."""
+    h, w = size
+    sub = (np.arange(8) + 0.5) / 8 - 0.5
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    uu = u[..., None, None] + sub[None, None, None, :]
+    vv = v[..., None, None] + sub[None, None, :, None]
+    inside = np.hypot(uu - centre[0], vv - centre[1]) <= radius
+    img = 50.0 + 100.0 * inside.mean(axis=(2, 3))
+    return np.repeat(img[..., None], 3, axis=2).astype(np.float32)
+
+
+@pytest.mark.parametrize("radius", [3.0, 5.0, 8.0])
+def test_a_curved_edge_is_found_near_the_curve_once_its_curvature_is_given(radius):
+    """Averaging 5 px along a straight line puts a circle of radius r px about 1 / r px
+    inside itself; given its curvature (-1 / r along the outward normal) the search finds
+    the circle, on average all round, within half that, wherever its centre falls."""
+    a = np.radians(np.arange(0.0, 360.0, 5.0))
+    normals = np.column_stack([np.cos(a), np.sin(a)])  # outward
+    plain, curved = [], []
+    for centre in ([30.3, 29.6], [30.0, 30.0], [29.8, 30.45], [30.1, 29.9]):
+        nodes = np.asarray(centre) + radius * normals
+        img = disc_image(centre, radius)
+        p = search_along_normals(img, nodes, normals, 3, 6.0)
+        c = search_along_normals(
+            img, nodes, normals, 3, 6.0, curvature=np.full(len(a), -1.0 / radius)
+        )
+        assert p.found.all() and c.found.all()
+        plain.append(p.distance)
+        curved.append(c.distance)
+        # a straight edge (zero curvature) is left as it was
+        straight = search_along_normals(img, nodes, normals, 3, 6.0, curvature=np.zeros(len(a)))
+        assert np.array_equal(straight.distance, p.distance)
+    assert np.mean(plain) < -0.7 / radius  # inside the circle
+    assert abs(np.mean(curved)) < 0.5 * abs(np.mean(plain))
