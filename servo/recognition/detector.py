@@ -344,16 +344,22 @@ class SvmDetector:
                     found[t.label].append((float(flat[idx]), k, r, c))
         out = {}
         for t in templates:
-            chosen, boxes = [], []
-            for score, k, r, c in sorted(found[t.label], reverse=True):
-                box = window_box(self.config, t.width_cells, levels[k].cell_px, r, c)
-                if any(iou(box, b) > 0.3 for b in boxes):
-                    continue
-                chosen.append((score, k, r, c))
-                boxes.append(box)
-                if len(chosen) >= n:
-                    break
-            out[t.label] = chosen
+            cand = sorted(found[t.label], reverse=True)  # best first (ties: level, row, col)
+            if not cand:
+                out[t.label] = []
+                continue
+            k, r, c = (np.array([x[i] for x in cand]) for i in (1, 2, 3))
+            cell = np.array([lv.cell_px for lv in levels])[k]
+            m = self.config.margin_cells
+            boxes = np.column_stack(
+                [
+                    (c + m) * cell,
+                    (r + m) * cell,
+                    t.width_cells * cell,
+                    self.config.height_cells * cell,
+                ]
+            )
+            out[t.label] = [cand[i] for i in _greedy_nms(boxes, 0.3, n)]
         return out
 
     def _confidence(self, template: PropTemplate, feats: np.ndarray, linear) -> np.ndarray:
@@ -481,6 +487,33 @@ def _clip_box(box: np.ndarray, shape: tuple[int, ...]) -> tuple[float, float, fl
     u1, v1 = min(u0 + w, shape[1]), min(v0 + h, shape[0])
     u0, v0 = max(u0, 0.0), max(v0, 0.0)
     return float(u0), float(v0), float(u1 - u0), float(v1 - v0)
+
+
+def ious(box, boxes: np.ndarray) -> np.ndarray:
+    """(M,) intersection over union of one (u0, v0, w, h) box with (M, 4) boxes."""
+    u0 = np.maximum(box[0], boxes[:, 0])
+    v0 = np.maximum(box[1], boxes[:, 1])
+    u1 = np.minimum(box[0] + box[2], boxes[:, 0] + boxes[:, 2])
+    v1 = np.minimum(box[1] + box[3], boxes[:, 1] + boxes[:, 3])
+    inter = np.maximum(0.0, u1 - u0) * np.maximum(0.0, v1 - v0)
+    union = box[2] * box[3] + boxes[:, 2] * boxes[:, 3] - inter
+    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+
+
+def _greedy_nms(boxes: np.ndarray, max_iou: float, n: int) -> list[int]:
+    """Indices of up to ``n`` of the (M, 4) boxes, taken in order, each overlapping none
+    taken before by more than ``max_iou``."""
+    free = np.ones(len(boxes), bool)
+    chosen: list[int] = []
+    while len(chosen) < n:
+        left = np.flatnonzero(free)
+        if not len(left):
+            break
+        i = int(left[0])
+        chosen.append(i)
+        free[i] = False
+        free[left[1:]] &= ious(boxes[i], boxes[left[1:]]) <= max_iou
+    return chosen
 
 
 def iou(a, b) -> float:

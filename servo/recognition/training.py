@@ -59,7 +59,7 @@ class TrainingConfig:
     ignore_visible: float = 0.2
     negatives_per_image: int = 8
     seed_share: float = 0.2
-    mining_rounds: int = 1
+    mining_rounds: int = 2
     hard_per_image: int = 10
     svm_c: float = 0.05
     ridge_alpha: float = 10.0

@@ -204,3 +204,20 @@ def test_training_needs_views_of_each_label():
     img = np.zeros((2, H, W, 3), np.uint8)
     with pytest.raises(ConfigError, match="well-visible views of 'cup'"):
         train_templates(img, [{}, {}], [{}, {}], ["cup"], CONFIG)
+
+
+def test_greedy_suppression_keeps_each_box_that_overlaps_none_kept_before(rng):
+    """The vectorised suppression against the rule itself, on random overlapping boxes."""
+    from servo.recognition.detector import _greedy_nms, iou
+
+    for _ in range(20):
+        boxes = np.column_stack(
+            [rng.uniform(0, 40, (60, 2)), rng.uniform(5, 30, (60, 1)).repeat(2, axis=1)]
+        )
+        boxes[:, 3] *= rng.uniform(0.8, 1.6, 60)
+        for n in (1, 6, 60):
+            expected: list[int] = []
+            for i, b in enumerate(boxes):
+                if len(expected) < n and all(iou(b, boxes[j]) <= 0.3 for j in expected):
+                    expected.append(i)
+            assert _greedy_nms(boxes, 0.3, n) == expected
