@@ -16,7 +16,8 @@ separates; a wider derivative kernel (Sobel's central difference) mixes in
 the shading or print next to an outline and pulls the maximum towards it.
 On rendered cans, whose lids and sides darken towards the rim, the Sobel
 maximum of a lid's outline sat 0.4 px inside it at the true pose and the
-difference maximum 0.2 px (median over two sequences at 0.3-0.8 m).
+difference maximum 0.2 px (median over two sequences at 0.3-0.8 m) — part of
+that the averaging along a curved rim, which ``curvature`` corrects.
 """
 
 from __future__ import annotations

@@ -184,10 +184,9 @@ def template_shape(config: RecognitionConfig, width_cells: int) -> tuple[int, in
     return config.height_cells + 2 * m, width_cells + 2 * m
 
 
-def window_box(
-    config: RecognitionConfig, width_cells: int, cell_px: float, row: int, col: int
-) -> np.ndarray:
-    """(u0, v0, w, h) [px] of the object box of the window at cell (row, col) of a level."""
+def window_box(config: RecognitionConfig, width_cells: int, cell_px, row, col) -> np.ndarray:
+    """(u0, v0, w, h) [px] of the object box of the window at cell (row, col) of a level;
+    for M windows, cell_px, row and col are (M,) arrays and the result is (4, M)."""
     m = config.margin_cells
     return np.array(
         [
@@ -350,15 +349,7 @@ class SvmDetector:
                 continue
             k, r, c = (np.array([x[i] for x in cand]) for i in (1, 2, 3))
             cell = np.array([lv.cell_px for lv in levels])[k]
-            m = self.config.margin_cells
-            boxes = np.column_stack(
-                [
-                    (c + m) * cell,
-                    (r + m) * cell,
-                    t.width_cells * cell,
-                    self.config.height_cells * cell,
-                ]
-            )
+            boxes = window_box(self.config, t.width_cells, cell, r, c).T  # (M, 4)
             out[t.label] = [cand[i] for i in _greedy_nms(boxes, 0.3, n)]
         return out
 
