@@ -5,7 +5,8 @@
 Writes to --out:
 
 - sequences.csv: one row per frame (prop, seed, distance, occluded, status,
-  translation error [mm], rotation error [deg], nodes, match share);
+  translation error [mm], rotation error [deg], nodes, match share, projection
+  error [deg]);
 - summary.md / summary.csv: per prop, over unoccluded frames at 0.3-0.8 m:
   median and p95 translation error as % of the distance and rotation error
   (cylinders: angle between the axes, their spin is free), share of frames
@@ -97,6 +98,7 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
                 "r_err_deg": round(er, 4),
                 "nodes": len(m.nodes.pixels),
                 "match_share": round(m.match_share, 3),
+                "projection_error_deg": round(m.projection_error_deg, 2),
             }
         )
     return rows, np.array(times[1:])

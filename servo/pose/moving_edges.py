@@ -188,3 +188,32 @@ def search_along_normals(
         np.where(found, g_0, 0.0),
         np.where(found[:, None], contrast[rows, best], 0.0),
     )
+
+
+def gradient_angles(
+    image: np.ndarray, pixels: np.ndarray, normals: np.ndarray, threshold: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Angle [deg] between each node's normal and the image gradient at its pixel.
+
+    The gradient is the 3 x 3 Sobel of the strongest colour channel at the pixel
+    nearest each node; the angle is taken modulo 180° (an edge's polarity does not
+    matter), in [0, 90]. Returns (angles (N,), strong (N,) bool: gradient strength above
+    ``threshold`` [levels / px], the nodes the angle means something at).
+    """
+    h, w = image.shape[:2]
+    u = np.clip(np.rint(pixels[:, 0]).astype(int), 1, w - 2)
+    v = np.clip(np.rint(pixels[:, 1]).astype(int), 1, h - 2)
+    img = np.asarray(image, dtype=np.float32)
+
+    def at(dv: int, du: int) -> np.ndarray:
+        return img[v + dv, u + du]  # (N, C)
+
+    gx = at(-1, 1) + 2 * at(0, 1) + at(1, 1) - at(-1, -1) - 2 * at(0, -1) - at(1, -1)
+    gy = at(1, -1) + 2 * at(1, 0) + at(1, 1) - at(-1, -1) - 2 * at(-1, 0) - at(-1, 1)
+    magnitude = np.hypot(gx, gy)  # (N, C); Sobel gives 8 per level/px of a ramp
+    best = np.argmax(magnitude, axis=1)
+    rows = np.arange(len(best))
+    gx, gy, magnitude = gx[rows, best], gy[rows, best], magnitude[rows, best]
+    cos = np.abs(gx * normals[:, 0] + gy * normals[:, 1]) / np.maximum(magnitude, 1e-9)
+    angles = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+    return angles, magnitude > 8.0 * threshold

@@ -35,7 +35,7 @@ from servo.interfaces import CameraFrame, ModelTrack, TrackStatus
 from servo.objects import object_model
 from servo.pose.estimator import PoseFit, fit_pose
 from servo.pose.filter import PoseFilter, PoseFilterConfig
-from servo.pose.moving_edges import search_along_normals, search_image
+from servo.pose.moving_edges import gradient_angles, search_along_normals, search_image
 from servo.pose.wireframe import Wireframe, wireframe_for
 
 CONTRAST_CELL_M = 0.005  # places on the model whose edge contrast is remembered (keep_polarity)
@@ -78,6 +78,11 @@ class EdgeTrackerConfig:
         min_nodes: fewer visible nodes in the image -> LOST.
         min_match_share: least share of nodes matched with weight > 0.5.
         max_residual_px: largest robust residual scale before LOST.
+        max_projection_error_deg: largest projection error before LOST: the
+            mean angle between the projected model edges' normals and the
+            image gradient under them, at the fitted pose, over the nodes on a
+            gradient (ViSP's projection error; at the true pose of the rendered
+            props 8-10° median, a pose 2 cm / 10° off about 35°, random 45°).
         crease_weight: weight of nodes on straight creases between two
             visible faces (outline nodes and rims weigh 1): printed texture
             often runs parallel to a crease, while the outline stands against
@@ -116,6 +121,7 @@ class EdgeTrackerConfig:
     min_nodes: int = 20
     min_match_share: float = 0.3
     max_residual_px: float = 2.5
+    max_projection_error_deg: float = 40.0
     covariance_scale: float = 4.0
     crease_weight: float = 0.1
     rim_crease_weight: float = 1.0
@@ -155,6 +161,7 @@ class Measurement(NamedTuple):
     match_share: float  # share of nodes found with weight > 0.5
     ok: bool
     contrast: np.ndarray | None = None  # (N, C) of the edges found (moving_edges.EdgeMatches)
+    projection_error_deg: float = float("nan")  # see EdgeTrackerConfig.max_projection_error_deg
 
 
 def project_nodes(
@@ -428,13 +435,32 @@ class EdgeModelTracker:
         matched = np.zeros(len(nodes.pixels), dtype=bool)
         matched[np.flatnonzero(found)] = fit.weights > 0.5
         share = float(matched.mean())
+        error_deg = self.projection_error(intensities, frame, T)
         ok = bool(
             share >= c.min_match_share
             and fit.scale <= c.max_residual_px
+            and error_deg <= c.max_projection_error_deg
             and T[2, 3] > 0.05
             and np.all(np.isfinite(T))
         )
-        return Measurement(T, fit, nodes, found, share, ok, contrast)
+        return Measurement(T, fit, nodes, found, share, ok, contrast, error_deg)
+
+    def projection_error(self, intensities: np.ndarray, frame: CameraFrame, T: np.ndarray) -> float:
+        """Mean angle [deg] between the model edges' normals projected at ``T`` and the
+        image gradient under them, over the nodes on a gradient (90 with fewer than 6)."""
+        c = self.config
+        nodes = project_nodes(
+            self.wireframe,
+            T,
+            frame.camera,
+            c.node_spacing_px,
+            math.radians(c.max_face_angle_deg),
+            occluders=frame.occluders,
+        )
+        angles, strong = gradient_angles(
+            intensities, nodes.pixels, nodes.normals, c.gradient_threshold
+        )
+        return float(angles[strong].mean()) if strong.sum() >= 6 else 90.0
 
     def _remember_contrast(self, m: Measurement) -> None:
         """After an accepted frame: the contrast of every node matched with weight > 0.5."""

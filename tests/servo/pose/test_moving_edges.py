@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
-from servo.pose.moving_edges import search_along_normals, search_image
+from servo.pose.moving_edges import gradient_angles, search_along_normals, search_image
 
 
 def step_image(edge_u: float, ramp: float = 0.0, size=(40, 50)) -> np.ndarray:
@@ -165,3 +165,21 @@ def test_a_curved_edge_is_found_near_the_curve_once_its_curvature_is_given(radiu
         assert np.array_equal(straight.distance, p.distance)
     assert np.mean(plain) < -0.7 / radius  # inside the circle
     assert abs(np.mean(curved)) < 0.5 * abs(np.mean(plain))
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, 45.0, 100.0])
+def test_gradient_angles_measure_the_turn_between_normal_and_image_edge(angle_deg):
+    a = np.radians(angle_deg)
+    normal = np.array([np.cos(a), np.sin(a)])
+    img = oblique_step(normal, 0.0)
+    node = np.array([[24.0, 20.0]])
+    for turn in (0.0, 20.0, 60.0, 90.0):
+        b = a + np.radians(turn)
+        angles, strong = gradient_angles(img, node, np.array([[np.cos(b), np.sin(b)]]), 6.0)
+        assert strong[0]
+        assert angles[0] == pytest.approx(turn if turn <= 90 else 180 - turn, abs=4.0)
+        # the edge's polarity does not matter
+        flipped, _ = gradient_angles(img, node, -np.array([[np.cos(b), np.sin(b)]]), 6.0)
+        assert flipped[0] == pytest.approx(angles[0], abs=1e-6)
+    flat = np.full((40, 50, 3), 90.0, np.float32)
+    assert not gradient_angles(flat, node, normal[None], 6.0)[1][0]

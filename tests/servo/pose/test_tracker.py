@@ -9,7 +9,7 @@ from envs.tasks.model_tracking import render_model_sequence
 from servo.errors import ConfigError
 from servo.geometry.se3 import se3_exp, so3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
-from servo.pose import EdgeModelTracker
+from servo.pose import EdgeModelTracker, EdgeTrackerConfig
 
 pytestmark = pytest.mark.render
 
@@ -127,3 +127,21 @@ def test_view_relative_places_turn_with_the_camera_about_the_axis():
     assert not np.allclose(np.nan_to_num(elsewhere, nan=-1.0), contrast)
     with pytest.raises(ConfigError, match="camera position"):
         memory.recall(nodes, 3)
+
+
+def test_projection_error_is_small_at_the_true_pose_and_large_off_it(box_sequence):
+    """The model's edges lie along the image gradient at the true pose; turned 10° and
+    moved 2 cm they cross it, and a measurement forced there is refused."""
+    seq = box_sequence
+    tracker = EdgeModelTracker()
+    tracker.start(_frame(seq, 5), "rice_package", seq.T_cam_obj[5])
+    frame = _frame(seq, 5)
+    from servo.pose.moving_edges import search_image
+
+    intensities = search_image(frame.image)
+    at_truth = tracker.projection_error(intensities, frame, seq.T_cam_obj[5])
+    off = se3_exp(np.array([0.012, -0.012, 0.01, 0.1, -0.1, 0.1])) @ seq.T_cam_obj[5]
+    away = tracker.projection_error(intensities, frame, off)
+    assert at_truth < 15.0 and away > 25.0
+    strict = EdgeModelTracker(EdgeTrackerConfig(max_projection_error_deg=at_truth - 1.0))
+    assert strict.start(frame, "rice_package", seq.T_cam_obj[5]).status is TrackStatus.LOST
