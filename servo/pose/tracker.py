@@ -81,8 +81,9 @@ class EdgeTrackerConfig:
         max_projection_error_deg: largest projection error before LOST: the
             mean angle between the projected model edges' normals and the
             image gradient under them, at the fitted pose, over the nodes on a
-            gradient (ViSP's projection error; at the true pose of the rendered
-            props 8-10° median, a pose 2 cm / 10° off about 35°, random 45°).
+            gradient (ViSP's projection error: 7-9° median over the frames
+            tracked in experiments/model_tracking.py's sequences, 45° on
+            average for edges at random to the image's).
         crease_weight: weight of nodes on straight creases between two
             visible faces (outline nodes and rims weigh 1): printed texture
             often runs parallel to a crease, while the outline stands against
