@@ -40,7 +40,6 @@ hand, right foot and right calf, Figs. 8–11 analogue).
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
@@ -260,10 +259,12 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "frames.csv"
     csv_path.unlink(missing_ok=True)
-    rows: list[dict] = []
+    from row_log import RowLog
+
     carve_s = {}
     with csv_path.open("w", newline="") as fh:
-        writer = None
+        log = RowLog(fh)
+        rows = log.rows
         for name in args.clips.split(","):
             clip, model, q0, grid, hulls, views, truth, motions, carve_s[name] = clip_hulls(
                 args.mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
@@ -271,14 +272,7 @@ def main() -> None:
             for method in methods:
 
                 def write(row, clip=clip):
-                    nonlocal writer
-                    row = {"clip": clip, **row}
-                    if writer is None:
-                        writer = csv.DictWriter(fh, fieldnames=list(row))
-                        writer.writeheader()
-                    writer.writerow(row)
-                    fh.flush()  # a killed run keeps its finished frames
-                    rows.append(row)
+                    log.write({"clip": clip, **row})
 
                 track(method, model, q0, grid, hulls, views, truth, motions, args.seed, write)
                 done = [r for r in rows if r["clip"] == clip and r["method"] == method]

@@ -34,7 +34,6 @@ Writes frames.csv (row by row as frames finish), summary.md, fig8.png.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
@@ -284,22 +283,14 @@ def main() -> None:
         raise SystemExit(f"{args.model} not found: run experiments/kinematics.py first "
                          "(or --models 'known joints')")  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "frames.csv"
-    path.unlink(missing_ok=True)
-    writer = {}
-
-    def out_csv(row: dict) -> None:  # a killed run keeps every finished frame
-        with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(row))
-            if not writer:
-                w.writeheader()
-                writer["header"] = True
-            w.writerow(row)
+    from row_log import RowLog
 
     runs = []
-    for name in [c for c in args.clips.split(",") if c]:
-        for kind in kinds:
-            runs.append(track(args.mocap / f"{name}.amc", kind, args.model, args, out_csv))
+    with (args.out / "frames.csv").open("w", newline="") as fh:
+        log = RowLog(fh)  # a killed run keeps every finished frame
+        for name in [c for c in args.clips.split(",") if c]:
+            for kind in kinds:
+                runs.append(track(args.mocap / f"{name}.amc", kind, args.model, args, log.write))
     summary = summarise(runs)
     keys = list(summary[0])
     md = [

@@ -31,7 +31,6 @@ over T1, Fig. 5 analogue).
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
@@ -142,19 +141,12 @@ def main() -> None:
     seeds = [int(v) for v in args.seeds.split(",")]
     views = args.views.split(",")
     args.out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
+    from row_log import RowLog
+
     speeds = {}
     with (args.out / "frames.csv").open("w", newline="") as fh:
-        writer = None
-
-        def write(row):
-            nonlocal writer
-            if writer is None:
-                writer = csv.DictWriter(fh, fieldnames=list(row))
-                writer.writeheader()
-            writer.writerow(row)
-            fh.flush()  # a killed run keeps its finished frames
-            rows.append(row)
+        log = RowLog(fh)
+        rows, write = log.rows, log.write
 
         studio = CaptureStudio()
         model = studio.body_model()

@@ -34,7 +34,6 @@ summary.md.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
@@ -173,22 +172,14 @@ def main() -> None:
     if missing:
         raise SystemExit(f"clips not found in {args.mocap}: {missing} (see ../shared/data)")
     args.out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
+    from row_log import RowLog
+
     with (args.out / "frames.csv").open("w", newline="") as fh:
-        writer = None
-
-        def write(row):
-            nonlocal writer
-            if writer is None:
-                writer = csv.DictWriter(fh, fieldnames=list(row))
-                writer.writeheader()
-            writer.writerow(row)
-            fh.flush()  # a killed run keeps its finished frames
-            rows.append(row)
-
+        log = RowLog(fh)
         svms = svms_for(clips, args) if TRACKERS[3] in args.trackers else {}
         for clip in clips:
-            run_clip(clip, args, svms.get(clip), write)
+            run_clip(clip, args, svms.get(clip), log.write)
+    rows = log.rows
     lines = [
         "# Human trackers of papers 000-003 on the same sequences",
         "",

@@ -1,0 +1,30 @@
+"""Per-frame rows of an experiment appended to a CSV file as they come.
+
+Imported by the experiment scripts from inside their ``main`` (the scripts are
+files, not a package: run as ``python experiments/NAME.py``, this folder is on
+the path).
+"""
+
+from __future__ import annotations
+
+import csv
+from typing import TextIO
+
+
+class RowLog:
+    """Appends dict rows to an open CSV file: the header from the first row's keys,
+    every row flushed as it is written (a killed run keeps its finished rows);
+    ``rows`` holds them too, for the summary."""
+
+    def __init__(self, fh: TextIO) -> None:
+        self._fh = fh
+        self._writer: csv.DictWriter | None = None
+        self.rows: list[dict] = []
+
+    def write(self, row: dict) -> None:
+        if self._writer is None:
+            self._writer = csv.DictWriter(self._fh, fieldnames=list(row))
+            self._writer.writeheader()
+        self._writer.writerow(row)
+        self._fh.flush()
+        self.rows.append(row)

@@ -1,0 +1,18 @@
+"""The experiments' per-frame CSV log: header once, every row on disk as it is written."""
+
+from __future__ import annotations
+
+import csv
+
+
+def test_rows_are_on_disk_as_they_are_written_with_one_header(experiment, tmp_path):
+    path = tmp_path / "frames.csv"
+    with path.open("w", newline="") as fh:
+        log = experiment("row_log").RowLog(fh)
+        log.write({"clip": "a", "error_mm": 1.5})
+        # before the file is closed (a run killed here keeps this row)
+        assert list(csv.DictReader(path.open())) == [{"clip": "a", "error_mm": "1.5"}]
+        log.write({"clip": "b", "error_mm": 2.0})
+    assert [r["clip"] for r in csv.DictReader(path.open())] == ["a", "b"]
+    assert path.read_text().count("clip,error_mm") == 1
+    assert log.rows == [{"clip": "a", "error_mm": 1.5}, {"clip": "b", "error_mm": 2.0}]
