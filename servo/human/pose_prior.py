@@ -62,7 +62,7 @@ def rotation_features(
     single = np.ndim(next(iter(rotations.values()))) == 2
     rot = {n: np.asarray(r, dtype=float).reshape(-1, 3, 3) for n, r in rotations.items()}
     B = len(next(iter(rot.values())))
-    out = np.zeros((B, 3 * len(pairs)))
+    rels = np.zeros((B, len(pairs), 3, 3))
     for k, (p, c) in enumerate(pairs):
         if p is None:  # the torso in the world, its heading removed
             R = rot[c] @ rest[c].T
@@ -74,7 +74,8 @@ def rotation_features(
             rel = unturn @ R
         else:
             rel = (rot[p].transpose(0, 2, 1) @ rot[c]) @ (rest[p].T @ rest[c]).T
-        out[:, 3 * k : 3 * k + 3] = so3_log_many(rel)
+        rels[:, k] = rel
+    out = so3_log_many(rels).reshape(B, 3 * len(pairs))  # one batched log for all pairs
     return out[0] if single else out
 
 
@@ -181,14 +182,25 @@ class ValidPoseSvm:
 
     def decision(self, features: np.ndarray) -> np.ndarray:
         """(N,) f(x) of eq. 10: the signed distance-like score, > 0 valid."""
+        return self._weights(features, "decision")[1].sum(axis=1) + self._b
+
+    def decision_gradient(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f(x) (N,) of eq. 10 and its gradient ∂f/∂x (N, F): for the Gaussian kernel
+        ∇f(x) = −2γ Σ αᵢ yᵢ k(x, xᵢ) (x − xᵢ), γ = 1 / (2σ²)."""
+        X, w = self._weights(features, "decision_gradient")
+        grad = -2.0 * self._gamma * (w.sum(axis=1)[:, None] * X - w @ self._sv)
+        return w.sum(axis=1) + self._b, grad
+
+    def _weights(self, features: np.ndarray, caller: str) -> tuple[np.ndarray, np.ndarray]:
+        """The features as (N, F) and αᵢ yᵢ k(x, xᵢ) (N, S) over the support vectors."""
         self._check()
         X = np.atleast_2d(np.asarray(features, dtype=float))
         if X.ndim != 2 or X.shape[1] != self._sv.shape[1]:
             raise ConfigError(
-                f"ValidPoseSvm.decision: features must be (N, {self._sv.shape[1]}), got {X.shape}"
+                f"ValidPoseSvm.{caller}: features must be (N, {self._sv.shape[1]}), got {X.shape}"
             )
         d2 = np.einsum("ij,ij->i", X, X)[:, None] + self._sv_sq[None] - 2.0 * X @ self._sv.T
-        return np.exp(-self._gamma * np.maximum(d2, 0.0)) @ self._alpha_y + self._b
+        return X, np.exp(-self._gamma * np.maximum(d2, 0.0)) * self._alpha_y
 
     def _check(self) -> None:
         if self._svm is None:

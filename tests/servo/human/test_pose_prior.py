@@ -64,6 +64,19 @@ def test_random_poses_stay_in_their_ranges_and_the_svm_learns_a_valid_region(tex
     # eq. 10 from the support vectors equals scikit-learn's own decision function
     X = np.vstack([fv[300:], fn[400:]])
     assert np.allclose(svm.decision(X), svm._svm.decision_function(X), atol=1e-9)
+    # its gradient (what T2's gradient projection follows) against central differences
+    f, grad = svm.decision_gradient(X[::40])
+    assert np.allclose(f, svm.decision(X[::40]), atol=1e-12)
+    h, F = 1e-5, X.shape[1]
+    numeric = np.stack(
+        [
+            (svm.decision(X[::40] + h * e) - svm.decision(X[::40] - h * e)) / (2 * h)
+            for e in np.eye(F)
+        ],
+        axis=1,
+    )
+    assert np.abs(grad).max() > 0.1  # not a flat region: the check means something
+    assert np.allclose(grad, numeric, atol=1e-6 * np.abs(numeric).max())
     with pytest.raises(ConfigError, match="features must be"):
         svm.decision(np.zeros((2, 5)))
     with pytest.raises(ConfigError, match="fit"):
