@@ -7,9 +7,10 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.constrained_tracker import ConstrainedBodyTracker
+from servo.human.articulated_projection import joint_constraint_matrix, nullspace_basis
+from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
 from servo.human.depth import DepthBackground, depth_points
-from servo.human.limb_icp import UpperBody
+from servo.human.limb_icp import UNSEEN_VARIANCE, UpperBody, apply_motions
 from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.interfaces import TrackStatus
 
@@ -76,7 +77,8 @@ def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm, 
     model, q = humanoid
     rng = np.random.default_rng(2)
     t1 = ConstrainedBodyTracker(model, q)
-    t2 = ConstrainedBodyTracker(model, q, svm=elbow_svm)
+    # exact points make any departure from them dear: no gate, the constraint alone
+    t2 = ConstrainedBodyTracker(model, q, svm=elbow_svm, config=ConstrainedConfig(svm_gate=np.inf))
     for k in range(1, 12):  # the elbow bends to 2.2 rad, beyond the learnt 0-1 rad
         Y = observe(_bent(model, q, 0.2 * k), rng)
         t1.update_points(Y)
@@ -86,6 +88,40 @@ def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm, 
     # T2 held near the valid boundary (the bounded steps do not enforce f >= 0 strictly)
     assert f2 > -1.0 and f2 > f1 + 1.5
     assert t2.last_stats["svm_steps"] > 0
+    # the gate: a valid pose dearer than svm_gate in eq. 11's criterion is refused (the
+    # library does not cover what the points show) and T2 follows the data as T1 does
+    t2_gated = ConstrainedBodyTracker(
+        model, q, svm=elbow_svm, config=ConstrainedConfig(svm_gate=0.0)
+    )
+    for k in range(1, 12):
+        t2_gated.update_points(observe(_bent(model, q, 0.2 * k), rng))
+    assert t2_gated.last_stats["svm_rejected"] > 0
+    assert abs(float(elbow_svm.decision(t2_gated.features(t2_gated.R))[0]) - f1) < 0.5
+
+
+def test_the_svm_step_moves_what_the_points_leave_free(humanoid, elbow_svm):
+    """Eq. 11's metric: a limb without points (here the left forearm) takes the whole
+    correction back to a valid pose; the measured limbs stay."""
+    model, q = humanoid
+    tracker = ConstrainedBodyTracker(model, _bent(model, q, 2.2), svm=elbow_svm)
+    R, p, body = tracker.R, tracker.p, tracker.body
+    joints = body.joints_world(R, p)[:, 0]
+    V = nullspace_basis(joint_constraint_matrix(joints, body.joint_pairs, len(R)))
+    free = body.limb_names.index("lforearm")
+    Sigma = 1e-6 * np.eye(6 * len(R))
+    Sigma[6 * free : 6 * free + 6, 6 * free : 6 * free + 6] = UNSEEN_VARIANCE * np.eye(6)
+    f_before = tracker.decision(R)
+    delta, steps, cost = tracker._valid(R, p, V, Sigma, np.zeros(V.shape[1]))
+    motion = (V @ delta).reshape(-1, 6)
+    R_after, _ = apply_motions(R, p, V @ delta)
+    assert f_before < 0.0 and steps > 0
+    assert tracker.decision(R_after) > f_before + 1.0
+    turn = np.linalg.norm(motion[:, :3], axis=1)
+    assert turn[free] > 0.3  # the forearm turned back towards the learnt 0-1 rad
+    assert np.delete(turn, free).max() < 1e-3 * turn[free]
+    # eq. 11's criterion at δ*: the free limb's motion costs next to nothing
+    assert np.isclose(cost, float(motion.reshape(-1) @ np.linalg.solve(Sigma, V @ delta)), rtol=0.5)
+    assert cost < 0.05
 
 
 def test_depth_foreground_and_points():
