@@ -2,30 +2,39 @@
 analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM).
 
     python experiments/constrained_tracking.py --out runs/constrained_tracking
-        [--easy 49_18,49_19,lambada,14_24] [--hard charleston1,pirouette,backflip]
-        [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
-        [--joint-prior 0.001] [--mirror] [--mocap ../shared/data/cmu_mocap]
+        [--easy 49_18,49_19,lambada]
+        [--hard charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500]
+        [--whole-body pirouette,backflip] [--frames 100] [--views cam0] [--C 100]
+        [--sigma 2] [--seeds 0,1,2] [--joint-prior 0.001] [--mirror] [--svm-rounds 8]
+        [--rosen-steps 5] [--svm-gate 25] [--mocap ../shared/data/cmu_mocap]
 
-The capture studio plays each clip at 20 fps; one stereo head (camera
-``--views``; depth noise of a 0.12 m baseline with 0.1 px disparity noise)
-gives the person's points by depth background subtraction
-(servo.human.depth). servo.human.ConstrainedBodyTracker follows the six
-upper-body limbs from the clip's first pose: T1 with the articulated
-projection only; T2 with the valid-pose SVM too, trained (C, σ) on the
-poses of the other clips (with --mirror also their mirror images, left for
-right) and 6 000 random poses — "T2 (clip left out)";
-and, to show what the constraint does when the library covers the
-activity, "T2 (clip in library)" whose SVM also holds the clip's poses
-sampled half a frame away from the tracked ones. The easy set holds slow
-clips, the hard set fast ones (their mean upper-body speed relative to the
-thorax is printed; the walks and the run cross the studio and leave a single
-static stereo head's view, so they are in neither). A frame is tracked
-correctly when all 8 upper-body landmarks (thorax, head, shoulders, elbows,
-wrists) are within 10 cm of the studio's. --joint-prior weighs the prior
-that a joint the points leave free stays as it was (0: eq. 9 alone).
-Writes frames.csv (appended as it goes), summary.md, correct.png (Fig. 3
-analogue) and decision.png (the SVM's f along the clip where T2 gains most
-over T1, Fig. 5 analogue).
+The capture studio plays each sequence at 20 fps — a clip, or with
+``clip@k`` the stretch of a clip from its frame k (at 20 fps) — for up to
+``--frames`` frames; one stereo head (camera ``--views``; depth noise of a
+0.12 m baseline with 0.1 px disparity noise) gives the person's points by
+depth background subtraction (servo.human.depth).
+servo.human.ConstrainedBodyTracker follows the six upper-body limbs from the
+sequence's first pose: T1 with the articulated projection only; T2 with the
+valid-pose SVM too, trained (C, σ) on a library of clip poses at 20 fps
+(with --mirror also their mirror images, left for right) and 6 000 random
+poses. Two libraries, neither holding a tracked pose: "T2 (clip left out)"
+— the other clips only; "T2 (stretch left out)" — also the tracked clip's
+frames more than 2 s before or after the stretch (the activity is known,
+the tracked motion is not; paper 002 trained on 150 000 poses of 200
+sequences). Sets, as paper 002's S1 and S2 (a person in front of a stereo
+camera): easy — slow motions, few self-occlusions; hard — fast motions and
+self-occlusions (a dance, and 14_24's traffic gestures: waving, pointing,
+the arms crossing the body); and, beyond paper 002's setting, whole-body
+turns and flips (pirouette, backflip: the torso spins about its axis or
+turns over, out of one stereo head's upper-body view). Each sequence's mean
+upper-body speed relative to the thorax is printed; the walks and the run
+cross the studio and leave a single static stereo head's view, so they are
+in none. A frame is tracked correctly when all 8 upper-body landmarks
+(thorax, head, shoulders, elbows, wrists) are within 10 cm of the studio's.
+--joint-prior weighs the prior that a joint the points leave free stays as
+it was (0: eq. 9 alone). Writes frames.csv (appended as it goes),
+summary.md, correct.png (Fig. 3 analogue) and decision.png (the SVM's f
+along the sequence where T2 gains most over T1, Fig. 5 analogue).
 """
 
 from __future__ import annotations
@@ -36,59 +45,71 @@ from pathlib import Path
 import numpy as np
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
-TRACKERS = ("T1", "T2 (clip left out)", "T2 (clip in library)")
+TRACKERS = ("T1", "T2 (clip left out)", "T2 (stretch left out)")
+GUARD_FRAMES = 40  # 2 s at 20 fps kept out of the library either side of a tracked stretch
 
 
-def pose_library(
-    mocap: Path, model, studio, clips: list[str], mirror: bool = False
-) -> tuple[dict, dict]:
-    """Features of every clip's poses at 20 fps (and of their mirror images when
-    ``mirror``), and of each tracked clip half a frame later (the odd frames at 40 fps:
-    poses near, never equal to, the tracked ones; mirrored too when ``mirror``)."""
+def segment(name: str) -> tuple[str, int]:
+    """A sequence name "clip" or "clip@start" -> (clip, first frame at 20 fps)."""
+    clip, _, start = name.partition("@")
+    if start and not start.isdigit():
+        raise SystemExit(f"sequence {name!r}: expected clip or clip@first_frame")
+    return clip, int(start or 0)
+
+
+def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
+    """Clip name -> features (n, k, F) of its poses at 20 fps: k = 1, or 2 with the pose
+    mirrored left for right when ``mirror``."""
     from envs.motion import load_clip
     from servo.human.pose_prior import pose_features
 
     def features(q):
         f = pose_features(model, q)
-        return np.concatenate([f, pose_features(model, q, mirror=True)]) if mirror else f
+        return np.stack([f, pose_features(model, q, mirror=True)] if mirror else [f], axis=1)
 
-    library = {
+    return {
         p.stem: features(load_clip(p, studio.physics, fps=20.0).qpos)
         for p in sorted(mocap.glob("*.amc"))
     }
-    half = {}
-    for clip in clips:
-        at_40 = load_clip(mocap / f"{clip}.amc", studio.physics, fps=40.0).qpos
-        half[clip] = features(at_40[1::2])
-    return library, half
 
 
-def train_svms(library, half, model, ranges, C: float, sigma: float, seed: int) -> dict:
-    """Per tracked clip: (SVM without the clip, SVM with the clip's half-frame samples);
-    ranges: (J, 2) hinge ranges [rad] for the random negatives."""
+def library_without(library: dict, clip: str, stretch: tuple[int, int] | None) -> np.ndarray:
+    """(M, F) library features without ``clip`` — or, with ``stretch`` (first, last frame),
+    without the clip's frames from GUARD_FRAMES before the stretch to GUARD_FRAMES after."""
+    parts = [f for name, f in library.items() if name != clip]
+    if stretch is not None:
+        own = library[clip]
+        keep = np.ones(len(own), dtype=bool)
+        keep[max(stretch[0] - GUARD_FRAMES, 0) : stretch[1] + GUARD_FRAMES + 1] = False
+        parts.append(own[keep])
+    return np.concatenate(parts).reshape(-1, next(iter(library.values())).shape[-1])
+
+
+def train_svms(library, sequences, frames, model, ranges, C: float, sigma: float, seed: int):
+    """Per sequence name: (SVM without its clip, SVM without its stretch); ranges: (J, 2)
+    hinge ranges [rad] for the random negatives."""
     from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 
     negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
-    out = {}
-    for clip, extra in half.items():
-        others = np.concatenate([f for name, f in library.items() if name != clip])
-        out[clip] = (
-            ValidPoseSvm(C, sigma).fit(others, negatives),
-            ValidPoseSvm(C, sigma).fit(np.concatenate([others, extra]), negatives),
-        )
+    clip_out, out = {}, {}
+    for name in sequences:
+        clip, start = segment(name)
+        if clip not in clip_out:
+            clip_out[clip] = ValidPoseSvm(C, sigma).fit(
+                library_without(library, clip, None), negatives
+            )
+        valid = library_without(library, clip, (start, start + frames))
+        out[name] = (clip_out[clip], ValidPoseSvm(C, sigma).fit(valid, negatives))
     return out
 
 
-def track_clip(
-    studio, model, q, views, backgrounds, svms, seed: int, write, joint_prior: float
-) -> float:
+def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write, config) -> float:
     """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
     Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
-    from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
+    from servo.human.constrained_tracker import ConstrainedBodyTracker
     from servo.human.limb_icp import LANDMARKS
 
     ids = [model.body(b) for b in LANDMARKS]
-    config = ConstrainedConfig(joint_prior=joint_prior)
     trackers = {
         name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, config, seed=seed)
         for name, svm in zip(TRACKERS, (None, *svms), strict=True)
@@ -103,9 +124,10 @@ def track_clip(
             write({
                 "tracker": name, "frame": k, "correct": int(err.max() <= 0.10),
                 "mean_err_mm": 1000 * err.mean(), "max_err_mm": 1000 * err.max(),
-                "decision": float(svms[0].decision(tracker.features(tracker.R))[0]),
+                "decision": float(svms[1].decision(tracker.features(tracker.R))[0]),
                 "seconds": tracker.last_stats["seconds"],
                 "svm_steps": tracker.last_stats["svm_steps"],
+                "svm_rejected": tracker.last_stats["svm_rejected"],
             })  # fmt: skip
     rel = truth - truth[:, :1]
     return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * 20)
@@ -116,8 +138,11 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--out", type=Path, default=Path("runs/constrained_tracking"))
-    ap.add_argument("--easy", default="49_18,49_19,lambada,14_24")
-    ap.add_argument("--hard", default="charleston1,pirouette,backflip")
+    ap.add_argument("--easy", default="49_18,49_19,lambada")
+    ap.add_argument(
+        "--hard", default="charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500"
+    )
+    ap.add_argument("--whole-body", default="pirouette,backflip")
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--views", default="cam0")
     ap.add_argument("--C", type=float, default=100.0)
@@ -125,20 +150,31 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2", help="depth-noise and SVM seeds, one run each")
     ap.add_argument("--joint-prior", type=float, default=0.001)
     ap.add_argument("--mirror", action="store_true", help="mirrored poses in the library too")
+    ap.add_argument("--svm-rounds", type=int, default=8, help="T2's SVM step on the last N rounds")
+    ap.add_argument("--rosen-steps", type=int, default=5, help="gradient-projection steps a round")
+    ap.add_argument("--svm-gate", type=float, default=25.0, help="largest eq. 11 cost (inf: none)")
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
+    from servo.human.constrained_tracker import ConstrainedConfig
     from servo.human.depth import DepthBackground
 
-    sets = {"easy": args.easy.split(","), "hard": args.hard.split(",")}
-    clips = [c for names in sets.values() for c in names]
+    sets = {"easy": args.easy, "hard": args.hard, "whole-body": args.whole_body}
+    sets = {k: v.split(",") for k, v in sets.items() if v}
+    clips = [segment(c)[0] for names in sets.values() for c in names]
     missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
     if missing:
         raise SystemExit(
             f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
         )
     seeds = [int(v) for v in args.seeds.split(",")]
+    config = ConstrainedConfig(
+        joint_prior=args.joint_prior,
+        svm_rounds=args.svm_rounds,
+        rosen_steps=args.rosen_steps,
+        svm_gate=args.svm_gate,
+    )
     views = args.views.split(",")
     args.out.mkdir(parents=True, exist_ok=True)
     from row_log import RowLog
@@ -151,20 +187,26 @@ def main() -> None:
         studio = CaptureStudio()
         model = studio.body_model()
         ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-        library, half = pose_library(args.mocap, model, studio, clips, args.mirror)
+        library = pose_library(args.mocap, model, studio, args.mirror)
         studio.close()
         for seed in seeds:
-            svms = train_svms(library, half, model, ranges, args.C, args.sigma, seed)
+            sequences = [c for names in sets.values() for c in names]
+            svms = train_svms(
+                library, sequences, args.frames, model, ranges, args.C, args.sigma, seed
+            )
             for set_name, names in sets.items():
                 for clip in names:  # a studio per clip: its noise does not depend on the order
+                    name, start = segment(clip)
                     studio = CaptureStudio(StudioConfig(seed=seed))
                     backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
-                    q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=20.0)
+                    q = load_clip(args.mocap / f"{name}.amc", studio.physics, fps=20.0)
+                    q = q.centred().qpos[start : start + args.frames + 1]
+                    if len(q) < 2:
+                        raise SystemExit(f"sequence {clip!r}: the clip ends before frame {start}")
                     speeds[clip] = track_clip(
-                        studio, model, q.centred().qpos[: args.frames + 1], views, backgrounds,
-                        svms[clip], seed,
+                        studio, model, q, views, backgrounds, svms[clip], seed,
                         lambda row, c=clip, s=set_name, sd=seed: write(
-                            {"seed": sd, "set": s, "clip": c, **row}), args.joint_prior,
+                            {"seed": sd, "set": s, "clip": c, **row}), config,
                     )  # fmt: skip
                     studio.close()
                     for name in TRACKERS:
@@ -194,7 +236,10 @@ def write_summary(rows, speeds, sets, args) -> None:
         "",
         f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
         f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
-        f"joint prior {args.joint_prior:g}; correct: all 8 landmarks within 10 cm; seeds "
+        f"joint prior {args.joint_prior:g}; T2's SVM step on the last {args.svm_rounds} of 8 "
+        f"rounds, {args.rosen_steps} gradient-projection steps each, gate {args.svm_gate:g}; "
+        "correct: all 8 landmarks "
+        "within 10 cm; seeds "
         f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
         "share over all of them, and each seed's in brackets.",
         "",
@@ -253,7 +298,7 @@ def plot(rows, sets, out: Path) -> None:
     def gap(clip):
         c = {t: np.mean([r["correct"] for r in rows if r["clip"] == clip and r["tracker"] == t])
              for t in TRACKERS}  # fmt: skip
-        return c[TRACKERS[1]] - c["T1"]
+        return c[TRACKERS[2]] - c["T1"]
 
     clip = max((c for names in sets.values() for c in names), key=gap)
     fig, ax = plt.subplots(figsize=(7, 3))
@@ -265,7 +310,7 @@ def plot(rows, sets, out: Path) -> None:
     ax.scatter(lost, np.full(len(lost), ax.get_ylim()[0]), marker="|", color="k", label="T1 wrong")
     ax.axhline(0.0, color="grey", lw=0.8)
     ax.set_xlabel("frame")
-    ax.set_ylabel("SVM decision f (clip left out)")
+    ax.set_ylabel("SVM decision f (stretch left out)")
     ax.set_title(clip, fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -133,10 +133,10 @@ def svms_for(clips: list[str], args) -> dict:
     studio = CaptureStudio()
     model = studio.body_model()
     ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-    library, half = pose_library(args.mocap, model, studio, clips)
+    library = pose_library(args.mocap, model, studio)
     studio.close()
-    svms = train_svms(library, half, model, ranges, 100.0, 2.0, args.seed)
-    return {clip: left_out for clip, (left_out, _) in svms.items()}
+    svms = train_svms(library, clips, args.frames, model, ranges, 100.0, 2.0, args.seed)
+    return {clip: clip_left_out for clip, (clip_left_out, _) in svms.items()}
 
 
 def main() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 
 def test_the_turntable_turns_the_whole_body_about_the_vertical(experiment):
@@ -81,11 +82,31 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
 
     class Args:
         views, frames, C, sigma, out = "cam0", 4, 100.0, 2.0, tmp_path
-        mirror, joint_prior = False, 1e-3
+        mirror, joint_prior, svm_rounds, rosen_steps, svm_gate = False, 1e-3, 8, 5, 25.0
 
     ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
     text = (tmp_path / "summary.md").read_text()
     assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
+
+
+def test_a_stretch_left_out_keeps_its_frames_and_their_guard_out_of_the_library(experiment):
+    ct = experiment("constrained_tracking")
+    # features = (clip id, frame index): which poses a library holds, read off its rows
+    library = {
+        name: np.stack([np.full(n, i), np.arange(n)], axis=1)[:, None, :].astype(float)
+        for i, (name, n) in enumerate((("a", 300), ("b", 50)))
+    }
+    assert ct.segment("a@120") == ("a", 120) and ct.segment("b") == ("b", 0)
+    with pytest.raises(SystemExit, match="clip@first_frame"):
+        ct.segment("a@x")
+    out = ct.library_without(library, "a", None)
+    assert set(out[:, 0]) == {1.0} and len(out) == 50
+    out = ct.library_without(library, "a", (120, 220))
+    own = out[out[:, 0] == 0, 1]
+    g = ct.GUARD_FRAMES
+    assert len(out) == 50 + 300 - (220 + g - (120 - g) + 1)
+    assert own.max() == 299 and own.min() == 0
+    assert not np.any((own >= 120 - g) & (own <= 220 + g))  # nothing tracked, nothing near
 
 
 def test_the_transition_starts_at_the_reference_pose_and_ends_next_to_the_clip(experiment):
