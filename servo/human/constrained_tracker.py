@@ -60,7 +60,7 @@ class ConstrainedConfig:
     T2's SVM step in each of the last this many rounds (of ``iterations``); margin: the decision
     value the SVM step aims at (> 0: strictly valid); fd_step: finite-difference step on δ
     for the features' Jacobian, taken again after the iterate moved jacobian_radius;
-    max_step, max_change: the largest restoration step and the largest change of δ the SVM
+    max_step, max_change: the largest gradient-projection step and the largest change of δ the SVM
     step may make (δ in rad and m, the nullspace basis being orthonormal); prediction: the
     ICP starts from the last pose moved on by this share of the last frame's limb motions
     (0: from the last pose, as paper 002); joint_prior: the weight of the weak prior that
