@@ -258,7 +258,6 @@ def main() -> None:
         raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "frames.csv"
-    csv_path.unlink(missing_ok=True)
     from row_log import RowLog
 
     carve_s = {}

@@ -85,9 +85,11 @@ def library_without(library: dict, clip: str, stretch: tuple[int, int] | None) -
     return np.concatenate(parts).reshape(-1, next(iter(library.values())).shape[-1])
 
 
-def train_svms(library, sequences, frames, model, ranges, C: float, sigma: float, seed: int):
-    """Per sequence name: (SVM without its clip, SVM without its stretch); ranges: (J, 2)
-    hinge ranges [rad] for the random negatives."""
+def train_svms(
+    library, sequences, frames, model, ranges, C: float, sigma: float, seed: int, stretch=True
+):
+    """Per sequence name: (SVM without its clip, SVM without its stretch — None unless
+    ``stretch``); ranges: (J, 2) hinge ranges [rad] for the random negatives."""
     from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
 
     negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
@@ -98,8 +100,11 @@ def train_svms(library, sequences, frames, model, ranges, C: float, sigma: float
             clip_out[clip] = ValidPoseSvm(C, sigma).fit(
                 library_without(library, clip, None), negatives
             )
-        valid = library_without(library, clip, (start, start + frames))
-        out[name] = (clip_out[clip], ValidPoseSvm(C, sigma).fit(valid, negatives))
+        stretch_out = None
+        if stretch:
+            valid = library_without(library, clip, (start, start + frames))
+            stretch_out = ValidPoseSvm(C, sigma).fit(valid, negatives)
+        out[name] = (clip_out[clip], stretch_out)
     return out
 
 
@@ -169,6 +174,7 @@ def main() -> None:
             f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
         )
     seeds = [int(v) for v in args.seeds.split(",")]
+    sequences = [c for names in sets.values() for c in names]
     config = ConstrainedConfig(
         joint_prior=args.joint_prior,
         svm_rounds=args.svm_rounds,
@@ -190,7 +196,6 @@ def main() -> None:
         library = pose_library(args.mocap, model, studio, args.mirror)
         studio.close()
         for seed in seeds:
-            sequences = [c for names in sets.values() for c in names]
             svms = train_svms(
                 library, sequences, args.frames, model, ranges, args.C, args.sigma, seed
             )

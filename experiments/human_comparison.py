@@ -135,7 +135,7 @@ def svms_for(clips: list[str], args) -> dict:
     ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
     library = pose_library(args.mocap, model, studio)
     studio.close()
-    svms = train_svms(library, clips, args.frames, model, ranges, 100.0, 2.0, args.seed)
+    svms = train_svms(library, clips, args.frames, model, ranges, 100.0, 2.0, args.seed, False)
     return {clip: clip_left_out for clip, (clip_left_out, _) in svms.items()}
 
 

@@ -10,6 +10,7 @@ from servo.errors import ConfigError
 from servo.geometry.se3 import se3_exp, so3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig
+from servo.pose.moving_edges import search_image
 
 pytestmark = pytest.mark.render
 
@@ -136,8 +137,6 @@ def test_projection_error_is_small_at_the_true_pose_and_large_off_it(box_sequenc
     tracker = EdgeModelTracker()
     tracker.start(_frame(seq, 5), "rice_package", seq.T_cam_obj[5])
     frame = _frame(seq, 5)
-    from servo.pose.moving_edges import search_image
-
     intensities = search_image(frame.image)
     at_truth = tracker.projection_error(intensities, frame, seq.T_cam_obj[5])
     off = se3_exp(np.array([0.012, -0.012, 0.01, 0.1, -0.1, 0.1])) @ seq.T_cam_obj[5]
