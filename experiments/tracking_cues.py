@@ -1,6 +1,7 @@
 """Paper 004 §4.5 in simulation: Tables 1-2 and Fig. 8 for the voting tracker.
 
     python experiments/tracking_cues.py --out runs/tracking [--runs 30] [--quick]
+        [--colour-fill F] [--first-seed S]
 
 Renders seeded sequences of the three sensor/object configurations
 (envs.tasks.tracking: occlusion, a same-coloured distractor, the target
@@ -36,6 +37,7 @@ import numpy as np
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.tracking import CueTracker
+from servo.tracking.tracker import COLOUR_FILL
 
 METHODS = ("RF", "AF", "colour", "motion", "ssd")
 LABELS = {"RF": "RF", "AF": "AF", "colour": "Color", "motion": "Diff", "ssd": "SSD"}
@@ -60,13 +62,22 @@ def frame_of(image: np.ndarray, t: float) -> CameraFrame:
     return CameraFrame("hand", image, CameraModel.from_fovy(1.0, w, h), np.eye(4), t)
 
 
-def run_cue_tracker(method: str, frames, box0, weighting: str = "texture", coalitions=None):
+def run_cue_tracker(
+    method: str,
+    frames,
+    box0,
+    weighting: str = "texture",
+    coalitions=None,
+    colour_fill: float = COLOUR_FILL,
+):
     """Positions (N, 2), boxes (N, 4) and per-frame update times [s].
+
+    colour_fill: CueTracker's (response fusion's colour approval with its gaps closed).
 
     coalitions: a list to append, per frame, response fusion's winning coalition (the
     names of the cues approving of most winning pixels, "+"-joined; "" when no
     measurement was fused), frame 0 included as ""."""
-    tracker = CueTracker(method, weighting)
+    tracker = CueTracker(method, weighting, colour_fill=colour_fill)
     track = tracker.start(frame_of(frames[0], 0.0), Detection("target", tuple(box0), 2.0))
     pos, boxes, times = [track.position], [track.window], []
     if coalitions is not None:
@@ -158,7 +169,10 @@ def score(pos, boxes, centre, visible):
     return rms, float(np.std(e)) if len(e) else np.nan, success, err_in_view, lost_share
 
 
-def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
+def evaluate_sequences(
+    runs: int, n_frames: int, out: Path, colour_fill: float = COLOUR_FILL, first_seed: int = 0
+) -> dict:
+    """Seeds first_seed .. first_seed + runs - 1, seed i of configuration i mod 3."""
     from envs.tasks.tracking import CONFIGURATIONS, render_sequence
 
     peers = opencv_peers()
@@ -167,7 +181,7 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
     times = {m: [] for m in methods}
     coalitions: list[dict] = []
     example = None
-    for i in range(runs):
+    for n, i in enumerate(range(first_seed, first_seed + runs)):
         config = CONFIGURATIONS[i % len(CONFIGURATIONS)]
         seq = render_sequence(config, seed=i, n_frames=n_frames)
         box0 = seq.target_box[0]
@@ -177,7 +191,9 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
             if m in peers:
                 pos, boxes, t = run_opencv(peers[m], seq.frames, box0)
             else:
-                pos, boxes, t = run_cue_tracker(m, seq.frames, box0, coalitions=names)
+                pos, boxes, t = run_cue_tracker(
+                    m, seq.frames, box0, coalitions=names, colour_fill=colour_fill
+                )
             rms, std, ok, err, lost = score(pos, boxes, seq.centre, seq.visible)
             if m == "RF":
                 coalitions += [
@@ -193,7 +209,7 @@ def evaluate_sequences(runs: int, n_frames: int, out: Path) -> dict:
         if example is None and config == "static_sensor":
             example = (seq, curves)
         print(
-            f"run {i + 1}/{runs} {config}: "
+            f"run {n + 1}/{runs} (seed {i}) {config}: "
             + " ".join(
                 f"{m}={'ok' if results[config][m][-1]['success'] else 'fail'}" for m in methods
             ),
@@ -318,13 +334,26 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--quick", action="store_true", help="3 runs of 90 frames (CI size)")
+    ap.add_argument(
+        "--colour-fill",
+        type=float,
+        default=COLOUR_FILL,
+        help="response fusion's colour approval with gaps shorter than this share of the "
+        f"target's size closed (CueTracker(colour_fill=...); default {COLOUR_FILL}, 0: off)",
+    )
+    ap.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="seeds first-seed .. first-seed + runs - 1 (the thresholds were chosen on 100)",
+    )
     ap.add_argument("--shared", default=str(Path(__file__).resolve().parents[2] / "shared"))
     args = ap.parse_args()
     if args.quick:
         args.runs, args.frames = 3, 90
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    data = evaluate_sequences(args.runs, args.frames, out)
+    data = evaluate_sequences(args.runs, args.frames, out, args.colour_fill, args.first_seed)
     tables = write_tables(data, out)
     if data["example"] is not None:
         plot_example(data["example"], out)

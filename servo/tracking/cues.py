@@ -149,6 +149,28 @@ class ColourCue:
         return first_moment(response, window)
 
 
+def fill_gaps(mask: np.ndarray, size_px, fraction: float) -> np.ndarray:
+    """``mask`` (h, w) bool with every gap shorter than ``fraction`` of the target's size
+    closed along its columns and along its rows: a printed label (white, like the
+    tablecloth, so the colour cue rejects it) between two bands of the target's colour
+    becomes part of the target's colour region.
+
+    size_px: the target's (width, height) [px]; a vertical gap closes when shorter than
+    fraction x height, a horizontal one when shorter than fraction x width. Closing
+    (dilation then erosion with a line) adds no pixel beyond the mask's extent."""
+    m = mask.astype(np.uint8)
+    # odd lengths: an even line's anchor is off its centre, and closing would shift by a pixel
+    tall = 2 * max(1, int(round(fraction * float(size_px[1]) / 2))) + 1
+    wide = 2 * max(1, int(round(fraction * float(size_px[0]) / 2))) + 1
+    # outside the window counts as not approved (OpenCV's default border would let the
+    # erosion keep what the dilation spread up to the window's edge); the erosion then
+    # eats what touches the edge, which the original mask restores
+    close = dict(borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    columns = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((tall, 1), np.uint8), **close)
+    rows = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((1, wide), np.uint8), **close)
+    return (columns | rows | m).astype(bool)
+
+
 class MotionCue:
     """Temporal differencing with a fixed threshold G = 10, eqs. (8), (9), (15)."""
 

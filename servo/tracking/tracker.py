@@ -24,7 +24,14 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
-from servo.tracking.cues import ColourCue, MotionCue, SsdCue, VariationCue, cell_table
+from servo.tracking.cues import (
+    ColourCue,
+    MotionCue,
+    SsdCue,
+    VariationCue,
+    cell_table,
+    fill_gaps,
+)
 from servo.tracking.filter import AlphaBetaFilter
 from servo.tracking.voting import (
     PAPER_BINS,
@@ -41,7 +48,9 @@ LOST_SUPPORT = 0.15  # colour support below this share of the initial one ...
 LOST_FRAMES = 3  # ... for this many frames: LOST
 REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs ...
 REACQUIRE_COLOUR = 0.65  # ... and colour likeness (a same-coloured distractor has less)
-LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support
+LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support ...
+LOST_COLOUR = REACQUIRE_COLOUR  # ... as is a colour likeness below this
+COLOUR_FILL = 0.5  # response fusion closes gaps in the colour approval under this x size
 RENEW_COLOUR = 0.8  # the SSD template is renewed only when the target's colour fills the
 # new patch this well (share of its first appearance's); occluded patches measure <= 0.72
 MIN_SCALE, MAX_SCALE = 0.7, 1.6  # size of a reacquired target / its first size
@@ -73,6 +82,10 @@ class CueTracker:
         recover: search the image for the target after a loss.
         action_bins: the direction and speed bins of action fusion (default the
             paper's 8 directions and 20 speeds of 0.5 px).
+        colour_fill: response fusion only: close the gaps in the colour cue's approval
+            shorter than this fraction of the target's size (:func:`fill_gaps`: a label
+            between two coloured bands; default 0.5); 0 leaves the approval as eq. 14
+            gives it.
     """
 
     def __init__(
@@ -83,6 +96,7 @@ class CueTracker:
         sigma_z: float = 2.0,
         recover: bool = True,
         action_bins: ActionBins = PAPER_BINS,
+        colour_fill: float = COLOUR_FILL,
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"unknown tracking method '{method}'; methods: {', '.join(METHODS)}")
@@ -93,6 +107,11 @@ class CueTracker:
         self.method, self.weighting_name = method, weighting
         self.sigma_a, self.sigma_z, self.recover = sigma_a, sigma_z, recover
         self.action_bins = action_bins
+        if not 0.0 <= colour_fill <= 1.0:
+            raise ConfigError(
+                f"colour_fill must lie in [0, 1] (a share of the target's size), got {colour_fill}"
+            )
+        self.colour_fill = colour_fill
         self.cues = [ColourCue(), MotionCue(), SsdCue(), VariationCue()]
         self.names = [c.name for c in self.cues]
         self.colour, self.ssd, self.variation = self.cues[0], self.cues[2], self.cues[3]
@@ -174,9 +193,16 @@ class CueTracker:
             z = self._measure(rgb, gray, predicted)
             self.measured = None if z is None else np.array(z, dtype=float)
             support = float((self._colour_win > 128).mean()) / self._support0
-            # Weak: the target's colour has all but gone, or what is there does
-            # not look like the target did (a same-coloured distractor).
-            weak = support < LOST_SUPPORT or self._appearance(rgb, gray, z) < LOST_APPEARANCE
+            # Weak: the target's colour has all but gone, or what is there does not look
+            # like the target did (a same-coloured distractor): in pattern and colour
+            # together, or in its colour mix alone (what would not pass as the target
+            # when it is searched for after a loss, REACQUIRE_COLOUR)
+            ncc, colour_likeness = self._likeness(rgb, gray, z)
+            weak = (
+                support < LOST_SUPPORT
+                or 0.5 * (ncc + colour_likeness) < LOST_APPEARANCE
+                or colour_likeness < LOST_COLOUR
+            )
             self._weak_frames = self._weak_frames + 1 if weak else 0
             if self._weak_frames >= LOST_FRAMES or not self._inside(predicted, W, H):
                 self.status = TrackStatus.LOST
@@ -201,12 +227,6 @@ class CueTracker:
         box = self.ssd.box_at(self.ssd.peak, gray.shape[1], gray.shape[0])
         if self._colour_support(rgb, box) / self._support0 >= RENEW_COLOUR:
             self.ssd.renew(gray, self.ssd.peak)
-
-    def _appearance(self, rgb: np.ndarray, gray: np.ndarray, z) -> float:
-        """How much the image around z looks like the target's first appearance, in [-1, 1]:
-        the mean of the two likenesses of :meth:`_likeness`."""
-        ncc, similarity = self._likeness(rgb, gray, z)
-        return 0.5 * (ncc + similarity)
 
     def _likeness(self, rgb: np.ndarray, gray: np.ndarray, z) -> tuple[float, float]:
         """(pattern, colour) likeness of the image around z to the target's first
@@ -265,6 +285,8 @@ class CueTracker:
         if self.method == "RF":
             # Approval: a cue approves of a pixel whose response is in its upper half.
             self.approvals = [r > APPROVAL for r in responses]
+            if self.colour_fill > 0.0:
+                self.approvals[0] = fill_gaps(self.approvals[0], self.size, self.colour_fill)
             approvals = [a.astype(np.float32) for a in self.approvals]
             z, self.winners = response_fusion(approvals, weights, win)
             return z

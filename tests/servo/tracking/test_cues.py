@@ -8,6 +8,7 @@ from servo.tracking.cues import (
     SsdCue,
     VariationCue,
     chromaticity,
+    fill_gaps,
 )
 from servo.tracking.window import Window
 
@@ -137,3 +138,24 @@ def test_ssd_template_is_renewed_on_its_cycle_only_from_a_like_patch(scene):
     assert np.array_equal(cue.template, dimmer[target.slices])
     cue.reset()
     assert np.array_equal(cue.template, cue.template0) and cue.frames == 0
+
+
+def test_fill_gaps_closes_a_label_between_two_bands_and_adds_nothing_outside():
+    mask = np.zeros((40, 40), bool)
+    mask[2:12, 5:35] = True  # top band
+    mask[22:32, 5:35] = True  # bottom band: a 10 px gap (the label) between them
+    filled = fill_gaps(mask, (30, 30), 0.5)  # gaps under 15 px close
+    assert filled[12:22, 5:35].all()
+    assert not filled[:, :5].any() and not filled[:, 35:].any()  # nothing beyond the bands
+    assert not filled[:2].any() and not filled[32:].any()
+    assert (filled[mask]).all()
+    # a gap longer than the share of the size stays open, across rows and columns alike
+    assert not fill_gaps(mask, (30, 30), 0.2)[12:22].any()
+    assert (fill_gaps(mask.T, (30, 30), 0.5) == filled.T).all()
+
+
+def test_fill_gaps_adds_nothing_between_a_band_and_the_windows_edge():
+    mask = np.zeros((40, 40), bool)
+    mask[10:20, 3:40] = True  # a band 3 px from the left edge, touching the right one
+    filled = fill_gaps(mask, (30, 30), 0.5)
+    assert (filled == mask).all()

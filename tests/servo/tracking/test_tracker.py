@@ -159,3 +159,28 @@ def test_bad_names_are_rejected():
         CueTracker("magic")
     with pytest.raises(ConfigError, match="weightings"):
         CueTracker("RF", "random")
+    with pytest.raises(ConfigError, match="colour_fill"):
+        CueTracker("RF", colour_fill=float("nan"))
+
+
+@pytest.mark.parametrize("fill", [0.0, 0.5])
+def test_colour_fill_approves_the_label_between_the_targets_bands(scene, fill):
+    """The patch's white band (rows 13-19 of 41) is not the target's colour: response
+    fusion's colour approval has it only with the gaps closed."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    img = compose(bg, p, c0)
+    tracker = CueTracker("RF", colour_fill=fill)
+    tracker.start(frame(img), Detection("t", (100, 100, 41, 41), 2.0))
+    tracker.update(frame(img, 0.04))
+    win = tracker.attention
+    colour = tracker.approvals[0]
+    u0, v0 = 100 - win.u0, 100 - win.v0  # the patch's top-left corner in the window
+    band = colour[v0 + 14 : v0 + 19, u0 + 4 : u0 + 37]  # the band, off its noisy rims
+    outside = np.ones(colour.shape, bool)
+    outside[v0 : v0 + 41, u0 : u0 + 41] = False
+    if fill:
+        assert band.mean() > 0.95
+    else:
+        assert band.mean() < 0.2
+    assert colour[outside].mean() < 0.02  # nothing of the background, filled or not
