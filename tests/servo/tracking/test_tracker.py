@@ -6,7 +6,7 @@ from servo.errors import ConfigError
 from servo.interfaces import Detection, TrackStatus
 from servo.tracking import CueTracker
 from servo.tracking.cues import TEMPLATE_MIN_NCC, TEMPLATE_UPDATE_FRAMES
-from servo.tracking.tracker import RENEW_COLOUR
+from servo.tracking.tracker import LOST_FRAMES, REACQUIRE_COLOUR, RENEW_COLOUR
 from servo.tracking.window import Window
 
 from .conftest import H, W, compose, frame
@@ -184,3 +184,29 @@ def test_colour_fill_approves_the_label_between_the_targets_bands(scene, fill):
     else:
         assert band.mean() < 0.2
     assert colour[outside].mean() < 0.02  # nothing of the background, filled or not
+
+
+def test_a_same_coloured_look_alike_in_the_targets_place_is_a_loss(scene):
+    """The target swapped in place for one of the same print and red, grey where it is
+    yellow: the red fills the window and the pattern correlates, but the colour mix
+    would not pass reacquisition (REACQUIRE_COLOUR), so the track is LOST within
+    LOST_FRAMES frames instead of following the look-alike."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    tracker = CueTracker("RF")
+    tracker.start(frame(compose(bg, p, c0)), Detection("t", (100, 100, 41, 41), 2.0))
+    for k in range(1, 6):
+        assert tracker.update(frame(compose(bg, p, c0), 0.04 * k)).status is TrackStatus.OK
+    look_alike = p.copy()
+    look_alike[(p[..., 0] > 200) & (p[..., 1] > 160) & (p[..., 2] < 100)] = (190, 190, 190)
+    ncc, colour = tracker._likeness(compose(bg, look_alike, c0), _gray(bg, look_alike, c0), c0)
+    assert ncc > 0.6 and colour < REACQUIRE_COLOUR  # the pattern alone would not tell
+    statuses = [
+        tracker.update(frame(compose(bg, look_alike, c0), 0.3 + 0.04 * k)).status
+        for k in range(LOST_FRAMES)
+    ]
+    assert statuses[-1] is TrackStatus.LOST
+
+
+def _gray(bg, p, c):
+    return cv2.cvtColor(compose(bg, p, c), cv2.COLOR_RGB2GRAY).astype(np.float32)
