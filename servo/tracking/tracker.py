@@ -8,8 +8,10 @@ action fusion (AF) or a single cue gives the measurement; the filter
 updates. The target's size follows the spread of its colour response.
 
 Loss and recovery (§4.4.1): when the target's colour all but vanishes from
-the window for a few frames (it left the field of view, or is occluded), the
-track is LOST and the whole image is searched with the colour selector:
+the window for a few frames (it left the field of view, or is occluded), or
+what is there no longer has the target's colour mix (a same-coloured object
+in front of it or left behind when it moved away), the track is LOST and the
+whole image is searched with the colour selector:
 its blobs, and pairs of blobs that fit in one target (a label splits a
 target's colour in two), are verified against the first appearance at a few
 scales, in pattern (normalised correlation) and colour (chromaticity
@@ -25,6 +27,7 @@ import numpy as np
 from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
 from servo.tracking.cues import (
+    TEMPLATE_UPDATE_FRAMES,
     ColourCue,
     MotionCue,
     SsdCue,
@@ -49,7 +52,10 @@ LOST_FRAMES = 3  # ... for this many frames: LOST
 REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs ...
 REACQUIRE_COLOUR = 0.65  # ... and colour likeness (a same-coloured distractor has less)
 LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support ...
-LOST_COLOUR = REACQUIRE_COLOUR  # ... as is a colour likeness below this
+LOST_COLOUR = REACQUIRE_COLOUR  # ... as is a colour likeness below this, against the
+# colour reference: the first appearance's histogram, renewed on the SSD template's cycle
+# (TEMPLATE_UPDATE_FRAMES tracked frames) while the new one is this like the old
+COLOUR_RENEW_LIKENESS = 0.75
 COLOUR_FILL = 0.5  # response fusion closes gaps in the colour approval under this x size
 RENEW_COLOUR = 0.8  # the SSD template is renewed only when the target's colour fills the
 # new patch this well (share of its first appearance's); occluded patches measure <= 0.72
@@ -129,6 +135,7 @@ class CueTracker:
         self.measured: np.ndarray | None = None
         self._support0 = 1.0
         self._weak_frames = 0
+        self._hist_at_z: np.ndarray | None = None
 
     # ------------------------------------------------------------------ start
     def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
@@ -140,6 +147,7 @@ class CueTracker:
         self.ssd.train(rgb, target, gray)
         self.template0 = self.ssd.template0  # for verification; SSD's is renewed
         self.hist0 = chroma_histogram(rgb[target.slices])
+        self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.variation.train(rgb, target, gray)
         centre = np.array([(target.u0 + target.u1 - 1) / 2, (target.v0 + target.v1 - 1) / 2])
         self.size = np.array([target.shape[1], target.shape[0]], float)
@@ -196,8 +204,9 @@ class CueTracker:
             # Weak: the target's colour has all but gone, or what is there does not look
             # like the target did (a same-coloured distractor): in pattern and colour
             # together, or in its colour mix alone (what would not pass as the target
-            # when it is searched for after a loss, REACQUIRE_COLOUR)
-            ncc, colour_likeness = self._likeness(rgb, gray, z)
+            # when it is searched for after a loss, REACQUIRE_COLOUR); the colour
+            # against the reference that follows the target's slow change (approach)
+            ncc, colour_likeness = self._likeness(rgb, gray, z, self.hist_ref)
             weak = (
                 support < LOST_SUPPORT
                 or 0.5 * (ncc + colour_likeness) < LOST_APPEARANCE
@@ -209,6 +218,7 @@ class CueTracker:
                 return self._result()
             if z is not None:
                 self.filter.update(z)
+            self._renew_colour_reference(weak, colour_likeness)
             self._update_size(rgb)
             if self.method in ("RF", "AF", "ssd"):  # the methods that use the SSD cue
                 self._renew_template(rgb, gray, weak)
@@ -228,10 +238,27 @@ class CueTracker:
         if self._colour_support(rgb, box) / self._support0 >= RENEW_COLOUR:
             self.ssd.renew(gray, self.ssd.peak)
 
-    def _likeness(self, rgb: np.ndarray, gray: np.ndarray, z) -> tuple[float, float]:
+    def _renew_colour_reference(self, weak: bool, likeness: float) -> None:
+        """The colour reference's cycle: every TEMPLATE_UPDATE_FRAMES tracked frames, the
+        histogram around this frame's measurement replaces it while the track is not weak
+        and that histogram is still COLOUR_RENEW_LIKENESS like it (the target seen nearer
+        or under another light changes its mix slowly; a distractor, at once)."""
+        self._ref_frames += 1
+        if self._ref_frames < TEMPLATE_UPDATE_FRAMES:
+            return
+        self._ref_frames = 0
+        if not weak and self._hist_at_z is not None and likeness >= COLOUR_RENEW_LIKENESS:
+            self.hist_ref = self._hist_at_z
+
+    def _likeness(
+        self, rgb: np.ndarray, gray: np.ndarray, z, reference: np.ndarray | None = None
+    ) -> tuple[float, float]:
         """(pattern, colour) likeness of the image around z to the target's first
         appearance: the template's best normalised correlation nearby, in [-1, 1], and
-        the colour-histogram similarity (1 - Bhattacharyya distance), in [0, 1]."""
+        the colour-histogram similarity (1 - Bhattacharyya distance), in [0, 1], to
+        ``reference`` (default the first appearance's histogram). The histogram around z
+        is kept as ``_hist_at_z`` (None when there is none)."""
+        self._hist_at_z = None
         if z is None:
             return -1.0, -1.0
         template = self._scaled_template0()
@@ -242,8 +269,9 @@ class CueTracker:
             return -1.0, -1.0
         ncc = float(cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED).max())
         box = Window.around(z, (tw, th), gray.shape[1], gray.shape[0])
-        hist = chroma_histogram(rgb[box.slices])
-        similarity = 1.0 - cv2.compareHist(self.hist0, hist, cv2.HISTCMP_BHATTACHARYYA)
+        hist = self._hist_at_z = chroma_histogram(rgb[box.slices])
+        reference = self.hist0 if reference is None else reference
+        similarity = 1.0 - cv2.compareHist(reference, hist, cv2.HISTCMP_BHATTACHARYYA)
         return ncc, similarity
 
     def _scaled_template0(self) -> np.ndarray:
@@ -285,7 +313,7 @@ class CueTracker:
         if self.method == "RF":
             # Approval: a cue approves of a pixel whose response is in its upper half.
             self.approvals = [r > APPROVAL for r in responses]
-            if self.colour_fill > 0.0:
+            if self.colour_fill > 0.0:  # self.cues[0] is the colour cue
                 self.approvals[0] = fill_gaps(self.approvals[0], self.size, self.colour_fill)
             approvals = [a.astype(np.float32) for a in self.approvals]
             z, self.winners = response_fusion(approvals, weights, win)
@@ -349,6 +377,7 @@ class CueTracker:
         self.filter.reset(best)
         self._weak_frames = 0
         self.ssd.reset()  # "after the target is located a template is initialized" (§4.4.2)
+        self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.attention = Window.around(
             best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
         )

@@ -210,3 +210,26 @@ def test_a_same_coloured_look_alike_in_the_targets_place_is_a_loss(scene):
 
 def _gray(bg, p, c):
     return cv2.cvtColor(compose(bg, p, c), cv2.COLOR_RGB2GRAY).astype(np.float32)
+
+
+def test_the_colour_reference_follows_a_slow_change_of_the_targets_colours(scene):
+    """The target's yellow turns slowly to orange over 150 frames (as its colour mix
+    changes when it is approached): by the end it no longer passes as its first
+    appearance, yet the track is never LOST — the colour reference was renewed on its
+    cycle (the same change in 30 frames is a loss: the look-alike test's case)."""
+    bg, p = scene
+    c0 = np.array([120.0, 120.0])
+    yellow = (p[..., 0] > 200) & (p[..., 1] > 160) & (p[..., 2] < 100)
+
+    def at(k):
+        q = p.copy()
+        q[yellow, 1] = np.clip(p[yellow, 1].astype(int) - k // 2, 0, 255)  # green fades
+        return q
+
+    tracker = CueTracker("RF")
+    tracker.start(frame(compose(bg, p, c0)), Detection("t", (100, 100, 41, 41), 2.0))
+    for k in range(1, 150):
+        img = compose(bg, at(k), c0)
+        assert tracker.update(frame(img, 0.04 * k)).status is TrackStatus.OK, k
+    _, to_first = tracker._likeness(img, _gray(bg, at(149), c0), c0)
+    assert to_first < REACQUIRE_COLOUR  # what the reference had to follow
