@@ -226,6 +226,8 @@ def main() -> None:
 
 
 def write_summary(rows, speeds, sets, args) -> None:
+    from servo.human.constrained_tracker import ConstrainedConfig
+
     seeds = sorted({r["seed"] for r in rows})
 
     def share(sel):
@@ -241,10 +243,9 @@ def write_summary(rows, speeds, sets, args) -> None:
         "",
         f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
         f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
-        f"joint prior {args.joint_prior:g}; T2's SVM step on the last {args.svm_rounds} of 8 "
-        f"rounds, {args.rosen_steps} gradient-projection steps each, gate {args.svm_gate:g}; "
-        "correct: all 8 landmarks "
-        "within 10 cm; seeds "
+        f"joint prior {args.joint_prior:g}; T2's SVM step on the last {args.svm_rounds} of "
+        f"{ConstrainedConfig().iterations} rounds, {args.rosen_steps} gradient-projection steps "
+        f"each, gate {args.svm_gate:g}; correct: all 8 landmarks within 10 cm; seeds "
         f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
         "share over all of them, and each seed's in brackets.",
         "",

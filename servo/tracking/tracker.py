@@ -135,7 +135,6 @@ class CueTracker:
         self.measured: np.ndarray | None = None
         self._support0 = 1.0
         self._weak_frames = 0
-        self._hist_at_z: np.ndarray | None = None
 
     # ------------------------------------------------------------------ start
     def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
@@ -218,7 +217,7 @@ class CueTracker:
                 return self._result()
             if z is not None:
                 self.filter.update(z)
-            self._renew_colour_reference(weak, colour_likeness)
+            self._renew_colour_reference(rgb, z, weak, colour_likeness)
             self._update_size(rgb)
             if self.method in ("RF", "AF", "ssd"):  # the methods that use the SSD cue
                 self._renew_template(rgb, gray, weak)
@@ -238,17 +237,23 @@ class CueTracker:
         if self._colour_support(rgb, box) / self._support0 >= RENEW_COLOUR:
             self.ssd.renew(gray, self.ssd.peak)
 
-    def _renew_colour_reference(self, weak: bool, likeness: float) -> None:
+    def _renew_colour_reference(self, rgb: np.ndarray, z, weak: bool, likeness: float) -> None:
         """The colour reference's cycle: every TEMPLATE_UPDATE_FRAMES tracked frames, the
-        histogram around this frame's measurement replaces it while the track is not weak
-        and that histogram is still COLOUR_RENEW_LIKENESS like it (the target seen nearer
-        or under another light changes its mix slowly; a distractor, at once)."""
+        histogram around this frame's measurement ``z`` replaces it while the track is not
+        weak and that histogram is still COLOUR_RENEW_LIKENESS like it (``likeness``, from
+        :meth:`_likeness`; the target seen nearer or under another light changes its mix
+        slowly, a distractor at once)."""
         self._ref_frames += 1
         if self._ref_frames < TEMPLATE_UPDATE_FRAMES:
             return
         self._ref_frames = 0
-        if not weak and self._hist_at_z is not None and likeness >= COLOUR_RENEW_LIKENESS:
-            self.hist_ref = self._hist_at_z
+        if not weak and likeness >= COLOUR_RENEW_LIKENESS:  # (-1 where none was measured)
+            self.hist_ref = self._histogram_around(rgb, z, self._scaled_template0().shape)
+
+    def _histogram_around(self, rgb: np.ndarray, z, shape: tuple[int, int]) -> np.ndarray:
+        """The chromaticity histogram of the (h, w) = ``shape`` box centred on z (u, v)."""
+        box = Window.around(z, (shape[1], shape[0]), rgb.shape[1], rgb.shape[0])
+        return chroma_histogram(rgb[box.slices])
 
     def _likeness(
         self, rgb: np.ndarray, gray: np.ndarray, z, reference: np.ndarray | None = None
@@ -256,9 +261,7 @@ class CueTracker:
         """(pattern, colour) likeness of the image around z to the target's first
         appearance: the template's best normalised correlation nearby, in [-1, 1], and
         the colour-histogram similarity (1 - Bhattacharyya distance), in [0, 1], to
-        ``reference`` (default the first appearance's histogram). The histogram around z
-        is kept as ``_hist_at_z`` (None when there is none)."""
-        self._hist_at_z = None
+        ``reference`` (default the first appearance's histogram)."""
         if z is None:
             return -1.0, -1.0
         template = self._scaled_template0()
@@ -268,8 +271,7 @@ class CueTracker:
         if search.shape[0] < th or search.shape[1] < tw:
             return -1.0, -1.0
         ncc = float(cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED).max())
-        box = Window.around(z, (tw, th), gray.shape[1], gray.shape[0])
-        hist = self._hist_at_z = chroma_histogram(rgb[box.slices])
+        hist = self._histogram_around(rgb, z, (th, tw))
         reference = self.hist0 if reference is None else reference
         similarity = 1.0 - cv2.compareHist(reference, hist, cv2.HISTCMP_BHATTACHARYYA)
         return ncc, similarity

@@ -120,7 +120,9 @@ def test_the_svm_step_moves_what_the_points_leave_free(humanoid, elbow_svm):
     assert turn[free] > 0.3  # the forearm turned back towards the learnt 0-1 rad
     assert np.delete(turn, free).max() < 1e-3 * turn[free]
     # eq. 11's criterion at δ*: the free limb's motion costs next to nothing
-    assert np.isclose(cost, float(motion.reshape(-1) @ np.linalg.solve(Sigma, V @ delta)), rtol=0.5)
+    assert np.isclose(
+        cost, float(motion.reshape(-1) @ np.linalg.solve(Sigma, V @ delta)), rtol=1e-6
+    )
     assert cost < 0.05
 
 
