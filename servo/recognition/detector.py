@@ -230,9 +230,9 @@ class TemplateBank:
         w = np.zeros((self.rows, self.width, N_CHANNELS, n), np.float32)
         for p, t in enumerate(templates):
             w[:, : t.shape[1], :, p] = t.weights
-        # (width * C, rows * n): column window features -> per-row partial scores
+        # (rows * n, width * C): column window features -> per-row partial scores
         self.matrix = np.ascontiguousarray(
-            w.transpose(1, 2, 0, 3).reshape(self.width * N_CHANNELS, self.rows * n)
+            w.transpose(0, 3, 1, 2).reshape(self.rows * n, self.width * N_CHANNELS)
         )
 
     def scores(self, level: PyramidLevel) -> list[np.ndarray]:
@@ -249,13 +249,16 @@ class TemplateBank:
         x = sliding_window_view(fp, self.width, axis=1)  # (h, w_out, C, width)
         w_out = x.shape[1]
         x = np.ascontiguousarray(x.transpose(0, 1, 3, 2)).reshape(h * w_out, self.width * c)
-        partial = (x @ self.matrix).reshape(h, w_out, self.rows, n)
-        acc = partial[:out_h, :, 0, :].copy()
+        # matrix @ x.T, not x @ matrix.T: the same product, but OpenBLAS's sgemm
+        # takes this operand order at a steady speed, where the other one
+        # ran 2-2.7 times slower in a fresh process (measured at 320 x 240)
+        partial = (self.matrix @ x.T).reshape(self.rows, n, h, w_out)
+        acc = partial[0, :, :out_h].copy()
         for a in range(1, self.rows):
-            acc += partial[a : a + out_h, :, a, :]
-        acc += self.biases
+            acc += partial[a, :, a : a + out_h]
+        acc += self.biases[:, None, None]
         return [
-            acc[:, : max(0, w - int(cols) + 1), p] if w >= cols else np.empty((0, 0), np.float32)
+            acc[p, :, : max(0, w - int(cols) + 1)] if w >= cols else np.empty((0, 0), np.float32)
             for p, cols in enumerate(self.cols)
         ]
 
