@@ -140,7 +140,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         # are the others, so they are trained together on one set of scenes.
         print(f"cache: {cache_dir()}")
         t0 = time.perf_counter()
-        load_or_train_recognition([args.object] if args.object else None, rebuild=args.rebuild)
+        load_or_train_recognition(
+            [args.object] if args.object else None, rebuild=args.rebuild, workers=args.workers
+        )
         print(f"recognition: ready in {time.perf_counter() - t0:.1f} s")
         return 0
     names = (
@@ -245,6 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--grid", default="dense", help="training views: dense or baseline (96)")
     t.add_argument("--rebuild", action="store_true", help="ignore the cache")
+    t.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="processes for recognition training (default: one per core; the models "
+        "are the same for any number)",
+    )
     t.set_defaults(func=_cmd_train)
     return parser
 

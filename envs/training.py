@@ -153,9 +153,11 @@ def load_or_train_recognition(
     data: RecognitionTraining | None = None,
     rebuild: bool = False,
     log: Callable[[str], None] = print,
+    workers: int = 1,
 ) -> dict:
     """Each prop's recognition template (servo.recognition) from the cache, the
-    missing ones trained together on one set of rendered scenes."""
+    missing ones trained together on one set of rendered scenes (``workers``
+    processes share the training's images; the result does not depend on it)."""
     from servo.recognition import PropTemplate, RecognitionConfig, TrainingConfig
 
     names = list(props or prop_catalog())
@@ -192,13 +194,21 @@ def load_or_train_recognition(
     scenes = render_recognition_scenes(data.scenes, data.seed, data.distance_m)
     t_render = time.perf_counter() - t0
     trained = train_templates(
-        scenes.images, scenes.boxes, scenes.visible, missing, config, training, log=log
+        scenes.images,
+        scenes.boxes,
+        scenes.visible,
+        missing,
+        config,
+        training,
+        log=log,
+        workers=workers,
     )
     for prop, template in trained.items():
         _write(paths[prop], {**template.to_arrays(), "key": np.array(keys[prop])})
         log(
             f"recognition {prop}: {data.scenes} scenes rendered in {t_render:.1f} s (shared), "
-            f"trained in {template.train_seconds:.1f} s -> {paths[prop]}"
+            f"trained in {template.train_seconds:.1f} s ({workers} worker"
+            f"{'s' if workers > 1 else ''}) -> {paths[prop]}"
         )
     out.update(trained)
     return out

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import time
 from pathlib import Path
 
@@ -256,6 +257,7 @@ def main() -> None:
         "--seed", type=int, default=2002, help="held-out scenes' seed (1001 served for tuning)"
     )
     ap.add_argument("--retrain", action="store_true", help="ignore the cache (times training)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="training processes")
     ap.add_argument("--resume", action="store_true", help="keep the scenes already judged")
     ap.add_argument(
         "--fetch-starts", type=int, default=25, help="fetch seeds whose first frame is searched"
@@ -277,7 +279,9 @@ def main() -> None:
         print(message, flush=True)
 
     t0 = time.perf_counter()
-    templates = load_or_train_recognition(data=data, rebuild=args.retrain, log=note)
+    templates = load_or_train_recognition(
+        data=data, rebuild=args.retrain, log=note, workers=args.workers
+    )
     t_ready = time.perf_counter() - t0
     labels = list(templates)
     detector = SvmDetector(templates, config=RecognitionConfig())
@@ -343,7 +347,8 @@ def main() -> None:
         "## Timings",
         "",
         f"- training per prop (features, SVMs, mining, box regression; rendering excluded): "
-        f"{json.dumps(train_s)} s" + ("" if render_s else " (read from the cache)"),
+        f"{json.dumps(train_s)} s"
+        + (f" with {args.workers} worker process(es)" if render_s else " (read from the cache)"),
         f"- rendering the training scenes: {render_s[0] if render_s else 'cached'}",
         f"- models ready (cache or training) in {t_ready:.1f} s; held-out scenes rendered in "
         f"{t_render_test:.1f} s",

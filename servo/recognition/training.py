@@ -15,10 +15,13 @@ training image is computed once and serves every classifier.
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from servo.errors import ConfigError
@@ -98,6 +101,12 @@ class _Samples:
         self.verify_neg: list[np.ndarray] = []  # other props' windows and proposals that miss
         self.reg_x: list[np.ndarray] = []
         self.reg_y: list[np.ndarray] = []
+        self.hard = 0  # hard negatives among ``neg``
+
+    def extend(self, other: _Samples) -> None:
+        for name in ("pos", "neg", "verify_pos", "verify_neg", "reg_x", "reg_y"):
+            getattr(self, name).extend(getattr(other, name))
+        self.hard += other.hard
 
 
 def _fit_svm(samples: _Samples, config: TrainingConfig) -> tuple[np.ndarray, float]:
@@ -138,18 +147,31 @@ def train_templates(
     training: TrainingConfig | None = None,
     seed: int = 0,
     log: Callable[[str], None] | None = None,
+    workers: int = 1,
 ) -> dict[str, PropTemplate]:
     """Fit one PropTemplate per label from images (N, H, W, 3) uint8 and, per image,
-    label -> box (u0, v0, w, h) [px] and label -> visible share."""
+    label -> box (u0, v0, w, h) [px] and label -> visible share.
+
+    ``workers`` > 1 processes share the images of each pass (features, the
+    current fit's best windows) and threads share the props' fits; the
+    templates are the same as with one (the random negatives are drawn in
+    the main process, in the images' order, and every sample is gathered
+    in that order).
+    """
     from sklearn.linear_model import Ridge
 
     config = config or RecognitionConfig()
     training = training or TrainingConfig()
+    images = np.asarray(images)
     if not (len(images) == len(boxes) == len(visible)) or len(images) == 0:
         raise ConfigError(
             f"train_templates: need as many box and visibility dicts as images, got "
             f"{len(images)}, {len(boxes)}, {len(visible)}"
         )
+    if images.ndim != 4 or images.shape[3] != 3:
+        raise ConfigError(f"train_templates: images must be (N, H, W, 3), got {images.shape}")
+    if workers < 1:
+        raise ConfigError(f"train_templates: workers must be >= 1, got {workers}")
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 0x5F])
     widths = {}
@@ -167,72 +189,179 @@ def train_templates(
             )
         widths[label] = max(2, int(round(config.height_cells * float(np.median(aspects)))))
     detector = SvmDetector(config=config)
+    level_shapes = [lv.features.shape[:2] for lv in detector.pyramid(images[0])]
+    job = _Job(images, boxes, visible, labels, widths, config, training)
     samples = {label: _Samples() for label in labels}
 
-    def collect(i: int, levels) -> None:
-        for label in labels:
-            _collect(
-                levels,
-                boxes[i],
-                visible[i],
-                label,
-                widths[label],
-                config,
-                training,
-                rng,
-                samples[label],
-            )
+    def gather(results) -> int:
+        added = 0
+        for per_label in results:  # in the images' order
+            for label, part in per_label.items():
+                samples[label].extend(part)
+                added += part.hard
+        return added
 
-    def fit(models: dict) -> dict:
-        for label in labels:
-            w, b = _fit_svm(samples[label], training)
+    def fit(models: dict, pool) -> dict:
+        fits = pool.map(lambda label: _fit_svm(samples[label], training), labels)
+        for label, (w, b) in zip(labels, fits, strict=True):
             shape = template_shape(config, widths[label])
             models[label] = PropTemplate(
                 label, widths[label], w.reshape(*shape, -1), b, np.zeros((4, w.size)), np.zeros(4)
             )
         return models
 
+    def draws(indices) -> list[dict]:
+        return [
+            {
+                label: _random_windows(level_shapes, job.shape(label), rng, training)
+                for label in labels
+            }
+            for _ in indices
+        ]
+
     # A first fit on a share of the images; then one pass over all of them
-    # collects the rest and mines each image's hard negatives with it (one
-    # feature pyramid per image and pass: the pyramid dominates the cost).
+    # collects the rest and mines each image's hard negatives with it, and
+    # each further pass mines with the fit before (one feature pyramid per
+    # image and pass: the pyramid and the scoring of its windows dominate).
     n_seed = max(1, int(round(training.seed_share * len(images))))
-    for i in range(n_seed):
-        collect(i, detector.pyramid(images[i]))
-    models = fit({})
-    for round_ in range(training.mining_rounds):
-        added = 0
-        for i in range(len(images)):
-            levels = detector.pyramid(images[i])
-            if round_ == 0 and i >= n_seed:
-                collect(i, levels)
-            props = detector.proposals_many(
-                levels, [models[label] for label in labels], training.hard_per_image
-            )
-            for label in labels:
-                hard = _hard_negatives(
-                    detector, levels, models[label], props[label], boxes[i], visible[i], training
-                )
-                samples[label].neg.extend(hard)
-                samples[label].verify_neg.extend(hard)
-                added += len(hard)
-        models = fit(models)
-        if log:
-            log(f"recognition: mining round {round_ + 1} added {added} hard negatives")
-    for label in labels:
-        s = samples[label]
-        if training.verifier:
-            models[label].verifier = _fit_kernel_svm(s, training)
-        ridge = Ridge(alpha=training.ridge_alpha).fit(np.vstack(s.reg_x), np.vstack(s.reg_y))
-        models[label].box_coef = ridge.coef_.astype(np.float32)
-        models[label].box_intercept = ridge.intercept_.astype(np.float32)
+    with _Pool(job, workers) as images_pool, ThreadPoolExecutor(workers) as props_pool:
+        seed_images = range(n_seed)
+        gather(images_pool.map(seed_images, draws(seed_images), None))
+        models = fit({}, props_pool)
+        for round_ in range(training.mining_rounds):
+            todo = range(len(images))
+            fresh = range(n_seed, len(images)) if round_ == 0 else range(0)
+            negs = [None] * n_seed + draws(fresh) if round_ == 0 else [None] * len(images)
+            added = gather(images_pool.map(todo, negs, models))
+            models = fit(models, props_pool)
+            if log:
+                log(f"recognition: mining round {round_ + 1} added {added} hard negatives")
+
+        def finish(label: str) -> None:
+            s = samples[label]
+            if training.verifier:
+                models[label].verifier = _fit_kernel_svm(s, training)
+            ridge = Ridge(alpha=training.ridge_alpha).fit(np.vstack(s.reg_x), np.vstack(s.reg_y))
+            models[label].box_coef = ridge.coef_.astype(np.float32)
+            models[label].box_intercept = ridge.intercept_.astype(np.float32)
+
+        list(props_pool.map(finish, labels))
     seconds = (time.perf_counter() - t0) / len(labels)
     for m in models.values():
         m.train_seconds = seconds
     return models
 
 
-def _collect(levels, boxes, visible, label, width, config, training, rng, out: _Samples) -> None:
-    """Positives, box-regression samples and first negatives of one image for ``label``."""
+@dataclass(frozen=True)
+class _Job:
+    """What every image of the training needs (held by each worker process)."""
+
+    images: np.ndarray
+    boxes: list[dict]
+    visible: list[dict]
+    labels: list[str]
+    widths: dict[str, int]
+    config: RecognitionConfig
+    training: TrainingConfig
+
+    def shape(self, label: str) -> tuple[int, int]:
+        return template_shape(self.config, self.widths[label])
+
+
+_JOB: _Job | None = None  # the job of this worker process (set by _start_worker)
+
+
+def _start_worker(job: _Job) -> None:
+    global _JOB
+    _JOB = job
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)  # the processes share the cores, not each BLAS call
+    cv2.setNumThreads(1)
+
+
+def _image_samples(job: _Job, i: int, negatives: dict | None, models: dict | None) -> dict:
+    """Label -> the samples of image i: collected (with the random windows of
+    ``negatives``) when given, and the hard negatives of ``models`` when given."""
+    detector = SvmDetector(config=job.config)
+    levels = detector.pyramid(job.images[i])
+    out = {label: _Samples() for label in job.labels}
+    if negatives is not None:
+        for label in job.labels:
+            _collect(
+                levels,
+                job.boxes[i],
+                job.visible[i],
+                label,
+                job.widths[label],
+                job.config,
+                job.training,
+                negatives[label],
+                out[label],
+            )
+    if models is not None:
+        templates = [models[label] for label in job.labels]
+        props = detector.proposals_many(levels, templates, job.training.hard_per_image)
+        for label in job.labels:
+            hard = _hard_negatives(
+                detector, levels, models[label], props[label], job.boxes[i], job.visible[i],
+                job.training,
+            )  # fmt: skip
+            out[label].neg.extend(hard)
+            out[label].verify_neg.extend(hard)
+            out[label].hard += len(hard)
+    return out
+
+
+def _worker_image(task) -> dict:
+    return _image_samples(_JOB, *task)
+
+
+class _Pool:
+    """The images of a pass, processed in this process (workers = 1) or shared out
+    to worker processes; results come back in the images' order."""
+
+    def __init__(self, job: _Job, workers: int) -> None:
+        self.job, self.workers, self.executor = job, workers, None
+
+    def __enter__(self) -> _Pool:
+        if self.workers > 1:
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            self.executor = ProcessPoolExecutor(
+                self.workers, mp_context=context, initializer=_start_worker, initargs=(self.job,)
+            )
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.executor is not None:
+            self.executor.shutdown()
+
+    def map(self, indices, negatives: list, models: dict | None):
+        tasks = [(i, n, models) for i, n in zip(indices, negatives, strict=True)]
+        if self.executor is None:
+            return (_image_samples(self.job, *t) for t in tasks)
+        chunk = max(1, len(tasks) // (4 * self.workers))
+        return self.executor.map(_worker_image, tasks, chunksize=chunk)
+
+
+def _random_windows(level_shapes, shape, rng, training) -> list[tuple[int, int, int]]:
+    """``training.negatives_per_image`` random windows (level, row, col) of a window
+    ``shape`` (rows, cols) [cells] over levels of ``level_shapes``; levels too small
+    for the window draw nothing."""
+    out = []
+    for _ in range(training.negatives_per_image):
+        k = int(rng.integers(len(level_shapes)))
+        fh, fw = level_shapes[k]
+        if fh < shape[0] or fw < shape[1]:
+            continue
+        out.append((k, int(rng.integers(fh - shape[0] + 1)), int(rng.integers(fw - shape[1] + 1))))
+    return out
+
+
+def _collect(levels, boxes, visible, label, width, config, training, windows, out) -> None:
+    """Positives, box-regression samples and first negatives of one image for ``label``;
+    ``windows``: the random negatives' (level, row, col) (_random_windows)."""
     shape = template_shape(config, width)
     truth = boxes.get(label)
     lo, hi = config.min_object_px, config.max_object_px
@@ -266,12 +395,7 @@ def _collect(levels, boxes, visible, label, width, config, training, rng, out: _
         if f is not None and (keep_out is None or iou(wb, keep_out) < 0.3):
             out.neg.append(f)
             out.verify_neg.append(f)
-    for _ in range(training.negatives_per_image):
-        k = int(rng.integers(len(levels)))
-        fh, fw = levels[k].features.shape[:2]
-        if fh < shape[0] or fw < shape[1]:
-            continue
-        r, c = int(rng.integers(fh - shape[0] + 1)), int(rng.integers(fw - shape[1] + 1))
+    for k, r, c in windows:
         wb = window_box(config, width, levels[k].cell_px, r, c)
         if keep_out is not None and iou(wb, keep_out) >= 0.3:
             continue

@@ -200,6 +200,38 @@ def test_box_regression_tightens_the_window(trained):
     assert np.median(ious) >= 0.7
 
 
+def test_training_with_worker_processes_gives_the_same_templates():
+    """The images of each pass shared out to two processes and the fits to two
+    threads: every weight, bias, support vector and box coefficient as with one."""
+    rng = np.random.default_rng(5)
+    images, boxes = [], []
+    for _ in range(30):
+        img, b = _scene(rng, {"stripes": rng.random() < 0.8, "dots": rng.random() < 0.8})
+        images.append(img)
+        boxes.append(b)
+    visible = [dict.fromkeys(b, 1.0) for b in boxes]
+    training = TrainingConfig(negatives_per_image=6, hard_per_image=3, verifier_dims=16)
+    labels = ["stripes", "dots"]
+    one = train_templates(np.array(images), boxes, visible, labels, CONFIG, training, workers=1)
+    two = train_templates(np.array(images), boxes, visible, labels, CONFIG, training, workers=2)
+    for label in labels:
+        a, b = one[label], two[label]
+        np.testing.assert_array_equal(a.weights, b.weights)
+        assert a.bias == b.bias
+        np.testing.assert_array_equal(a.verifier.vectors, b.verifier.vectors)
+        np.testing.assert_array_equal(a.verifier.coef, b.verifier.coef)
+        np.testing.assert_array_equal(a.box_coef, b.box_coef)
+
+
+def test_training_rejects_bad_images_and_worker_counts():
+    img = np.zeros((2, H, W), np.uint8)
+    with pytest.raises(ConfigError, match=r"images must be \(N, H, W, 3\)"):
+        train_templates(img, [{}, {}], [{}, {}], ["cup"], CONFIG)
+    with pytest.raises(ConfigError, match="workers must be >= 1"):
+        blank = np.zeros((2, H, W, 3), np.uint8)
+        train_templates(blank, [{}, {}], [{}, {}], ["cup"], CONFIG, workers=0)
+
+
 def test_training_needs_views_of_each_label():
     img = np.zeros((2, H, W, 3), np.uint8)
     with pytest.raises(ConfigError, match="well-visible views of 'cup'"):
