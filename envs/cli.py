@@ -130,7 +130,12 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from envs.tasks.views import GRIDS
-    from envs.training import cache_dir, load_or_train_eigenspace, load_or_train_recognition
+    from envs.training import (
+        cache_dir,
+        default_workers,
+        load_or_train_eigenspace,
+        load_or_train_recognition,
+    )
 
     catalog = prop_catalog()
     if args.object is not None and args.object not in catalog:
@@ -141,7 +146,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         print(f"cache: {cache_dir()}")
         t0 = time.perf_counter()
         load_or_train_recognition(
-            [args.object] if args.object else None, rebuild=args.rebuild, workers=args.workers
+            [args.object] if args.object else None,
+            rebuild=args.rebuild,
+            workers=default_workers() if args.workers is None else args.workers,
         )
         print(f"recognition: ready in {time.perf_counter() - t0:.1f} s")
         return 0
@@ -250,9 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--workers",
         type=int,
-        default=os.cpu_count() or 1,
-        help="processes for recognition training (default: one per core; the models "
-        "are the same for any number)",
+        default=None,
+        help="processes for recognition training (default: one per core, at most 8; "
+        "the models are the same for any number)",
     )
     t.set_defaults(func=_cmd_train)
     return parser

@@ -26,10 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from envs.assets import prop_catalog
-from servo.errors import ModelError
+from servo.errors import ConfigError, ModelError
 from servo.pose.eigenspace import EigenspaceConfig, EigenspacePoseModel
 
 FORMAT_VERSION = 1
+
+
+def default_workers() -> int:
+    """Processes for training: the cores this process may run on, at most 8."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(8, cores or 1))
 
 
 def cache_dir() -> Path:
@@ -160,6 +166,8 @@ def load_or_train_recognition(
     processes share the training's images; the result does not depend on it)."""
     from servo.recognition import PropTemplate, RecognitionConfig, TrainingConfig
 
+    if workers < 1:
+        raise ConfigError(f"recognition training: workers must be >= 1, got {workers}")
     names = list(props or prop_catalog())
     config = config or RecognitionConfig()
     training = training or TrainingConfig()

@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import time
 from pathlib import Path
 
@@ -257,7 +256,9 @@ def main() -> None:
         "--seed", type=int, default=2002, help="held-out scenes' seed (1001 served for tuning)"
     )
     ap.add_argument("--retrain", action="store_true", help="ignore the cache (times training)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="training processes")
+    ap.add_argument(
+        "--workers", type=int, default=None, help="training processes (default: one per core)"
+    )
     ap.add_argument("--resume", action="store_true", help="keep the scenes already judged")
     ap.add_argument(
         "--fetch-starts", type=int, default=25, help="fetch seeds whose first frame is searched"
@@ -267,7 +268,10 @@ def main() -> None:
     )
     args = ap.parse_args()
     from envs.tasks.recognition import render_recognition_scenes
-    from envs.training import RecognitionTraining, load_or_train_recognition
+    from envs.training import RecognitionTraining, default_workers, load_or_train_recognition
+
+    if args.workers is None:
+        args.workers = default_workers()
 
     args.out.mkdir(parents=True, exist_ok=True)
     data = RecognitionTraining(scenes=40) if args.quick else RecognitionTraining()

@@ -5,12 +5,14 @@ For each prop: positives are the windows that frame its well-visible views
 random windows away from it, the windows framing every other prop (the
 classifier must tell them apart, not only find "an object"), and, after a
 first fit, the highest-scoring false windows of every training image (hard
-negatives, one round by default, as Dalal and Triggs). A linear SVM
-(scikit-learn LinearSVC) separates them; a ridge regression from the
+negatives, mined in ``mining_rounds`` passes, as Dalal and Triggs). A linear
+SVM (scikit-learn LinearSVC) separates them; a ridge regression from the
 window's features to the true box's offset and size, fitted on windows
 jittered by one level and one cell around each positive, corrects the
 detector's box. All props are trained together: the pyramid of each
-training image is computed once and serves every classifier.
+training image is computed once per pass and serves every classifier. The
+images of a pass can be shared out to worker processes, the props' fits to
+threads, without changing the result.
 """
 
 from __future__ import annotations
@@ -231,7 +233,7 @@ def train_templates(
         for round_ in range(training.mining_rounds):
             todo = range(len(images))
             fresh = range(n_seed, len(images)) if round_ == 0 else range(0)
-            negs = [None] * n_seed + draws(fresh) if round_ == 0 else [None] * len(images)
+            negs = ([None] * n_seed + draws(fresh)) if round_ == 0 else [None] * len(images)
             added = gather(images_pool.map(todo, negs, models))
             models = fit(models, props_pool)
             if log:
@@ -303,10 +305,10 @@ def _image_samples(job: _Job, i: int, negatives: dict | None, models: dict | Non
         templates = [models[label] for label in job.labels]
         props = detector.proposals_many(levels, templates, job.training.hard_per_image)
         for label in job.labels:
+            truth, seen = job.boxes[i], job.visible[i]
             hard = _hard_negatives(
-                detector, levels, models[label], props[label], job.boxes[i], job.visible[i],
-                job.training,
-            )  # fmt: skip
+                detector, levels, models[label], props[label], truth, seen, job.training
+            )
             out[label].neg.extend(hard)
             out[label].verify_neg.extend(hard)
             out[label].hard += len(hard)

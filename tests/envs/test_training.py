@@ -47,6 +47,16 @@ def test_model_digest_names_an_unknown_prop():
         training.model_files_digest("teapot")
 
 
+def test_recognition_training_names_a_bad_worker_count_before_rendering(tmp_path, monkeypatch):
+    from servo.errors import ConfigError
+
+    monkeypatch.setenv("SERVO_CACHE", str(tmp_path))
+    with pytest.raises(ConfigError, match="workers must be >= 1, got 0"):
+        training.load_or_train_recognition(["soda_can"], workers=0, log=lambda m: None)
+    assert list(tmp_path.iterdir()) == []
+    assert 1 <= training.default_workers() <= 8
+
+
 def test_recognition_cache_is_reused_then_rebuilt_when_stale_or_corrupt(tmp_path, monkeypatch):
     monkeypatch.setenv("SERVO_CACHE", str(tmp_path))
     data = training.RecognitionTraining(scenes=30, seed=3)
