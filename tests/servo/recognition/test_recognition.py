@@ -65,17 +65,22 @@ def _scene(rng, present: dict[str, bool]):
 CONFIG = RecognitionConfig(height_cells=6, min_object_px=20.0, max_object_px=70.0)
 
 
-@pytest.fixture(scope="module")
-def trained():
-    rng = np.random.default_rng(3)
+def _training_set(seed: int, n: int):
+    """n synthetic scenes: images (n, H, W, 3), per image the boxes and visible shares."""
+    rng = np.random.default_rng(seed)
     images, boxes = [], []
-    for _ in range(70):
+    for _ in range(n):
         img, b = _scene(rng, {"stripes": rng.random() < 0.8, "dots": rng.random() < 0.8})
         images.append(img)
         boxes.append(b)
-    visible = [dict.fromkeys(b, 1.0) for b in boxes]
+    return np.array(images), boxes, [dict.fromkeys(b, 1.0) for b in boxes]
+
+
+@pytest.fixture(scope="module")
+def trained():
+    images, boxes, visible = _training_set(3, 70)
     training = TrainingConfig(negatives_per_image=6, hard_per_image=3, verifier_dims=24)
-    return train_templates(np.array(images), boxes, visible, ["stripes", "dots"], CONFIG, training)
+    return train_templates(images, boxes, visible, ["stripes", "dots"], CONFIG, training)
 
 
 def test_cell_features_shape_and_contrast_invariance(rng):
@@ -203,17 +208,11 @@ def test_box_regression_tightens_the_window(trained):
 def test_training_with_worker_processes_gives_the_same_templates():
     """The images of each pass shared out to two processes and the fits to two
     threads: every weight, bias, support vector and box coefficient as with one."""
-    rng = np.random.default_rng(5)
-    images, boxes = [], []
-    for _ in range(30):
-        img, b = _scene(rng, {"stripes": rng.random() < 0.8, "dots": rng.random() < 0.8})
-        images.append(img)
-        boxes.append(b)
-    visible = [dict.fromkeys(b, 1.0) for b in boxes]
+    images, boxes, visible = _training_set(5, 30)
     training = TrainingConfig(negatives_per_image=6, hard_per_image=3, verifier_dims=16)
     labels = ["stripes", "dots"]
-    one = train_templates(np.array(images), boxes, visible, labels, CONFIG, training, workers=1)
-    two = train_templates(np.array(images), boxes, visible, labels, CONFIG, training, workers=2)
+    one = train_templates(images, boxes, visible, labels, CONFIG, training, workers=1)
+    two = train_templates(images, boxes, visible, labels, CONFIG, training, workers=2)
     for label in labels:
         a, b = one[label], two[label]
         np.testing.assert_array_equal(a.weights, b.weights)
