@@ -158,7 +158,9 @@ def train_templates(
     current fit's best windows) and threads share the props' fits; the
     templates are the same as with one (the random negatives are drawn in
     the main process, in the images' order, and every sample is gathered
-    in that order).
+    in that order). The workers are started by multiprocessing's fork
+    server (spawn where there is none), so a script calling this with
+    workers > 1 must guard its entry point (``if __name__ == "__main__":``).
     """
     from sklearn.linear_model import Ridge
 
@@ -328,8 +330,13 @@ class _Pool:
 
     def __enter__(self) -> _Pool:
         if self.workers > 1:
+            # not "fork": a process with threads (BLAS, a renderer, ray) may be
+            # forked while one holds a lock, and the worker then waits forever
+            # (a CI run hung so); the fork server's workers start clean
             methods = multiprocessing.get_all_start_methods()
-            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            context = multiprocessing.get_context(
+                "forkserver" if "forkserver" in methods else "spawn"
+            )
             self.executor = ProcessPoolExecutor(
                 self.workers, mp_context=context, initializer=_start_worker, initargs=(self.job,)
             )
