@@ -140,6 +140,7 @@ def fit_pose(
     damping: float = 1e-6,
     tolerance: float = 1e-5,
     prior: np.ndarray | None = None,
+    free_axis: bool = False,
 ) -> PoseFit:
     """Refine T_cam_obj so the model points project onto their matched edge lines.
 
@@ -154,6 +155,16 @@ def fit_pose(
             pins unobservable directions (a cylinder's spin about its axis).
         tolerance: stop when the twist is below this [m, rad].
         prior: (N,) fixed weights multiplying the robust ones (default 1).
+        free_axis: the model is symmetric about its z axis (a can, a cup): its
+            spin about it is a gauge freedom, and every step and the covariance
+            are taken in the five directions of twist orthogonal to the spin's
+            (the covariance's spin row and column zero). Left in, the spin is
+            not exactly unobservable on a finite set of nodes: its least
+            eigenvalue of J^T W J lies a few degrees off the spin's twist, so a
+            step along it turns the can a fraction of a radian and moves it in
+            depth by centimetres (measured on a rendered can 0.5 m away: a
+            fit started 19 mm deep went to 27 mm in two passes, ten iterations
+            each, while the edges it found all lay outwards of the model).
     """
     T = np.array(T_cam_obj, dtype=float)
     n = len(points_obj)
@@ -163,8 +174,9 @@ def fit_pose(
     nodes = _NormalDistances(camera, points_obj, normals, edge_points)
     r, Jt = nodes.at(T[:3, :3], T[:3, 3])
     iterations = 0
-    eye6 = np.eye(6)
-    JtWJ = eye6
+    B = _gauge_free_basis(T) if free_axis else np.eye(6)  # (6, 5) or (6, 6)
+    eye = np.eye(B.shape[1])
+    JtWJ = np.eye(6)
     while iterations < max_iterations:
         iterations += 1
         if robust:  # from the first step: the residuals at the initial pose set the scale
@@ -172,9 +184,12 @@ def fit_pose(
             weights = tukey_weights(r, scale)
         JtW = Jt * (weights * prior)
         JtWJ = JtW @ Jt.T
-        lam = damping * max(np.trace(JtWJ) / 6.0, 1e-12)
-        xi = -np.linalg.solve(JtWJ + lam * eye6, JtW @ r)
+        A = B.T @ JtWJ @ B
+        lam = damping * max(np.trace(A) / len(eye), 1e-12)
+        xi = -B @ np.linalg.solve(A + lam * eye, B.T @ (JtW @ r))
         T = se3_exp(xi) @ T
+        if free_axis:
+            B = _gauge_free_basis(T)
         r, Jt = nodes.at(T[:3, :3], T[:3, 3])
         if float(xi @ xi) < tolerance**2:
             break
@@ -183,5 +198,18 @@ def fit_pose(
         weights = tukey_weights(r, scale)
     dof = max(float(np.sum(weights > 0)) - 6.0, 1.0)
     sigma2 = float(np.sum(weights * prior * r**2)) / dof
-    covariance = sigma2 * np.linalg.pinv(JtWJ)
+    covariance = sigma2 * B @ np.linalg.pinv(B.T @ JtWJ @ B) @ B.T
     return PoseFit(T, r, weights, scale, covariance, iterations)
+
+
+def spin_twist(T_cam_obj: np.ndarray) -> np.ndarray:
+    """(6,) unit left twist (v, w) [m, rad] of a turn about the object's z axis through
+    its origin at the pose T_cam_obj (4, 4): w = a, v = t x a."""
+    a, t = T_cam_obj[:3, 2], T_cam_obj[:3, 3]
+    xi = np.concatenate([np.cross(t, a), a])
+    return xi / np.linalg.norm(xi)
+
+
+def _gauge_free_basis(T_cam_obj: np.ndarray) -> np.ndarray:
+    """(6, 5) orthonormal basis of the twists orthogonal to the spin's (spin_twist)."""
+    return np.linalg.svd(spin_twist(T_cam_obj)[None], full_matrices=True)[2][1:].T

@@ -73,6 +73,7 @@ def search_along_normals(
     nearest: bool = True,
     expected: np.ndarray | None = None,
     curvature: np.ndarray | None = None,
+    min_cosine: float = 0.0,
 ) -> EdgeMatches:
     """Nearest edge-strength maximum along each node's normal.
 
@@ -92,6 +93,9 @@ def search_along_normals(
             with it) are passed over, as a moving-edge site keeps to the
             contrast it tracks (a printed ring inside a can's lid runs beside
             its outline, dark to light where the outline is light to dark).
+        min_cosine: with ``expected``, a maximum is kept only where the cosine
+            between its contrast and the expected one (as colour vectors)
+            exceeds this; 0 keeps every maximum of the same polarity.
         curvature: (N,) [1/px] how the model edge bends towards each node's
             normal (:func:`servo.pose.tracker.project_nodes`; None: straight).
             The samples averaged along the edge lie on a straight line, so on
@@ -156,7 +160,11 @@ def search_along_normals(
     if expected is not None:
         known = np.all(np.isfinite(expected), axis=1)
         reference = np.where(known[:, None], expected, 0.0)[:, :, None]  # (N, C, 1)
-        agrees = np.matmul(contrast, reference)[..., 0] > 0
+        dot = np.matmul(contrast, reference)[..., 0]  # (N, J - 3)
+        norms = (
+            np.linalg.norm(contrast, axis=2) * np.linalg.norm(reference[..., 0], axis=1)[:, None]
+        )
+        agrees = dot > min_cosine * norms
         is_max &= agrees | ~known[:, None]
     # nearest to the node; among equally near, the stronger (|position| then -strength)
     if nearest:

@@ -73,6 +73,13 @@ class EdgeTrackerConfig:
             edge) each place on the model was last matched with, and pass over
             edges of the opposite polarity there (the moving-edges sites'
             contrast test; places are CONTRAST_CELL_M cells of the model).
+        min_contrast_cosine: with keep_polarity, an edge is passed over unless
+            the cosine between its contrast and the remembered one (colour
+            vectors: a change of lighting scales both alike) exceeds this; 0
+            passes over the opposite polarity only. 0.5 was chosen on
+            experiments/model_tracking.py's seeds 10-15 (against 0, 0.3 and
+            0.7): an occluder's edge beside a box's hidden outline has the
+            same polarity but another colour.
         max_face_angle_deg: faces seen more obliquely are hidden.
         robust: Tukey M-estimator (False: plain least squares baseline).
         min_nodes: fewer visible nodes in the image -> LOST.
@@ -117,6 +124,7 @@ class EdgeTrackerConfig:
     gradient_threshold: float = 6.0
     follow_curvature: bool = True
     keep_polarity: bool = True
+    min_contrast_cosine: float = 0.5
     max_face_angle_deg: float = 87.0
     robust: bool = True
     min_nodes: int = 20
@@ -135,6 +143,11 @@ class EdgeTrackerConfig:
     def __post_init__(self) -> None:
         if self.node_spacing_px <= 0 or self.passes < 1 or self.start_passes < 1:
             raise ConfigError("EdgeTrackerConfig: spacing > 0 px and passes >= 1 required")
+        if not -1.0 <= self.min_contrast_cosine < 1.0:
+            raise ConfigError(
+                f"EdgeTrackerConfig.min_contrast_cosine must be in [-1, 1), "
+                f"got {self.min_contrast_cosine}"
+            )
         if not 0 < self.min_range_px <= self.max_range_px:
             raise ConfigError("EdgeTrackerConfig: need 0 < min_range_px <= max_range_px")
 
@@ -509,6 +522,7 @@ class EdgeModelTracker:
             nearest=nearest,
             expected=expected,
             curvature=nodes.curvature if c.follow_curvature else None,
+            min_cosine=c.min_contrast_cosine,
         )
         if m.found.sum() < 6:
             return nodes, m.found, None, m.contrast
@@ -518,6 +532,13 @@ class EdgeModelTracker:
         crease = np.where(straight, c.crease_weight, c.rim_crease_weight)
         prior = np.where(nodes.outline[f], 1.0, crease)
         fit = fit_pose(
-            camera, T, nodes.points_obj[f], nodes.normals[f], edge_points, c.robust, prior=prior
+            camera,
+            T,
+            nodes.points_obj[f],
+            nodes.normals[f],
+            edge_points,
+            c.robust,
+            prior=prior,
+            free_axis=self.wireframe.spin_free,
         )
         return nodes, m.found, fit, m.contrast

@@ -9,9 +9,16 @@ import numpy as np
 from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert, se3_exp, so3_log
-from servo.pose.estimator import _residuals, fit_pose, normal_distance_jacobian, tukey_weights
+from servo.objects import object_model
+from servo.pose.estimator import (
+    _residuals,
+    fit_pose,
+    normal_distance_jacobian,
+    spin_twist,
+    tukey_weights,
+)
 from servo.pose.tracker import project_nodes
-from servo.pose.wireframe import box_wireframe
+from servo.pose.wireframe import box_wireframe, wireframe_for
 
 CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)
 
@@ -63,6 +70,24 @@ def test_tukey_rejects_gross_outliers_that_bias_least_squares(rng):
     assert err(robust) < 1.5e-3
     assert err(plain) > 2 * err(robust)
     assert np.all(robust.weights[bad] == 0.0)
+
+
+def test_a_cans_fit_leaves_its_spin_alone_and_converges(rng):
+    # a can 0.52 m away, edges found with 0.3 px of noise, starts 5 mm / 1° off: without
+    # the spin held, Gauss-Newton wanders along the all-but-free spin (most fits ran out
+    # of iterations, one 7 mm off); with it every fit converges to a few millimetres
+    T = invert(look_at(np.array([0.3, -0.35, 0.25]), np.array([0.01, 0.01, 0.03])))
+    n = project_nodes(wireframe_for(object_model("soda_can")), T, CAMERA, 3.0, math.radians(87))
+    for _ in range(20):
+        edges = n.pixels + rng.normal(0, 0.3, (len(n.pixels), 1)) * n.normals
+        xi = np.concatenate([rng.normal(0, 0.005, 3), rng.normal(0, 0.02, 3)])
+        fit = fit_pose(CAMERA, se3_exp(xi) @ T, n.points_obj, n.normals, edges, free_axis=True)
+        assert fit.iterations < 10
+        assert np.linalg.norm(fit.T_cam_obj[:3, 3] - T[:3, 3]) < 0.004
+        assert math.degrees(math.acos(min(1.0, fit.T_cam_obj[:3, 2] @ T[:3, 2]))) < 1.0
+        # the covariance says nothing of the spin: rank 5, the spin's twist its null space
+        assert np.abs(fit.covariance @ spin_twist(fit.T_cam_obj)).max() < 1e-15
+        assert np.linalg.matrix_rank(fit.covariance, 1e-12) == 5
 
 
 def test_tukey_weights_shape():

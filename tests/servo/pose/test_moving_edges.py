@@ -112,6 +112,23 @@ def test_a_remembered_polarity_passes_over_the_nearer_edge_of_the_other_sign():
     assert unknown.distance[0] == free.distance[0]
 
 
+def test_a_least_contrast_cosine_passes_over_an_edge_of_another_colour():
+    # grey 100 | bluish from u = 20.5 (+30, 0, +100) | then + (100, 100, 0) from u = 26.5:
+    # both edges rise, in other colours; the remembered edge rose in red and green
+    img = np.full((40, 50, 3), 100.0, np.float32)
+    img[:, 21:] += np.array([30.0, 0.0, 100.0], np.float32)
+    img[:, 27:] += np.array([100.0, 100.0, 0.0], np.float32)
+    node, normal = np.array([[22.0, 20.0]]), np.array([[1.0, 0.0]])
+    expected = np.array([[90.0, 90.0, 0.0]])  # cosine 0.22 with the first edge, 0.99 the second
+    same_sign = search_along_normals(img, node, normal, 6, 6.0, expected=expected)
+    assert same_sign.found[0] and abs(same_sign.distance[0] - (20.5 - 22.0)) < 0.2
+    strict = search_along_normals(img, node, normal, 6, 6.0, expected=expected, min_cosine=0.5)
+    assert strict.found[0] and abs(strict.distance[0] - (26.5 - 22.0)) < 0.2
+    # a change of lighting scales the contrast, not its direction: still kept
+    dim = search_along_normals(0.45 * img, node, normal, 6, 2.0, expected=expected, min_cosine=0.5)
+    assert abs(dim.distance[0] - (26.5 - 22.0)) < 0.2
+
+
 def test_a_node_at_the_border_averages_only_the_samples_inside():
     """The mean along the edge uses only pixels inside the image: at the top row a
     vertical step keeps its position and 3/5 of its strength; a batch with a border

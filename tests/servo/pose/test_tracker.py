@@ -71,6 +71,9 @@ def test_bad_input_is_named(box_sequence):
         T = np.eye(4)
         T[2, 3] = -0.5
         tracker.start(_frame(box_sequence, 0), "rice_package", T)
+    for cosine in (1.0, -1.5, float("nan")):
+        with pytest.raises(ConfigError, match="min_contrast_cosine"):
+            EdgeTrackerConfig(min_contrast_cosine=cosine)
 
 
 def test_start_refines_a_coarse_initial_pose(box_sequence):
