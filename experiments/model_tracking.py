@@ -4,13 +4,16 @@
 
 Writes to --out:
 
-- sequences.csv: one row per frame (prop, seed, distance, occluded, status,
-  translation error [mm], rotation error [deg], nodes, match share, projection
-  error [deg]);
-- summary.md / summary.csv: per prop, over unoccluded frames at 0.3-0.8 m:
-  median and p95 translation error as % of the distance and rotation error
-  (cylinders: angle between the axes, their spin is free), share of frames
-  tracked (all; at 0.3-0.8 m unoccluded and occluded), losses and restarts;
+- sequences.csv: one row per frame (prop, seed, whether the sequence has the
+  occluder, distance, occluder in transit, share of the outline hidden,
+  status, translation error [mm], rotation error [deg], nodes, match share,
+  projection error [deg]);
+- summary.md / summary.csv: per prop, over the frames at 0.3-0.8 m with
+  nothing hiding the outline: median and p95 translation error as % of the
+  distance and rotation error (cylinders: angle between the axes, their spin
+  is free); share of frames tracked (all; at 0.3-0.8 m unoccluded; with up
+  to 30 % and with more of the outline hidden), losses and restarts; and the
+  losses at 0.3-0.8 m in the same sequences rendered without the occluder;
 - edge_bias.md / edge_bias.csv: per prop and group of edges (a box's outline
   and creases; a cylinder's lid outline, lid crease, bottom rim, limbs) the
   median signed distance [px] from the model's nodes at the true pose to the
@@ -24,7 +27,9 @@ Writes to --out:
   skipped with a reason when ../shared/data/visp_teabox is absent.
 
 Sequences: envs.tasks.model_tracking (approach 1.2 -> 0.3 m, 100° turn,
-occluder for a third, lights dimmed for the last third). The tracker gets no
+occluder for a third, lights dimmed for the last third; each also without
+the occluder). The share of the outline hidden is measured from the
+simulator's segmentation (ground truth). The tracker gets no
 camera motion (T_base_cam = identity): its filter predicts the relative
 motion, as in the paper. A lost track is restarted from the ground truth
 (standing in for the pose initialiser) and counted.
@@ -72,6 +77,7 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
     symmetric = object_model(seq.prop).shape == "cylinder"
     tracker = EdgeModelTracker(config)
     rows, times, lost = [], [], False
+    hidden = seq.outline_hidden if seq.outline_hidden is not None else np.zeros(len(seq.frames))
     for k, (img, T_true) in enumerate(zip(seq.frames, seq.T_cam_obj, strict=True)):
         f = frame(img, seq.camera, 0.04 * k)
         t0 = time.perf_counter()
@@ -91,7 +97,9 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
                 "seed": seq.seed,
                 "frame": k,
                 "distance_m": round(float(np.linalg.norm(T_true[:3, 3])), 4),
+                "occluder": bool(seq.occluded.any()),
                 "occluded": bool(seq.occluded[k]),
+                "outline_hidden": round(float(hidden[k]), 3),
                 "status": track.status.name,
                 "restarted": restarted,
                 "t_err_mm": round(et * 1000, 3),
@@ -105,30 +113,41 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
 
 
 def summarise(rows) -> list[dict]:
+    """Per prop: errors over the frames at 0.3-0.8 m with nothing hiding the outline,
+    tracked shares by the share of the outline hidden, losses; from the sequences with
+    the occluder, and the losses at 0.3-0.8 m in those without it."""
     out = []
+    share = lambda xs: np.mean([r["status"] == "OK" for r in xs]) if xs else float("nan")  # noqa: E731
     for prop in dict.fromkeys(r["prop"] for r in rows):
-        rs = [r for r in rows if r["prop"] == prop]
-        ok = [r for r in rs if r["status"] == "OK"]
-        clean = [r for r in ok if not r["occluded"] and 0.3 <= r["distance_m"] <= 0.8]
+        rs = [r for r in rows if r["prop"] == prop and r["occluder"]]
+        free = [r for r in rows if r["prop"] == prop and not r["occluder"]]
+        near = [r for r in rs if 0.3 <= r["distance_m"] <= 0.8]
+        unocc = [r for r in near if r["outline_hidden"] == 0]
+        clean = [r for r in unocc if r["status"] == "OK"]
         rel = np.array([r["t_err_mm"] / 10 / r["distance_m"] for r in clean])  # % of distance
         rot = np.array([r["r_err_deg"] for r in clean])
-        near = [r for r in rs if 0.3 <= r["distance_m"] <= 0.8]
-        unocc = [r for r in near if not r["occluded"]]
-        occ = [r for r in near if r["occluded"]]
-        share = lambda xs: np.mean([r["status"] == "OK" for r in xs]) if xs else float("nan")  # noqa: E731
+        part = [r for r in rs if 0 < r["outline_hidden"] <= 0.3]
+        most = [r for r in rs if r["outline_hidden"] > 0.3]
+        pct = lambda x, q: round(float(np.percentile(x, q)), 3) if len(x) else None  # noqa: E731
         out.append(
             {
                 "prop": prop,
                 "frames": len(rs),
-                "median_t_pct": round(float(np.median(rel)), 3) if len(rel) else None,
-                "p95_t_pct": round(float(np.percentile(rel, 95)), 3) if len(rel) else None,
-                "median_r_deg": round(float(np.median(rot)), 3) if len(rot) else None,
-                "p95_r_deg": round(float(np.percentile(rot, 95)), 3) if len(rot) else None,
+                "median_t_pct": pct(rel, 50),
+                "p95_t_pct": pct(rel, 95),
+                "median_r_deg": pct(rot, 50),
+                "p95_r_deg": pct(rot, 95),
                 "tracked_all": round(float(share(rs)), 3),
                 "tracked_near_unoccluded": round(float(share(unocc)), 3),
-                "tracked_near_occluded": round(float(share(occ)), 3),
+                "frames_hidden_upto_30pct": len(part),
+                "tracked_hidden_upto_30pct": round(float(share(part)), 3),
+                "frames_hidden_over_30pct": len(most),
+                "tracked_hidden_over_30pct": round(float(share(most)), 3),
                 "losses": sum(r["status"] == "LOST" for r in rs),
                 "restarts": sum(r["restarted"] for r in rs),
+                "no_occluder_losses_near": sum(
+                    r["status"] == "LOST" and 0.3 <= r["distance_m"] <= 0.8 for r in free
+                ),
             }
         )
     return out
@@ -387,6 +406,15 @@ def main() -> None:
         action="store_true",
         help="ablation: search without the rims' curvature correction (follow_curvature=False)",
     )
+    ap.add_argument(
+        "--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1"
+    )
+    ap.add_argument(
+        "--contrast-cosine",
+        type=float,
+        default=EdgeTrackerConfig.min_contrast_cosine,
+        help="EdgeTrackerConfig.min_contrast_cosine (the contrast test's least cosine)",
+    )
     args = ap.parse_args()
     from envs.tasks.model_tracking import render_model_sequence
 
@@ -394,10 +422,12 @@ def main() -> None:
     props = [p for p, m in object_models().items() if p != "pasta_box"]
     if args.props:
         props = args.props.split(",")
-    seeds, n = range(args.seeds), args.frames
+    seeds, n = range(args.first_seed, args.first_seed + args.seeds), args.frames
     if args.quick:
         props, seeds, n = ["rice_package", "soda_can"], range(1), 40
-    config = EdgeTrackerConfig(follow_curvature=not args.no_curvature)
+    config = EdgeTrackerConfig(
+        follow_curvature=not args.no_curvature, min_contrast_cosine=args.contrast_cosine
+    )
     rows, tallies = [], {}
     for prop in props:
         for seed in seeds:
@@ -405,8 +435,18 @@ def main() -> None:
             r, _ = track_sequence(seq, config)
             edge_bias(seq, tallies)
             rows += r
+            free, _ = track_sequence(render_model_sequence(prop, seed, n, occlusion=False), config)
+            rows += free
             print(
-                prop, seed, sum(x["status"] == "OK" for x in r), "/", len(r), "tracked", flush=True
+                prop,
+                seed,
+                sum(x["status"] == "OK" for x in r),
+                "/",
+                len(r),
+                "tracked;",
+                sum(x["status"] == "OK" for x in free),
+                "without the occluder",
+                flush=True,
             )
     write_table(rows, args.out, "sequences", "Per-frame errors")
     summary = summarise(rows)

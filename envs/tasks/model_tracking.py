@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from envs.config import PropPlacement, SceneConfig
@@ -27,7 +28,10 @@ OCCLUDERS = {"default": "cleaner_bottle", "cleaner_bottle": "rice_package"}
 
 @dataclass(frozen=True)
 class ModelSequence:
-    """Frames (N, H, W, 3) uint8, T_cam_obj ground truth (N, 4, 4), occluded flags (N,)."""
+    """Frames (N, H, W, 3) uint8, T_cam_obj ground truth (N, 4, 4), occluded flags (N,):
+    the occluder is between camera and prop, and outline_hidden (N,) in [0, 1]: the share
+    of the prop's silhouette outline (its boundary pixels were nothing in front of it)
+    that something in front hides (0 in the frames without the occluder)."""
 
     prop: str
     seed: int
@@ -35,6 +39,17 @@ class ModelSequence:
     T_cam_obj: np.ndarray
     occluded: np.ndarray
     camera: CameraModel
+    outline_hidden: np.ndarray | None = None
+
+
+def hidden_outline_share(seen: np.ndarray, alone: np.ndarray) -> float:
+    """Share of the boundary pixels of the mask ``alone`` (H, W) bool — the prop's
+    silhouette with nothing in front of it — that are not in ``seen`` (H, W) bool, the
+    prop's pixels as rendered (0 when ``alone`` is empty)."""
+    mask = alone.astype(np.uint8)
+    boundary = alone & ~cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)
+    n = int(boundary.sum())
+    return float((boundary & ~seen).sum()) / n if n else 0.0
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -72,7 +87,10 @@ def render_model_sequence(
     el0, el1 = math.radians(rng.uniform(25, 35)), math.radians(rng.uniform(35, 45))
     direction = rng.choice([-1.0, 1.0])
     aim = rng.uniform(-0.02, 0.02, 3)  # the camera does not look exactly at the centre
-    frames, poses, occluded = [], [], []
+    frames, poses, occluded, hidden = [], [], [], []
+    index = sim.prop_names.index(prop)
+    T_away = np.eye(4)
+    T_away[:3, 3] = [centre[0] + 0.3, centre[1] + 0.3, sim.table_top_z + 0.12]
     for k in range(n_frames):
         s = k / max(n_frames - 1, 1)
         d = start_m + (end_m - start_m) * s
@@ -93,14 +111,26 @@ def render_model_sequence(
             T_occ = np.eye(4)
             T_occ[:3, 3] = [pos[0], pos[1], sim.table_top_z + 0.12]
             sim.place_prop(occluder, T_occ)
-        else:
-            T_occ = np.eye(4)
-            T_occ[:3, 3] = [centre[0] + 0.3, centre[1] + 0.3, sim.table_top_z + 0.12]
+            seen = sim.segmentation("standalone") == index
+            sim.place_prop(occluder, T_away)
+            alone = sim.segmentation("standalone") == index
             sim.place_prop(occluder, T_occ)
+            hidden.append(hidden_outline_share(seen, alone))
+        else:
+            sim.place_prop(occluder, T_away)
+            hidden.append(0.0)
         sim.scale_lights(0.45 if lighting_change and s > 2 / 3 else 1.0)
         frames.append(sim.render("standalone", noise=False))
         poses.append(invert(sim.T_world_camera("standalone")) @ T_world_obj)
         occluded.append(occ)
     camera = sim.camera_model("standalone")
     sim.close()
-    return ModelSequence(prop, seed, np.array(frames), np.array(poses), np.array(occluded), camera)
+    return ModelSequence(
+        prop,
+        seed,
+        np.array(frames),
+        np.array(poses),
+        np.array(occluded),
+        camera,
+        np.array(hidden),
+    )

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from envs.tasks.model_tracking import hidden_outline_share
 from envs.tasks.tracking import CONFIGURATIONS, render_sequence
 from servo.interfaces import Detection
 from servo.tracking import CueTracker
@@ -41,3 +42,15 @@ def _frame(image):
     from servo.interfaces import CameraFrame
 
     return CameraFrame("hand", image, CameraModel.from_fovy(1.0, 320, 240), np.eye(4), 0.0)
+
+
+def test_hidden_outline_share_counts_the_covered_boundary_pixels():
+    alone = np.zeros((30, 30), bool)
+    alone[5:25, 5:25] = True  # a 20 x 20 px square: 76 boundary pixels
+    assert hidden_outline_share(alone, alone) == 0.0
+    seen = alone.copy()
+    seen[:, 15:] = False  # its right half covered: 10 + 10 + 18 of them
+    assert hidden_outline_share(seen, alone) == pytest.approx(38 / 76)
+    seen[:, 14] = False  # a covered interior column adds nothing but its two ends
+    assert hidden_outline_share(seen, alone) == pytest.approx(40 / 76)
+    assert hidden_outline_share(alone, np.zeros_like(alone)) == 0.0

@@ -75,3 +75,14 @@ def test_quick_run_writes_summary_basin_and_timings(tmp_path):
     assert float(by_prop["rice_package"]["median_r_deg"]) < 3.0
     for name in ("basin.md", "basin.png", "timings.md", "sequences.csv", "teabox.md"):
         assert (tmp_path / name).is_file()
+    # each sequence also ran without its occluder; the hidden share is ground truth
+    import csv
+
+    with open(tmp_path / "sequences.csv") as f:
+        frames = list(csv.DictReader(f))
+    free = [r for r in frames if r["occluder"] == "False"]
+    assert len(free) == len(frames) / 2
+    assert all(float(r["outline_hidden"]) == 0.0 for r in free)
+    hidden = [float(r["outline_hidden"]) for r in frames if r["occluded"] == "True"]
+    assert max(hidden) > 0.05 and all(0.0 <= h <= 1.0 for h in hidden)
+    assert int(by_prop["rice_package"]["no_occluder_losses_near"]) == 0
