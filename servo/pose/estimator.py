@@ -152,7 +152,8 @@ def fit_pose(
         robust: Tukey IRLS (False: plain least squares, the baseline).
         scale_floor: least residual scale [px] (noise-free images have MAD ~ 0).
         damping: Levenberg term relative to the mean diagonal of J^T W J; it
-            pins unobservable directions (a cylinder's spin about its axis).
+            pins unobservable directions (a cylinder's spin about its axis,
+            unless free_axis takes it out).
         tolerance: stop when the twist is below this [m, rad].
         prior: (N,) fixed weights multiplying the robust ones (default 1).
         free_axis: the model is symmetric about its z axis (a can, a cup): its
@@ -196,7 +197,7 @@ def fit_pose(
     if robust:
         scale = robust_scale(r, scale_floor)
         weights = tukey_weights(r, scale)
-    dof = max(float(np.sum(weights > 0)) - 6.0, 1.0)
+    dof = max(float(np.sum(weights > 0)) - B.shape[1], 1.0)  # minus the pose's parameters
     sigma2 = float(np.sum(weights * prior * r**2)) / dof
     covariance = sigma2 * B @ np.linalg.pinv(B.T @ JtWJ @ B) @ B.T
     return PoseFit(T, r, weights, scale, covariance, iterations)
