@@ -76,10 +76,12 @@ class EdgeTrackerConfig:
         min_contrast_cosine: with keep_polarity, an edge is passed over unless
             the cosine between its contrast and the remembered one (colour
             vectors: a change of lighting scales both alike) exceeds this; 0
-            passes over the opposite polarity only. 0.5 was chosen on
-            experiments/model_tracking.py's seeds 10-15 (against 0, 0.3 and
-            0.7): an occluder's edge beside a box's hidden outline has the
-            same polarity but another colour.
+            passes over the opposite polarity only. 0.5 rejects an occluder's
+            edge beside a box's hidden outline (same polarity, another
+            colour) and kept the rice package on experiments/model_tracking.py's
+            seeds 10-15 where 0 let it drift, but turned the raisin box 12°
+            off after an occlusion on seeds 0-5 and lost 3 of 100 fetch
+            missions (0: none), so it is off by default (README).
         max_face_angle_deg: faces seen more obliquely are hidden.
         robust: Tukey M-estimator (False: plain least squares baseline).
         min_nodes: fewer visible nodes in the image -> LOST.
@@ -124,7 +126,7 @@ class EdgeTrackerConfig:
     gradient_threshold: float = 6.0
     follow_curvature: bool = True
     keep_polarity: bool = True
-    min_contrast_cosine: float = 0.5
+    min_contrast_cosine: float = 0.0
     max_face_angle_deg: float = 87.0
     robust: bool = True
     min_nodes: int = 20
