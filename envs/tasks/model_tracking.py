@@ -30,8 +30,8 @@ OCCLUDERS = {"default": "cleaner_bottle", "cleaner_bottle": "rice_package"}
 class ModelSequence:
     """Frames (N, H, W, 3) uint8, T_cam_obj ground truth (N, 4, 4), occluded flags (N,):
     the occluder is between camera and prop, and outline_hidden (N,) in [0, 1]: the share
-    of the prop's silhouette outline (its boundary pixels were nothing in front of it)
-    that something in front hides (0 in the frames without the occluder)."""
+    of the prop's outline (the boundary pixels of its silhouette with nothing in front of
+    it) that something in front hides (0 in the frames without the occluder)."""
 
     prop: str
     seed: int

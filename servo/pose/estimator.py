@@ -159,7 +159,7 @@ def fit_pose(
         free_axis: the model is symmetric about its z axis (a can, a cup): its
             spin about it is a gauge freedom, and every step and the covariance
             are taken in the five directions of twist orthogonal to the spin's
-            (the covariance's spin row and column zero). Left in, the spin is
+            (the spin's twist is the covariance's null space). Left in, the spin is
             not exactly unobservable on a finite set of nodes: its least
             eigenvalue of J^T W J lies a few degrees off the spin's twist, so a
             step along it turns the can a fraction of a radian and moves it in
