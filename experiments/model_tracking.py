@@ -77,7 +77,6 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
     symmetric = object_model(seq.prop).shape == "cylinder"
     tracker = EdgeModelTracker(config)
     rows, times, lost = [], [], False
-    hidden = seq.outline_hidden if seq.outline_hidden is not None else np.zeros(len(seq.frames))
     for k, (img, T_true) in enumerate(zip(seq.frames, seq.T_cam_obj, strict=True)):
         f = frame(img, seq.camera, 0.04 * k)
         t0 = time.perf_counter()
@@ -99,7 +98,7 @@ def track_sequence(seq, config: EdgeTrackerConfig | None = None):
                 "distance_m": round(float(np.linalg.norm(T_true[:3, 3])), 4),
                 "occluder": bool(seq.occluded.any()),
                 "occluded": bool(seq.occluded[k]),
-                "outline_hidden": round(float(hidden[k]), 3),
+                "outline_hidden": round(float(seq.outline_hidden[k]), 3),
                 "status": track.status.name,
                 "restarted": restarted,
                 "t_err_mm": round(et * 1000, 3),

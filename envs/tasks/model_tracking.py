@@ -39,7 +39,7 @@ class ModelSequence:
     T_cam_obj: np.ndarray
     occluded: np.ndarray
     camera: CameraModel
-    outline_hidden: np.ndarray | None = None
+    outline_hidden: np.ndarray
 
 
 def hidden_outline_share(seen: np.ndarray, alone: np.ndarray) -> float:

@@ -161,10 +161,11 @@ def search_along_normals(
         known = np.all(np.isfinite(expected), axis=1)
         reference = np.where(known[:, None], expected, 0.0)[:, :, None]  # (N, C, 1)
         dot = np.matmul(contrast, reference)[..., 0]  # (N, J - 3)
-        norms = (
-            np.linalg.norm(contrast, axis=2) * np.linalg.norm(reference[..., 0], axis=1)[:, None]
-        )
-        agrees = dot > min_cosine * norms
+        if min_cosine == 0.0:  # the polarity alone: no norms needed
+            agrees = dot > 0
+        else:
+            ref_norm = np.linalg.norm(reference[..., 0], axis=1)[:, None]
+            agrees = dot > min_cosine * np.linalg.norm(contrast, axis=2) * ref_norm
         is_max &= agrees | ~known[:, None]
     # nearest to the node; among equally near, the stronger (|position| then -strength)
     if nearest:
