@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -41,6 +41,9 @@ class RecognitionConfig:
     Attributes:
         height_cells: object height in the classifier's window [cells].
         margin_cells: surroundings around the object in the window [cells].
+        border_cells: zero cells around every level's map, so that a window
+            may reach past the image edge (its margin, and a truncated
+            object's missing part) [cells].
         min_object_px, max_object_px: range of object heights searched [px].
         levels_per_octave: pyramid levels per halving of the cell size.
         proposals: best windows of the linear SVM that the kernel SVM re-scores.
@@ -49,6 +52,7 @@ class RecognitionConfig:
 
     height_cells: int = 6
     margin_cells: int = 1
+    border_cells: int = 2
     min_object_px: float = 10.0
     max_object_px: float = 180.0
     levels_per_octave: int = 4
@@ -56,7 +60,12 @@ class RecognitionConfig:
     threshold: float = 0.5
 
     def __post_init__(self) -> None:
-        if self.height_cells < 2 or self.margin_cells < 0 or self.levels_per_octave < 1:
+        if (
+            self.height_cells < 2
+            or self.margin_cells < 0
+            or self.border_cells < 0
+            or self.levels_per_octave < 1
+        ):
             raise ConfigError(f"RecognitionConfig: invalid window or pyramid: {self}")
         if not 0 < self.min_object_px < self.max_object_px:
             raise ConfigError(
@@ -185,9 +194,10 @@ def template_shape(config: RecognitionConfig, width_cells: int) -> tuple[int, in
 
 
 def window_box(config: RecognitionConfig, width_cells: int, cell_px, row, col) -> np.ndarray:
-    """(u0, v0, w, h) [px] of the object box of the window at cell (row, col) of a level;
-    for M windows, cell_px, row and col are (M,) arrays and the result is (4, M)."""
-    m = config.margin_cells
+    """(u0, v0, w, h) [px] of the object box of the window at cell (row, col) of a level
+    (the map's cells, its border included: see RecognitionConfig.border_cells); for M
+    windows, cell_px, row and col are (M,) arrays and the result is (4, M)."""
+    m = config.margin_cells - config.border_cells
     return np.array(
         [
             (col + m) * cell_px,
@@ -319,7 +329,12 @@ class SvmDetector:
 
     def pyramid(self, image: np.ndarray) -> list[PyramidLevel]:
         min_rows = self.config.height_cells + 2 * self.config.margin_cells
-        return feature_pyramid(image, self.config.cell_sizes_px(), (min_rows, min_rows // 2))
+        return feature_pyramid(
+            image,
+            self.config.cell_sizes_px(),
+            (min_rows, min_rows // 2),
+            border_cells=self.config.border_cells,
+        )
 
     def proposals(
         self, levels: list[PyramidLevel], template: PropTemplate, n: int
@@ -448,7 +463,7 @@ class SvmDetector:
         self, image: np.ndarray, labels, rivals: list[str] | tuple = ()
     ) -> dict[str, Candidate | None]:
         """Each label's best window in the image, whatever its confidence, competing
-        with the ``rivals``' classifiers."""
+        with the ``rivals``' classifiers; its box cut to the image."""
         t0 = time.perf_counter()
         levels = self.pyramid(image)
         templates = [self.template(label) for label in labels]
@@ -457,7 +472,10 @@ class SvmDetector:
         for label, template in zip(labels, templates, strict=True):
             others = [self.template(r) for r in rivals if r != label]
             n = self.config.proposals if template.verifier else 1
-            out[label] = self.best(levels, template, others, props[label][:n])
+            cand = self.best(levels, template, others, props[label][:n])
+            if cand is not None:  # a window may reach past the image edge (border_cells)
+                cand = replace(cand, box=np.array(_clip_box(cand.box, image.shape)))
+            out[label] = cand
         self.last_seconds = time.perf_counter() - t0
         return out
 

@@ -143,7 +143,10 @@ class PyramidLevel:
 
 
 def feature_pyramid(
-    image: np.ndarray, cell_sizes_px: np.ndarray, min_cells: tuple[int, int] = (1, 1)
+    image: np.ndarray,
+    cell_sizes_px: np.ndarray,
+    min_cells: tuple[int, int] = (1, 1),
+    border_cells: int = 0,
 ) -> list[PyramidLevel]:
     """Cell features for each cell size [image px], smallest cells first.
 
@@ -152,9 +155,14 @@ def feature_pyramid(
     by area. Pooling is linear, so this equals pooling the pixels directly
     up to the resampling of cell borders, at a fraction of the cost.
     Levels whose map is smaller than ``min_cells`` (rows, columns) are skipped.
+    Each map gets ``border_cells`` cells of zeros on every side (outside the
+    image: no gradient, no colour), its cell (r, c) covering image pixels from
+    ((c - border_cells) * cell_px, (r - border_cells) * cell_px).
     """
     img = _check_image(image)
     sizes = sorted(float(x) for x in cell_sizes_px)
+    if border_cells < 0:
+        raise ConfigError(f"feature_pyramid: border_cells must be >= 0, got {border_cells}")
     if not sizes or sizes[0] < 1.0:
         raise ConfigError(f"feature_pyramid: cell sizes must be >= 1 px, got {sizes[:1]}")
     h, w = img.shape[:2]
@@ -166,5 +174,9 @@ def feature_pyramid(
             break
         if (hc, wc) != cells.shape[1:3]:
             cells = _area_resize(cells, (wc, hc))
-        levels.append(PyramidLevel(c, _normalise(cells)))
+        f = _normalise(cells)
+        if border_cells:
+            b = border_cells
+            f = np.pad(f, ((b, b), (b, b), (0, 0)))
+        levels.append(PyramidLevel(c, f))
     return levels

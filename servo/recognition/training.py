@@ -81,8 +81,8 @@ def locate(
     k = int(np.argmin(np.abs(np.log(sizes / max(box[3], 1e-6)))))
     cell = levels[k].cell_px
     rows, cols = template_shape(config, width_cells)
-    row = int(round(box[1] / cell - config.margin_cells))
-    col = int(round((box[0] + box[2] / 2) / cell - cols / 2))
+    row = int(round(box[1] / cell - config.margin_cells)) + config.border_cells
+    col = int(round((box[0] + box[2] / 2) / cell - cols / 2)) + config.border_cells
     return k, row, col
 
 

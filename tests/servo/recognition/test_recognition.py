@@ -18,8 +18,9 @@ from servo.recognition import (
     iou,
     train_templates,
 )
-from servo.recognition.detector import PropTemplate, TemplateBank, window_features
+from servo.recognition.detector import PropTemplate, TemplateBank, window_box, window_features
 from servo.recognition.features import N_CHANNELS, N_ORIENTATIONS
+from servo.recognition.training import locate
 
 H, W = 120, 160
 
@@ -113,6 +114,29 @@ def test_pyramid_level_matches_direct_pooling(rng):
     assert levels[2].features.shape == direct.shape
     # pooling a pooled map by an integer factor is exact up to normalisation borders
     np.testing.assert_allclose(levels[2].features, direct, atol=1e-4)
+
+
+def test_pyramid_border_lets_a_window_reach_past_the_image_edge(rng):
+    """Zero cells around each map: the interior is the unpadded map, and an object
+    touching the image corner gets the window framing it, its margin in the border."""
+    img = np.clip(rng.normal(128, 50, (96, 128, 3)), 0, 255).astype(np.uint8)
+    sizes = np.array([4.0, 8.0])
+    plain = feature_pyramid(img, sizes)
+    padded = feature_pyramid(img, sizes, border_cells=2)
+    for a, b in zip(plain, padded, strict=True):
+        assert b.features.shape == (a.features.shape[0] + 4, a.features.shape[1] + 4, N_CHANNELS)
+        np.testing.assert_array_equal(b.features[2:-2, 2:-2], a.features)
+        assert not b.features[:2].any() and not b.features[:, -2:].any()
+    config = RecognitionConfig(height_cells=6, margin_cells=1, border_cells=2)
+    width = 4
+    box = (0.0, 0.0, width * 8.0, 6 * 8.0)  # the object fills the corner's cells of level 1
+    k, r, c = locate(padded, config, width, box)
+    assert (k, r, c) == (1, 1, 1)  # the margin's row and column lie in the border
+    assert window_features(padded[k], r, c, (8, width + 2)) is not None
+    np.testing.assert_allclose(window_box(config, width, padded[k].cell_px, r, c), box)
+    unpadded = RecognitionConfig(height_cells=6, margin_cells=1, border_cells=0)
+    k, r, c = locate(plain, unpadded, width, box)
+    assert window_features(plain[k], r, c, (8, width + 2)) is None  # no such window
 
 
 def test_bank_scores_are_the_window_dot_products(rng):
