@@ -14,8 +14,9 @@ the prediction); with T_base_cam = identity it is the paper's camera-frame
 filter. Failure detection: too few nodes, too small a share of them
 matching (occlusion, a wrong pose), a large robust residual, or a pose
 inconsistent with the motion model -> LOST for that frame; after a few such
-frames the track stays LOST and the caller re-initialises (the mission goes
-back to pose initialisation).
+frames, or after a run of frames whose edges match but whose projection
+error stays high (locked onto another outline), the track stays LOST and
+the caller re-initialises (the mission goes back to pose initialisation).
 """
 
 from __future__ import annotations
@@ -103,6 +104,16 @@ class EdgeTrackerConfig:
             noise of the filter (node errors are correlated along an edge).
         innovation_gate: squared Mahalanobis distance of the measured pose
             from the prediction beyond which a frame is an outlier (LOST).
+        drift_projection_error_deg, drift_frames: after ``drift_frames``
+            accepted frames in a row whose projection error exceeds
+            ``drift_projection_error_deg`` the track is LOST until start():
+            the model has locked onto another outline (an occluder of the
+            same shape passing in front drags it along), whose edges it
+            matches, but not their directions. On experiments/model_tracking.py's
+            seeds 0-5 the tracked frames within 1.5 % / 2° of the truth had a
+            projection error of 7.9° median, 14.6° at the 99th percentile; a
+            run of 8 frames above 18° occurred only on the fruit can that
+            followed the bottle 15-20 % of its distance off (README).
         max_coast_frames: after this many consecutive failed frames (each
             reported LOST, the filter coasting on its prediction) the track
             stays LOST until start() is called again.
@@ -137,6 +148,8 @@ class EdgeTrackerConfig:
     crease_weight: float = 0.1
     rim_crease_weight: float = 1.0
     innovation_gate: float = 40.0
+    drift_projection_error_deg: float = 18.0
+    drift_frames: int = 8
     max_coast_frames: int = 5
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0
@@ -310,6 +323,7 @@ class EdgeModelTracker:
         self.last: Measurement | None = None
         self._contrast = ContrastMemory()  # see keep_polarity (start() sets it per model)
         self.failed_frames = 0  # consecutive frames without an accepted measurement
+        self.drift_frames = 0  # consecutive accepted frames above the drift projection error
         self._t: float | None = None
 
     def _wireframe(self, label: str) -> Wireframe:
@@ -327,7 +341,7 @@ class EdgeModelTracker:
             raise ConfigError(f"start: the object must be in front of the camera, z = {T[2, 3]}")
         self.label = label
         self.wireframe = self._wireframe(label)
-        self.failed_frames = 0
+        self.failed_frames = self.drift_frames = 0
         self._contrast = ContrastMemory(view_relative=self.wireframe.spin_free)
         c = self.config
         m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
@@ -361,6 +375,13 @@ class EdgeModelTracker:
             spin_free = self.wireframe.spin_free
             if self.filter.update(frame.T_base_cam @ m.T_cam_obj, cov, gate, spin_free) is None:
                 m = m._replace(ok=False)  # inconsistent with the motion: an outlier frame
+        if m.ok and m.projection_error_deg > self.config.drift_projection_error_deg:
+            self.drift_frames += 1
+            if self.drift_frames >= self.config.drift_frames:  # locked onto another outline
+                self.failed_frames = self.config.max_coast_frames
+                m = m._replace(ok=False)
+        else:
+            self.drift_frames = 0
         return self._track(m, frame)
 
     # ---------------------------------------------------------------- internals

@@ -147,3 +147,18 @@ def test_projection_error_is_small_at_the_true_pose_and_large_off_it(box_sequenc
     assert at_truth < 15.0 and away > 25.0
     strict = EdgeModelTracker(EdgeTrackerConfig(max_projection_error_deg=at_truth - 1.0))
     assert strict.start(frame, "rice_package", seq.T_cam_obj[5]).status is TrackStatus.LOST
+
+
+def test_a_run_of_frames_with_a_high_projection_error_loses_the_track(box_sequence):
+    """Frames that match edges but stay above the drift projection error: OK for
+    drift_frames - 1 of them, then LOST until start() (a locked-on wrong outline); a
+    start resets the count."""
+    seq = box_sequence
+    config = EdgeTrackerConfig(drift_projection_error_deg=0.0, drift_frames=4)
+    tracker = EdgeModelTracker(config)
+    tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0])
+    status = [tracker.update(_frame(seq, k)).status for k in range(1, 9)]
+    assert status[:3] == [TrackStatus.OK] * 3
+    assert status[3:] == [TrackStatus.LOST] * 5  # stays lost, though every frame matches
+    tracker.start(_frame(seq, 9), "rice_package", seq.T_cam_obj[9])
+    assert tracker.update(_frame(seq, 10)).status is TrackStatus.OK
