@@ -488,7 +488,7 @@ class SvmDetector:
         cand = self.candidates(frame.image, [label], self.rivals)[label]
         if cand is None or cand.rival is not None or cand.confidence < self.config.threshold:
             return None
-        u0, v0, w, h = _clip_box(cand.box, frame.image.shape)
+        u0, v0, w, h = (float(x) for x in cand.box)  # cut to the image by candidates()
         if w < 1 or h < 1:
             return None
         return Detection(label, (u0, v0, w, h), cand.confidence)
