@@ -44,7 +44,10 @@ class RecognitionConfig:
         border_cells: zero cells around every level's map, so that a window
             may reach past the image edge (its margin, and a truncated
             object's missing part) [cells].
-        min_object_px, max_object_px: range of object heights searched [px].
+        min_object_px, max_object_px: range of object heights searched [px]
+            (the props the mission and the evaluation look for are >= 15 px
+            tall; searching down to 10 px added two levels that cost as much
+            as all the others and no accuracy on the tuning scenes).
         levels_per_octave: pyramid levels per halving of the cell size.
         proposals: best windows of the linear SVM that the kernel SVM re-scores.
         threshold: confidence a window needs to count as found.
@@ -53,7 +56,7 @@ class RecognitionConfig:
     height_cells: int = 6
     margin_cells: int = 1
     border_cells: int = 2
-    min_object_px: float = 10.0
+    min_object_px: float = 14.0
     max_object_px: float = 180.0
     levels_per_octave: int = 4
     proposals: int = 6
@@ -348,27 +351,29 @@ class SvmDetector:
     ) -> dict[str, list[tuple[float, int, int, int]]]:
         """``proposals`` of several templates, scored together (TemplateBank)."""
         bank = TemplateBank(templates)
-        found: dict[str, list] = {t.label: [] for t in templates}
+        cell = np.array([lv.cell_px for lv in levels])
+        found: list[list[tuple[np.ndarray, ...]]] = [[] for _ in templates]
         for k, level in enumerate(levels):
-            maps = bank.scores(level)
-            for t, s in zip(templates, maps, strict=True):
+            for p, s in enumerate(bank.scores(level)):
                 if s.size == 0:
                     continue
                 flat = s.ravel()
                 top = np.argpartition(-flat, min(n, flat.size - 1))[:n]
-                for idx in top:
-                    r, c = divmod(int(idx), s.shape[1])
-                    found[t.label].append((float(flat[idx]), k, r, c))
+                r, c = np.divmod(top, s.shape[1])
+                found[p].append((flat[top], np.full(len(top), k), r, c))
         out = {}
-        for t in templates:
-            cand = sorted(found[t.label], reverse=True)  # best first (ties: level, row, col)
-            if not cand:
+        for t, parts in zip(templates, found, strict=True):
+            if not parts:
                 out[t.label] = []
                 continue
-            k, r, c = (np.array([x[i] for x in cand]) for i in (1, 2, 3))
-            cell = np.array([lv.cell_px for lv in levels])[k]
-            boxes = window_box(self.config, t.width_cells, cell, r, c).T  # (M, 4)
-            out[t.label] = [cand[i] for i in _greedy_nms(boxes, 0.3, n)]
+            score, k, r, c = (np.concatenate(x) for x in zip(*parts, strict=True))
+            order = np.lexsort((c, r, k, score))[::-1]  # best first (ties: level, row, col)
+            score, k, r, c = score[order], k[order], r[order], c[order]
+            boxes = window_box(self.config, t.width_cells, cell[k], r, c).T  # (M, 4)
+            out[t.label] = [
+                (float(score[i]), int(k[i]), int(r[i]), int(c[i]))
+                for i in _greedy_nms(boxes, 0.3, n)
+            ]
         return out
 
     def _confidence(self, template: PropTemplate, feats: np.ndarray, linear) -> np.ndarray:
@@ -501,20 +506,17 @@ def _clip_box(box: np.ndarray, shape: tuple[int, ...]) -> tuple[float, float, fl
     return float(u0), float(v0), float(u1 - u0), float(v1 - v0)
 
 
-def ious(box, boxes: np.ndarray) -> np.ndarray:
-    """(M,) intersection over union of one (u0, v0, w, h) box with (M, 4) boxes."""
-    u0 = np.maximum(box[0], boxes[:, 0])
-    v0 = np.maximum(box[1], boxes[:, 1])
-    u1 = np.minimum(box[0] + box[2], boxes[:, 0] + boxes[:, 2])
-    v1 = np.minimum(box[1] + box[3], boxes[:, 1] + boxes[:, 3])
-    inter = np.maximum(0.0, u1 - u0) * np.maximum(0.0, v1 - v0)
-    union = box[2] * box[3] + boxes[:, 2] * boxes[:, 3] - inter
-    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-
-
 def _greedy_nms(boxes: np.ndarray, max_iou: float, n: int) -> list[int]:
     """Indices of up to ``n`` of the (M, 4) boxes, taken in order, each overlapping none
     taken before by more than ``max_iou``."""
+    u0, v0 = boxes[:, 0], boxes[:, 1]
+    u1, v1 = u0 + boxes[:, 2], v0 + boxes[:, 3]
+    inter = np.maximum(0.0, np.minimum(u1[:, None], u1) - np.maximum(u0[:, None], u0)) * (
+        np.maximum(0.0, np.minimum(v1[:, None], v1) - np.maximum(v0[:, None], v0))
+    )
+    area = boxes[:, 2] * boxes[:, 3]
+    union = area[:, None] + area - inter
+    overlaps = inter > max_iou * union  # IoU > max_iou, without dividing by an empty union
     free = np.ones(len(boxes), bool)
     chosen: list[int] = []
     while len(chosen) < n:
@@ -523,8 +525,8 @@ def _greedy_nms(boxes: np.ndarray, max_iou: float, n: int) -> list[int]:
             break
         i = int(left[0])
         chosen.append(i)
+        free &= ~overlaps[i]
         free[i] = False
-        free[left[1:]] &= ious(boxes[i], boxes[left[1:]]) <= max_iou
     return chosen
 
 

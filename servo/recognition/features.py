@@ -38,41 +38,42 @@ _CLIP = 0.5
 
 
 def _pixel_maps(image: np.ndarray) -> np.ndarray:
-    """(H, W, N_CHANNELS + 1) float32 per-pixel maps: magnitude per orientation bin,
-    one-hot colour name, R, G, B (the chromaticity is formed after pooling), and
-    the total magnitude."""
+    """(N_CHANNELS + 1) / 4 groups of 4 per-pixel maps, (G, H, W, 4) float32 (the
+    most channels OpenCV's area resampling takes at a time): magnitude per
+    orientation bin, one-hot colour name, R, G, B (the chromaticity is formed
+    after pooling), and the total magnitude; channel k is group k // 4, slot k % 4."""
     f = image.astype(np.float32)
     gx = cv2.Sobel(f, cv2.CV_32F, 1, 0, ksize=1)
     gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, ksize=1)
     mag2 = gx * gx + gy * gy
-    best = np.argmax(mag2, axis=2)[..., None]
-    gx = np.take_along_axis(gx, best, 2)[..., 0]
-    gy = np.take_along_axis(gy, best, 2)[..., 0]
-    mag = np.sqrt(np.take_along_axis(mag2, best, 2)[..., 0])
+    # the strongest colour channel per pixel (the first of equals)
+    second = mag2[..., 1] > mag2[..., 0]
+    third = mag2[..., 2] > np.maximum(mag2[..., 0], mag2[..., 1])
+
+    def strongest(a: np.ndarray) -> np.ndarray:
+        return np.where(third, a[..., 2], np.where(second, a[..., 1], a[..., 0]))
+
+    gx, gy, mag = strongest(gx), strongest(gy), np.sqrt(strongest(mag2))
     angle = np.arctan2(gy, gx) % np.pi  # unsigned orientation
     b = np.minimum((angle * (N_ORIENTATIONS / np.pi)).astype(np.intp), N_ORIENTATIONS - 1)
-    maps = np.zeros((*mag.shape, N_CHANNELS + 1), np.float32)
-    np.put_along_axis(maps, b[..., None], mag[..., None], axis=2)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)  # H in [0, 180), S and V in [0, 255]
     hue = hsv[..., 0].astype(np.intp) * N_HUES // 180
     grey = np.where(hsv[..., 2] < 77, N_HUES, np.where(hsv[..., 2] < 191, N_HUES + 1, N_HUES + 2))
     name = np.where(hsv[..., 1] >= 64, hue, grey)
-    np.put_along_axis(maps, (N_ORIENTATIONS + name)[..., None], 1.0, axis=2)
-    maps[..., _RGB : _RGB + 3] = f
-    maps[..., _RGB + 3] = mag
-    return _grouped(maps)
+    h, w = mag.shape
+    groups = np.zeros(((N_CHANNELS + 1) // 4, h, w, 4), np.float32)
+    flat = groups.reshape(-1)
+    pixel = 4 * np.arange(h * w).reshape(h, w)
 
+    def at(channel: np.ndarray) -> np.ndarray:  # flat index of (channel, pixel)
+        return (channel >> 2) * (4 * h * w) + pixel + (channel & 3)
 
-def _grouped(maps: np.ndarray) -> np.ndarray:
-    """(H, W, K) -> (K / 4, H, W, 4): contiguous groups of 4 channels, the most
-    OpenCV's area resampling takes at a time."""
-    h, w, k = maps.shape
-    return np.ascontiguousarray(maps.reshape(h, w, k // 4, 4).transpose(2, 0, 1, 3))
-
-
-def _ungrouped(groups: np.ndarray) -> np.ndarray:
-    g, h, w, _ = groups.shape
-    return groups.transpose(1, 2, 0, 3).reshape(h, w, 4 * g)
+    flat[at(b)] = mag
+    flat[at(N_ORIENTATIONS + name)] = 1.0
+    rgb = groups[_RGB // 4]  # _RGB is a multiple of 4: R, G, B, magnitude
+    rgb[..., :3] = f
+    rgb[..., 3] = mag
+    return groups
 
 
 def _area_resize(groups: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -94,23 +95,26 @@ def _sum_cells(groups: np.ndarray, cell_px: float) -> np.ndarray:
     return _area_resize(groups, (wc, hc))
 
 
-def _normalise(groups: np.ndarray) -> np.ndarray:
-    """Cell features (Hc, Wc, N_CHANNELS) from pooled grouped pixel maps."""
-    cells = _ungrouped(groups)
-    hc, wc = cells.shape[:2]
-    out = np.empty((hc, wc, N_CHANNELS), np.float32)
-    hist = cells[..., :N_ORIENTATIONS]
+def _normalise(groups: np.ndarray, border: int = 0) -> np.ndarray:
+    """Cell features (Hc + 2 border, Wc + 2 border, N_CHANNELS) from pooled grouped
+    pixel maps (G, Hc, Wc, 4), with ``border`` cells of zeros on every side."""
+    hc, wc = groups.shape[1:3]
+    padded = np.zeros((hc + 2 * border, wc + 2 * border, N_CHANNELS), np.float32)
+    out = padded[border : border + hc, border : border + wc]
+    # channel k of the pooled maps is groups[k // 4][..., k % 4]: copy the
+    # orientation and colour channels in place, then normalise the orientations
+    for g in range(_RGB // 4):
+        out[..., 4 * g : 4 * g + 4] = groups[g]
+    hist = out[..., :N_ORIENTATIONS]
     energy = cv2.boxFilter(np.square(hist).sum(axis=2), -1, (3, 3), borderType=cv2.BORDER_REFLECT)
-    np.minimum(
-        hist / np.sqrt(energy + _EPS_ENERGY)[..., None], _CLIP, out=out[..., :N_ORIENTATIONS]
-    )
-    out[..., N_ORIENTATIONS:_RGB] = cells[..., N_ORIENTATIONS:_RGB]
-    rgb = cells[..., _RGB : _RGB + 3]
-    total = rgb.sum(axis=2) + 1.0
+    np.divide(hist, np.sqrt(energy + _EPS_ENERGY)[..., None], out=hist)
+    np.minimum(hist, _CLIP, out=hist)
+    rgb = groups[_RGB // 4]  # R, G, B, magnitude
+    total = rgb[..., :3].sum(axis=2) + 1.0
     out[..., _RGB] = 3.0 * (rgb[..., 0] / total - 1.0 / 3.0)
     out[..., _RGB + 1] = 3.0 * (rgb[..., 1] / total - 1.0 / 3.0)
-    out[..., _RGB + 2] = np.log1p(cells[..., _RGB + 3]) / 4.0
-    return out
+    out[..., _RGB + 2] = np.log1p(rgb[..., 3]) / 4.0
+    return padded
 
 
 def _pool(maps: np.ndarray, cell_px: float) -> np.ndarray:
@@ -174,9 +178,5 @@ def feature_pyramid(
             break
         if (hc, wc) != cells.shape[1:3]:
             cells = _area_resize(cells, (wc, hc))
-        f = _normalise(cells)
-        if border_cells:
-            b = border_cells
-            f = np.pad(f, ((b, b), (b, b), (0, 0)))
-        levels.append(PyramidLevel(c, f))
+        levels.append(PyramidLevel(c, _normalise(cells, border_cells)))
     return levels

@@ -6,7 +6,8 @@ random windows away from it, the windows framing every other prop (the
 classifier must tell them apart, not only find "an object"), and, after a
 first fit, the highest-scoring false windows of every training image (hard
 negatives, mined in ``mining_rounds`` passes, as Dalal and Triggs). A linear
-SVM (scikit-learn LinearSVC) separates them; a ridge regression from the
+SVM (LinearSVC's problem, solved by Newton's method: linear_svm.py) separates
+them; a ridge regression from the
 window's features to the true box's offset and size, fitted on windows
 jittered by one level and one cell around each positive, corrects the
 detector's box. All props are trained together: the pyramid of each
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from servo.errors import ConfigError
 from servo.recognition.detector import (
@@ -38,6 +40,7 @@ from servo.recognition.detector import (
     window_features,
 )
 from servo.recognition.features import PyramidLevel
+from servo.recognition.linear_svm import balanced_costs, fit_linear_svm
 
 
 @dataclass(frozen=True)
@@ -51,9 +54,12 @@ class TrainingConfig:
         negatives_per_image: random negatives per image and prop.
         seed_share: share of the images the first fit (the one that mines)
             is made on.
-        mining_rounds: passes of hard-negative mining over all images;
+        mining_rounds: passes of hard-negative mining; the first goes over
+            all images, each later one over every ``remine_every``-th (the
+            first pass's hard negatives teach the fit most of what the images
+            hold: on the tuning scenes half the images gave the F1 of all);
             hard_per_image: per image, prop and pass.
-        svm_c: LinearSVC regularisation C.
+        svm_c: the linear SVM's C (as LinearSVC's, class weights balanced).
         verifier, verifier_c: fit the RBF-kernel SVM that re-scores the linear
             SVM's proposals, and its C (gamma: scikit-learn's "scale");
             verifier_dims: principal components of the window features it sees.
@@ -65,6 +71,7 @@ class TrainingConfig:
     negatives_per_image: int = 8
     seed_share: float = 0.2
     mining_rounds: int = 2
+    remine_every: int = 2
     hard_per_image: int = 10
     svm_c: float = 0.05
     ridge_alpha: float = 10.0
@@ -111,14 +118,13 @@ class _Samples:
         self.hard += other.hard
 
 
-def _fit_svm(samples: _Samples, config: TrainingConfig) -> tuple[np.ndarray, float]:
-    from sklearn.svm import LinearSVC
-
+def _fit_svm(
+    samples: _Samples, config: TrainingConfig, start: tuple[np.ndarray, float] | None = None
+) -> tuple[np.ndarray, float]:
+    """The linear SVM (LinearSVC's problem, class weights balanced), from ``start``."""
     x = np.vstack(samples.pos + samples.neg)
     y = np.r_[np.ones(len(samples.pos)), -np.ones(len(samples.neg))]
-    svm = LinearSVC(C=config.svm_c, class_weight="balanced", dual=False, max_iter=5000)
-    svm.fit(x, y)
-    return svm.coef_[0].astype(np.float32), float(svm.intercept_[0])
+    return fit_linear_svm(x, y, balanced_costs(y, config.svm_c), start)
 
 
 def _fit_kernel_svm(samples: _Samples, config: TrainingConfig) -> KernelSvm:
@@ -127,7 +133,10 @@ def _fit_kernel_svm(samples: _Samples, config: TrainingConfig) -> KernelSvm:
 
     x = np.vstack(samples.verify_pos + samples.verify_neg)
     y = np.r_[np.ones(len(samples.verify_pos)), -np.ones(len(samples.verify_neg))]
-    pca = PCA(n_components=min(config.verifier_dims, *x.shape), random_state=0).fit(x)
+    # exact principal axes from the covariance (D is ~1 000: faster than a
+    # randomized SVD of the ~15 000 samples, and not an approximation)
+    pca = PCA(n_components=min(config.verifier_dims, *x.shape), svd_solver="covariance_eigh")
+    pca.fit(x)
     svc = SVC(kernel="rbf", C=config.verifier_c, gamma="scale", class_weight="balanced")
     svc.fit(pca.transform(x), y)
     return KernelSvm(
@@ -176,6 +185,10 @@ def train_templates(
         raise ConfigError(f"train_templates: images must be (N, H, W, 3), got {images.shape}")
     if workers < 1:
         raise ConfigError(f"train_templates: workers must be >= 1, got {workers}")
+    if training.remine_every < 1:
+        raise ConfigError(
+            f"train_templates: remine_every must be >= 1, got {training.remine_every}"
+        )
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 0x5F])
     widths = {}
@@ -196,6 +209,7 @@ def train_templates(
     level_shapes = [lv.features.shape[:2] for lv in detector.pyramid(images[0])]
     job = _Job(images, boxes, visible, labels, widths, config, training)
     samples = {label: _Samples() for label in labels}
+    starts: dict[str, tuple[np.ndarray, float]] = {}
 
     def gather(results) -> int:
         added = 0
@@ -206,8 +220,10 @@ def train_templates(
         return added
 
     def fit(models: dict, pool) -> dict:
-        fits = pool.map(lambda label: _fit_svm(samples[label], training), labels)
+        # each refit starts from the fit before (the same minimum, fewer steps)
+        fits = pool.map(lambda label: _fit_svm(samples[label], training, starts.get(label)), labels)
         for label, (w, b) in zip(labels, fits, strict=True):
+            starts[label] = (w, b)
             shape = template_shape(config, widths[label])
             models[label] = PropTemplate(
                 label, widths[label], w.reshape(*shape, -1), b, np.zeros((4, w.size)), np.zeros(4)
@@ -225,17 +241,25 @@ def train_templates(
 
     # A first fit on a share of the images; then one pass over all of them
     # collects the rest and mines each image's hard negatives with it, and
-    # each further pass mines with the fit before (one feature pyramid per
-    # image and pass: the pyramid and the scoring of its windows dominate).
+    # each further pass mines every remine_every-th image with the fit before
+    # (one feature pyramid per image and pass: the pyramid and the scoring of
+    # its windows dominate).
     n_seed = max(1, int(round(training.seed_share * len(images))))
-    with _Pool(job, workers) as images_pool, ThreadPoolExecutor(workers) as props_pool:
+    # BLAS on one thread: the threads fitting several props at once share the
+    # cores (two threads each running multi-threaded BLAS fit 1.5 times
+    # slower), and the fits' rounding does not depend on the worker count
+    with (
+        threadpool_limits(1),
+        _Pool(job, workers) as images_pool,
+        ThreadPoolExecutor(workers) as props_pool,
+    ):
         seed_images = range(n_seed)
         gather(images_pool.map(seed_images, draws(seed_images), None))
         models = fit({}, props_pool)
         for round_ in range(training.mining_rounds):
-            todo = range(len(images))
+            todo = range(0, len(images), 1 if round_ == 0 else training.remine_every)
             fresh = range(n_seed, len(images)) if round_ == 0 else range(0)
-            negs = ([None] * n_seed + draws(fresh)) if round_ == 0 else [None] * len(images)
+            negs = ([None] * n_seed + draws(fresh)) if round_ == 0 else [None] * len(todo)
             added = gather(images_pool.map(todo, negs, models))
             models = fit(models, props_pool)
             if log:
@@ -278,8 +302,6 @@ _JOB: _Job | None = None  # the job of this worker process (set by _start_worker
 def _start_worker(job: _Job) -> None:
     global _JOB
     _JOB = job
-    from threadpoolctl import threadpool_limits
-
     threadpool_limits(1)  # the processes share the cores, not each BLAS call
     cv2.setNumThreads(1)
 
