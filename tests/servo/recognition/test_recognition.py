@@ -253,6 +253,9 @@ def test_training_rejects_bad_images_and_worker_counts():
     with pytest.raises(ConfigError, match="workers must be >= 1"):
         blank = np.zeros((2, H, W, 3), np.uint8)
         train_templates(blank, [{}, {}], [{}, {}], ["cup"], CONFIG, workers=0)
+    with pytest.raises(ConfigError, match="remine_every must be >= 1"):
+        bad = TrainingConfig(remine_every=0)
+        train_templates(blank, [{}, {}], [{}, {}], ["cup"], CONFIG, bad)
 
 
 def test_training_needs_views_of_each_label():
