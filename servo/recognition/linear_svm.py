@@ -87,9 +87,11 @@ def fit_linear_svm(
         while True:
             w_new = w + t * step
             f_new, g_new, inside_new = evaluate(w_new)
-            if f_new <= f + 0.01 * t * slope or t < 1e-6:
+            if f_new <= f + 0.01 * t * slope:
                 break
             t *= 0.5
+            if t < 1e-6:  # no descent left at float32 precision: this is the minimum
+                return w[:d].copy(), float(w[d])
         w, f, g, inside = w_new, f_new, g_new, inside_new
     return w[:d].copy(), float(w[d])
 
