@@ -54,8 +54,32 @@ class Template:
         return cls(vertices, faces, segment_mesh(vertices, faces, skeleton))
 
 
+# 2 x 2 x 2 points per voxel, a quarter of its size from its centre on each axis
+_SUBVOXEL = 0.25 * np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])
+
+
+def moved_volume_points(
+    voxels_m: list[np.ndarray], R: np.ndarray, p: np.ndarray, voxel_m: float
+) -> np.ndarray:
+    """(8 M, 3) [m] points sampling the volume of per-segment voxels moved rigidly.
+
+    voxels_m: per segment s, its voxel centres (M_s, 3) [m]; R (S, 3, 3), p (S, 3)
+    the segments' motions; voxel_m the voxels' size. Each voxel is sampled at
+    2 x 2 x 2 points a quarter voxel from its centre, moved with it: on the
+    lattice of the target's cells a turned voxel set's centres leave cells of
+    its own volume empty and hit others twice (a 30 x 10 x 10 voxel box turned
+    30° hits 87 % of the cells its volume fills), while points half a voxel
+    apart leave none (any cell inside the moved volume holds one of them).
+    """
+    sub = _SUBVOXEL * voxel_m
+    return np.concatenate(
+        [((v[:, None, :] + sub).reshape(-1, 3)) @ R[s].T + p[s] for s, v in enumerate(voxels_m)]
+    )
+
+
 def coverage(points_m: np.ndarray, target: OccupancyGrid) -> float:
-    """Share of the target's occupied cells hit by at least one of the points (M, 3) [m]."""
+    """Share of the target's occupied cells hit by at least one of the points (M, 3) [m]
+    (for the cells a moved volume covers, give moved_volume_points)."""
     ijk = np.floor((np.asarray(points_m) - target.lower_m) / target.voxel_m).astype(np.int64)
     shape = np.array(target.occupied.shape)
     ijk = ijk[np.all((ijk >= 0) & (ijk < shape), axis=1)]
@@ -201,7 +225,7 @@ class VolumeApfTracker:
         ``segment_diff`` (S,) Diff of eq. 4 per segment over all its voxels (NaN for a
         segment without voxels), ``sdiff`` their mean (eq. 5), ``model_inside_hull`` the
         share of all the model's voxels inside the hull, ``hull_covered`` the share of the
-        hull's cells the moved model covers."""
+        hull's cells the moved model's volume covers (moved_volume_points)."""
         R, p = self.skeleton.transforms(np.asarray(chi))
         return self._measure_motion(target, R[0], p[0])
 
@@ -213,7 +237,7 @@ class VolumeApfTracker:
             "segment_diff": diffs,
             "sdiff": float(np.nanmean(diffs)),
             "model_inside_hull": float(target.contains(moved).mean()),
-            "hull_covered": coverage(moved, target),
+            "hull_covered": coverage(moved_volume_points(voxels, R, p, target.voxel_m), target),
         }
 
     def _move_surface(self, views: Views | None, R: np.ndarray, p: np.ndarray) -> dict:

@@ -18,7 +18,7 @@ from servo.human.apf import (
 )
 from servo.human.hull import VoxelGrid
 from servo.human.twist_skeleton import skeleton_from_body
-from servo.human.volume_tracker import VolumeApfTracker, coverage
+from servo.human.volume_tracker import VolumeApfTracker, coverage, moved_volume_points
 from servo.interfaces import TrackStatus
 
 GRID = VoxelGrid.cube((-0.9, -0.5, 0.0), (0.9, 0.5, 1.8), 90)  # 2 cm voxels
@@ -175,6 +175,28 @@ def test_coverage_counts_the_target_cells_hit():
         np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.3, 0, 0]]), 0.1
     )
     assert coverage(np.array([[0.0, 0, 0], [0.01, 0, 0], [0.2, 0.0, 0], [9, 9, 9]]), target) == 0.5
+
+
+@pytest.mark.parametrize("deg", [10.0, 30.0, 45.0])
+def test_a_turned_voxel_volume_covers_its_own_turned_cells(deg):
+    """Voxel centres turned with their segment miss cells of the volume they fill (a
+    turned lattice re-binned); the volume's 2 x 2 x 2 samples per voxel miss none."""
+    v = 0.01
+    box = (np.mgrid[0:30, 0:10, 0:10].reshape(3, -1).T + 0.5) * v
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    R = np.array([[[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]])
+    p = np.array([[0.3, -0.1, 0.05]])
+    # the truth: the cells at least half inside the turned box (a fine sampling of it)
+    fine = (np.mgrid[0:120, 0:40, 0:40].reshape(3, -1).T + 0.5) * (v / 4)
+    ijk = np.floor((fine @ R[0].T + p[0]) / v).astype(int)
+    lower = ijk.min(axis=0)
+    counts = np.zeros(ijk.max(axis=0) - lower + 1)
+    np.add.at(counts, tuple((ijk - lower).T), 1)
+    target = OccupancyGrid(counts >= 32, lower * v, v)
+    centres = box @ R[0].T + p[0]
+    assert coverage(moved_volume_points([box], R, p, v), target) == 1.0
+    assert coverage(centres, target) < 0.96
+    assert target.contains(centres).mean() > 0.98  # the centres do lie inside it
 
 
 def test_bad_settings_are_refused(body):
