@@ -4,7 +4,7 @@
     python experiments/apf_tracking.py --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
-        [--methods "true segment motions,apf"] [--mocap ../shared/data/cmu_mocap]
+        [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
 every frame's visual hull is carved (10 mm voxels, as in the paper) from
@@ -30,7 +30,8 @@ Per frame: the mismatch of every segment, Diff(X_χ(i), Z) of eq. 4 over all
 the model's labelled voxels moved by the estimate against the new hull; its
 mean (SDiff, eq. 5); the share of the model inside the hull (1 − Diff of the
 whole model, the paper's "cover about 93 %"); the share of the hull's voxels
-the moved model covers; MPJPE against the studio's 15 joint positions; the
+the moved model's volume covers (each voxel sampled at 2 x 2 x 2 points:
+servo.human.volume_tracker.moved_volume_points); MPJPE against the studio's 15 joint positions; the
 filter's seconds. Writes frames.csv (one row per frame, appended as it
 goes), summary.md, segment_mismatch.png (mean Diff per segment and method,
 Fig. 5 analogue) and limb_mismatch.png (Diff against frame for head, left
@@ -248,14 +249,16 @@ def main() -> None:
     ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
-        "--methods", default=",".join(METHODS), help="comma-separated, of: " + ", ".join(METHODS)
+        "--methods",
+        default=";".join(METHODS),
+        help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
     )
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
-    methods = args.methods.split(",")
+    methods = [m.strip() for m in args.methods.split(";")]
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
-        raise SystemExit(f"unknown methods {unknown}; known: {', '.join(METHODS)}")
+        raise SystemExit(f"unknown methods {unknown}; known: {'; '.join(METHODS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "frames.csv"
     from row_log import RowLog
