@@ -68,7 +68,8 @@ def moved_volume_points(
     2 x 2 x 2 points a quarter voxel from its centre, moved with it: on the
     lattice of the target's cells a turned voxel set's centres leave cells of
     its own volume empty and hit others twice (a 30 x 10 x 10 voxel box turned
-    30° hits 87 % of the cells its volume fills), while points half a voxel
+    10 / 30 / 45° hits 96 / 85 / 81 % of the cells its volume fills: the test),
+    while points half a voxel
     apart leave none (any cell inside the moved volume holds one of them).
     """
     sub = _SUBVOXEL * voxel_m

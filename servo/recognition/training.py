@@ -209,7 +209,6 @@ def train_templates(
     level_shapes = [lv.features.shape[:2] for lv in detector.pyramid(images[0])]
     job = _Job(images, boxes, visible, labels, widths, config, training)
     samples = {label: _Samples() for label in labels}
-    starts: dict[str, tuple[np.ndarray, float]] = {}
 
     def gather(results) -> int:
         added = 0
@@ -221,9 +220,13 @@ def train_templates(
 
     def fit(models: dict, pool) -> dict:
         # each refit starts from the fit before (the same minimum, fewer steps)
-        fits = pool.map(lambda label: _fit_svm(samples[label], training, starts.get(label)), labels)
+        def refit(label: str) -> tuple[np.ndarray, float]:
+            before = models.get(label)
+            start = None if before is None else (before.weights.reshape(-1), before.bias)
+            return _fit_svm(samples[label], training, start)
+
+        fits = pool.map(refit, labels)
         for label, (w, b) in zip(labels, fits, strict=True):
-            starts[label] = (w, b)
             shape = template_shape(config, widths[label])
             models[label] = PropTemplate(
                 label, widths[label], w.reshape(*shape, -1), b, np.zeros((4, w.size)), np.zeros(4)
