@@ -84,6 +84,14 @@ class EdgeTrackerConfig:
             off after an occlusion on seeds 0-5 and lost 3 of 100 fetch
             missions (0: none), so it is off by default (README).
         max_face_angle_deg: faces seen more obliquely are hidden.
+        min_face_width_px, keep_face_width_px: a face narrower than min_face_width_px
+            in the image is hidden (its edges and their neighbours' would be a few
+            pixels apart, :meth:`Wireframe.visible_edges`), except that a face seen at
+            the last accepted pose stays until narrower than keep_face_width_px: a
+            face about as wide as the threshold otherwise comes and goes from frame
+            to frame with the estimate's wobble, and its edges' nodes with it (on
+            experiments/model_tracking.py's seeds 0-5 such a flicker lost the rice
+            package in a frame without occluder, README).
         robust: Tukey M-estimator (False: plain least squares baseline).
         min_nodes: fewer visible nodes in the image -> LOST.
         min_match_share: least share of nodes matched with weight > 0.5.
@@ -139,6 +147,8 @@ class EdgeTrackerConfig:
     keep_polarity: bool = True
     min_contrast_cosine: float = 0.0
     max_face_angle_deg: float = 87.0
+    min_face_width_px: float = 4.0
+    keep_face_width_px: float = 3.0
     robust: bool = True
     min_nodes: int = 20
     min_match_share: float = 0.3
@@ -165,6 +175,11 @@ class EdgeTrackerConfig:
             )
         if not 0 < self.min_range_px <= self.max_range_px:
             raise ConfigError("EdgeTrackerConfig: need 0 < min_range_px <= max_range_px")
+        if not 0 <= self.keep_face_width_px <= self.min_face_width_px:
+            raise ConfigError(
+                "EdgeTrackerConfig: need 0 <= keep_face_width_px <= min_face_width_px, got "
+                f"{self.keep_face_width_px}, {self.min_face_width_px}"
+            )
 
 
 class Nodes(NamedTuple):
@@ -201,6 +216,7 @@ def project_nodes(
     max_face_angle: float,
     margin_px: float = 2.0,
     occluders: tuple = (),
+    min_face_width_px: float | np.ndarray = 4.0,
 ) -> Nodes:
     """Tracking nodes of the visible model edges that fall inside the image.
 
@@ -211,8 +227,11 @@ def project_nodes(
 
     occluders: known boxes in the camera frame (CameraFrame.occluders); the
     nodes they hide from the camera are left out.
+    min_face_width_px: a number, or one per face (F,) (Wireframe.visible_samples).
     """
-    s = wireframe.visible_samples(T_cam_obj, camera, spacing_px, max_face_angle)
+    s = wireframe.visible_samples(
+        T_cam_obj, camera, spacing_px, max_face_angle, min_face_width_px=min_face_width_px
+    )
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     if len(s.points_obj) == 0:
         z2, z3 = np.zeros((0, 2)), np.zeros((0, 3))
@@ -325,6 +344,7 @@ class EdgeModelTracker:
         self.failed_frames = 0  # consecutive frames without an accepted measurement
         self.drift_frames = 0  # consecutive accepted frames above the drift projection error
         self._t: float | None = None
+        self._faces_seen: np.ndarray | None = None  # (F,) at the last accepted pose
 
     def _wireframe(self, label: str) -> Wireframe:
         if label not in self._models:
@@ -342,6 +362,7 @@ class EdgeModelTracker:
         self.label = label
         self.wireframe = self._wireframe(label)
         self.failed_frames = self.drift_frames = 0
+        self._faces_seen = None
         self._contrast = ContrastMemory(view_relative=self.wireframe.spin_free)
         c = self.config
         m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
@@ -392,8 +413,22 @@ class EdgeModelTracker:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
         if self.config.keep_polarity:
             self._remember_contrast(m)
+        self._faces_seen = self.wireframe.faces_seen(
+            m.T_cam_obj,
+            frame.camera,
+            math.radians(self.config.max_face_angle_deg),
+            self.face_width_thresholds(),
+        )
         T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
         return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.OK)
+
+    def face_width_thresholds(self) -> float | np.ndarray:
+        """The narrowest each face may be to be visible [px]: min_face_width_px, or
+        keep_face_width_px for the faces seen at the last accepted pose ((F,) then)."""
+        c = self.config
+        if self._faces_seen is None or len(self._faces_seen) != len(self.wireframe.faces):
+            return c.min_face_width_px
+        return np.where(self._faces_seen, c.keep_face_width_px, c.min_face_width_px)
 
     def _lost(self, T_cam_obj: np.ndarray) -> ModelTrack:
         return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.LOST)
@@ -493,6 +528,7 @@ class EdgeModelTracker:
             c.node_spacing_px,
             math.radians(c.max_face_angle_deg),
             occluders=frame.occluders,
+            min_face_width_px=self.face_width_thresholds(),
         )
         angles, strong = gradient_angles(
             intensities, nodes.pixels, nodes.normals, c.gradient_threshold
@@ -528,6 +564,7 @@ class EdgeModelTracker:
             c.node_spacing_px,
             math.radians(c.max_face_angle_deg),
             occluders=occluders,
+            min_face_width_px=self.face_width_thresholds(),
         )
         if len(nodes.pixels) < 6:
             return nodes, np.zeros(len(nodes.pixels), dtype=bool), None, None

@@ -143,31 +143,65 @@ class Wireframe:
         cos = np.einsum("ij,ij->i", self.face_normals, to_cam) / np.linalg.norm(to_cam, axis=1)
         return np.arccos(np.clip(cos, -1.0, 1.0))
 
+    def visible_faces(
+        self,
+        c_obj: np.ndarray,
+        max_face_angle: float,
+        face_width_px: np.ndarray | None = None,
+        min_face_width_px: float | np.ndarray = 4.0,
+    ) -> np.ndarray:
+        """(F,) bool: the faces seen at less than ``max_face_angle`` from the camera at
+        ``c_obj`` (3,) [m, object frame] and, where ``face_width_px`` (F,) is given, at
+        least ``min_face_width_px`` (a number, or one per face (F,)) wide in the image."""
+        visible = self.face_angles(c_obj) < max_face_angle
+        if face_width_px is not None:
+            visible &= face_width_px >= min_face_width_px
+        return visible
+
     def visible_edges(
         self,
         c_obj: np.ndarray,
         max_face_angle: float,
         face_width_px: np.ndarray | None = None,
-        min_face_width_px: float = 4.0,
+        min_face_width_px: float | np.ndarray = 4.0,
     ) -> np.ndarray:
         """(E,) bool: straight edges to track.
 
-        A face is visible when seen at less than ``max_face_angle`` and, where
-        ``face_width_px`` (F,) is given, at least ``min_face_width_px`` wide
-        in the image. A face turned towards the camera but not visible is
-        grazing. An edge is tracked when one of its faces is visible and none
-        is grazing: a grazing face's two edges, the crease and the outline,
-        project within a few pixels of each other and either could take the
-        other's image edge (a box seen face-on then locks onto a wrong turn).
-        Edges next to a face turned away are outline edges and are kept.
+        A face is visible as :meth:`visible_faces` says. A face turned towards
+        the camera but not visible is grazing. An edge is tracked when one of its
+        faces is visible and none is grazing: a grazing face's two edges, the
+        crease and the outline, project within a few pixels of each other and
+        either could take the other's image edge (a box seen face-on then locks
+        onto a wrong turn). Edges next to a face turned away are outline edges and
+        are kept.
         """
-        angle = self.face_angles(c_obj)
-        front = angle < math.pi / 2
-        visible = angle < max_face_angle
-        if face_width_px is not None:
-            visible &= face_width_px >= min_face_width_px
+        front = self.face_angles(c_obj) < math.pi / 2
+        visible = self.visible_faces(c_obj, max_face_angle, face_width_px, min_face_width_px)
         grazing = front & ~visible
         return self._any_face(visible) & ~self._any_face(grazing)
+
+    def _project_vertices(self, T_cam_obj: np.ndarray, camera: CameraModel, near_m: float):
+        """The vertices in the camera frame P (V, 3) [m] and their pixels (V, 2), those
+        nearer than ``near_m`` to the camera plane projected at that depth."""
+        P = self.vertices @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+        z = np.maximum(P[:, 2], near_m)
+        uv = np.column_stack(
+            [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
+        )
+        return P, z, uv
+
+    def faces_seen(
+        self,
+        T_cam_obj: np.ndarray,
+        camera: CameraModel,
+        max_face_angle: float,
+        min_face_width_px: float | np.ndarray = 4.0,
+        near_m: float = 0.05,
+    ) -> np.ndarray:
+        """(F,) bool: :meth:`visible_faces` for a camera at ``T_cam_obj`` (4, 4)."""
+        _, _, uv = self._project_vertices(T_cam_obj, camera, near_m)
+        c_obj = -T_cam_obj[:3, :3].T @ T_cam_obj[:3, 3]
+        return self.visible_faces(c_obj, max_face_angle, self.face_widths_px(uv), min_face_width_px)
 
     def _any_face(self, per_face: np.ndarray) -> np.ndarray:
         """(E,) bool: any face of the edge has the flag of ``per_face`` (F,) bool."""
@@ -194,25 +228,23 @@ class Wireframe:
         spacing_px: float,
         max_face_angle: float = math.radians(80.0),
         near_m: float = 0.05,
-        min_face_width_px: float = 4.0,
+        min_face_width_px: float | np.ndarray = 4.0,
     ) -> EdgeSamples:
         """Points on the visible edges for a camera at ``T_cam_obj`` (4, 4).
 
         Points are spaced about ``spacing_px`` apart in the image (straight
         edges exactly, by inverting the perspective division along the edge;
         rims evenly in angle). Edges with a point nearer than ``near_m`` to the
-        camera plane are skipped.
+        camera plane are skipped. ``min_face_width_px``: the narrowest a visible
+        face may be in the image, a number or one per face (F,)
+        (:meth:`visible_edges`).
         """
         R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
         c_obj = -R.T @ t
         pts, tans, bends, ids, outl = [], [], [], [], []
         index = np.arange(len(self.edges))  # indices into self.edges of the tracked ones
         if len(index):
-            P = self.vertices @ R.T + t
-            z = np.maximum(P[:, 2], near_m)
-            uv = np.column_stack(
-                [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
-            )
+            P, z, uv = self._project_vertices(T_cam_obj, camera, near_m)
             widths = self.face_widths_px(uv)
             index = index[self.visible_edges(c_obj, max_face_angle, widths, min_face_width_px)]
             front_face = self.face_angles(c_obj) < math.pi / 2

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,21 @@ def test_a_run_of_frames_with_a_high_projection_error_loses_the_track(box_sequen
     assert status[3:] == [TrackStatus.LOST] * 5  # stays lost, though every frame matches
     tracker.start(_frame(seq, 9), "rice_package", seq.T_cam_obj[9])
     assert tracker.update(_frame(seq, 10)).status is TrackStatus.OK
+
+
+def test_faces_seen_at_the_last_accepted_pose_keep_the_lower_width_threshold(box_sequence):
+    """After an accepted frame the faces visible at its pose may narrow to
+    keep_face_width_px before they are hidden; the others need min_face_width_px."""
+    seq = box_sequence
+    config = EdgeTrackerConfig(min_face_width_px=4.0, keep_face_width_px=2.5)
+    tracker = EdgeModelTracker(config)
+    assert tracker.config.keep_face_width_px == 2.5
+    track = tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0])
+    assert track.status is TrackStatus.OK
+    wf = tracker.wireframe
+    seen = wf.faces_seen(tracker.last.T_cam_obj, seq.camera, math.radians(87), 4.0)
+    assert 1 <= seen.sum() <= 3
+    thresholds = np.asarray(tracker.face_width_thresholds())
+    assert np.array_equal(thresholds, np.where(seen, 2.5, 4.0))
+    with pytest.raises(ConfigError, match="keep_face_width_px"):
+        EdgeTrackerConfig(min_face_width_px=4.0, keep_face_width_px=5.0)

@@ -161,3 +161,35 @@ def test_node_curvature_is_that_of_the_projected_rim():
     centre = CAMERA.project(T_cam_obj[:3, 3][None])[0]
     outward = np.sign(np.einsum("ij,ij->i", nodes.normals[top], nodes.pixels[top] - centre))
     assert np.all(outward * nodes.curvature[top] < 0)
+
+
+def test_a_face_kept_from_the_last_pose_stays_visible_down_to_its_keep_width():
+    """A side face 3-4 px wide is grazing at the 4 px threshold (its edges and its
+    neighbours' there are dropped) but tracked with a per-face threshold of 3 px for
+    it (the tracker's hysteresis for a face seen at the last accepted pose)."""
+    wf = box_wireframe((0.1, 0.1, 0.1))
+    side = int(np.argmin(wf.face_normals[:, 1]))  # the y- face
+    narrow = None
+    for y in np.linspace(-0.09, -0.3, 106):  # turn the camera until y- is 3-4 px wide
+        c_obj = np.array([0.6, y, 0.0])
+        T_cam_obj = invert(look_at(c_obj, np.zeros(3)))
+        uv = CAMERA.project(wf.vertices @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
+        widths = wf.face_widths_px(uv)
+        if wf.face_angles(c_obj)[side] < math.pi / 2 and 3.2 < widths[side] < 3.8:
+            narrow = (c_obj, T_cam_obj, widths)
+            break
+    assert narrow is not None
+    c_obj, T_cam_obj, widths = narrow
+    angle = math.radians(87)
+    plain = wf.visible_edges(c_obj, angle, widths, 4.0)
+    thresholds = np.full(len(wf.faces), 4.0)
+    thresholds[side] = 3.0
+    kept = wf.visible_edges(c_obj, angle, widths, thresholds)
+    side_edges = np.array([set(e) <= set(wf.faces[side]) for e in wf.edges.tolist()])
+    assert not np.any(plain & side_edges) and np.all(kept[side_edges])
+    assert kept.sum() > plain.sum()
+    assert np.array_equal(wf.faces_seen(T_cam_obj, CAMERA, angle, thresholds),
+                          wf.visible_faces(c_obj, angle, widths, thresholds))  # fmt: skip
+    s_plain = wf.visible_samples(T_cam_obj, CAMERA, 3.0, angle)
+    s_kept = wf.visible_samples(T_cam_obj, CAMERA, 3.0, angle, min_face_width_px=thresholds)
+    assert len(s_kept.points_obj) > len(s_plain.points_obj)
