@@ -279,17 +279,32 @@ class SsdCue:
         return None if self.peak is None else self.peak.copy()
 
 
-def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
-    """Per-pixel variance of the m x m block each pixel falls in (eq. 10)."""
+def block_variances(gray: np.ndarray, m: int) -> np.ndarray:
+    """(ceil(h / m), ceil(w / m)) float64 variance of each m x m block of ``gray`` (h, w)
+    (eq. 10), the last row and column of blocks padded by repeating the edge pixels."""
     h, w = gray.shape
     H, W = -(-h // m) * m, -(-w // m) * m
     # edge padding (as numpy's "edge" mode; OpenCV's is ~10x faster on these small windows)
     padded = cv2.copyMakeBorder(gray, 0, H - h, 0, W - w, cv2.BORDER_REPLICATE)
-    blocks = padded.reshape(H // m, m, W // m, m)
-    # E[x^2] - E[x]^2 per block, in float64 (grey levels <= 255: no cancellation to fear)
-    mean = blocks.mean(axis=(1, 3), dtype=np.float64)
-    var = np.maximum(np.square(blocks).mean(axis=(1, 3), dtype=np.float64) - mean**2, 0.0)
-    return np.repeat(np.repeat(var, m, axis=0), m, axis=1)[:h, :w]
+    padded = padded.astype(np.float64)
+    # block means: area resampling by a whole factor m is the mean of each m x m block;
+    # E[x^2] - E[x]^2 in float64 (grey levels <= 255: no cancellation to fear)
+    size = (W // m, H // m)
+    mean = cv2.resize(padded, size, interpolation=cv2.INTER_AREA)
+    mean_sq = cv2.resize(padded * padded, size, interpolation=cv2.INTER_AREA)
+    return np.maximum(mean_sq - mean * mean, 0.0)
+
+
+def expand_blocks(blocks: np.ndarray, m: int, shape: tuple[int, int]) -> np.ndarray:
+    """Per-block values (bh, bw) repeated over their m x m pixels, cut to ``shape`` (h, w)."""
+    bh, bw = blocks.shape
+    out = cv2.resize(blocks, (bw * m, bh * m), interpolation=cv2.INTER_NEAREST)
+    return out[: shape[0], : shape[1]]
+
+
+def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
+    """Per-pixel variance of the m x m block each pixel falls in (eq. 10)."""
+    return expand_blocks(block_variances(gray, m), m, gray.shape)
 
 
 class VariationCue:
@@ -317,9 +332,11 @@ class VariationCue:
         self.reference = max(float(np.median(var)), 1.0)
 
     def response(self, rgb, gray, prev_gray, window: Window, predicted, velocity) -> np.ndarray:
-        var = block_variance(gray[window.slices], self._m(window))
+        m = self._m(window)
+        var = block_variances(gray[window.slices], m)  # per block; repeated over its pixels
         level = np.clip(var / self.reference, 0.0, 1.0) * 255.0
-        return (level if self.textured else 255.0 - level).astype(np.float32)
+        level = (level if self.textured else 255.0 - level).astype(np.float32)
+        return expand_blocks(level, m, window.shape)
 
     def estimate(self, response: np.ndarray, window: Window):
         return first_moment(response, window)

@@ -139,12 +139,15 @@ class CueTracker:
     # ------------------------------------------------------------------ start
     def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
         rgb = frame.image
-        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        gray8 = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        gray = gray8.astype(np.float32)
         u0, v0, w, h = detection.window
         target = Window.around((u0 + w / 2, v0 + h / 2), (w, h), rgb.shape[1], rgb.shape[0])
         self.colour.train(rgb, target)
         self.ssd.train(rgb, target, gray)
-        self.template0 = self.ssd.template0  # for verification; SSD's is renewed
+        # the first appearance, for verification (SSD's template is renewed), in 8 bits:
+        # normalised correlation of uint8 images runs a third faster in OpenCV
+        self.template0 = gray8[target.slices].copy()
         self.hist0 = chroma_histogram(rgb[target.slices])
         self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.variation.train(rgb, target, gray)
@@ -182,11 +185,12 @@ class CueTracker:
         if self.filter is None:
             raise ConfigError("CueTracker.update() before start()")
         rgb = frame.image
-        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        gray8 = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        gray = gray8.astype(np.float32)
         H, W = gray.shape
         try:
             if self.status is TrackStatus.LOST:
-                if self.recover and self._reacquire(rgb, gray):
+                if self.recover and self._reacquire(rgb, gray8):
                     self.status = TrackStatus.REACQUIRED
                 return self._result()
             self.approvals = self.winners = self.predicted = self.measured = None
@@ -205,7 +209,7 @@ class CueTracker:
             # together, or in its colour mix alone (what would not pass as the target
             # when it is searched for after a loss, REACQUIRE_COLOUR); the colour
             # against the reference that follows the target's slow change (approach)
-            ncc, colour_likeness = self._likeness(rgb, gray, z, self.hist_ref)
+            ncc, colour_likeness = self._likeness(rgb, gray8, z, self.hist_ref)
             weak = (
                 support < LOST_SUPPORT
                 or 0.5 * (ncc + colour_likeness) < LOST_APPEARANCE
@@ -256,18 +260,19 @@ class CueTracker:
         return chroma_histogram(rgb[box.slices])
 
     def _likeness(
-        self, rgb: np.ndarray, gray: np.ndarray, z, reference: np.ndarray | None = None
+        self, rgb: np.ndarray, gray8: np.ndarray, z, reference: np.ndarray | None = None
     ) -> tuple[float, float]:
         """(pattern, colour) likeness of the image around z to the target's first
         appearance: the template's best normalised correlation nearby, in [-1, 1], and
         the colour-histogram similarity (1 - Bhattacharyya distance), in [0, 1], to
-        ``reference`` (default the first appearance's histogram)."""
+        ``reference`` (default the first appearance's histogram). gray8: the frame's
+        grey image (H, W) uint8."""
         if z is None:
             return -1.0, -1.0
         template = self._scaled_template0()
         th, tw = template.shape
-        area = Window.around(z, (tw + 8, th + 8), gray.shape[1], gray.shape[0])
-        search = gray[area.slices]
+        area = Window.around(z, (tw + 8, th + 8), gray8.shape[1], gray8.shape[0])
+        search = gray8[area.slices]
         if search.shape[0] < th or search.shape[1] < tw:
             return -1.0, -1.0
         ncc = float(cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED).max())
@@ -342,7 +347,7 @@ class CueTracker:
         self.size = 0.8 * self.size + 0.2 * measured
 
     # --------------------------------------------------------------- recovery
-    def _reacquire(self, rgb: np.ndarray, gray: np.ndarray) -> bool:
+    def _reacquire(self, rgb: np.ndarray, gray8: np.ndarray) -> bool:
         """Colour selector over the whole image, candidates verified against the
         first appearance at several scales (the target may come back nearer or
         farther, and the size estimate from before the loss is not trusted).
@@ -368,11 +373,11 @@ class CueTracker:
             scales = np.clip(np.sqrt(area / area0) * SCALE_STEPS, MIN_SCALE, MAX_SCALE)
             for scale in sorted({round(float(s), 3) for s in scales}):
                 self.size = self.size0 * scale
-                ncc, similarity = self._likeness(rgb, gray, centre)
+                ncc, similarity = self._likeness(rgb, gray8, centre)
                 score = 0.5 * (ncc + similarity)
                 if score > best_score and similarity >= REACQUIRE_COLOUR:
                     best_score, best_scale = score, scale
-                    best = self._refine(gray, centre)
+                    best = self._refine(gray8, centre)
         self.size = self.size0 * best_scale if best is not None else size_before
         if best is None:
             return False
@@ -381,7 +386,7 @@ class CueTracker:
         self.ssd.reset()  # "after the target is located a template is initialized" (§4.4.2)
         self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.attention = Window.around(
-            best, self.size * ATTENTION_MARGIN, gray.shape[1], gray.shape[0]
+            best, self.size * ATTENTION_MARGIN, gray8.shape[1], gray8.shape[0]
         )
         return True
 
@@ -409,12 +414,12 @@ class CueTracker:
                     candidates.append(((ai * ci + aj * cj) / (ai + aj), ai + aj))
         return [(c, a) for c, a in candidates if 0.3 * area0 <= a <= 5.0 * area0]
 
-    def _refine(self, gray: np.ndarray, centre) -> np.ndarray:
+    def _refine(self, gray8: np.ndarray, centre) -> np.ndarray:
         """The template's best match near a candidate blob's centroid."""
         template = self._scaled_template0()
         th, tw = template.shape
-        area = Window.around(centre, (tw * 2, th * 2), gray.shape[1], gray.shape[0])
-        search = gray[area.slices]
+        area = Window.around(centre, (tw * 2, th * 2), gray8.shape[1], gray8.shape[0])
+        search = gray8[area.slices]
         if search.shape[0] < th or search.shape[1] < tw:
             return np.asarray(centre, float)
         ncc = cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED)

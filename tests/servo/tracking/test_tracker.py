@@ -209,7 +209,7 @@ def test_a_same_coloured_look_alike_in_the_targets_place_is_a_loss(scene):
 
 
 def _gray(bg, p, c):
-    return cv2.cvtColor(compose(bg, p, c), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    return cv2.cvtColor(compose(bg, p, c), cv2.COLOR_RGB2GRAY)  # uint8, as update() gives it
 
 
 def test_the_colour_reference_follows_a_slow_change_of_the_targets_colours(scene):
