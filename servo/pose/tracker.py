@@ -184,7 +184,9 @@ class EdgeTrackerConfig:
 
 class Nodes(NamedTuple):
     """Tracking nodes: model points (N, 3), pixels (N, 2), unit normals (N, 2), edge, outline,
-    and curvature (N,) [1/px]: how the projected edge bends towards its normal (None: straight).
+    and curvature (N,) [1/px]: how the projected edge bends towards its normal (None: straight);
+    faces_visible (F,) bool: the model's faces visible from the pose they were projected at
+    (None: a model without faces).
     """
 
     points_obj: np.ndarray
@@ -193,6 +195,7 @@ class Nodes(NamedTuple):
     edge_id: np.ndarray
     outline: np.ndarray
     curvature: np.ndarray | None = None
+    faces_visible: np.ndarray | None = None
 
 
 class Measurement(NamedTuple):
@@ -235,7 +238,8 @@ def project_nodes(
     R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
     if len(s.points_obj) == 0:
         z2, z3 = np.zeros((0, 2)), np.zeros((0, 3))
-        return Nodes(z3, z2, z2, np.zeros(0, dtype=int), np.zeros(0, dtype=bool), np.zeros(0))
+        no_int, no_bool = np.zeros(0, dtype=int), np.zeros(0, dtype=bool)
+        return Nodes(z3, z2, z2, no_int, no_bool, np.zeros(0), s.faces_visible)
     P = s.points_obj @ R.T + t
     uv = camera.project(P)
     # image direction of the edge: derivative of the projection along the tangent
@@ -254,7 +258,15 @@ def project_nodes(
     dvv = camera.fy * (B[:, 1] - P[:, 1] * inv_z * B[:, 2]) * inv_z - 2 * D[:, 2] * inv_z * dv
     n2 = norm[keep] ** 2
     curvature = (normals[:, 0] * duu[keep] + normals[:, 1] * dvv[keep]) / n2
-    return Nodes(s.points_obj[keep], uv[keep], normals, s.edge_id[keep], s.outline[keep], curvature)
+    return Nodes(
+        s.points_obj[keep],
+        uv[keep],
+        normals,
+        s.edge_id[keep],
+        s.outline[keep],
+        curvature,
+        s.faces_visible,
+    )
 
 
 class ContrastMemory:
@@ -344,7 +356,7 @@ class EdgeModelTracker:
         self.failed_frames = 0  # consecutive frames without an accepted measurement
         self.drift_frames = 0  # consecutive accepted frames above the drift projection error
         self._t: float | None = None
-        self._faces_seen: np.ndarray | None = None  # (F,) at the last accepted pose
+        self._faces_seen: np.ndarray | None = None  # (F,) at the last accepted frame
 
     def _wireframe(self, label: str) -> Wireframe:
         if label not in self._models:
@@ -413,18 +425,15 @@ class EdgeModelTracker:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
         if self.config.keep_polarity:
             self._remember_contrast(m)
-        self._faces_seen = self.wireframe.faces_seen(
-            m.T_cam_obj,
-            frame.camera,
-            math.radians(self.config.max_face_angle_deg),
-            self.face_width_thresholds(),
-        )
+        # the faces visible where the frame's last pass projected the model (its fit then
+        # moves the pose by a fraction of a pixel)
+        self._faces_seen = m.nodes.faces_visible
         T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
         return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.OK)
 
     def face_width_thresholds(self) -> float | np.ndarray:
         """The narrowest each face may be to be visible [px]: min_face_width_px, or
-        keep_face_width_px for the faces seen at the last accepted pose ((F,) then)."""
+        keep_face_width_px for the faces visible in the last accepted frame ((F,) then)."""
         c = self.config
         if self._faces_seen is None or len(self._faces_seen) != len(self.wireframe.faces):
             return c.min_face_width_px

@@ -50,6 +50,8 @@ class EdgeSamples:
         outline: (N,) bool, the point is on the object's outline (a face or
             surface beside it turns away from the camera) rather than on a
             crease between two visible faces, which printed texture can mimic.
+        faces_visible: (F,) bool, the faces visible from this pose
+            (:meth:`Wireframe.visible_faces`); None for a model without faces.
     """
 
     points_obj: np.ndarray
@@ -57,6 +59,7 @@ class EdgeSamples:
     bends_obj: np.ndarray
     edge_id: np.ndarray
     outline: np.ndarray
+    faces_visible: np.ndarray | None = None
 
 
 def _face_normal(points: np.ndarray) -> np.ndarray:
@@ -153,7 +156,13 @@ class Wireframe:
         """(F,) bool: the faces seen at less than ``max_face_angle`` from the camera at
         ``c_obj`` (3,) [m, object frame] and, where ``face_width_px`` (F,) is given, at
         least ``min_face_width_px`` (a number, or one per face (F,)) wide in the image."""
-        visible = self.face_angles(c_obj) < max_face_angle
+        angles = self.face_angles(c_obj)
+        return self._visible(angles, max_face_angle, face_width_px, min_face_width_px)
+
+    @staticmethod
+    def _visible(angles, max_face_angle, face_width_px, min_face_width_px) -> np.ndarray:
+        """:meth:`visible_faces` from the faces' angles (F,) [rad] to the camera."""
+        visible = angles < max_face_angle
         if face_width_px is not None:
             visible &= face_width_px >= min_face_width_px
         return visible
@@ -175,33 +184,14 @@ class Wireframe:
         onto a wrong turn). Edges next to a face turned away are outline edges and
         are kept.
         """
-        front = self.face_angles(c_obj) < math.pi / 2
-        visible = self.visible_faces(c_obj, max_face_angle, face_width_px, min_face_width_px)
-        grazing = front & ~visible
+        angles = self.face_angles(c_obj)
+        visible = self._visible(angles, max_face_angle, face_width_px, min_face_width_px)
+        return self._tracked_edges(angles, visible)
+
+    def _tracked_edges(self, angles: np.ndarray, visible: np.ndarray) -> np.ndarray:
+        """(E,) bool from the faces' angles (F,) [rad] and visibility (F,) bool."""
+        grazing = (angles < math.pi / 2) & ~visible
         return self._any_face(visible) & ~self._any_face(grazing)
-
-    def _project_vertices(self, T_cam_obj: np.ndarray, camera: CameraModel, near_m: float):
-        """The vertices in the camera frame P (V, 3) [m] and their pixels (V, 2), those
-        nearer than ``near_m`` to the camera plane projected at that depth."""
-        P = self.vertices @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
-        z = np.maximum(P[:, 2], near_m)
-        uv = np.column_stack(
-            [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
-        )
-        return P, z, uv
-
-    def faces_seen(
-        self,
-        T_cam_obj: np.ndarray,
-        camera: CameraModel,
-        max_face_angle: float,
-        min_face_width_px: float | np.ndarray = 4.0,
-        near_m: float = 0.05,
-    ) -> np.ndarray:
-        """(F,) bool: :meth:`visible_faces` for a camera at ``T_cam_obj`` (4, 4)."""
-        _, _, uv = self._project_vertices(T_cam_obj, camera, near_m)
-        c_obj = -T_cam_obj[:3, :3].T @ T_cam_obj[:3, 3]
-        return self.visible_faces(c_obj, max_face_angle, self.face_widths_px(uv), min_face_width_px)
 
     def _any_face(self, per_face: np.ndarray) -> np.ndarray:
         """(E,) bool: any face of the edge has the flag of ``per_face`` (F,) bool."""
@@ -243,11 +233,18 @@ class Wireframe:
         c_obj = -R.T @ t
         pts, tans, bends, ids, outl = [], [], [], [], []
         index = np.arange(len(self.edges))  # indices into self.edges of the tracked ones
+        faces_visible = None
         if len(index):
-            P, z, uv = self._project_vertices(T_cam_obj, camera, near_m)
+            P = self.vertices @ R.T + t
+            z = np.maximum(P[:, 2], near_m)
+            uv = np.column_stack(
+                [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
+            )
             widths = self.face_widths_px(uv)
-            index = index[self.visible_edges(c_obj, max_face_angle, widths, min_face_width_px)]
-            front_face = self.face_angles(c_obj) < math.pi / 2
+            angles = self.face_angles(c_obj)
+            faces_visible = self._visible(angles, max_face_angle, widths, min_face_width_px)
+            index = index[self._tracked_edges(angles, faces_visible)]
+            front_face = angles < math.pi / 2
             in_front = P[:, 2] >= near_m
             e = self.edges[index]
             index = index[in_front[e[:, 0]] & in_front[e[:, 1]]]
@@ -284,13 +281,15 @@ class Wireframe:
                     outl.append(o)
         if not pts:
             empty = np.zeros((0, 3))
-            return EdgeSamples(empty, empty, empty, np.zeros(0, dtype=int), np.zeros(0, dtype=bool))
+            no_int, no_bool = np.zeros(0, dtype=int), np.zeros(0, dtype=bool)
+            return EdgeSamples(empty, empty, empty, no_int, no_bool, faces_visible)
         return EdgeSamples(
             np.vstack(pts),
             np.vstack(tans),
             np.vstack(bends),
             np.concatenate(ids),
             np.concatenate(outl),
+            faces_visible,
         )
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -175,9 +173,9 @@ def test_faces_seen_at_the_last_accepted_pose_keep_the_lower_width_threshold(box
     assert tracker.config.keep_face_width_px == 2.5
     track = tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0])
     assert track.status is TrackStatus.OK
-    wf = tracker.wireframe
-    seen = wf.faces_seen(tracker.last.T_cam_obj, seq.camera, math.radians(87), 4.0)
-    assert 1 <= seen.sum() <= 3
+    seen = tracker.last.nodes.faces_visible  # at the pose of the frame's last pass
+    truth = tracker.wireframe.visible_samples(seq.T_cam_obj[0], seq.camera, 3.0, np.radians(87))
+    assert np.array_equal(seen, truth.faces_visible) and 1 <= seen.sum() <= 3
     thresholds = np.asarray(tracker.face_width_thresholds())
     assert np.array_equal(thresholds, np.where(seen, 2.5, 4.0))
     with pytest.raises(ConfigError, match="keep_face_width_px"):

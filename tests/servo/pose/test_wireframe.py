@@ -188,8 +188,8 @@ def test_a_face_kept_from_the_last_pose_stays_visible_down_to_its_keep_width():
     side_edges = np.array([set(e) <= set(wf.faces[side]) for e in wf.edges.tolist()])
     assert not np.any(plain & side_edges) and np.all(kept[side_edges])
     assert kept.sum() > plain.sum()
-    assert np.array_equal(wf.faces_seen(T_cam_obj, CAMERA, angle, thresholds),
-                          wf.visible_faces(c_obj, angle, widths, thresholds))  # fmt: skip
     s_plain = wf.visible_samples(T_cam_obj, CAMERA, 3.0, angle)
     s_kept = wf.visible_samples(T_cam_obj, CAMERA, 3.0, angle, min_face_width_px=thresholds)
     assert len(s_kept.points_obj) > len(s_plain.points_obj)
+    assert not s_plain.faces_visible[side] and s_kept.faces_visible[side]
+    assert np.array_equal(s_kept.faces_visible, wf.visible_faces(c_obj, angle, widths, thresholds))
