@@ -90,8 +90,8 @@ class EdgeTrackerConfig:
             the last accepted pose stays until narrower than keep_face_width_px: a
             face about as wide as the threshold otherwise comes and goes from frame
             to frame with the estimate's wobble, and its edges' nodes with it (on
-            experiments/model_tracking.py's seeds 0-5 such a flicker lost the rice
-            package in a frame without occluder, README).
+            experiments/model_tracking.py's seeds 0-5 and 10-15 the restarts fell from
+            77 to 66 and from 117 to 103 with it, README).
         robust: Tukey M-estimator (False: plain least squares baseline).
         min_nodes: fewer visible nodes in the image -> LOST.
         min_match_share: least share of nodes matched with weight > 0.5.
