@@ -435,7 +435,7 @@ class EdgeModelTracker:
         """The narrowest each face may be to be visible [px]: min_face_width_px, or
         keep_face_width_px for the faces visible in the last accepted frame ((F,) then)."""
         c = self.config
-        if self._faces_seen is None or len(self._faces_seen) != len(self.wireframe.faces):
+        if self._faces_seen is None:  # none accepted since start(), or no faces (cylinders)
             return c.min_face_width_px
         return np.where(self._faces_seen, c.keep_face_width_px, c.min_face_width_px)
 
