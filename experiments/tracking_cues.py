@@ -11,10 +11,16 @@ weighting for the fusions, as in the paper), and OpenCV's TrackerMIL (plus
 CSRT and KCF when opencv-contrib is importable). Writes to --out:
 
 - table1.md / table1.csv: RMS error ("mse") and its standard deviation [px]
-  per method and configuration, over frames where the target is in view;
+  per method and configuration, over frames where the target is in view and
+  the method gives an estimate (the mean over the configuration's runs), over
+  all runs ("all"), and the share of the frames in view with an estimate
+  ("estimated %": a tracker that reports its loss and stops is scored only on
+  the frames before);
 - table2.md / table2.csv: success count and % over all runs: the target's
   centre stays inside the window of attention in every frame it is in view
   (frames within 10 of its re-entry into view excepted: time to reacquire);
+  and the runs where it stays inside until the target first leaves the view
+  (what a tracker without re-detection can do);
 - fig8.png: error against frame for each method on one occlusion sequence;
 - timings.json: per-frame update time (median, p95) per method;
 - coalitions.md: which cues response fusion's winning pixels had the approval of
@@ -149,6 +155,24 @@ def run_opencv(make, frames, box0):
     return np.array(pos, float), np.array(boxes, float), np.array(times)
 
 
+def inside_window(boxes, centre):
+    """(N,) bool: the target's centre (N, 2) [px] inside the window of attention, the
+    reported box (N, 4) (u0, v0, w, h) grown by ATTENTION about its centre."""
+    c = boxes[:, :2] + boxes[:, 2:] / 2
+    half = ATTENTION * boxes[:, 2:] / 2
+    return np.all(np.abs(centre - c) <= half, axis=1)
+
+
+def kept_until_first_exit(boxes, centre, visible) -> bool:
+    """Table 2's test on the frames before the target first leaves the view only: every
+    sequence has it leave, so a tracker without re-detection (OpenCV's) can pass this
+    and not the whole sequence; what it shows is whether it came through the
+    occlusion and the distractor."""
+    gone = np.flatnonzero(~np.asarray(visible, bool))
+    end = int(gone[0]) if len(gone) else len(visible)
+    return bool(np.all(inside_window(boxes, centre)[:end]))
+
+
 def score(pos, boxes, centre, visible):
     """(rms error, error std, success, per-frame error) over the frames in view."""
     err = np.linalg.norm(pos - centre, axis=1)
@@ -158,9 +182,7 @@ def score(pos, boxes, centre, visible):
     for k in range(1, len(visible)):
         if visible[k] and not visible[k - 1]:
             reentry[k : k + GRACE_FRAMES] = True
-    c = boxes[:, :2] + boxes[:, 2:] / 2
-    half = ATTENTION * boxes[:, 2:] / 2
-    inside = np.all(np.abs(centre - c) <= half, axis=1)
+    inside = inside_window(boxes, centre)
     judged = visible & ~reentry
     success = bool(np.all(inside[judged]))
     e = err_in_view[np.isfinite(err_in_view)]
@@ -202,7 +224,15 @@ def evaluate_sequences(
                     if n and v
                 ]
             results[config][m].append(
-                {"seed": i, "rms": rms, "std": std, "success": ok, "lost_share": lost}
+                {
+                    "seed": i,
+                    "rms": rms,
+                    "std": std,
+                    "success": ok,
+                    "lost_share": lost,
+                    "in_view": int(np.sum(seq.visible)),
+                    "kept_until_exit": kept_until_first_exit(boxes, seq.centre, seq.visible),
+                }
             )
             times[m].extend(t.tolist())
             curves[m] = err
@@ -235,6 +265,15 @@ def write_tables(data: dict, out: Path) -> dict:
             std = [r["std"] for r in results[c][m] if np.isfinite(r["std"])]
             row[f"{c} mse"] = round(float(np.mean(rms)), 1) if rms else "failed"
             row[f"{c} std"] = round(float(np.mean(std)), 1) if std else "failed"
+        every = [r for c in configs for r in results[c][m]]
+        rms = [r["rms"] for r in every if np.isfinite(r["rms"])]
+        std = [r["std"] for r in every if np.isfinite(r["std"])]
+        row["all mse"] = round(float(np.mean(rms)), 1) if rms else "failed"
+        row["all std"] = round(float(np.mean(std)), 1) if std else "failed"
+        # the errors are over the frames with an estimate: how many those are
+        n_view = sum(r.get("in_view", 1) for r in every)
+        n_est = sum((1.0 - r["lost_share"]) * r.get("in_view", 1) for r in every)
+        row["estimated %"] = round(100.0 * n_est / max(n_view, 1), 1)
         rows1.append(row)
     rows2 = []
     for m in methods:
@@ -246,6 +285,7 @@ def write_tables(data: dict, out: Path) -> dict:
                 "success": n_ok,
                 "failure": len(runs) - n_ok,
                 "%": round(100.0 * n_ok / len(runs), 1),
+                "kept until the first exit": sum(r.get("kept_until_exit", False) for r in runs),
             }
         )
     rows2.sort(key=lambda r: -r["success"])
