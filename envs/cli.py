@@ -202,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
             "--perception",
             default="oracle",
             help="oracle, vision, or e.g. tracker=vision,pose_init=oracle over "
-            "detector, tracker, pose_init, model_tracker, slip",
+            "detector, tracker, pose_init, model_tracker",
         )
         p.add_argument(
             "--servo",

@@ -27,7 +27,10 @@ from servo.pose.eigenspace import EigenspaceInitializer, edge_verifier
 from servo.recognition import SvmDetector
 from servo.tracking import CueTracker
 
-MODULES = ("detector", "tracker", "pose_init", "model_tracker", "slip")
+# The perception modules a mission takes from --perception. The slip monitor is not
+# one: the carry mission's is always the visual one (servo.grasp.VisualSlipMonitor)
+# on the model tracker's estimates, oracle or vision.
+MODULES = ("detector", "tracker", "pose_init", "model_tracker")
 # Vision implementations available so far, by module.
 VISION = {
     # One SVM per prop, trained on rendered scenes on first use and cached

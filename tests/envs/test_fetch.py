@@ -30,6 +30,19 @@ def test_perception_specs():
         parse_perception("oracle,vision")
 
 
+def test_every_module_in_vision_builds():
+    """``--perception vision`` names the four modules, each of which has a vision
+    implementation (the slip monitor is not a perception module)."""
+    from envs.episode import VISION, build_perception
+
+    spec = parse_perception("vision")
+    assert spec == dict.fromkeys(("detector", "tracker", "pose_init", "model_tracker"), "vision")
+    modules = build_perception(None, spec, 0)  # vision modules need no simulator
+    assert set(modules) == set(spec) == set(VISION)
+    with pytest.raises(ConfigError, match="unknown perception module 'slip'"):
+        parse_perception("slip=vision")
+
+
 @pytest.fixture(scope="module")
 def records():
     """Seeded episodes, run once per test session."""
