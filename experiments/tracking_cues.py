@@ -166,15 +166,17 @@ def inside_window(boxes, centre):
 def kept_until_first_exit(boxes, centre, visible) -> bool:
     """Table 2's test on the frames before the target first leaves the view only: every
     sequence has it leave, so a tracker without re-detection (OpenCV's) can pass this
-    and not the whole sequence; what it shows is whether it came through the
-    occlusion and the distractor."""
+    and not the whole sequence; what it shows is whether it kept the target through
+    what comes before the exit (the occlusion and the distractor's pass begin
+    there)."""
     gone = np.flatnonzero(~np.asarray(visible, bool))
     end = int(gone[0]) if len(gone) else len(visible)
     return bool(np.all(inside_window(boxes, centre)[:end]))
 
 
 def score(pos, boxes, centre, visible):
-    """(rms error, error std, success, per-frame error) over the frames in view."""
+    """(rms error, error std, success, per-frame error, share of the frames in view
+    without an estimate) over the frames in view."""
     err = np.linalg.norm(pos - centre, axis=1)
     err_in_view = np.where(visible, err, np.nan)
     # Window of attention test, except just after the target re-enters the view.
