@@ -256,25 +256,25 @@ def evaluate_sequences(
     }
 
 
+def _mean_over_runs(runs: list[dict], key: str):
+    """The mean of the runs' finite ``key`` (rounded to 0.1), or "failed" when none is."""
+    values = [r[key] for r in runs if np.isfinite(r[key])]
+    return round(float(np.mean(values)), 1) if values else "failed"
+
+
 def write_tables(data: dict, out: Path) -> dict:
     results, methods = data["results"], data["methods"]
     configs = list(results)
     rows1 = []
     for m in methods:
         row = {"method": LABELS.get(m, m)}
-        for c in configs:
-            rms = [r["rms"] for r in results[c][m] if np.isfinite(r["rms"])]
-            std = [r["std"] for r in results[c][m] if np.isfinite(r["std"])]
-            row[f"{c} mse"] = round(float(np.mean(rms)), 1) if rms else "failed"
-            row[f"{c} std"] = round(float(np.mean(std)), 1) if std else "failed"
         every = [r for c in configs for r in results[c][m]]
-        rms = [r["rms"] for r in every if np.isfinite(r["rms"])]
-        std = [r["std"] for r in every if np.isfinite(r["std"])]
-        row["all mse"] = round(float(np.mean(rms)), 1) if rms else "failed"
-        row["all std"] = round(float(np.mean(std)), 1) if std else "failed"
+        for name, runs in [*((c, results[c][m]) for c in configs), ("all", every)]:
+            row[f"{name} mse"] = _mean_over_runs(runs, "rms")
+            row[f"{name} std"] = _mean_over_runs(runs, "std")
         # the errors are over the frames with an estimate: how many those are
-        n_view = sum(r.get("in_view", 1) for r in every)
-        n_est = sum((1.0 - r["lost_share"]) * r.get("in_view", 1) for r in every)
+        n_view = sum(r["in_view"] for r in every)
+        n_est = sum((1.0 - r["lost_share"]) * r["in_view"] for r in every)
         row["estimated %"] = round(100.0 * n_est / max(n_view, 1), 1)
         rows1.append(row)
     rows2 = []
@@ -287,7 +287,7 @@ def write_tables(data: dict, out: Path) -> dict:
                 "success": n_ok,
                 "failure": len(runs) - n_ok,
                 "%": round(100.0 * n_ok / len(runs), 1),
-                "kept until the first exit": sum(r.get("kept_until_exit", False) for r in runs),
+                "kept until the first exit": sum(r["kept_until_exit"] for r in runs),
             }
         )
     rows2.sort(key=lambda r: -r["success"])

@@ -82,6 +82,7 @@ def test_table1_all_column_averages_every_run_of_every_configuration(tmp_path):
             "success": True,
             "lost_share": lost,
             "in_view": in_view,
+            "kept_until_exit": True,
         }
 
     # two configurations of unequal size: "all" is the mean over the runs (2, 4, 9 ->
