@@ -133,6 +133,10 @@ class ApfConfig:
         sigma_translation_m: diffusion std of the global translation at the first layer [m].
         sigma_root_rad: that of the three global rotations [rad].
         sigma_joint_rad: that of the joint angles [rad] (the expected motion in a frame).
+        velocity_spread: given the last frame's change of the state, every element's
+            diffusion std grows to sqrt(σ² + (velocity_spread · change)²): a limb or
+            the whole body that moved fast is searched wider, as its next change is as
+            uncertain as its speed (0: the fixed stds alone).
         local_memorisation: the paper's variant (recombination of the best segments).
         keep_below: keep the previous pose when its SDiff on the new hull is below this
             (the paper's 5 % rule); 0 disables.
@@ -145,6 +149,7 @@ class ApfConfig:
     sigma_translation_m: float = 0.05
     sigma_root_rad: float = 0.06
     sigma_joint_rad: float = 0.15
+    velocity_spread: float = 0.5
     local_memorisation: bool = True
     keep_below: float = 0.05
     seed: int = 0
@@ -158,6 +163,8 @@ class ApfConfig:
             raise ConfigError(f"ApfConfig.survival must be in (0, 1), got {self.survival}")
         if min(self.sigma_translation_m, self.sigma_root_rad, self.sigma_joint_rad) < 0:
             raise ConfigError("ApfConfig: diffusion stds must be >= 0")
+        if self.velocity_spread < 0:
+            raise ConfigError(f"ApfConfig.velocity_spread must be >= 0, got {self.velocity_spread}")
 
 
 @dataclass
@@ -199,27 +206,46 @@ class AnnealedParticleFilter:
         self.sigma = sigma
         self.rng = np.random.default_rng([c.seed, 0xA9F])
 
-    def _diffusion(self, n: int, layer: int) -> np.ndarray:
-        """(n, 42) Gaussian noise for the next layer: the first layer's stds, the variance
-        shrunk by the survival rate for each layer passed."""
+    def _diffusion(self, n: int, layer: int, sigma: np.ndarray) -> np.ndarray:
+        """(n, 42) Gaussian noise for the next layer: the first layer's stds ``sigma``
+        (42,), the variance shrunk by the survival rate for each layer passed."""
         c = self.config
         return (
-            self.rng.normal(size=(n, self.skeleton.n_state))
-            * self.sigma
-            * c.survival ** (layer / 2.0)
+            self.rng.normal(size=(n, self.skeleton.n_state)) * sigma * c.survival ** (layer / 2.0)
         )
 
+    def frame_sigma(self, change: np.ndarray | None) -> np.ndarray:
+        """(42,) the first layer's diffusion stds for a frame after the state changed by
+        ``change`` (42,) (None: the fixed stds): sqrt(σ² + (velocity_spread · change)²)."""
+        if change is None:
+            return self.sigma
+        change = self.skeleton.check_state(change)[0]
+        return np.hypot(self.sigma, self.config.velocity_spread * change)
+
     def estimate(
-        self, chi_prev: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
+        self,
+        chi_prev: np.ndarray,
+        samples_m: list[np.ndarray],
+        target: OccupancyGrid,
+        change: np.ndarray | None = None,
+        prediction: float = 0.0,
     ) -> ApfResult:
-        """The state for the target hull, searched around the previous state (42,)."""
+        """The state for the target hull from the previous state χ (42,).
+
+        The previous state is kept when it fits (SDiff below ``keep_below``, the paper's
+        rule); otherwise the search starts from χ + prediction · change, where
+        ``change`` (42,) is the last frame's change of the state (a damped constant
+        velocity), and the change also widens the search (ApfConfig.velocity_spread).
+        """
         c, sk = self.config, self.skeleton
         chi_prev = sk.check_state(chi_prev)[0]
         prev_diff = segment_diff(sk, chi_prev[None], samples_m, target)[0]
         if sdiff(prev_diff) < c.keep_below:
             return ApfResult(chi_prev.copy(), prev_diff, 1, kept=True)
         N, evaluations, betas = c.particles, 1, []
-        particles = chi_prev + self.rng.normal(size=(N, sk.n_state)) * self.sigma
+        sigma = self.frame_sigma(change)
+        start = chi_prev if change is None else chi_prev + prediction * sk.check_state(change)[0]
+        particles = start + self.rng.normal(size=(N, sk.n_state)) * sigma
         for m in range(c.layers, 0, -1):
             diffs = segment_diff(sk, particles, samples_m, target)
             evaluations += N
@@ -240,6 +266,6 @@ class AnnealedParticleFilter:
                 chi = pi @ particles
                 break
             pick = self.rng.choice(N, size=N, p=pi)
-            particles = particles[pick] + self._diffusion(N, c.layers - m + 1)
+            particles = particles[pick] + self._diffusion(N, c.layers - m + 1, sigma)
         final = segment_diff(sk, chi[None], samples_m, target)[0]
         return ApfResult(chi, final, evaluations + 1, betas)

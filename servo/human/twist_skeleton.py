@@ -20,7 +20,7 @@ knee's second axis is the shank's long axis).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -75,6 +75,11 @@ class TwistSkeleton:
             with the global elements).
         landmarks_m: (K, 3) template points reported as the tracker's joint positions
             [m]; landmark_segment: (K,) the segment carrying each.
+        root_base: (3, 3) a fixed rotation of the root about its joint, applied before
+            the three global rotations (identity: none). A tracker that folds each
+            frame's global rotation into it (:meth:`rebased`) keeps the three angles
+            small — a rotation relative to the last frame's orientation, free of the
+            gimbal lock that fixed world-axis angles meet at ±90° of the middle axis.
     """
 
     segment_names: tuple[str, ...]
@@ -87,6 +92,7 @@ class TwistSkeleton:
     affects: np.ndarray
     landmarks_m: np.ndarray
     landmark_segment: np.ndarray
+    root_base: np.ndarray | None = None
 
     @property
     def n_state(self) -> int:
@@ -136,8 +142,25 @@ class TwistSkeleton:
             for d in np.flatnonzero(self.dof_segment == s):  # this joint's twists in order
                 ps = ps + np.einsum("nij,nj->ni", Rs, pd[:, d])
                 Rs = Rs @ Rd[:, d]
+            if s == 0 and self.root_base is not None:  # the base, about the root joint
+                J = self.dof_point_m[0]
+                ps = ps + np.einsum("nij,j->ni", Rs, J - self.root_base @ J)
+                Rs = Rs @ self.root_base
             R[:, s], p[:, s] = Rs, ps
         return R, p
+
+    def global_rotation(self, chi: np.ndarray) -> np.ndarray:
+        """(3, 3) the rotation of the three global angles of one state χ (42,), without
+        the base: R_x(χ_3) R_y(χ_4) R_z(χ_5) about the world axes."""
+        chi = self.check_state(chi)[0]
+        Rd = axis_angle_matrices(self.dof_axis[:3], chi[3:6])
+        return Rd[0] @ Rd[1] @ Rd[2]
+
+    def rebased(self, chi: np.ndarray) -> TwistSkeleton:
+        """The skeleton whose root base holds the global rotation of χ (42,): its
+        transforms at χ with the three global angles zeroed equal this one's at χ."""
+        base = np.eye(3) if self.root_base is None else self.root_base
+        return replace(self, root_base=self.global_rotation(chi) @ base)
 
     def landmarks(self, chi: np.ndarray) -> np.ndarray:
         """(K, 3) world positions [m] of the landmarks for one state χ (42,)."""

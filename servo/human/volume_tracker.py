@@ -106,12 +106,19 @@ class VolumeApfTracker:
         sample_share: the share of the hull's voxels in the sample model (5 %).
         lost_sdiff: SDiff of the estimate beyond which the frame is LOST.
         prediction: the search starts from the last state moved on by this factor
-            times the last frame's change (a damped constant velocity; 0: none).
+            times the last frame's change (a damped constant velocity; 0: none); a
+            last state that already fits the new hull is kept as it is (the paper's
+            5 % rule, ApfConfig.keep_below).
         samples_from: "previous" (the paper: the last frame's hull, labelled by the
             moved surface) or "template" (the first frame's labelled hull throughout).
         refine: the surface refinement to the silhouettes (paper 003 §V, eq. 8) after
             each frame, when the frame's silhouettes are given (update() gives them);
             None: the rigidly moved surface only.
+        rebase_root: after each frame fold the state's three global rotation angles into
+            the skeleton's root base (TwistSkeleton.rebased), so that the filter searches
+            the body's turn relative to its last orientation; without it the angles are
+            about fixed world axes from the first frame, and a body turned ±90° about
+            the middle axis (a flip) is in gimbal lock.
     """
 
     def __init__(
@@ -127,6 +134,7 @@ class VolumeApfTracker:
         prediction: float = 0.5,
         samples_from: str = "previous",
         refine: RefineConfig | None = RefineConfig(),  # noqa: B008 (frozen, immutable)
+        rebase_root: bool = True,
     ) -> None:
         if samples_from not in ("previous", "template"):
             raise ConfigError(
@@ -137,6 +145,7 @@ class VolumeApfTracker:
         if not 0.0 < sample_share <= 1.0:
             raise ConfigError(f"sample_share must be in (0, 1], got {sample_share}")
         self.samples_from, self.prediction, self.refine = samples_from, prediction, refine
+        self.rebase_root = rebase_root
         self.skeleton, _ = skeleton_from_body(model, q_start, landmark_bodies)
         self.grid, self.backgrounds = grid, dict(backgrounds or {})
         self.filter = AnnealedParticleFilter(self.skeleton, config)
@@ -176,8 +185,8 @@ class VolumeApfTracker:
             self.last_stats = {"seconds": time.perf_counter() - t0, "template": True}
             return self._pose({"sdiff": 0.0})
         target = OccupancyGrid.of_points(points, float(hull.grid.voxel_size_m[0]))
-        start = self.chi + self.prediction * (self.chi - self.chi_prev)
-        result = self.filter.estimate(start, self._samples(), target)
+        change = self.chi - self.chi_prev
+        result = self.filter.estimate(self.chi, self._samples(), target, change, self.prediction)
         t_filter = time.perf_counter() - t0
         pose = self.follow(hull, result.chi, views)
         self.last_stats.update(
@@ -190,10 +199,14 @@ class VolumeApfTracker:
         """Take χ (42,) as this frame's state without a search (with the last state: the
         "no motion" reference): measure it on the hull, move (and refine) the surface,
         label the hull's voxels for the next frame."""
-        chi = self.skeleton.check_state(chi)[0]
+        chi = self.skeleton.check_state(chi)[0].copy()
         R, p = self.skeleton.transforms(chi)
-        self.chi_prev, self.chi = self.chi, chi
+        self.chi_prev, self.chi = self.chi.copy(), chi
         self.last_stats = self._follow_motion(hull, R[0], p[0], views)
+        if self.rebase_root:  # the same pose, its turn held by the base
+            turn = chi[3:6] - self.chi_prev[3:6]
+            self.skeleton = self.filter.skeleton = self.skeleton.rebased(chi)
+            self.chi[3:6], self.chi_prev[3:6] = 0.0, -turn
         return self._pose(self.last_stats)
 
     def follow_motion(

@@ -115,6 +115,52 @@ def test_the_filter_keeps_a_pose_that_already_fits(body):
     assert r.kept and np.all(r.chi == 0) and r.evaluations == 1
 
 
+def test_a_fitting_previous_pose_is_kept_whatever_the_prediction(body):
+    """The paper's 5 % rule judges the previous pose, not the predicted start: a fitting
+    pose stays put (a prediction kept unjudged would carry a slide on frame after frame)."""
+    skeleton = body[2]
+    voxels = _labelled_template(body)._voxels_template
+    target = OccupancyGrid.of_points(np.concatenate(voxels), 0.02)
+    change = np.zeros(42)
+    change[6:] = 0.05
+    r = AnnealedParticleFilter(skeleton).estimate(np.zeros(42), voxels, target, change, 0.5)
+    assert r.kept and np.all(r.chi == 0)
+
+
+def test_the_search_widens_with_the_last_change(body):
+    skeleton = body[2]
+    f = AnnealedParticleFilter(skeleton, ApfConfig(velocity_spread=0.5))
+    change = np.zeros(42)
+    change[4], change[10] = 0.6, 0.01  # a fast turn of the body, a slow joint
+    sigma = f.frame_sigma(change)
+    assert np.array_equal(f.frame_sigma(None), f.sigma)
+    assert np.isclose(sigma[4], np.hypot(0.06, 0.3)) and sigma[4] > 5 * f.sigma[4]
+    assert np.isclose(sigma[10], f.sigma[10], rtol=2e-3)  # small changes barely count
+    assert np.array_equal(np.delete(sigma, [4, 10]), np.delete(f.sigma, [4, 10]))
+    still = AnnealedParticleFilter(skeleton, ApfConfig(velocity_spread=0.0))
+    assert np.array_equal(still.frame_sigma(change), still.sigma)
+
+
+def test_the_tracker_folds_the_body_turn_into_the_root(body):
+    """After a frame the state's global angles are zero and the turn is the skeleton's
+    root base; the reported joints and the next search's velocity are unchanged by it."""
+    model, q, skeleton, capsule_hull = body
+    tracker = _labelled_template(body)
+    chi = np.zeros(42)
+    chi[3:6] = [0.1, 1.3, -0.2]
+    chi[8] = 0.3
+    pose = tracker.follow(capsule_hull(model, q, GRID), chi)
+    assert np.allclose(pose.joint_positions, skeleton.landmarks(chi), atol=1e-12)
+    assert np.all(tracker.chi[3:6] == 0) and tracker.chi[8] == 0.3
+    assert np.allclose((tracker.chi - tracker.chi_prev)[3:6], chi[3:6])
+    fixed = VolumeApfTracker(model, q, GRID, landmark_bodies=LANDMARKS, rebase_root=False)
+    fixed.update_hull(capsule_hull(model, q, GRID))
+    assert np.allclose(
+        fixed.follow(capsule_hull(model, q, GRID), chi).joint_positions, pose.joint_positions
+    )
+    assert np.array_equal(fixed.chi, chi)
+
+
 def test_the_tracker_follows_a_bending_arm(body):
     model, q, _, capsule_hull = body
     # 2 cm voxels: 30 % of the hull gives ~100 samples per segment (the paper: 5 % of 1 cm)
@@ -203,6 +249,8 @@ def test_bad_settings_are_refused(body):
     model, q, _, _ = body
     with pytest.raises(ConfigError, match="survival"):
         ApfConfig(survival=1.0)
+    with pytest.raises(ConfigError, match="velocity_spread"):
+        ApfConfig(velocity_spread=-0.1)
     with pytest.raises(ConfigError, match="samples_from"):
         VolumeApfTracker(model, q, GRID, samples_from="mean")
     with pytest.raises(ConfigError, match="prediction"):

@@ -71,6 +71,31 @@ def test_batched_states_match_single_ones(skeleton):
     assert np.allclose(np.einsum("nsij,nskj->nsik", R, R), np.eye(3))  # rotations
 
 
+def test_a_rebased_skeleton_holds_the_global_rotation(skeleton):
+    """Folding the three global angles into the root base moves no segment; a turn
+    about a world axis after the fold is that one angle alone, even where the fixed
+    angles are in gimbal lock (90 degrees about the middle axis)."""
+    chi = np.random.default_rng(6).normal(scale=0.3, size=42)
+    chi[4] = np.pi / 2  # x and z turn about the same world axis here
+    R, p = skeleton.transforms(chi)
+    assert np.allclose(skeleton.global_rotation(chi), R[0, 0])  # the root has no joint
+    rebased = skeleton.rebased(chi)
+    folded = chi.copy()
+    folded[3:6] = 0.0
+    R2, p2 = rebased.transforms(folded)
+    assert np.allclose(R2, R, atol=1e-12) and np.allclose(p2, p, atol=1e-12)
+    turned = folded.copy()
+    turned[3 + 2] = 0.2  # about the world z axis through the root joint
+    R3, p3 = rebased.transforms(turned)
+    c, s = np.cos(0.2), np.sin(0.2)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    J = skeleton.dof_point_m[0] + chi[:3]  # the root joint, moved by the translation
+    assert np.allclose(R3, Rz @ R, atol=1e-12)
+    assert np.allclose(p3, (p - J) @ Rz.T + J, atol=1e-12)
+    twice = rebased.rebased(turned)
+    assert np.allclose(twice.transforms(folded)[0], R3, atol=1e-12)
+
+
 def test_bad_states_are_refused(skeleton):
     with pytest.raises(ConfigError, match=r"\(42,\)"):
         skeleton.transforms(np.zeros(41))
