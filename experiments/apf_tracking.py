@@ -4,6 +4,8 @@
     python experiments/apf_tracking.py --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
+        [--velocity-spread 0.5] [--fixed-root]
+    python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
         [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
@@ -111,17 +113,23 @@ def segment_motions(model, q0, q) -> tuple[np.ndarray, np.ndarray]:
     return np.array([f[0] for f in fits]), np.array([f[1] for f in fits])
 
 
-def track(method: str, model, q0, grid, hulls, views, truth, motions, seed: int, write_row) -> None:
+def track(
+    method: str, model, q0, grid, hulls, views, truth, motions, seed: int, write_row,
+    velocity_spread: float = 0.5, rebase_root: bool = True,
+) -> None:  # fmt: skip
     from envs.capture import JOINT_BODIES
     from servo.human.apf import ApfConfig
     from servo.human.surface_refine import RefineConfig
     from servo.human.volume_tracker import VolumeApfTracker
 
-    config = ApfConfig(local_memorisation="local memorisation" in method, seed=seed)
+    config = ApfConfig(
+        local_memorisation="local memorisation" in method, seed=seed,
+        velocity_spread=velocity_spread,
+    )  # fmt: skip
     samples_from = "template" if method.endswith("template samples") else "previous"
     tracker = VolumeApfTracker(
         model, q0, grid, config=config, landmark_bodies=JOINT_BODIES,
-        samples_from=samples_from, refine=RefineConfig(),
+        samples_from=samples_from, refine=RefineConfig(), rebase_root=rebase_root,
     )  # fmt: skip
     if samples_from == "template" or method == "no motion":  # nothing to refine for
         views = [None] * len(views)
@@ -249,12 +257,28 @@ def main() -> None:
     ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
+        "--velocity-spread", type=float, default=0.5,
+        help="ApfConfig.velocity_spread: the search widened by this share of the last change",
+    )  # fmt: skip
+    ap.add_argument(
+        "--fixed-root", action="store_true",
+        help="the global rotation as angles about fixed world axes (no rebasing of the root)",
+    )  # fmt: skip
+    ap.add_argument(
         "--methods",
         default=";".join(METHODS),
         help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
     )
     ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument(
+        "--merge", default="",
+        help="comma-separated run folders: summarise their frames.csv together into --out "
+        "(no tracking)",
+    )  # fmt: skip
     args = ap.parse_args()
+    if args.merge:
+        merge([Path(d) for d in args.merge.split(",")], args.out)
+        return
     methods = [m.strip() for m in args.methods.split(";")]
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
@@ -276,19 +300,64 @@ def main() -> None:
                 def write(row, clip=clip):
                     log.write({"clip": clip, **row})
 
-                track(method, model, q0, grid, hulls, views, truth, motions, args.seed, write)
+                track(
+                    method, model, q0, grid, hulls, views, truth, motions, args.seed, write,
+                    args.velocity_spread, not args.fixed_root,
+                )  # fmt: skip
                 done = [r for r in rows if r["clip"] == clip and r["method"] == method]
                 sd = 100 * np.mean([r["sdiff"] for r in done])
                 mp = np.mean([r["mpjpe_mm"] for r in done])
                 print(f"{clip} {method}: SDiff {sd:.1f} %, MPJPE {mp:.1f} mm", flush=True)
+    setting = (
+        f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
+        f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}, "
+        f"velocity spread {args.velocity_spread:g}, "
+        f"{'fixed world-axis root angles' if args.fixed_root else 'root rebased each frame'}; "
+        f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame."
+    )
+    write_outputs(rows, args.out, setting)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a run's frames.csv, numbers as floats (clip and method as text)."""
+    import csv
+
+    if not path.is_file():
+        raise SystemExit(f"no frames.csv at {path}")
+    with path.open(newline="") as fh:
+        return [
+            {k: v if k in ("clip", "method") else float(v) for k, v in r.items()}
+            for r in csv.DictReader(fh)
+        ]
+
+
+def merge(run_dirs: list[Path], out: Path) -> None:
+    """One summary of runs made apart (e.g. one process a core, each with its --clips):
+    their frames.csv rows together in out/frames.csv, summary.md and the figures."""
+    from row_log import RowLog
+
+    rows = [r for d in run_dirs for r in read_rows(d / "frames.csv")]
+    if not rows:
+        raise SystemExit(f"no rows in {', '.join(map(str, run_dirs))}")
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "frames.csv").open("w", newline="") as fh:
+        log = RowLog(fh)
+        for r in rows:
+            log.write(r)
+    heads = [(d / "summary.md").read_text().splitlines()[2:3] for d in run_dirs]
+    setting = "merged from " + "; ".join(
+        f"{d} ({h[0] if h else 'no summary'})" for d, h in zip(run_dirs, heads, strict=True)
+    )
+    write_outputs(rows, out, setting)
+
+
+def write_outputs(rows: list[dict], out: Path, setting: str) -> None:
     summary = summarise(rows)
     header, table = per_segment_table(rows)
     lines = [
         "# APF and APF with local memorisation on visual hulls (paper 003)",
         "",
-        f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
-        f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}; "
-        f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame.",
+        setting,
         "",
         "| " + " | ".join(summary[0]) + " |",
         "|" + "---|" * len(summary[0]),
@@ -301,8 +370,8 @@ def main() -> None:
         *["| " + " | ".join(r) + " |" for r in table],
         "",
     ]
-    (args.out / "summary.md").write_text("\n".join(lines))
-    plot(rows, args.out)
+    (out / "summary.md").write_text("\n".join(lines))
+    plot(rows, out)
     print("\n".join(lines))
 
 

@@ -72,6 +72,38 @@ def test_apf_summary_averages_segments_and_names_the_worst(experiment):
     assert header[2:] == ["head", "lhand", "rfoot"] and table[0][2:4] == ["15", "50"]
 
 
+def test_apf_runs_made_apart_merge_into_one_summary(experiment, tmp_path, monkeypatch):
+    from pathlib import Path
+
+    apf = experiment("apf_tracking")
+    RowLog = experiment("row_log").RowLog
+    monkeypatch.syspath_prepend(str(Path(apf.__file__).parent))  # merge imports row_log
+
+    def run(folder, clip, diff):
+        folder.mkdir()
+        with (folder / "frames.csv").open("w", newline="") as fh:
+            log = RowLog(fh)
+            for k in (1, 2):
+                log.write({"clip": clip, "method": "apf", "frame": k, "mpjpe_mm": 10.0,
+                           "sdiff": diff, "model_inside_hull": 0.8, "hull_covered": 0.7,
+                           "seconds": 1.0, "filter_s": 1.0, "refine_s": 0.0,
+                           "diff_head": diff, "diff_lhand": diff, "diff_rfoot": diff,
+                           "diff_rcalf": diff})  # fmt: skip
+        (folder / "summary.md").write_text(f"# t\n\nsetting of {clip}\n")
+
+    run(tmp_path / "a", "charleston1", 0.1)
+    run(tmp_path / "b", "backflip", 0.3)
+    apf.merge([tmp_path / "a", tmp_path / "b"], tmp_path / "m")
+    merged = apf.read_rows(tmp_path / "m" / "frames.csv")
+    assert len(merged) == 4 and {r["clip"] for r in merged} == {"charleston1", "backflip"}
+    assert merged[0]["sdiff"] == 0.1 and isinstance(merged[0]["frame"], float)
+    text = (tmp_path / "m" / "summary.md").read_text()
+    assert "setting of charleston1" in text and "setting of backflip" in text
+    assert "| backflip | apf | 2 | 30.0 |" in text and "| charleston1 | apf | 2 | 10.0 |" in text
+    with pytest.raises(SystemExit, match="no frames.csv"):
+        apf.merge([tmp_path / "nowhere"], tmp_path / "m2")
+
+
 def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     ct = experiment("constrained_tracking")
     rows = [
