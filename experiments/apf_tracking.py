@@ -5,8 +5,8 @@
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
         [--velocity-spread 0.5] [--fixed-root]
-    python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
         [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
+    python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
 every frame's visual hull is carved (10 mm voxels, as in the paper) from
