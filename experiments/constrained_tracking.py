@@ -6,10 +6,11 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
         [--hard charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500]
         [--whole-body pirouette,backflip] [--frames 100] [--views cam0] [--C 100]
         [--sigma 2] [--seeds 0,1,2] [--joint-prior 0.001] [--mirror] [--svm-rounds 8]
-        [--rosen-steps 5] [--svm-gate 25] [--mocap ../shared/data/cmu_mocap]
+        [--rosen-steps 5] [--svm-gate 25] [--fps 20] [--mocap ../shared/data/cmu_mocap]
 
-The capture studio plays each sequence at 20 fps — a clip, or with
-``clip@k`` the stretch of a clip from its frame k (at 20 fps) — for up to
+The capture studio plays each sequence at ``--fps`` frames a second (20; paper
+002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a clip
+from its frame k (counted at 20 fps, whatever --fps) — for up to
 ``--frames`` frames; one stereo head (camera ``--views``; depth noise of a
 0.12 m baseline with 0.1 px disparity noise) gives the person's points by
 depth background subtraction (servo.human.depth).
@@ -55,6 +56,12 @@ def segment(name: str) -> tuple[str, int]:
     if start and not start.isdigit():
         raise SystemExit(f"sequence {name!r}: expected clip or clip@first_frame")
     return clip, int(start or 0)
+
+
+def at_rate(start: int, frames: int, fps: float) -> tuple[int, int]:
+    """A stretch from frame ``start`` (at 20 fps) tracked for ``frames`` frames at ``fps``:
+    its first frame at fps, and the frames at 20 fps it spans (the library's rate)."""
+    return int(round(start * fps / 20.0)), int(np.ceil(frames * 20.0 / fps))
 
 
 def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
@@ -108,7 +115,9 @@ def train_svms(
     return out
 
 
-def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write, config) -> float:
+def track_clip(
+    studio, model, q, views, backgrounds, svms, seed: int, write, config, fps: float
+) -> float:
     """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
     Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
     from servo.human.constrained_tracker import ConstrainedBodyTracker
@@ -122,7 +131,7 @@ def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write, con
     truth = np.array([model.forward(x)[0][ids] for x in q])
     for k in range(1, len(q)):
         studio.set_pose(q[k])
-        frames = studio.frames(t=k / 20.0, cameras=tuple(views), depth=True)
+        frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
         for name, tracker in trackers.items():
             pose = tracker.update(frames)
             err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
@@ -135,7 +144,7 @@ def track_clip(studio, model, q, views, backgrounds, svms, seed: int, write, con
                 "svm_rejected": tracker.last_stats["svm_rejected"],
             })  # fmt: skip
     rel = truth - truth[:, :1]
-    return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * 20)
+    return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * fps)
 
 
 def main() -> None:
@@ -158,8 +167,11 @@ def main() -> None:
     ap.add_argument("--svm-rounds", type=int, default=8, help="T2's SVM step on the last N rounds")
     ap.add_argument("--rosen-steps", type=int, default=5, help="gradient-projection steps a round")
     ap.add_argument("--svm-gate", type=float, default=25.0, help="largest eq. 11 cost (inf: none)")
+    ap.add_argument("--fps", type=float, default=20.0, help="tracked frames a second")
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
+    if not (args.fps > 0 and np.isfinite(args.fps)):
+        raise SystemExit(f"--fps must be > 0, got {args.fps}")
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
     from servo.human.constrained_tracker import ConstrainedConfig
@@ -196,22 +208,22 @@ def main() -> None:
         library = pose_library(args.mocap, model, studio, args.mirror)
         studio.close()
         for seed in seeds:
-            svms = train_svms(
-                library, sequences, args.frames, model, ranges, args.C, args.sigma, seed
-            )
+            span = at_rate(0, args.frames, args.fps)[1]
+            svms = train_svms(library, sequences, span, model, ranges, args.C, args.sigma, seed)
             for set_name, names in sets.items():
                 for clip in names:  # a studio per clip: its noise does not depend on the order
                     name, start = segment(clip)
                     studio = CaptureStudio(StudioConfig(seed=seed))
                     backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
-                    q = load_clip(args.mocap / f"{name}.amc", studio.physics, fps=20.0)
-                    q = q.centred().qpos[start : start + args.frames + 1]
+                    q = load_clip(args.mocap / f"{name}.amc", studio.physics, fps=args.fps)
+                    first = at_rate(start, args.frames, args.fps)[0]
+                    q = q.centred().qpos[first : first + args.frames + 1]
                     if len(q) < 2:
                         raise SystemExit(f"sequence {clip!r}: the clip ends before frame {start}")
                     speeds[clip] = track_clip(
                         studio, model, q, views, backgrounds, svms[clip], seed,
                         lambda row, c=clip, s=set_name, sd=seed: write(
-                            {"seed": sd, "set": s, "clip": c, **row}), config,
+                            {"seed": sd, "set": s, "clip": c, **row}), config, args.fps,
                     )  # fmt: skip
                     studio.close()
                     for name in TRACKERS:
@@ -241,8 +253,8 @@ def write_summary(rows, speeds, sets, args) -> None:
     lines = [
         "# Constraint-based upper-body tracking (paper 002): T1 against T2",
         "",
-        f"Stereo view(s) {args.views}, 20 fps, up to {args.frames} frames a clip; SVM C = "
-        f"{args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
+        f"Stereo view(s) {args.views}, {args.fps:g} fps, up to {args.frames} frames a clip; "
+        f"SVM C = {args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
         f"joint prior {args.joint_prior:g}; T2's SVM step on the last {args.svm_rounds} of "
         f"{ConstrainedConfig().iterations} rounds, {args.rosen_steps} gradient-projection steps "
         f"each, gate {args.svm_gate:g}; correct: all 8 landmarks within 10 cm; seeds "

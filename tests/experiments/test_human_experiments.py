@@ -113,12 +113,20 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     ]  # fmt: skip
 
     class Args:
-        views, frames, C, sigma, out = "cam0", 4, 100.0, 2.0, tmp_path
+        views, frames, C, sigma, out, fps = "cam0", 4, 100.0, 2.0, tmp_path, 10.0
         mirror, joint_prior, svm_rounds, rosen_steps, svm_gate = False, 1e-3, 8, 5, 25.0
 
     ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
     text = (tmp_path / "summary.md").read_text()
     assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
+    assert "10 fps" in text
+
+
+def test_a_stretch_tracked_at_another_rate_spans_the_same_motion(experiment):
+    ct = experiment("constrained_tracking")
+    assert ct.at_rate(100, 100, 20.0) == (100, 100)
+    assert ct.at_rate(100, 50, 10.0) == (50, 100)  # half the frames, the same 5 s
+    assert ct.at_rate(300, 33, 6.67) == (100, 99)
 
 
 def test_a_stretch_left_out_keeps_its_frames_and_their_guard_out_of_the_library(experiment):
