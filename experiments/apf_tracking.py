@@ -4,7 +4,7 @@
     python experiments/apf_tracking.py --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
-        [--velocity-spread 0.5] [--fixed-root]
+        [--velocity-spread 0.5] [--fixed-root] [--fill-weight 2]
         [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
     python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
 
@@ -21,10 +21,15 @@ template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker)
   paper's first comparison, the mismatch between consecutive hulls;
 * ``apf``: Deutscher and Reid's annealed particle filter, M = 10, N = 300;
 * ``apf + local memorisation``: the paper's variant (§IV-D);
+* ``apf + local memorisation + fill term``: the same with the fill term beyond
+  eqs. 4–6 (servo.human.apf, ApfConfig.fill_weight = ``--fill-weight``): the
+  share of the hull's 4 cm cells the samples leave empty, added to every
+  segment's Diff, so that a limb held inside the body no longer scores as
+  well as one in its place;
 * ``apf + local memorisation, template samples``: the same with the first
   frame's labelled hull as the sample model throughout (no relabelling).
 
-The two former take their sample model from the previous frame's hull,
+The three former filters take their sample model from the previous frame's hull,
 labelled by the surface moved by the estimate and refined to the
 silhouettes (§V, eq. 8), as the paper does.
 
@@ -55,6 +60,7 @@ METHODS = (
     "no motion",
     "apf",
     "apf + local memorisation",
+    "apf + local memorisation + fill term",
     "apf + local memorisation, template samples",
 )
 FIGURE_SEGMENTS = ("head", "lhand", "rfoot", "rcalf")  # paper 003 Figs. 8-11
@@ -115,7 +121,7 @@ def segment_motions(model, q0, q) -> tuple[np.ndarray, np.ndarray]:
 
 def track(
     method: str, model, q0, grid, hulls, views, truth, motions, seed: int, write_row,
-    velocity_spread: float = 0.5, rebase_root: bool = True,
+    velocity_spread: float = 0.5, rebase_root: bool = True, fill_weight: float = 2.0,
 ) -> None:  # fmt: skip
     from envs.capture import JOINT_BODIES
     from servo.human.apf import ApfConfig
@@ -125,6 +131,7 @@ def track(
     config = ApfConfig(
         local_memorisation="local memorisation" in method, seed=seed,
         velocity_spread=velocity_spread,
+        fill_weight=fill_weight if method.endswith("fill term") else 0.0,
     )  # fmt: skip
     samples_from = "template" if method.endswith("template samples") else "previous"
     tracker = VolumeApfTracker(
@@ -265,6 +272,10 @@ def main() -> None:
         help="the global rotation as angles about fixed world axes (no rebasing of the root)",
     )  # fmt: skip
     ap.add_argument(
+        "--fill-weight", type=float, default=2.0,
+        help="ApfConfig.fill_weight of the fill-term method (the paper's likelihood: 0)",
+    )  # fmt: skip
+    ap.add_argument(
         "--methods",
         default=";".join(METHODS),
         help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
@@ -302,7 +313,7 @@ def main() -> None:
 
                 track(
                     method, model, q0, grid, hulls, views, truth, motions, args.seed, write,
-                    args.velocity_spread, not args.fixed_root,
+                    args.velocity_spread, not args.fixed_root, args.fill_weight,
                 )  # fmt: skip
                 done = [r for r in rows if r["clip"] == clip and r["method"] == method]
                 sd = 100 * np.mean([r["sdiff"] for r in done])
@@ -311,7 +322,8 @@ def main() -> None:
     setting = (
         f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
         f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}, "
-        f"velocity spread {args.velocity_spread:g}, "
+        f"velocity spread {args.velocity_spread:g}, fill weight {args.fill_weight:g} (fill "
+        "term only), "
         f"{'fixed world-axis root angles' if args.fixed_root else 'root rebased each frame'}; "
         f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame."
     )

@@ -19,7 +19,9 @@ input its paper uses:
 - 002 T1 and T2 (valid-pose SVM of the other clips): one stereo head (cam0's
   depth), from the clip's first pose;
 - 003 APF + local memorisation: the visual hull carved at 1 cm from the
-  subtracted silhouettes, its template the first frame's hull.
+  subtracted silhouettes, its template the first frame's hull; "+ fill term"
+  with the fill term beyond paper 003's eqs. 4-6 (ApfConfig.fill_weight = 2,
+  servo.human.apf).
 
 Scored from the clip's second frame on.
 
@@ -42,7 +44,8 @@ import numpy as np
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
 COMMON = ("lhumerus", "lradius", "rhumerus", "rradius")  # shoulders and elbows
 TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2",
-            "003 APF + local memorisation")  # fmt: skip
+            "003 APF + local memorisation",
+            "003 APF + local memorisation + fill term")  # fmt: skip
 LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
 
 
@@ -50,6 +53,7 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
     """The tracker ``name`` and the body names of the joints it reports."""
     from envs.capture import JOINT_BODIES
     from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker, VoxelGrid
+    from servo.human.apf import ApfConfig
     from servo.human.constrained_tracker import ConstrainedBodyTracker
     from servo.human.depth import DepthBackground
     from servo.human.limb_icp import LANDMARKS
@@ -76,6 +80,7 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
     tracker = VolumeApfTracker(
         model, q0, grid, backgrounds, landmark_bodies=JOINT_BODIES,
         prediction=args.apf_prediction, samples_from=args.apf_samples,
+        config=ApfConfig(fill_weight=2.0 if name.endswith("fill term") else 0.0),
     )  # fmt: skip
     return tracker, list(JOINT_BODIES)
 
@@ -102,7 +107,7 @@ def run_clip(clip: str, args, svm, write) -> None:
         t = (LEAD_IN + k) / args.fps
         frames = studio.frames(t=t)
         if k == 0:  # the clip's first pose: 000's lead-in ends there, 003 takes its template
-            for name in {TRACKERS[0], TRACKERS[-1]} & set(trackers):
+            for name in {TRACKERS[0], *TRACKERS[-2:]} & set(trackers):
                 trackers[name][0].update(frames)
             continue
         depth = studio.frames(t=t, cameras=("cam0",), depth=True)

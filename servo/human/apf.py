@@ -19,6 +19,16 @@ that fitness; the r-th new particle takes, for each element k, the mean of
 the k-th element of the r-th best particles of the segments that k moves;
 these N/2 combinations replace the globally worst half before resampling.
 The estimate is the weighted mean of the last layer.
+
+Beyond eqs. 4–6, ``ApfConfig.fill_weight`` adds a fill term: eq. 4 is
+one-sided — a segment's samples score wherever they fall inside the hull,
+so a forearm held inside the trunk scores as well as one in its place, and
+nothing asks the model to fill the hull. U, the share of the hull's coarse
+cells (``fill_cell_voxels`` voxels a side) that none of a particle's samples
+falls in, is added to every segment's Diff: the weight becomes
+exp(−(SDiff + λ U)) and local memorisation ranks each segment by Diff + λ U,
+which among the placements inside the hull prefers the particles that leave
+less of the hull empty. λ = 0 is the paper's likelihood.
 """
 
 from __future__ import annotations
@@ -52,13 +62,46 @@ class OccupancyGrid:
         occ[tuple(ijk.T)] = True
         return cls(occ, lower, float(voxel_m))
 
+    def coarsened(self, cells: int) -> OccupancyGrid:
+        """The grid of cells ``cells`` voxels a side from the same corner, a coarse cell
+        occupied when any of its voxels is."""
+        if cells < 1:
+            raise ConfigError(f"OccupancyGrid.coarsened: cells must be >= 1, got {cells}")
+        occ = self.occupied
+        occ = np.pad(occ, [(0, -n % cells) for n in occ.shape])
+        shape = [n // cells for n in occ.shape]
+        blocks = occ.reshape(shape[0], cells, shape[1], cells, shape[2], cells)
+        return OccupancyGrid(blocks.any(axis=(1, 3, 5)), self.lower_m, self.voxel_m * cells)
+
+    def cells(self, points_m: np.ndarray) -> np.ndarray:
+        """(..., 3) int32: the cell indices of points (..., 3) [m] (any, also outside)."""
+        return np.floor((points_m - self.lower_m) / self.voxel_m).astype(np.int32)
+
     def contains(self, points_m: np.ndarray) -> np.ndarray:
         """(...,) bool: the points (..., 3) [m] fall in an occupied cell."""
-        ijk = np.floor((points_m - self.lower_m) / self.voxel_m).astype(np.int32)
-        shape = np.array(self.occupied.shape)
-        inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
-        ijk = np.where(inside[..., None], ijk, 0)
-        return inside & self.occupied[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+        return self.occupied_at(self.cells(points_m))
+
+    def occupied_at(self, ijk: np.ndarray) -> np.ndarray:
+        """(...,) bool: the cells (..., 3) of ``cells`` are inside the grid and occupied."""
+        return self.occupied.ravel()[self.flat_index(ijk)] & self.inside(ijk)
+
+    def inside(self, ijk: np.ndarray) -> np.ndarray:
+        """(...,) bool: the cells (..., 3) are inside the grid."""
+        shape = self.occupied.shape
+        return (
+            (ijk[..., 0] >= 0) & (ijk[..., 0] < shape[0])
+            & (ijk[..., 1] >= 0) & (ijk[..., 1] < shape[1])
+            & (ijk[..., 2] >= 0) & (ijk[..., 2] < shape[2])
+        )  # fmt: skip
+
+    def flat_index(self, ijk: np.ndarray) -> np.ndarray:
+        """(...,) the cells' (..., 3) index into occupied.ravel(), each axis clipped into
+        the grid (test ``inside`` first where it matters)."""
+        nx, ny, nz = self.occupied.shape
+        i = np.clip(ijk[..., 0], 0, nx - 1)
+        j = np.clip(ijk[..., 1], 0, ny - 1)
+        k = np.clip(ijk[..., 2], 0, nz - 1)
+        return (i * ny + j) * nz + k
 
 
 def segment_diff(
@@ -74,18 +117,54 @@ def segment_diff(
 
 
 def motion_diff(
-    R: np.ndarray, p: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
-) -> np.ndarray:
+    R: np.ndarray,
+    p: np.ndarray,
+    samples_m: list[np.ndarray],
+    target: OccupancyGrid,
+    fill: OccupancyGrid | None = None,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, S) Diff of eq. 4 per segment for N sets of segment motions from the template
     frame, R (N, S, 3, 3), p (N, S, 3) [m] (x -> R x + p); NaN for a segment without
-    samples."""
+    samples. With ``fill`` (the target coarsened, OccupancyGrid.coarsened) also (N,)
+    the share of its occupied cells none of a set's moved samples falls in."""
     out = np.full((len(R), len(samples_m)), np.nan)
+    marks = _CellMarks(fill, target, len(R)) if fill is not None else None
     for s, pts in enumerate(samples_m):
         if len(pts) == 0:  # a segment without voxels: NaN, left out of SDiff
             continue
         moved = np.einsum("nij,mj->nmi", R[:, s], pts) + p[:, s, None, :]
-        out[:, s] = 1.0 - target.contains(moved).mean(axis=1)
-    return out
+        ijk = target.cells(moved)
+        hit = target.occupied_at(ijk)
+        out[:, s] = 1.0 - hit.mean(axis=1)
+        if marks is not None:
+            marks.mark(ijk)
+    return out if marks is None else (out, marks.empty_share())
+
+
+class _CellMarks:
+    """Which occupied cells of ``fill`` (a coarsening of ``target``) the points of each
+    of N sets fall in."""
+
+    def __init__(self, fill: OccupancyGrid, target: OccupancyGrid, n: int) -> None:
+        if not np.allclose(fill.lower_m, target.lower_m):
+            raise ConfigError("fill must be a coarsening of the target (the same corner)")
+        self.fill, self.ratio = fill, round(fill.voxel_m / target.voxel_m)
+        self.hit = np.zeros((n, fill.occupied.size), dtype=bool)
+        self.row_start = (np.arange(n) * fill.occupied.size)[:, None]
+
+    def mark(self, ijk: np.ndarray) -> None:
+        """Mark, for each set n, the coarse cells of its points' target cells ijk (N, M, 3)."""
+        c = ijk // self.ratio
+        _, ny, nz = self.fill.occupied.shape
+        flat = (c[..., 0] * ny + c[..., 1]) * nz + c[..., 2] + self.row_start
+        self.hit.ravel()[flat[self.fill.inside(c)]] = True
+
+    def empty_share(self) -> np.ndarray:
+        """(N,) share of fill's occupied cells no point of the set fell in."""
+        occupied = self.fill.occupied.ravel()
+        total = int(occupied.sum())
+        covered = self.hit[:, occupied].sum(axis=1)
+        return 1.0 - covered / total if total else np.zeros(len(self.hit))
 
 
 def sdiff(diffs: np.ndarray) -> np.ndarray:
@@ -138,6 +217,11 @@ class ApfConfig:
             the whole body that moved fast is searched wider, as its next change is as
             uncertain as its speed (0: the fixed stds alone).
         local_memorisation: the paper's variant (recombination of the best segments).
+        fill_weight: λ of the fill term (module docstring; beyond eqs. 4–6): the share of
+            the hull's coarse cells a particle's samples leave empty, times λ, added to
+            every segment's Diff; 0: the paper's likelihood.
+        fill_cell_voxels: the coarse cells' side in voxels (4: at 5 % sampling and 1 cm
+            voxels a cell of the true model's volume holds about 3 samples).
         keep_below: keep the previous pose when its SDiff on the new hull is below this
             (the paper's 5 % rule); 0 disables.
         seed: the filter's random stream.
@@ -151,6 +235,8 @@ class ApfConfig:
     sigma_joint_rad: float = 0.15
     velocity_spread: float = 0.5
     local_memorisation: bool = True
+    fill_weight: float = 0.0
+    fill_cell_voxels: int = 4
     keep_below: float = 0.05
     seed: int = 0
 
@@ -165,6 +251,12 @@ class ApfConfig:
             raise ConfigError("ApfConfig: diffusion stds must be >= 0")
         if self.velocity_spread < 0:
             raise ConfigError(f"ApfConfig.velocity_spread must be >= 0, got {self.velocity_spread}")
+        if not (self.fill_weight >= 0 and np.isfinite(self.fill_weight)):
+            raise ConfigError(f"ApfConfig.fill_weight must be finite, >= 0, got {self.fill_weight}")
+        if self.fill_cell_voxels < 1:
+            raise ConfigError(
+                f"ApfConfig.fill_cell_voxels must be >= 1, got {self.fill_cell_voxels}"
+            )
 
 
 @dataclass
@@ -222,6 +314,22 @@ class AnnealedParticleFilter:
         change = self.skeleton.check_state(change)[0]
         return np.hypot(self.sigma, self.config.velocity_spread * change)
 
+    def fitness(
+        self,
+        chi: np.ndarray,
+        samples_m: list[np.ndarray],
+        target: OccupancyGrid,
+        fill: OccupancyGrid | None = None,
+    ) -> np.ndarray:
+        """(N, S) what the filter ranks and weighs states χ (N, 42) by: Diff per segment
+        (eq. 4), plus fill_weight times the share of ``fill``'s occupied cells (the
+        target coarsened) their samples leave empty, when ``fill`` is given."""
+        R, p = self.skeleton.transforms(chi)
+        if fill is None:
+            return motion_diff(R, p, samples_m, target)
+        diffs, empty = motion_diff(R, p, samples_m, target, fill)
+        return diffs + self.config.fill_weight * empty[:, None]
+
     def estimate(
         self,
         chi_prev: np.ndarray,
@@ -246,13 +354,14 @@ class AnnealedParticleFilter:
         sigma = self.frame_sigma(change)
         start = chi_prev if change is None else chi_prev + prediction * sk.check_state(change)[0]
         particles = start + self.rng.normal(size=(N, sk.n_state)) * sigma
+        fill = target.coarsened(c.fill_cell_voxels) if c.fill_weight > 0 else None
         for m in range(c.layers, 0, -1):
-            diffs = segment_diff(sk, particles, samples_m, target)
+            diffs = self.fitness(particles, samples_m, target, fill)
             evaluations += N
             if c.local_memorisation:
                 half = N // 2
                 combos = combine_by_segment(particles, diffs, sk.affects, half)
-                combo_diffs = segment_diff(sk, combos, samples_m, target)
+                combo_diffs = self.fitness(combos, samples_m, target, fill)
                 evaluations += half
                 keep = np.argsort(sdiff(diffs), kind="stable")[: N - half]
                 particles = np.concatenate([particles[keep], combos])

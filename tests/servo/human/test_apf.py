@@ -12,6 +12,7 @@ from servo.human.apf import (
     OccupancyGrid,
     annealing_exponent,
     combine_by_segment,
+    motion_diff,
     sdiff,
     segment_diff,
     weight,
@@ -38,6 +39,80 @@ def test_the_occupancy_lookup():
     probe = np.array([[0.04, 0.04, -0.04], [0.06, 0, 0], [0.1, 0.1, 0.21], [0.0, 0.1, 0.0],
                       [5.0, 0, 0], [-0.2, 0, 0]])  # fmt: skip
     assert grid.contains(probe).tolist() == [True, True, True, False, False, False]
+
+
+def test_a_coarse_cell_is_occupied_when_any_of_its_voxels_is():
+    rng = np.random.default_rng(3)
+    grid = OccupancyGrid(rng.random((9, 7, 5)) < 0.05, np.array([0.1, -0.2, 0.3]), 0.01)
+    coarse = grid.coarsened(4)
+    assert coarse.occupied.shape == (3, 2, 2) and np.isclose(coarse.voxel_m, 0.04)
+    for ijk in np.ndindex(coarse.occupied.shape):
+        block = grid.occupied[tuple(slice(4 * i, 4 * i + 4) for i in ijk)]
+        assert coarse.occupied[ijk] == block.any()
+    assert np.array_equal(coarse.lower_m, grid.lower_m)
+    with pytest.raises(ConfigError, match="cells"):
+        grid.coarsened(0)
+
+
+def test_the_fill_term_is_the_share_of_coarse_cells_no_sample_falls_in():
+    rng = np.random.default_rng(4)
+    hull = (np.argwhere(rng.random((30, 20, 40)) < 0.5) + 0.5) * 0.01
+    target = OccupancyGrid.of_points(hull, 0.01)
+    fill = target.coarsened(4)
+    samples = [hull[rng.choice(len(hull), n)] for n in (40, 0, 25)]  # one segment empty
+    N = 6
+    R = np.tile(np.eye(3), (N, 3, 1, 1))
+    p = rng.normal(scale=0.04, size=(N, 3, 3))
+    diffs, empty = motion_diff(R, p, samples, target, fill)
+    assert np.array_equal(diffs, motion_diff(R, p, samples, target), equal_nan=True)
+    for n in range(N):  # brute force: the set of occupied coarse cells the points fall in
+        pts = np.concatenate([v + p[n, s] for s, v in enumerate(samples)])
+        ijk = np.floor((pts - fill.lower_m) / fill.voxel_m).astype(int)
+        ok = np.all((ijk >= 0) & (ijk < fill.occupied.shape), axis=1)
+        cells = {tuple(c) for c in ijk[ok] if fill.occupied[tuple(c)]}
+        assert np.isclose(empty[n], 1 - len(cells) / fill.occupied.sum())
+
+
+def test_the_fill_term_tells_an_arm_hidden_in_the_trunk_from_one_in_place(body):
+    """Eq. 4 is one-sided: a forearm and hand moved inside the chest score as well as in
+    their place; with the fill term the model that leaves the arm's cells empty is worse."""
+    skeleton = body[2]
+    voxels = _labelled_template(body)._voxels_template
+    target = OccupancyGrid.of_points(np.concatenate(voxels), 0.02)
+    names = skeleton.segment_names
+    S = len(names)
+    R = np.tile(np.eye(3), (2, S, 1, 1))
+    p = np.zeros((2, S, 3))
+    arm = [names.index("lforearm"), names.index("lhand")]
+    rng = np.random.default_rng(0)
+    samples = [v[rng.choice(len(v), min(len(v), 60), replace=False)] for v in voxels]
+    pts = np.concatenate([samples[i] for i in arm])
+    centre = pts.mean(axis=0)
+    axis = np.linalg.svd(pts - centre)[2][0]  # the arm's long axis -> upright, in the trunk
+    turn = _turn_onto(axis, np.array([0.0, 0.0, 1.0]))
+    fits = []
+    for c in voxels[names.index("chest")]:  # a place in the chest that holds it all
+        R[1, arm], p[1, arm] = turn, c - turn @ centre
+        if np.nanmax(motion_diff(R[1:], p[1:], samples, target)) == 0.0:
+            fits.append(c)
+            break
+    assert fits, "no place in the chest holds the upright forearm and hand"
+    plain = motion_diff(R, p, samples, target)
+    assert np.nanmax(plain) == 0.0  # both inside the hull throughout: eq. 4 cannot tell
+    f = AnnealedParticleFilter(skeleton, ApfConfig(fill_weight=1.0))
+    _, empty = motion_diff(R, p, samples, target, target.coarsened(f.config.fill_cell_voxels))
+    assert empty[1] > empty[0] + 0.01
+    chi = np.zeros((1, 42))
+    assert np.allclose(
+        f.fitness(chi, samples, target), motion_diff(*skeleton.transforms(chi), samples, target)[0]
+    )  # fmt: skip — no fill grid given: eq. 4 alone
+
+
+def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation (3, 3) turning unit vector a onto unit vector b (Rodrigues)."""
+    v, c = np.cross(a, b), float(a @ b)
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
 
 
 def test_diff_sdiff_and_weight_follow_eqs_4_to_6(body):
@@ -251,6 +326,10 @@ def test_bad_settings_are_refused(body):
         ApfConfig(survival=1.0)
     with pytest.raises(ConfigError, match="velocity_spread"):
         ApfConfig(velocity_spread=-0.1)
+    with pytest.raises(ConfigError, match="fill_weight"):
+        ApfConfig(fill_weight=float("nan"))
+    with pytest.raises(ConfigError, match="fill_cell_voxels"):
+        ApfConfig(fill_cell_voxels=0)
     with pytest.raises(ConfigError, match="samples_from"):
         VolumeApfTracker(model, q, GRID, samples_from="mean")
     with pytest.raises(ConfigError, match="prediction"):
