@@ -4,7 +4,7 @@
     python experiments/apf_tracking.py --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
-        [--velocity-spread 0.5] [--fixed-root] [--fill-weight 2]
+        [--velocity-spread 0.5] [--fixed-root] [--fill-weight 2] [--sigma-root 0.06]
         [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
     python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
 
@@ -122,6 +122,7 @@ def segment_motions(model, q0, q) -> tuple[np.ndarray, np.ndarray]:
 def track(
     method: str, model, q0, grid, hulls, views, truth, motions, seed: int, write_row,
     velocity_spread: float = 0.5, rebase_root: bool = True, fill_weight: float = 2.0,
+    sigma_root_rad: float = 0.06,
 ) -> None:  # fmt: skip
     from envs.capture import JOINT_BODIES
     from servo.human.apf import ApfConfig
@@ -130,7 +131,7 @@ def track(
 
     config = ApfConfig(
         local_memorisation="local memorisation" in method, seed=seed,
-        velocity_spread=velocity_spread,
+        velocity_spread=velocity_spread, sigma_root_rad=sigma_root_rad,
         fill_weight=fill_weight if method.endswith("fill term") else 0.0,
     )  # fmt: skip
     samples_from = "template" if method.endswith("template samples") else "previous"
@@ -276,6 +277,10 @@ def main() -> None:
         help="ApfConfig.fill_weight of the fill-term method (the paper's likelihood: 0)",
     )  # fmt: skip
     ap.add_argument(
+        "--sigma-root", type=float, default=0.06,
+        help="ApfConfig.sigma_root_rad: the first layer's std of the body's turn [rad]",
+    )  # fmt: skip
+    ap.add_argument(
         "--methods",
         default=";".join(METHODS),
         help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
@@ -314,6 +319,7 @@ def main() -> None:
                 track(
                     method, model, q0, grid, hulls, views, truth, motions, args.seed, write,
                     args.velocity_spread, not args.fixed_root, args.fill_weight,
+                    args.sigma_root,
                 )  # fmt: skip
                 done = [r for r in rows if r["clip"] == clip and r["method"] == method]
                 sd = 100 * np.mean([r["sdiff"] for r in done])
@@ -322,7 +328,8 @@ def main() -> None:
     setting = (
         f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
         f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}, "
-        f"velocity spread {args.velocity_spread:g}, fill weight {args.fill_weight:g} (fill "
+        f"velocity spread {args.velocity_spread:g}, root std {args.sigma_root:g} rad, "
+        f"fill weight {args.fill_weight:g} (fill "
         "term only), "
         f"{'fixed world-axis root angles' if args.fixed_root else 'root rebased each frame'}; "
         f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame."
