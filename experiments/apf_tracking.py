@@ -329,8 +329,7 @@ def main() -> None:
         f"{args.silhouettes} silhouettes, 8 views 320x240, {args.fps:g} fps, "
         f"{1000 * args.voxel:g} mm voxels, M = 10 layers, N = 300 particles, seed {args.seed}, "
         f"velocity spread {args.velocity_spread:g}, root std {args.sigma_root:g} rad, "
-        f"fill weight {args.fill_weight:g} (fill "
-        "term only), "
+        f"fill weight {args.fill_weight:g} (the fill-term method's), "
         f"{'fixed world-axis root angles' if args.fixed_root else 'root rebased each frame'}; "
         f"carving {1000 * float(np.median(list(carve_s.values()))):.0f} ms per frame."
     )
