@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
+from servo.geometry.se3 import so3_exp
 from servo.human.apf import (
     AnnealedParticleFilter,
     ApfConfig,
@@ -89,30 +90,23 @@ def test_the_fill_term_tells_an_arm_hidden_in_the_trunk_from_one_in_place(body):
     pts = np.concatenate([samples[i] for i in arm])
     centre = pts.mean(axis=0)
     axis = np.linalg.svd(pts - centre)[2][0]  # the arm's long axis -> upright, in the trunk
-    turn = _turn_onto(axis, np.array([0.0, 0.0, 1.0]))
-    fits = []
+    up = np.array([0.0, 0.0, 1.0])
+    turn = so3_exp(np.cross(axis, up) / np.linalg.norm(np.cross(axis, up)) * np.arccos(axis @ up))
+    assert np.allclose(turn @ axis, up)
     for c in voxels[names.index("chest")]:  # a place in the chest that holds it all
         R[1, arm], p[1, arm] = turn, c - turn @ centre
         if np.nanmax(motion_diff(R[1:], p[1:], samples, target)) == 0.0:
-            fits.append(c)
             break
-    assert fits, "no place in the chest holds the upright forearm and hand"
+    else:
+        pytest.fail("no place in the chest holds the upright forearm and hand")
     plain = motion_diff(R, p, samples, target)
     assert np.nanmax(plain) == 0.0  # both inside the hull throughout: eq. 4 cannot tell
     f = AnnealedParticleFilter(skeleton, ApfConfig(fill_weight=1.0))
     _, empty = motion_diff(R, p, samples, target, target.coarsened(f.config.fill_cell_voxels))
     assert empty[1] > empty[0] + 0.01
-    chi = np.zeros((1, 42))
-    assert np.allclose(
-        f.fitness(chi, samples, target), motion_diff(*skeleton.transforms(chi), samples, target)[0]
-    )  # fmt: skip — no fill grid given: eq. 4 alone
-
-
-def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The rotation (3, 3) turning unit vector a onto unit vector b (Rodrigues)."""
-    v, c = np.cross(a, b), float(a @ b)
-    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + K + K @ K / (1.0 + c)
+    chi = np.zeros((1, 42))  # no fill grid given: the filter's fitness is eq. 4 alone
+    eq4 = motion_diff(*skeleton.transforms(chi), samples, target)
+    assert np.array_equal(f.fitness(chi, samples, target), eq4, equal_nan=True)
 
 
 def test_diff_sdiff_and_weight_follow_eqs_4_to_6(body):
