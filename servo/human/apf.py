@@ -324,10 +324,9 @@ class AnnealedParticleFilter:
         """(N, S) what the filter ranks and weighs states χ (N, 42) by: Diff per segment
         (eq. 4), plus fill_weight times the share of ``fill``'s occupied cells (the
         target coarsened) their samples leave empty, when ``fill`` is given."""
-        R, p = self.skeleton.transforms(chi)
         if fill is None:
-            return motion_diff(R, p, samples_m, target)
-        diffs, empty = motion_diff(R, p, samples_m, target, fill)
+            return segment_diff(self.skeleton, chi, samples_m, target)
+        diffs, empty = motion_diff(*self.skeleton.transforms(chi), samples_m, target, fill)
         return diffs + self.config.fill_weight * empty[:, None]
 
     def estimate(
