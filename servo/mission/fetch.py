@@ -39,6 +39,7 @@ from servo.interfaces import (
     TwistFrame,
 )
 from servo.objects import object_model
+from servo.recognition.segmentation import tighten_window
 
 SERVO_LAWS = ("pbvs", "ibvs")  # alignment laws: paper 004 §5.4.1 and §5.4.2
 
@@ -95,8 +96,18 @@ class FetchConfig:
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
     max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
     reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
+    # Where the detector finds nothing close up, the 2-D track's window (on the part of
+    # the object its cues follow) is tightened onto the whole object by colour
+    # segmentation (servo.recognition.segmentation) before the pose is initialised from
+    # it; this is how far the segmentation looks around the window (None: not at all).
+    tighten_window_grow: float | None = 3.0
 
     def __post_init__(self) -> None:
+        if self.tighten_window_grow is not None and not self.tighten_window_grow >= 1.0:
+            raise ConfigError(
+                f"FetchConfig.tighten_window_grow must be >= 1 or None, got "
+                f"{self.tighten_window_grow}"
+            )
         if self.servo not in SERVO_LAWS:
             raise ConfigError(
                 f"FetchConfig.servo '{self.servo}' unknown; laws: {', '.join(SERVO_LAWS)}"
@@ -267,7 +278,7 @@ class FetchMission:
 
     def _init_pose(self, obs: Observation) -> Command:
         frame = obs.frames[self.camera]
-        detection = self.detector.detect(frame, self.target) or self.detection
+        detection = self.detector.detect(frame, self.target) or self._tracked_detection(frame)
         T_cam_obj = self.pose_initializer.initialize(frame, detection)
         if T_cam_obj is None:
             return Command(gripper_closure=0.0)  # retried until the phase times out
@@ -283,6 +294,17 @@ class FetchMission:
             return self._fail(FailureReason.NO_FEASIBLE_GRASP)
         self._enter(Phase.ALIGN)
         return Command(gripper_closure=0.0)
+
+    def _tracked_detection(self, frame) -> Detection:
+        """The last 2-D track's window as a detection, tightened onto the whole object
+        (FetchConfig.tighten_window_grow)."""
+        grow = self.config.tighten_window_grow
+        if grow is None or self.detection is None:
+            return self.detection
+        window = tighten_window(frame.image, self.detection.window, grow)
+        if window is None:
+            return self.detection
+        return Detection(self.target, window, self.detection.confidence)
 
     def _align(self, obs: Observation) -> Command:
         """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37).
