@@ -96,10 +96,10 @@ class FetchConfig:
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
     max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
     reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
-    # Where the detector finds nothing close up, the 2-D track's window (on the part of
-    # the object its cues follow) is tightened onto the whole object by colour
-    # segmentation (servo.recognition.segmentation) before the pose is initialised from
-    # it; this is how far the segmentation looks around the window (None: not at all).
+    # The window the pose is initialised from — the detector's or, where it finds
+    # nothing close up, the 2-D track's (on the part of the object its cues follow) —
+    # is tightened onto the whole object by colour segmentation
+    # (servo.recognition.segmentation); how far it looks around the window (None: not).
     tighten_window_grow: float | None = 3.0
 
     def __post_init__(self) -> None:
@@ -125,6 +125,22 @@ class FetchStatus:
     T_cam_obj: np.ndarray | None
     pose_error: np.ndarray | None  # last PBVS error (6,)
     grasp: str | None
+
+
+def projected_window(
+    camera, T_cam_obj: np.ndarray, points_obj: np.ndarray
+) -> tuple[float, float, float, float] | None:
+    """(u, v, w, h) [px] the box of the object's points (M, 3) [m, object frame] seen at
+    T_cam_obj (4, 4), cut to the image; None when it is behind the camera or outside."""
+    P = points_obj @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    if np.any(P[:, 2] <= 0.02):
+        return None
+    uv = camera.project(P)
+    u0, v0 = np.maximum(uv.min(axis=0), 0.0)
+    u1, v1 = np.minimum(uv.max(axis=0), [camera.width, camera.height])
+    if u1 - u0 < 2 or v1 - v0 < 2:
+        return None
+    return float(u0), float(v0), float(u1 - u0), float(v1 - v0)
 
 
 class FetchMission:
@@ -278,8 +294,7 @@ class FetchMission:
 
     def _init_pose(self, obs: Observation) -> Command:
         frame = obs.frames[self.camera]
-        detection = self.detector.detect(frame, self.target) or self._tracked_detection(frame)
-        T_cam_obj = self.pose_initializer.initialize(frame, detection)
+        T_cam_obj = self.pose_initializer.initialize(frame, self._init_detection(frame))
         if T_cam_obj is None:
             return Command(gripper_closure=0.0)  # retried until the phase times out
         track = self.model_tracker.start(frame, self.target, T_cam_obj)
@@ -295,16 +310,20 @@ class FetchMission:
         self._enter(Phase.ALIGN)
         return Command(gripper_closure=0.0)
 
-    def _tracked_detection(self, frame) -> Detection:
-        """The last 2-D track's window as a detection, tightened onto the whole object
-        (FetchConfig.tighten_window_grow)."""
+    def _init_detection(self, frame) -> Detection:
+        """The window the pose is initialised from: the detector's; where it finds
+        nothing (close up it often does not), the last 2-D track's, or, initialising
+        again after the model track was lost, the object's box at its last good
+        estimate; tightened onto the whole object (FetchConfig.tighten_window_grow)."""
+        seed = self.detector.detect(frame, self.target)
+        if seed is None and self._T_base_obj_good is not None:
+            T_cam_obj = invert(frame.T_base_cam) @ self._T_base_obj_good
+            window = projected_window(frame.camera, T_cam_obj, self.model.outline_points(8))
+            seed = None if window is None else Detection(self.target, window, 1.0)
+        seed = seed or self.detection
         grow = self.config.tighten_window_grow
-        if grow is None or self.detection is None:
-            return self.detection
-        window = tighten_window(frame.image, self.detection.window, grow)
-        if window is None:
-            return self.detection
-        return Detection(self.target, window, self.detection.confidence)
+        window = None if grow is None else tighten_window(frame.image, seed.window, grow)
+        return seed if window is None else Detection(self.target, window, seed.confidence)
 
     def _align(self, obs: Observation) -> Command:
         """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37).

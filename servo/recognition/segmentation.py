@@ -5,8 +5,9 @@ the image, seen from above) and the 2-D tracker's window of attention covers
 the part of the object its cues follow; the eigenspace initialiser
 (paper 004 §5.2) needs the whole object's box. :func:`tighten_window` grows
 the window about its centre, separates the object from what surrounds it
-there with OpenCV's GrabCut (colour mixtures of the object and the
-background, initialised from the grown rectangle), and returns the bounding
+there with OpenCV's GrabCut (colour mixtures of the object, first learnt on
+the window, and of the background, first learnt around it in the grown
+rectangle; beyond the rectangle all is background), and returns the bounding
 box of the foreground region that overlaps the window most.
 """
 
@@ -45,7 +46,8 @@ def tighten_window(
         iterations: GrabCut's iterations.
         rounds: where the region found reaches the rectangle's edge (the object goes on
             beyond it), the segmentation is run again on the region's box grown 1.5
-            times, up to this many runs in all.
+            times, up to this many runs in all; a region that grows beyond ``grow`` times
+            the window's width or height has run into the surroundings and is not taken.
 
     None when no foreground overlaps the window (nothing to tighten onto).
     """
@@ -58,12 +60,21 @@ def tighten_window(
         raise ConfigError(f"tighten_window: window must be finite with w, h > 0, got {window}")
     if grow < 1.0:
         raise ConfigError(f"tighten_window: grow must be >= 1, got {grow}")
-    found = _segment(image, window, tightened_rect(window, grow, image.shape), iterations)
+    found = _segment(image, window, window, tightened_rect(window, grow, image.shape), iterations)
     for _ in range(rounds - 1):  # the object reaches the rectangle's edge: look wider
         if found is None or not _touches(found[1], found[0], image.shape):
             break
-        found = _segment(image, window, tightened_rect(found[0], 1.5, image.shape), iterations)
+        rect = tightened_rect(found[0], 1.5, image.shape)
+        wider = _segment(image, window, found[0], rect, iterations)
+        if wider is None or not _within(wider[0], window, grow):
+            break  # it ran into the surroundings: keep the first
+        found = wider
     return None if found is None else found[0]
+
+
+def _within(box: Window, window: Window, grow: float) -> bool:
+    """The box is no wider and no taller than ``grow`` times the window."""
+    return box[2] <= grow * window[2] and box[3] <= grow * window[3]
 
 
 def _touches(rect: tuple[int, ...], box: Window, shape: tuple[int, ...]) -> bool:
@@ -79,16 +90,22 @@ def _touches(rect: tuple[int, ...], box: Window, shape: tuple[int, ...]) -> bool
 
 
 def _segment(
-    image: np.ndarray, window: Window, rect: tuple[int, ...], iterations: int
+    image: np.ndarray, window: Window, seed: Window, rect: tuple[int, ...], iterations: int
 ) -> tuple[Window, tuple[int, ...]] | None:
-    """GrabCut in ``rect``: the box of the foreground region overlapping ``window`` most,
-    and the rectangle; None without one."""
+    """GrabCut in ``rect`` seeded with the object on ``seed``: the box of the foreground
+    region overlapping ``window`` most, and the rectangle; None without one."""
     if rect[2] < 2 or rect[3] < 2:
         return None
-    mask = np.zeros(image.shape[:2], np.uint8)
+    # outside the rectangle background, inside it probably background, on the seed
+    # box probably the object: the object's colours are learnt from the seed box
+    mask = np.full(image.shape[:2], cv2.GC_BGD, np.uint8)
+    u0, v0, rw, rh = rect
+    mask[v0 : v0 + rh, u0 : u0 + rw] = cv2.GC_PR_BGD
+    su, sv, sw, sh = (int(round(x)) for x in seed)
+    mask[max(sv, 0) : sv + sh, max(su, 0) : su + sw] = cv2.GC_PR_FGD
     background, foreground = np.zeros((1, 65)), np.zeros((1, 65))
     bgr = np.ascontiguousarray(image[..., ::-1])
-    cv2.grabCut(bgr, mask, rect, background, foreground, iterations, cv2.GC_INIT_WITH_RECT)
+    cv2.grabCut(bgr, mask, None, background, foreground, iterations, cv2.GC_INIT_WITH_MASK)
     object_mask = ((mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(object_mask, connectivity=8)
     u, v, w, h = (int(round(x)) for x in window)

@@ -4,7 +4,7 @@ import numpy as np
 
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, Observation, Track2D, TrackStatus
-from servo.mission.fetch import FailureReason, FetchMission, Phase
+from servo.mission.fetch import FailureReason, FetchMission, Phase, projected_window
 
 CAM = CameraModel.from_fovy(1.0, 320, 240)
 
@@ -110,3 +110,49 @@ def test_lost_model_track_is_bridged_then_reinitialised_then_fails():
     assert tracker.starts == 1 + m.config.max_reinitialisations
     assert m.failure is FailureReason.TRACK_LOST_IN_ALIGN
     assert cmd is not None
+
+
+class RecordsWindows(FixedPose):
+    """FixedPose that records the window of every detection it initialises from."""
+
+    def __init__(self, T):
+        super().__init__(T)
+        self.windows = []
+
+    def initialize(self, frame, detection):
+        self.windows.append(detection.window)
+        return super().initialize(frame, detection)
+
+
+def test_reinitialisation_starts_from_the_last_estimates_box_not_the_stale_track():
+    T = np.eye(4)
+    T[:3, 3] = [0.02, 0.03, 0.45]
+    init = RecordsWindows(T)
+    m = FetchMission("rice_package", NeverFinds(), LosesTrack(), init, LosesModelTrack())
+    m._enter(Phase.INIT_POSE)
+    stale = (10.0, 10.0, 20.0, 20.0)  # the 2-D track's window from the end of transport
+    m.detection = Detection("rice_package", stale, 1.0)
+    t = 0.0
+    while not m.finished and t < 30 and len(init.windows) < 2:
+        m.step(obs(t))
+        t += 0.04
+    assert len(init.windows) == 2
+    assert init.windows[0] == stale  # first: the track's window (a black image: no tightening)
+    box = projected_window(CAM, T, m.model.outline_points(8))
+    np.testing.assert_allclose(init.windows[1], box)  # again: where the last estimate puts it
+    u, v, w, h = box
+    assert u > 30 and w > 30  # far from the stale window
+
+
+def test_projected_window_is_the_points_box_cut_to_the_image():
+    cube = np.array([[x, y, z] for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (0, 0.1)])
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.5]
+    uv = CAM.project(cube + T[:3, 3])
+    u, v, w, h = projected_window(CAM, T, cube)
+    np.testing.assert_allclose([u, v, u + w, v + h], [*uv.min(axis=0), *uv.max(axis=0)])
+    T[0, 3] = 0.4  # partly beyond the right edge
+    u, v, w, h = projected_window(CAM, T, cube)
+    assert u + w == CAM.width and w < 100
+    T[2, 3] = -0.5  # behind the camera
+    assert projected_window(CAM, T, cube) is None

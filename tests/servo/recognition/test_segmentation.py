@@ -36,9 +36,10 @@ def scene(seed: int = 0) -> tuple[np.ndarray, tuple[float, float, float, float]]
 
 def test_a_window_on_part_of_the_object_grows_to_its_box():
     image, truth = scene()
-    # a window of attention on the package's right third, as a colour cue would hold
+    # a window of attention on a part of the package that shows its colours, as a
+    # colour cue holds (the object's colours are learnt from the window)
     u, v, w, h = truth
-    window = (u + 0.55 * w, v + 0.3 * h, 0.4 * w, 0.45 * h)
+    window = (u + 0.35 * w, v + 0.3 * h, 0.4 * w, 0.45 * h)
     assert iou(window, truth) < 0.25
     found = tighten_window(image, window)
     assert found is not None
