@@ -96,10 +96,10 @@ class FetchConfig:
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
     max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
     reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
-    # The window the pose is initialised from — the detector's or, where it finds
-    # nothing close up, the 2-D track's (on the part of the object its cues follow) —
-    # is tightened onto the whole object by colour segmentation
-    # (servo.recognition.segmentation); how far it looks around the window (None: not).
+    # Where the detector finds nothing close up, the window the pose is initialised
+    # from — the 2-D track's (on the part of the object its cues follow) — is tightened
+    # onto the whole object by colour segmentation (servo.recognition.segmentation);
+    # how far it looks around the window (None: not at all).
     tighten_window_grow: float | None = 3.0
 
     def __post_init__(self) -> None:
@@ -312,15 +312,19 @@ class FetchMission:
 
     def _init_detection(self, frame) -> Detection:
         """The window the pose is initialised from: the detector's; where it finds
-        nothing (close up it often does not), the last 2-D track's, or, initialising
+        nothing (close up it often does not), the last 2-D track's or, initialising
         again after the model track was lost, the object's box at its last good
-        estimate; tightened onto the whole object (FetchConfig.tighten_window_grow)."""
-        seed = self.detector.detect(frame, self.target)
-        if seed is None and self._T_base_obj_good is not None:
+        estimate, either tightened onto the whole object (FetchConfig.tighten_window_grow;
+        the detector's own windows are not: tightened, a box that fits can take in a
+        neighbour of the object's colours)."""
+        found = self.detector.detect(frame, self.target)
+        if found is not None:
+            return found
+        seed = self.detection
+        if self._T_base_obj_good is not None:
             T_cam_obj = invert(frame.T_base_cam) @ self._T_base_obj_good
             window = projected_window(frame.camera, T_cam_obj, self.model.outline_points(8))
-            seed = None if window is None else Detection(self.target, window, 1.0)
-        seed = seed or self.detection
+            seed = seed if window is None else Detection(self.target, window, 1.0)
         grow = self.config.tighten_window_grow
         window = None if grow is None else tighten_window(frame.image, seed.window, grow)
         return seed if window is None else Detection(self.target, window, seed.confidence)
