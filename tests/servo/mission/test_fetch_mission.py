@@ -4,7 +4,13 @@ import numpy as np
 
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, Observation, Track2D, TrackStatus
-from servo.mission.fetch import FailureReason, FetchMission, Phase, projected_window
+from servo.mission.fetch import (
+    FailureReason,
+    FetchConfig,
+    FetchMission,
+    Phase,
+    projected_window,
+)
 
 CAM = CameraModel.from_fovy(1.0, 320, 240)
 
@@ -128,7 +134,10 @@ def test_reinitialisation_starts_from_the_last_estimates_box_not_the_stale_track
     T = np.eye(4)
     T[:3, 3] = [0.02, 0.03, 0.45]
     init = RecordsWindows(T)
-    m = FetchMission("rice_package", NeverFinds(), LosesTrack(), init, LosesModelTrack())
+    no_tightening = FetchConfig(tighten_window_grow=None)  # the windows as they come
+    m = FetchMission(
+        "rice_package", NeverFinds(), LosesTrack(), init, LosesModelTrack(), config=no_tightening
+    )
     m._enter(Phase.INIT_POSE)
     stale = (10.0, 10.0, 20.0, 20.0)  # the 2-D track's window from the end of transport
     m.detection = Detection("rice_package", stale, 1.0)
@@ -137,7 +146,7 @@ def test_reinitialisation_starts_from_the_last_estimates_box_not_the_stale_track
         m.step(obs(t))
         t += 0.04
     assert len(init.windows) == 2
-    assert init.windows[0] == stale  # first: the track's window (a black image: no tightening)
+    assert init.windows[0] == stale  # first: the 2-D track's window
     box = projected_window(CAM, T, m.model.outline_points(8))
     np.testing.assert_allclose(init.windows[1], box)  # again: where the last estimate puts it
     u, v, w, h = box
@@ -156,3 +165,22 @@ def test_projected_window_is_the_points_box_cut_to_the_image():
     assert u + w == CAM.width and w < 100
     T[2, 3] = -0.5  # behind the camera
     assert projected_window(CAM, T, cube) is None
+
+
+def test_the_track_window_is_tightened_onto_the_object_where_the_detector_finds_nothing():
+    image = np.zeros((240, 320, 3), np.uint8)
+    image[:] = (170, 190, 225)  # cloth
+    image[80:180, 60:200] = (225, 180, 40)  # the object: 140 x 100 px
+    image[80:180, 60:110] = (170, 30, 30)  # its red end
+    frame = CameraFrame("hand", image, CAM, np.eye(4), 0.0)
+    observation = Observation(
+        0.0, {"hand": frame}, np.zeros(6), np.zeros(6), 0.1, 0.0, np.eye(4), np.eye(4)
+    )
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.45]
+    init = RecordsWindows(T)
+    m = FetchMission("rice_package", NeverFinds(), LosesTrack(), init, LosesModelTrack())
+    m._enter(Phase.INIT_POSE)
+    m.detection = Detection("rice_package", (90.0, 110.0, 60.0, 40.0), 1.0)  # its middle
+    m.step(observation)
+    np.testing.assert_allclose(init.windows[0], (60, 80, 140, 100), atol=2)
