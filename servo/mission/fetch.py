@@ -5,7 +5,9 @@ recognise -> transport -> initialise pose -> align (PBVS to the pre-grasp)
 
 Each phase has a timeout and each failure a reason, so an evaluation can say
 why an episode failed. A lost 2-D track during transport is a status: the
-robot stops, searches by turning the base and re-detects (paper 004 §4.4.1).
+robot stops and searches the whole image for the target (paper 004 §4.4.1),
+then, lost close up, backs off, and turns towards the side it was last seen
+on, re-detecting all the while.
 The mission sees only Observations (images with calibration, joints,
 odometry) and the object model; its perception modules come in behind the
 Protocols of servo.interfaces.
@@ -92,6 +94,17 @@ class FetchConfig:
     drive_away_distance: float = 0.6  # [m]
     drive_away_speed: float = 0.2  # [m/s]
     search_turn_rate: float = 0.35  # [rad/s] while searching for the target
+    # After a lost 2-D track in transport: stand still this long, detecting in the
+    # whole image (the object is mostly still in view) [s]; then, lost nearer than
+    # the stand-off plus search_backoff_m, back the base off that far at
+    # search_backoff_speed (the detector finds no window close up) [m, m/s]; then
+    # turn towards the side the object was last seen on.
+    search_hold_s: float = 1.0
+    # While searching, the detector (some 0.2-0.5 s a whole image) runs this often [s]
+    # (the base turns 4° in 0.2 s against a field of view of about 60°).
+    search_detect_period_s: float = 0.2
+    search_backoff_m: float = 0.3
+    search_backoff_speed: float = 0.1
     grip_force: float = 40.0  # [N]
     missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
     max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
@@ -186,6 +199,10 @@ class FetchMission:
         self._T_base_obj: np.ndarray | None = None
         self._T_odom_base_lift: np.ndarray | None = None
         self._tracking = False
+        self._lost_at: float | None = None  # when the 2-D track was last lost [s]
+        self._detected_at = -math.inf  # when the detector last searched [s]
+        self._seen_distance = math.inf  # the 2-D track's last range from the base [m]
+        self._seen_side = 1.0  # sign of its last bearing in the base frame (+: left)
         self._closing_since: float | None = None
         self._opening_history: list[float] = []
 
@@ -245,13 +262,32 @@ class FetchMission:
         return handler(obs)
 
     # ---------------------------------------------------------------- phases
-    def _search(self) -> Command:
+    def _search(self, side: float = 1.0) -> Command:
         return Command(
-            base_twist=np.array([0.0, 0.0, self.config.search_turn_rate]), gripper_closure=0.0
+            base_twist=np.array([0.0, 0.0, side * self.config.search_turn_rate]),
+            gripper_closure=0.0,
         )
 
+    def _search_after_loss(self) -> Command:
+        """Hold still, back off if the object was lost close up, then turn towards it."""
+        c = self.config
+        since = self._t - (self._lost_at if self._lost_at is not None else self._t)
+        if since < c.search_hold_s:
+            return Command(base_twist=np.zeros(3), gripper_closure=0.0)
+        if self._seen_distance < c.transport.standoff + c.search_backoff_m:
+            backoff_s = c.search_backoff_m / c.search_backoff_speed
+            if since < c.search_hold_s + backoff_s:
+                return Command(
+                    base_twist=np.array([-c.search_backoff_speed, 0.0, 0.0]), gripper_closure=0.0
+                )
+        return self._search(self._seen_side)
+
     def _acquire(self, frame) -> bool:
-        """Detect the target and (re)start the 2-D tracker on it; False if not seen."""
+        """Detect the target and (re)start the 2-D tracker on it; False if not seen
+        (or not looked for: the detector runs once per ``search_detect_period_s``)."""
+        if self._t - self._detected_at < self.config.search_detect_period_s - 1e-9:
+            return False
+        self._detected_at = self._t
         detection = self.detector.detect(frame, self.target)
         if detection is None:
             return False
@@ -270,13 +306,13 @@ class FetchMission:
         frame = obs.frames[self.camera]
         # After a loss the robot has stopped to search: re-detect first.
         if not self._tracking and not self._acquire(frame):
-            return self._search()
+            return self._search_after_loss()
         track = self.tracker.update(frame)
         self.track = track
         if track.status is TrackStatus.LOST:
-            self._tracking = False
-            return self._search()
-        base, cam_twist, done, _ = transport_command(
+            self._tracking, self._lost_at = False, self._t
+            return self._search_after_loss()
+        base, cam_twist, done, distance = transport_command(
             frame.camera,
             frame.T_base_cam,
             track.position,
@@ -284,6 +320,9 @@ class FetchMission:
             self.model.height,
             self.config.transport,
         )
+        self._seen_distance = distance
+        if base[2] != 0.0:
+            self._seen_side = math.copysign(1.0, base[2])  # the turn's sign is the bearing's
         if done:
             self.detection = Detection(self.target, track.window, 1.0)
             self._enter(Phase.INIT_POSE)

@@ -25,6 +25,24 @@ class NeverFinds:
         return None
 
 
+class CountsCalls(NeverFinds):
+    def __init__(self):
+        self.calls = 0
+
+    def detect(self, frame, label):
+        self.calls += 1
+        return None
+
+
+def test_searching_runs_the_detector_at_its_own_rate_not_every_step():
+    detector = CountsCalls()
+    m = FetchMission("rice_package", detector, LosesTrack(), None, None)
+    steps = 250  # 10 s at 25 Hz
+    for k in range(steps):
+        m.step(obs(0.04 * k))
+    assert detector.calls == int(steps * 0.04 / m.config.search_detect_period_s)
+
+
 class FindsOnce:
     def __init__(self):
         self.calls = 0
@@ -67,6 +85,76 @@ def test_lost_track_searches_then_fails_with_lost_track():
     assert m.failure is FailureReason.LOST_TRACK and m.failure_phase is Phase.TRANSPORT
     assert "transport" in m.status().phase_durations
     assert cmd.base_twist is not None
+
+
+# The hand camera looking along the base's x axis (image right = base -y, down = -z),
+# 0.5 m above the base's centre.
+T_BASE_HAND = np.array(
+    [[0.0, 0.0, 1.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+def obs_hand(t):
+    frame = CameraFrame("hand", np.zeros((240, 320, 3), np.uint8), CAM, T_BASE_HAND, t)
+    return Observation(t, {"hand": frame}, np.zeros(6), np.zeros(6), 0.1, 0.0, np.eye(4), np.eye(4))
+
+
+class TracksThenLoses:
+    """OK for ``frames`` updates at an image position and apparent height, then LOST."""
+
+    def __init__(self, position_px, height_px, frames=5):
+        self.position, self.height, self.frames, self.updates = position_px, height_px, frames, 0
+
+    def start(self, frame, detection):
+        return self.update(frame)
+
+    def update(self, frame):
+        self.updates += 1
+        if self.updates > self.frames:
+            return LosesTrack().update(frame)
+        u, v = self.position
+        window = (u - self.height / 4, v - self.height / 2, self.height / 2, self.height)
+        return Track2D(np.array(self.position, float), np.zeros(2), window, TrackStatus.OK)
+
+
+def search_after_loss(distance_m, u_px, period=0.04):
+    """Base twists (N, 3) from the step the track is lost on, and the mission."""
+    height_px = CAM.fy * 0.2 / distance_m  # rice_package: 0.2 m tall
+    m = FetchMission(
+        "rice_package", FindsOnce(), TracksThenLoses((u_px, 120.0), height_px), None, None
+    )
+    twists, t = [], 0.0
+    while not m.finished and t < 20:
+        cmd = m.step(obs_hand(t))
+        if m._lost_at is not None:
+            twists.append(cmd.base_twist)
+        t += period
+    return np.array(twists), m
+
+
+def test_lost_close_up_holds_still_backs_off_then_turns_towards_the_last_side():
+    twists, m = search_after_loss(0.8, u_px=260.0)  # right of centre, near the stand-off
+    c, period = m.config, 0.04
+    hold = int(round(c.search_hold_s / period))
+    backoff = int(round(c.search_backoff_m / c.search_backoff_speed / period))
+    np.testing.assert_array_equal(twists[: hold - 1], 0.0)  # the whole image searched first
+    backing = twists[hold + 1 : hold + backoff - 1]
+    assert len(backing) > 50
+    np.testing.assert_allclose(
+        backing, np.broadcast_to([-c.search_backoff_speed, 0, 0], backing.shape)
+    )
+    turns = twists[hold + backoff + 1 :]
+    assert len(turns) > 10
+    np.testing.assert_allclose(turns[:, 2], -c.search_turn_rate)  # right: clockwise
+
+
+def test_lost_far_away_turns_towards_the_last_side_without_backing_off():
+    twists, m = search_after_loss(2.0, u_px=60.0)  # left of centre, far
+    hold = int(round(m.config.search_hold_s / 0.04))
+    np.testing.assert_array_equal(twists[: hold - 1], 0.0)
+    turns = twists[hold + 1 :]
+    np.testing.assert_array_equal(turns[:, 0], 0.0)
+    np.testing.assert_allclose(turns[:, 2], m.config.search_turn_rate)  # left: anticlockwise
 
 
 class FixedPose:
