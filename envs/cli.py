@@ -3,7 +3,7 @@
 servo scenes
 servo render --scene living_room --camera hand --seed 0 --out hand.png
 servo demo --seed 0 --out demo.mp4
-servo train recognition|eigenspace [--object rice_package] [--grid dense|baseline]
+servo train recognition|eigenspace [--object rice_package] [--grid mission|dense|baseline]
 """
 
 from __future__ import annotations
@@ -252,7 +252,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="one prop (default: every prop for recognition, every target prop for eigenspace)",
     )
-    t.add_argument("--grid", default="dense", help="training views: dense or baseline (96)")
+    t.add_argument(
+        "--grid",
+        default="mission",
+        help="training views: mission (1008, the fetch mission's), dense (576) or baseline (96)",
+    )
     t.add_argument("--rebuild", action="store_true", help="ignore the cache")
     t.add_argument(
         "--workers",

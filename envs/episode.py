@@ -73,7 +73,8 @@ def _recognition_template(label: str):
 def _quiet_eigenspace(label: str):
     from envs.training import load_or_train_eigenspace
 
-    return load_or_train_eigenspace(label, log=lambda message: None)
+    # the grid that holds the close, steep views the mission initialises from
+    return load_or_train_eigenspace(label, "mission", log=lambda message: None)
 
 
 def parse_perception(spec: str) -> dict[str, str]:

@@ -1,14 +1,18 @@
 """Eigenspace initial pose (paper 004 §5.2) against rendered ground truth.
 
     python experiments/pose_init.py --out runs/pose_init [--views 30] [--quick]
+        [--grids baseline,dense] [--props rice_package] [--held-out training|mission]
 
 For each target prop and each training grid (``baseline``: the paper's 96
-views; ``dense``: 576), trains the eigenspace model (rendering timed apart
+views; ``dense``: 576; ``mission``: 1008, the dense grid with the close,
+steep views the fetch mission initialises from), trains the eigenspace model (rendering timed apart
 from training), then initialises the pose of held-out views at 0.4-1.2 m,
 the object up to 5 cm off the optical axis and the camera rolled up to 30°
 about it, from the detector's box (the
 projected bounding box, as the oracle detector gives it), and refines it
-with the edge model tracker's first-frame step. Writes to --out:
+with the edge model tracker's first-frame step (``--held-out mission``: held-out
+views where the fetch mission initialises the pose instead, 0.33-0.38 m and
+65-83° above the table). Writes to --out:
 
 - views.csv: per view translation [mm] and rotation [deg] errors (cylinders:
   between the axes), initial and refined, and the query time;
@@ -74,8 +78,15 @@ def along_ray(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
     return along, float(np.linalg.norm(d - along * ray))
 
 
-def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
-    from envs.tasks.views import grid_views, random_views
+def evaluate(
+    prop: str, grid: str, n_views: int, held_out: str = "training"
+) -> tuple[list[dict], dict]:
+    from envs.tasks.views import (
+        MISSION_INIT_DISTANCE_M,
+        MISSION_INIT_ELEVATION_DEG,
+        grid_views,
+        random_views,
+    )
 
     t0 = time.perf_counter()
     views = grid_views(prop, grid)
@@ -83,7 +94,10 @@ def evaluate(prop: str, grid: str, n_views: int) -> tuple[list[dict], dict]:
     model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
     init = EigenspaceInitializer({prop: model})
     verified = EigenspaceInitializer({prop: model}, verifier=edge_verifier())
-    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
+    span = {}
+    if held_out == "mission":
+        span = {"elevation_deg": MISSION_INIT_ELEVATION_DEG, "distance_m": MISSION_INIT_DISTANCE_M}
+    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30), **span)
     symmetric = object_model(prop).shape == "cylinder"
     rows = []
     for k in range(len(held.images)):
@@ -209,15 +223,24 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/pose_init"))
     ap.add_argument("--views", type=int, default=30, help="held-out views per prop")
     ap.add_argument("--quick", action="store_true", help="one prop, baseline grid, 6 views")
+    ap.add_argument("--grids", default="baseline,dense", help="comma list of training grids")
+    ap.add_argument("--props", default="", help="comma list (default: the target props)")
+    ap.add_argument(
+        "--held-out",
+        choices=("training", "mission"),
+        default="training",
+        help="held-out views in the training ranges or where the fetch mission initialises",
+    )
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    props, grids, n = TARGETS, ("baseline", "dense"), args.views
+    props = tuple(p for p in args.props.split(",") if p) or TARGETS
+    grids, n = tuple(g for g in args.grids.split(",") if g), args.views
     if args.quick:
         props, grids, n = ("rice_package",), ("baseline",), 6
     rows, summaries = [], []
     for grid in grids:
         for prop in props:
-            r, s = evaluate(prop, grid, n)
+            r, s = evaluate(prop, grid, n, args.held_out)
             rows += r
             summaries.append(s)
             print(s, flush=True)

@@ -4,9 +4,12 @@ The prop stands on the living-room table; the stand-alone camera (60° fovy,
 320 x 240, like the hand camera) looks at its centre from an azimuth,
 elevation and distance, so the object's centre falls on the principal point.
 Grids: ``baseline`` is the paper's 96 views (8 rotations for each of 3
-elevations at 4 depths), ``dense`` 24 x 4 x 6 = 576. ``random_views`` draws
-held-out poses in the same ranges, optionally off-centre (the camera aims
-beside the object) as the robot sees it.
+elevations at 4 depths), ``dense`` 24 x 4 x 6 = 576, ``mission`` the dense
+grid extended to the views the fetch mission initialises the pose from
+(the hand camera 0.33-0.38 m from the object, 65-83° above the table, at the
+end of the transport): 24 x 6 x 7 = 1008. ``random_views`` draws held-out
+poses in the baseline grid's ranges (or given ones), optionally off-centre
+(the camera aims beside the object) as the robot sees it.
 """
 
 from __future__ import annotations
@@ -29,7 +32,15 @@ DISTANCE_M = (0.4, 1.2)
 GRIDS = {
     "baseline": (8, (25.0, 40.0, 55.0), (0.4, 0.6, 0.85, 1.2)),
     "dense": (24, (22.0, 34.0, 46.0, 58.0), (0.4, 0.5, 0.62, 0.76, 0.95, 1.2)),
+    "mission": (
+        24,
+        (22.0, 34.0, 46.0, 58.0, 70.0, 82.0),
+        (0.3, 0.4, 0.5, 0.62, 0.76, 0.95, 1.2),
+    ),
 }
+# where the fetch mission initialises the pose: elevation [deg] and distance [m]
+MISSION_INIT_ELEVATION_DEG = (65.0, 83.0)
+MISSION_INIT_DISTANCE_M = (0.33, 0.38)
 
 
 @dataclass(frozen=True)
@@ -90,7 +101,7 @@ def render_views(prop: str, spec: list, seed: int = 0) -> Views:
 
 
 def grid_views(prop: str, grid: str = "baseline") -> Views:
-    """The training grid ``baseline`` (96 views) or ``dense`` (576)."""
+    """The training grid ``baseline`` (96 views), ``dense`` (576) or ``mission`` (1008)."""
     if grid not in GRIDS:
         raise ConfigError(f"unknown grid '{grid}'; grids: {', '.join(GRIDS)}")
     n_az, elevations, distances = GRIDS[grid]
@@ -104,16 +115,26 @@ def grid_views(prop: str, grid: str = "baseline") -> Views:
 
 
 def random_views(
-    prop: str, n: int, seed: int, off_centre_m: float = 0.0, roll_rad: float = 0.0
+    prop: str,
+    n: int,
+    seed: int,
+    off_centre_m: float = 0.0,
+    roll_rad: float = 0.0,
+    elevation_deg: tuple[float, float] | None = None,
+    distance_m: tuple[float, float] = DISTANCE_M,
 ) -> Views:
-    """``n`` held-out views at random azimuth, elevation, distance and roll (seeded)."""
+    """``n`` held-out views at random azimuth, elevation, distance and roll (seeded).
+
+    Elevations [deg] within ``elevation_deg`` (default: the baseline grid's),
+    distances [m] within ``distance_m``.
+    """
     rng = np.random.default_rng([seed, 52])
-    lo_el, hi_el = GRIDS["baseline"][1][0], GRIDS["baseline"][1][-1]
+    lo_el, hi_el = elevation_deg or (GRIDS["baseline"][1][0], GRIDS["baseline"][1][-1])
     spec = [
         (
             rng.uniform(0, 2 * math.pi),
             math.radians(rng.uniform(lo_el, hi_el)),
-            rng.uniform(*DISTANCE_M),
+            rng.uniform(*distance_m),
             tuple(rng.uniform(-off_centre_m, off_centre_m, 2)),
             rng.uniform(-roll_rad, roll_rad),
         )

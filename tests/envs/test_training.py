@@ -40,6 +40,35 @@ def test_cache_is_reused_then_rebuilt_when_stale_or_corrupt(tmp_path, monkeypatc
     assert len(now) == 1 and now[0] != files[0]
 
 
+def test_a_changed_grid_is_trained_again_and_an_unknown_one_named(tmp_path, monkeypatch):
+    from envs.tasks import views
+    from servo.errors import ConfigError
+
+    monkeypatch.setenv("SERVO_CACHE", str(tmp_path))
+    monkeypatch.setitem(views.GRIDS, "tiny", (4, (30.0,), (0.6,)))
+    log: list[str] = []
+    assert len(training.load_or_train_eigenspace("soup_can", "tiny", log=log.append).points) == 4
+    monkeypatch.setitem(views.GRIDS, "tiny", (4, (30.0, 50.0), (0.6,)))  # same name, more views
+    log.clear()
+    assert len(training.load_or_train_eigenspace("soup_can", "tiny", log=log.append).points) == 8
+    assert any("stale" in m for m in log)
+    with pytest.raises(ConfigError, match="unknown grid 'sparse'; grids: baseline, dense"):
+        training.load_or_train_eigenspace("soup_can", "sparse", log=log.append)
+
+
+def test_the_mission_grid_holds_the_views_the_mission_initialises_from():
+    from envs.tasks.views import GRIDS, MISSION_INIT_DISTANCE_M, MISSION_INIT_ELEVATION_DEG
+
+    _, elevations, distances = GRIDS["mission"]
+    # every elevation and distance of that range within half a grid step of a training view
+    for elevation in np.linspace(*MISSION_INIT_ELEVATION_DEG, 20):
+        assert np.min(np.abs(np.array(elevations) - elevation)) <= 6.0
+    for distance in np.linspace(*MISSION_INIT_DISTANCE_M, 20):
+        assert np.min(np.abs(np.array(distances) - distance)) <= 0.05 + 1e-9
+    # and the dense grid's views with them
+    assert set(GRIDS["dense"][1]) <= set(elevations) and set(GRIDS["dense"][2]) <= set(distances)
+
+
 def test_model_digest_names_an_unknown_prop():
     from servo.errors import ModelError
 
