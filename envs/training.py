@@ -93,13 +93,11 @@ def load_or_train_eigenspace(
     log: Callable[[str], None] = print,
 ) -> EigenspacePoseModel:
     """The eigenspace pose model of ``prop`` from the cache, trained when needed."""
-    from envs.tasks.views import GRIDS, grid_views
+    from envs.tasks.views import grid_spec, grid_views
 
     config = config or EigenspaceConfig()
-    if grid not in GRIDS:
-        raise ConfigError(f"unknown grid '{grid}'; grids: {', '.join(GRIDS)}")
     # the grid's views themselves, so that a changed grid is trained again
-    settings = {"grid": grid, "views": GRIDS[grid], "config": dataclasses.asdict(config)}
+    settings = {"grid": grid, "views": grid_spec(grid), "config": dataclasses.asdict(config)}
     key = cache_key("eigenspace", prop, settings)
     folder = cache_dir()
     path = folder / f"eigenspace-{prop}-{grid}-{key[:16]}.npz"

@@ -6,9 +6,9 @@
 For each target prop and each training grid (``baseline``: the paper's 96
 views; ``dense``: 576; ``mission``: 1008, the dense grid with the close,
 steep views the fetch mission initialises from), trains the eigenspace
-model (rendering timed apart from training), then initialises the pose of held-out views at 0.4-1.2 m,
-the object up to 5 cm off the optical axis and the camera rolled up to 30°
-about it, from the detector's box (the
+model (rendering timed apart from training), then initialises the pose of
+held-out views at 0.4-1.2 m, the object up to 5 cm off the optical axis and
+the camera rolled up to 30° about it, from the detector's box (the
 projected bounding box, as the oracle detector gives it), and refines it
 with the edge model tracker's first-frame step (``--held-out mission``: held-out
 views where the fetch mission initialises the pose instead, 0.33-0.38 m and

@@ -100,11 +100,16 @@ def render_views(prop: str, spec: list, seed: int = 0) -> Views:
     return Views(prop, np.array(images), np.array(poses), np.array(windows), camera, np.array(cams))
 
 
-def grid_views(prop: str, grid: str = "baseline") -> Views:
-    """The training grid ``baseline`` (96 views), ``dense`` (576) or ``mission`` (1008)."""
+def grid_spec(grid: str) -> tuple:
+    """(azimuths, elevations [deg], distances [m]) of the training grid named ``grid``."""
     if grid not in GRIDS:
         raise ConfigError(f"unknown grid '{grid}'; grids: {', '.join(GRIDS)}")
-    n_az, elevations, distances = GRIDS[grid]
+    return GRIDS[grid]
+
+
+def grid_views(prop: str, grid: str = "baseline") -> Views:
+    """The training grid ``baseline`` (96 views), ``dense`` (576) or ``mission`` (1008)."""
+    n_az, elevations, distances = grid_spec(grid)
     spec = [
         (2 * math.pi * i / n_az, math.radians(el), d, (0.0, 0.0))
         for d in distances

@@ -100,8 +100,9 @@ class FetchConfig:
     # search_backoff_speed (the detector finds no window close up) [m, m/s]; then
     # turn towards the side the object was last seen on.
     search_hold_s: float = 1.0
-    # While searching, the detector (some 0.2-0.5 s a whole image) runs this often [s]
-    # (the base turns 4° in 0.2 s against a field of view of about 60°).
+    # While searching, the detector (a whole-image search: 60 ms median for one prop
+    # at 320 x 240, README) runs this often [s]; the base turns 4° in 0.2 s against
+    # the hand camera's 60° vertical field of view.
     search_detect_period_s: float = 0.2
     search_backoff_m: float = 0.3
     search_backoff_speed: float = 0.1
@@ -116,6 +117,16 @@ class FetchConfig:
     tighten_window_grow: float | None = 3.0
 
     def __post_init__(self) -> None:
+        if not (self.search_hold_s >= 0 and self.search_detect_period_s >= 0):
+            raise ConfigError(
+                f"FetchConfig.search_hold_s and search_detect_period_s must be >= 0 [s], got "
+                f"{self.search_hold_s}, {self.search_detect_period_s}"
+            )
+        if not (self.search_backoff_m >= 0 and self.search_backoff_speed > 0):
+            raise ConfigError(
+                f"FetchConfig.search_backoff_m must be >= 0 [m] and search_backoff_speed > 0 "
+                f"[m/s], got {self.search_backoff_m}, {self.search_backoff_speed}"
+            )
         if self.tighten_window_grow is not None and not self.tighten_window_grow >= 1.0:
             raise ConfigError(
                 f"FetchConfig.tighten_window_grow must be >= 1 or None, got "

@@ -272,3 +272,16 @@ def test_the_track_window_is_tightened_onto_the_object_where_the_detector_finds_
     m.detection = Detection("rice_package", (90.0, 110.0, 60.0, 40.0), 1.0)  # its middle
     m.step(observation)
     np.testing.assert_allclose(init.windows[0], (60, 80, 140, 100), atol=2)
+
+
+def test_search_settings_out_of_range_are_named():
+    import pytest
+
+    from servo.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="search_backoff_speed > 0"):
+        FetchConfig(search_backoff_speed=0.0)
+    with pytest.raises(ConfigError, match="search_hold_s and search_detect_period_s"):
+        FetchConfig(search_hold_s=float("nan"))
+    with pytest.raises(ConfigError, match="tighten_window_grow must be >= 1"):
+        FetchConfig(tighten_window_grow=0.5)
