@@ -154,17 +154,20 @@ def summarise(rows) -> list[dict]:
 
 def edge_groups(wireframe, nodes) -> np.ndarray:
     """(N,) group name of each node: a cylinder's lid outline, lid crease, bottom rim,
-    limbs; a box's outline and creases."""
+    limbs; a box's outline, creases and printed lines."""
     base = len(wireframe.edges)
     rim = nodes.edge_id - base  # 0 bottom rim, 1 top rim, 2 and 3 the limbs (cylinders)
+    printed = (nodes.edge_id >= wireframe.first_print_id) & (len(wireframe.print_lines) > 0)
     return np.select(
         [
+            printed,
             rim < 0,
             rim == 0,
             (rim == 1) & nodes.outline,
             rim == 1,
         ],
         [
+            "printed lines",
             np.where(nodes.outline, "box outline", "box crease"),
             "bottom rim",
             "lid outline",

@@ -128,6 +128,15 @@ class EdgeTrackerConfig:
         max_start_correction_m, max_start_correction_deg: a refinement of the
             initial pose moving it further is rejected (LOST, pose kept).
         filter: pose filter noise levels.
+        print_lines: a box's model holds the straight lines of its print too
+            (:mod:`servo.pose.print_lines`, from the texture beside its mesh),
+            tracked while their face is visible. Without them the raisin box,
+            seen along its large faces, took a printed band's border for its
+            top/side crease and turned 3-6° off (README).
+        print_line_weight: weight of a printed line's nodes (outline nodes 1,
+            creases crease_weight): on experiments/model_tracking.py's seeds 0-5
+            and 10-15 the raisin box's p95 rotation was 2.06° and 1.51° with 0.3,
+            1.72° and 2.42° with 1 (README).
     """
 
     node_spacing_px: float = 3.0
@@ -164,6 +173,8 @@ class EdgeTrackerConfig:
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0
     filter: PoseFilterConfig = field(default_factory=PoseFilterConfig)
+    print_lines: bool = True
+    print_line_weight: float = 0.3
 
     def __post_init__(self) -> None:
         if self.node_spacing_px <= 0 or self.passes < 1 or self.start_passes < 1:
@@ -360,7 +371,7 @@ class EdgeModelTracker:
 
     def _wireframe(self, label: str) -> Wireframe:
         if label not in self._models:
-            self._models[label] = wireframe_for(object_model(label))
+            self._models[label] = wireframe_for(object_model(label), self.config.print_lines)
         return self._models[label]
 
     # ----------------------------------------------------------------- protocol
@@ -600,6 +611,8 @@ class EdgeModelTracker:
         straight = nodes.edge_id[f] < len(self.wireframe.edges)
         crease = np.where(straight, c.crease_weight, c.rim_crease_weight)
         prior = np.where(nodes.outline[f], 1.0, crease)
+        printed = nodes.edge_id[f] >= self.wireframe.first_print_id
+        prior = np.where(printed, c.print_line_weight, prior)
         fit = fit_pose(
             camera,
             T,

@@ -25,6 +25,7 @@ import numpy as np
 from servo.errors import ModelError
 from servo.geometry.camera import CameraModel
 from servo.objects import ObjectModel
+from servo.pose.print_lines import box_print_lines
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,9 @@ class Wireframe:
             outside (ViSP's ``.cao`` convention), so their normals point out.
         cylinders: cylinders whose rims and limbs are edges too.
         name: model name (for messages).
+        print_lines: (K, 2, 3) [m] printed straight lines on the faces (start and end
+            point each, :mod:`servo.pose.print_lines`), tracked while their face is
+            visible; print_faces (K,) the index of the face each lies on.
     """
 
     def __init__(
@@ -95,6 +99,8 @@ class Wireframe:
         faces: list[list[int]],
         cylinders: tuple[Cylinder, ...] = (),
         name: str = "model",
+        print_lines: np.ndarray | None = None,
+        print_faces: np.ndarray | None = None,
     ) -> None:
         self.name = name
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
@@ -131,6 +137,19 @@ class Wireframe:
         self._corner_next = np.array([i for f in self.faces for i in f[1:] + f[:1]], dtype=int)
         self._corner_face = np.repeat(np.arange(len(self.faces)), [len(f) for f in self.faces])
         self._face_start = np.cumsum([0] + [len(f) for f in self.faces[:-1]]).astype(int)
+        self.print_lines = np.zeros((0, 2, 3)) if print_lines is None else np.asarray(print_lines)
+        self.print_lines = self.print_lines.astype(float).reshape(-1, 2, 3)
+        self.print_faces = np.zeros(0, int) if print_faces is None else np.asarray(print_faces)
+        self.print_faces = self.print_faces.astype(int).reshape(-1)
+        if len(self.print_faces) != len(self.print_lines) or np.any(
+            (self.print_faces < 0) | (self.print_faces >= max(len(self.faces), 1))
+        ):
+            raise ModelError(
+                f"{name}: need one face index in [0, {len(self.faces)}) per printed line, got "
+                f"{len(self.print_faces)} for {len(self.print_lines)} lines"
+            )
+        # edge_id of the first printed line (straight edges, then 4 per cylinder)
+        self.first_print_id = len(self.edges) + 4 * len(self.cylinders)
 
     @property
     def spin_free(self) -> bool:
@@ -251,18 +270,11 @@ class Wireframe:
         if len(index):
             edges = self.edges[index]
             a, b = edges[:, 0], edges[:, 1]
-            counts = (np.linalg.norm(uv[b] - uv[a], axis=1) / spacing_px).astype(int)
-            edge_of = np.repeat(np.arange(len(edges)), counts)
-            start = np.cumsum(counts) - counts
-            k = np.arange(len(edge_of)) - start[edge_of]
-            s_img = (k + 0.5) / counts[edge_of]  # image parameter, evenly spaced
-            z0, z1 = z[a][edge_of], z[b][edge_of]
-            s3 = s_img * z0 / ((1 - s_img) * z1 + s_img * z0)  # same points on the 3-D edge
-            p0, p1 = self.vertices[a][edge_of], self.vertices[b][edge_of]
-            d = self.vertices[b] - self.vertices[a]
-            d /= np.linalg.norm(d, axis=1, keepdims=True)
-            pts.append(p0 + s3[:, None] * (p1 - p0))
-            tans.append(d[edge_of])
+            p, d, edge_of = _straight_samples(
+                self.vertices[a], self.vertices[b], uv[a], uv[b], z[a], z[b], spacing_px
+            )
+            pts.append(p)
+            tans.append(d)
             bends.append(np.zeros((len(edge_of), 3)))
             ids.append(index[edge_of])
             on_outline = self._any_face(~front_face)[index]  # a face beside it turns away
@@ -279,6 +291,21 @@ class Wireframe:
                     bends.append(bend)
                     ids.append(np.full(len(p), base + 4 * ci + k))
                     outl.append(o)
+        if len(self.print_lines) and faces_visible is not None:
+            lines = np.flatnonzero(faces_visible[self.print_faces])
+            A, B = self.print_lines[lines, 0], self.print_lines[lines, 1]
+            PA, PB = A @ R.T + t, B @ R.T + t
+            front = (PA[:, 2] >= near_m) & (PB[:, 2] >= near_m)
+            lines, A, B, PA, PB = lines[front], A[front], B[front], PA[front], PB[front]
+            if len(lines):
+                p, d, line_of = _straight_samples(
+                    A, B, camera.project(PA), camera.project(PB), PA[:, 2], PB[:, 2], spacing_px
+                )
+                pts.append(p)
+                tans.append(d)
+                bends.append(np.zeros((len(line_of), 3)))
+                ids.append(self.first_print_id + lines[line_of])
+                outl.append(np.zeros(len(line_of), dtype=bool))
         if not pts:
             empty = np.zeros((0, 3))
             no_int, no_bool = np.zeros(0, dtype=int), np.zeros(0, dtype=bool)
@@ -291,6 +318,24 @@ class Wireframe:
             np.concatenate(outl),
             faces_visible,
         )
+
+
+def _straight_samples(A, B, uv_a, uv_b, z_a, z_b, spacing_px: float):
+    """Points along 3-D segments A-B (K, 3) evenly spaced in the image, about spacing_px
+    apart (exact under perspective: the image parameter mapped back through the depths
+    z_a, z_b (K,) of the ends at pixels uv_a, uv_b (K, 2)): points (N, 3), unit
+    directions (N, 3) and the segment of each point (N,)."""
+    counts = (np.linalg.norm(uv_b - uv_a, axis=1) / spacing_px).astype(int)
+    seg_of = np.repeat(np.arange(len(A)), counts)
+    start = np.cumsum(counts) - counts
+    k = np.arange(len(seg_of)) - start[seg_of]
+    s_img = (k + 0.5) / counts[seg_of]  # image parameter, evenly spaced
+    z0, z1 = z_a[seg_of], z_b[seg_of]
+    s3 = s_img * z0 / ((1 - s_img) * z1 + s_img * z0)  # same points on the 3-D segment
+    p0, p1 = A[seg_of], B[seg_of]
+    d = B - A
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return p0 + s3[:, None] * (p1 - p0), d[seg_of], seg_of
 
 
 def _segment_samples(p0, p1, T_cam_obj, camera: CameraModel, spacing_px: float, near_m: float):
@@ -379,10 +424,21 @@ def box_wireframe(size: tuple[float, float, float], name: str = "box") -> Wirefr
     return Wireframe(v, faces, name=name)
 
 
-def wireframe_for(model: ObjectModel) -> Wireframe:
-    """The wire-frame of a prop: a box's 12 edges, or a cylinder's rims and limbs."""
+def wireframe_for(model: ObjectModel, print_lines: bool = False) -> Wireframe:
+    """The wire-frame of a prop: a box's 12 edges, or a cylinder's rims and limbs.
+
+    print_lines: a box gets the straight lines of its print too
+    (:func:`servo.pose.print_lines.box_print_lines`, from its texture).
+    """
     if model.shape == "box":
-        return box_wireframe(model.size, model.name)
+        box = box_wireframe(model.size, model.name)
+        if not print_lines:
+            return box
+        segments, normals = box_print_lines(model.name)
+        faces = np.argmax(normals @ box.face_normals.T, axis=1) if len(normals) else []
+        return Wireframe(
+            box.vertices, box.faces, name=model.name, print_lines=segments, print_faces=faces
+        )
     if model.shape == "cylinder":
         r, h = model.size
         return Wireframe(np.zeros((0, 3)), [], (Cylinder(r, -h / 2, h / 2),), model.name)
