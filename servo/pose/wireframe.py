@@ -142,7 +142,7 @@ class Wireframe:
         self.print_faces = np.zeros(0, int) if print_faces is None else np.asarray(print_faces)
         self.print_faces = self.print_faces.astype(int).reshape(-1)
         if len(self.print_faces) != len(self.print_lines) or np.any(
-            (self.print_faces < 0) | (self.print_faces >= max(len(self.faces), 1))
+            (self.print_faces < 0) | (self.print_faces >= len(self.faces))
         ):
             raise ModelError(
                 f"{name}: need one face index in [0, {len(self.faces)}) per printed line, got "
