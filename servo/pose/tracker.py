@@ -137,6 +137,13 @@ class EdgeTrackerConfig:
             creases crease_weight): on experiments/model_tracking.py's seeds 0-5
             and 10-15 the raisin box's p95 rotation was 2.06° and 1.51° with 0.3,
             1.72° and 2.42° with 1 (README).
+        min_print_turn_nodes, min_print_turn_gain: start() turns the given pose
+            half-way round the box's z axis (which its edges cannot tell from it)
+            when, after refining both, an image edge lies within 0.5 px of at least
+            min_print_turn_gain more of the turned pose's printed-line nodes, with
+            at least min_print_turn_nodes such nodes each
+            (a box's two sides may carry the same print; far away a few nodes
+            decide nothing).
     """
 
     node_spacing_px: float = 3.0
@@ -175,6 +182,8 @@ class EdgeTrackerConfig:
     filter: PoseFilterConfig = field(default_factory=PoseFilterConfig)
     print_lines: bool = True
     print_line_weight: float = 0.3
+    min_print_turn_nodes: int = 12
+    min_print_turn_gain: float = 0.25
 
     def __post_init__(self) -> None:
         if self.node_spacing_px <= 0 or self.passes < 1 or self.start_passes < 1:
@@ -387,8 +396,8 @@ class EdgeModelTracker:
         self.failed_frames = self.drift_frames = 0
         self._faces_seen = None
         self._contrast = ContrastMemory(view_relative=self.wireframe.spin_free)
-        c = self.config
-        m = self.measure(frame, T, c.start_passes, coarse_levels=self._start_levels(frame, T))
+        m = self._start_measure(frame, T)
+        T = self._given_or_turned(T, m.T_cam_obj)
         dT = invert(T) @ m.T_cam_obj
         if self.wireframe.spin_free:  # the turn of the axis; the spin about it is free
             turned = math.acos(float(np.clip(dT[2, 2], -1.0, 1.0)))
@@ -401,6 +410,81 @@ class EdgeModelTracker:
         self.filter.reset(frame.T_base_cam @ m.T_cam_obj)
         self._t = frame.t
         return self._track(m, frame)
+
+    def _start_measure(self, frame: CameraFrame, T: np.ndarray) -> Measurement:
+        """The first frame's refinement from T. With printed lines, from T and from T turned
+        half-way round its z axis, which the box's edges cannot tell from it (an
+        initialiser by appearance or edges may return either), keeping the one whose
+        printed lines lie on image edges the most. (The half-turns
+        about x and y, symmetries too, would stand a prop on its head: the initialiser's
+        up direction is kept.)"""
+        c = self.config
+        levels = self._start_levels(frame, T)
+        turns = self._upright_turns() if len(self.wireframe.print_lines) else None
+        if turns is None or len(turns) < 2:
+            return self.measure(frame, T, c.start_passes, coarse_levels=levels)
+        intensities = search_image(frame.image)
+        given = self.measure(frame, T, c.start_passes, coarse_levels=levels)
+        share, nodes = self._print_alignment(intensities, frame, given.T_cam_obj)
+        best = given
+        for R in turns[1:]:
+            S = np.eye(4)
+            S[:3, :3] = R
+            m = self.measure(frame, T @ S, c.start_passes, coarse_levels=levels)
+            if not m.ok:
+                continue
+            turned_share, turned_nodes = self._print_alignment(intensities, frame, m.T_cam_obj)
+            # the turn only where the print says so clearly: both sides of a box may carry
+            # the same print, and far away a few nodes decide nothing
+            if (
+                min(nodes, turned_nodes) >= c.min_print_turn_nodes
+                and turned_share >= share + c.min_print_turn_gain
+            ) or not given.ok:
+                best, share, nodes = m, turned_share, turned_nodes
+        return best
+
+    def _print_alignment(
+        self, intensities: np.ndarray, frame: CameraFrame, T: np.ndarray
+    ) -> tuple[float, int]:
+        """(share, count): of the printed lines' nodes projected at T, the share with an
+        image edge found within 0.5 px along their normal (searched 2 px either side)."""
+        c = self.config
+        nodes = project_nodes(
+            self.wireframe,
+            T,
+            frame.camera,
+            c.node_spacing_px,
+            math.radians(c.max_face_angle_deg),
+            occluders=frame.occluders,
+        )
+        printed = nodes.edge_id >= self.wireframe.first_print_id
+        if not printed.any():
+            return 0.0, 0
+        m = search_along_normals(
+            intensities, nodes.pixels[printed], nodes.normals[printed], 2, c.gradient_threshold
+        )
+        on_edge = m.found & (np.abs(m.distance) <= 0.5)
+        return float(on_edge.mean()), int(printed.sum())
+
+    def _upright_turns(self) -> np.ndarray:
+        """(K, 3, 3) the model's symmetries (Wireframe.symmetries) that keep its z axis."""
+        turns = self.wireframe.symmetries()
+        return turns[turns[:, 2, 2] > 0]
+
+    def _given_or_turned(self, T_given: np.ndarray, T_refined: np.ndarray) -> np.ndarray:
+        """T_given, or its turn (_upright_turns) nearest T_refined: the pose the
+        refinement started from, against which its correction is judged."""
+        if not len(self.wireframe.print_lines):
+            return T_given
+        best, best_angle = T_given, math.inf
+        for R in self._upright_turns():
+            S = np.eye(4)
+            S[:3, :3] = R
+            cand = T_given @ S
+            angle = float(np.linalg.norm(so3_log(cand[:3, :3].T @ T_refined[:3, :3])))
+            if angle < best_angle:
+                best, best_angle = cand, angle
+        return best
 
     def update(self, frame: CameraFrame) -> ModelTrack:
         """Track into ``frame``: predict, measure, correct."""

@@ -151,6 +151,24 @@ class Wireframe:
         # edge_id of the first printed line (straight edges, then 4 per cylinder)
         self.first_print_id = len(self.edges) + 4 * len(self.cylinders)
 
+    def symmetries(self) -> np.ndarray:
+        """(K, 3, 3) the half-turns about the object axes (and the identity, first) that map
+        the model's vertices onto themselves: the turns of a box its edges cannot tell
+        apart (its print can)."""
+        turns = [
+            np.diag(d).astype(float) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))
+        ]
+        if not len(self.vertices) or self.cylinders:
+            return np.array(turns[:1])
+        V = self.vertices
+        keep = []
+        for R in turns:
+            moved = V @ R.T
+            gaps = np.linalg.norm(moved[:, None] - V[None], axis=2).min(axis=1)
+            if np.all(gaps < 1e-9 + 1e-6 * float(np.ptp(V))):
+                keep.append(R)
+        return np.array(keep)
+
     @property
     def spin_free(self) -> bool:
         """True when the model is only cylinders (all about the object z axis): its edges

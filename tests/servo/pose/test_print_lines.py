@@ -129,3 +129,37 @@ def test_bad_print_line_input_is_named():
         Wireframe(box.vertices, box.faces, print_lines=line, print_faces=np.array([6]))
     with pytest.raises(ModelError, match="no_such_box"):
         box_print_lines("no_such_box")
+
+
+def test_the_box_s_half_turns_are_its_symmetries_and_none_for_a_can():
+    wf = wireframe_for(object_model("raisin_box"), print_lines=True)
+    turns = wf.symmetries()
+    assert len(turns) == 4 and np.allclose(turns[0], np.eye(3))
+    for R in turns:  # each maps the corners onto corners
+        moved = wf.vertices @ R.T
+        assert np.allclose(np.sort(moved, axis=0), np.sort(wf.vertices, axis=0))
+    assert len(wireframe_for(object_model("soda_can")).symmetries()) == 1
+
+
+@pytest.mark.render
+def test_a_start_turned_half_way_round_is_turned_back_by_the_print():
+    # an initialiser may return the box turned half-way round its z axis (its edges look
+    # the same); the printed lines tell the two apart; a start turned about x or y (on its
+    # head) is refined as given
+    seq = render_model_sequence(
+        "rice_package", 3, 4, 0.5, 0.48, sweep_deg=5, occlusion=False, lighting_change=False
+    )
+    T_true = seq.T_cam_obj[1]
+    frame = CameraFrame("standalone", seq.frames[1], seq.camera, np.eye(4), 0.0)
+    for axis in range(3):
+        S = np.eye(4)
+        S[:3, :3] = np.diag([1.0 if i == axis else -1.0 for i in range(3)])
+        turned = T_true @ S
+        cases = ((True, 0.0), (False, 180.0)) if axis == 2 else ((True, 180.0),)
+        for print_lines, expect_deg in cases:
+            track = EdgeModelTracker(EdgeTrackerConfig(print_lines=print_lines)).start(
+                frame, "rice_package", turned
+            )
+            assert track.status is TrackStatus.OK
+            err = so3_log(T_true[:3, :3].T @ track.T_cam_obj[:3, :3])
+            assert math.degrees(float(np.linalg.norm(err))) == pytest.approx(expect_deg, abs=2.0)
