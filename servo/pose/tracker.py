@@ -137,6 +137,11 @@ class EdgeTrackerConfig:
             creases crease_weight): on experiments/model_tracking.py's seeds 0-5
             and 10-15 the raisin box's p95 rotation was 2.06° and 1.51° with 0.3,
             1.72° and 2.42° with 1 (README).
+        print_line_range_px: a printed line's node takes an edge only this near its
+            prediction, and none on the first frame's coarse levels: the print is
+            dense with edges, and from a pose a few centimetres or degrees off (an
+            initialiser's) its nodes took other printed edges and pulled the pose
+            further off (README).
         min_print_turn_nodes, min_print_turn_gain: start() turns the given pose
             half-way round the box's z axis (which its edges cannot tell from it)
             when, after refining both, an image edge lies within 0.5 px of at least
@@ -182,6 +187,7 @@ class EdgeTrackerConfig:
     filter: PoseFilterConfig = field(default_factory=PoseFilterConfig)
     print_lines: bool = True
     print_line_weight: float = 0.3
+    print_line_range_px: float = 3.0
     min_print_turn_nodes: int = 12
     min_print_turn_gain: float = 0.25
 
@@ -688,6 +694,10 @@ class EdgeModelTracker:
             curvature=nodes.curvature if c.follow_curvature else None,
             min_cosine=c.min_contrast_cosine,
         )
+        printed = nodes.edge_id >= self.wireframe.first_print_id
+        if printed.any():  # fine alignment only: near their prediction, never on a coarse level
+            far = (np.abs(m.distance) > c.print_line_range_px) | (not nearest)
+            m = m._replace(found=m.found & ~(printed & far))
         if m.found.sum() < 6:
             return nodes, m.found, None, m.contrast
         f = m.found
