@@ -199,6 +199,16 @@ class EdgeTrackerConfig:
                 f"EdgeTrackerConfig.min_contrast_cosine must be in [-1, 1), "
                 f"got {self.min_contrast_cosine}"
             )
+        if not (
+            self.print_line_weight >= 0
+            and self.print_line_range_px > 0
+            and 0 <= self.min_print_turn_gain <= 1
+        ):
+            raise ConfigError(
+                "EdgeTrackerConfig: need print_line_weight >= 0, print_line_range_px > 0 and "
+                f"min_print_turn_gain in [0, 1], got {self.print_line_weight}, "
+                f"{self.print_line_range_px}, {self.min_print_turn_gain}"
+            )
         if not 0 < self.min_range_px <= self.max_range_px:
             raise ConfigError("EdgeTrackerConfig: need 0 < min_range_px <= max_range_px")
         if not 0 <= self.keep_face_width_px <= self.min_face_width_px:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from envs.tasks.model_tracking import look_at, render_model_sequence
-from servo.errors import ModelError
+from servo.errors import ConfigError, ModelError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
@@ -163,3 +163,13 @@ def test_a_start_turned_half_way_round_is_turned_back_by_the_print():
             assert track.status is TrackStatus.OK
             err = so3_log(T_true[:3, :3].T @ track.T_cam_obj[:3, :3])
             assert math.degrees(float(np.linalg.norm(err))) == pytest.approx(expect_deg, abs=2.0)
+
+
+def test_bad_print_line_settings_are_named():
+    for bad in (
+        {"print_line_weight": -0.1},
+        {"print_line_range_px": 0.0},
+        {"min_print_turn_gain": 1.5},
+    ):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            EdgeTrackerConfig(**bad)
