@@ -14,8 +14,8 @@ Writes to --out:
   is free); share of frames tracked (all; at 0.3-0.8 m unoccluded; with up
   to 30 % and with more of the outline hidden), losses and restarts; and the
   losses at 0.3-0.8 m in the same sequences rendered without the occluder;
-- edge_bias.md / edge_bias.csv: per prop and group of edges (a box's outline
-  and creases; a cylinder's lid outline, lid crease, bottom rim, limbs) the
+- edge_bias.md / edge_bias.csv: per prop and group of edges (a box's outline,
+  creases and printed lines; a cylinder's lid outline, lid crease, bottom rim, limbs) the
   median signed distance [px] from the model's nodes at the true pose to the
   edge the search finds (outwards positive), with a straight search and with
   the rims' curvature correction (unoccluded frames at 0.3-0.8 m, full light);
