@@ -79,16 +79,22 @@ def _runs(mask: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
+def _row_steps(img: np.ndarray, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row boundaries ys (Y,) of an (H, W, C) image and the step (Y, W, C) across each: the
+    mean of the b rows below minus that of the b rows above."""
+    h, w, channels = img.shape
+    cs = np.cumsum(np.concatenate([np.zeros((1, w, channels)), img]), axis=0)
+    ys = np.arange(b, h - b + 1)
+    return ys, ((cs[ys + b] - cs[ys]) - (cs[ys] - cs[ys - b])) / b
+
+
 def _row_lines(img: np.ndarray, px_per_m: float, c: PrintLineConfig) -> list[tuple]:
     """Horizontal step lines of an (H, W, C) float image: (row boundary y, x0, x1, sign,
     channel), the line between texture rows y - 1 and y from column x0 to x1."""
-    h, w, _ = img.shape
-    b = c.band_px
-    if h < 2 * b + 1:
+    h = img.shape[0]
+    if h < 2 * c.band_px + 1:
         return []
-    cs = np.cumsum(np.concatenate([np.zeros((1, w, img.shape[2])), img]), axis=0)
-    ys = np.arange(b, h - b + 1)
-    step = ((cs[ys + b] - cs[ys]) - (cs[ys] - cs[ys - b])) / b  # (Y, W, C) below minus above
+    ys, step = _row_steps(img, c.band_px)
     min_len = c.min_length_m * px_per_m
     border = c.border_m * px_per_m
     found = []
@@ -143,14 +149,13 @@ def find_print_lines(
     for transposed in (False, True):
         im = img.transpose(1, 0, 2) if transposed else img
         lines = _row_lines(im, px_per_m, c)
+        if not lines:
+            continue
         # where any channel steps, for the isolation test (rows of boundaries)
         h, w, _ = im.shape
-        b = c.band_px
-        cs = np.cumsum(np.concatenate([np.zeros((1, w, im.shape[2])), im]), axis=0)
-        ys = np.arange(b, h - b + 1)
-        step = np.abs(((cs[ys + b] - cs[ys]) - (cs[ys] - cs[ys - b])) / b).max(axis=2)
+        ys, step = _row_steps(im, c.band_px)
         strong = np.zeros((h + 1, w))
-        strong[ys] = step >= 0.5 * c.min_step
+        strong[ys] = np.abs(step).max(axis=2) >= 0.5 * c.min_step
         lines = _isolated(lines, strong, c.isolation_m * px_per_m)
         for y, x0, x1 in _merged(lines):
             p, q = (np.array([x0, y], float), np.array([x1, y], float))
@@ -162,7 +167,7 @@ def find_print_lines(
 
 def _merged(lines: list[tuple]) -> list[tuple[float, int, int]]:
     """One (row, x0, x1) per line, whichever channels and neighbouring rows (within 1) see
-    it: overlapping runs are joined, the row is the strongest channel's (the first kept)."""
+    it: overlapping runs are joined, on the lowest of their rows."""
     merged: list[list] = []
     for y, x0, x1, _, _ in sorted(lines, key=lambda line: (line[0], line[1])):
         for m in merged:
