@@ -465,14 +465,7 @@ class EdgeModelTracker:
         """(share, count): of the printed lines' nodes projected at T, the share with an
         image edge found within 0.5 px along their normal (searched 2 px either side)."""
         c = self.config
-        nodes = project_nodes(
-            self.wireframe,
-            T,
-            frame.camera,
-            c.node_spacing_px,
-            math.radians(c.max_face_angle_deg),
-            occluders=frame.occluders,
-        )
+        nodes = self._nodes(T, frame.camera, frame.occluders, keep_faces=False)
         printed = nodes.edge_id >= self.wireframe.first_print_id
         if not printed.any():
             return 0.0, 0
@@ -641,19 +634,28 @@ class EdgeModelTracker:
         """Mean angle [deg] between the model edges' normals projected at ``T`` and the
         image gradient under them, over the nodes on a gradient (90 with fewer than 6)."""
         c = self.config
-        nodes = project_nodes(
-            self.wireframe,
-            T,
-            frame.camera,
-            c.node_spacing_px,
-            math.radians(c.max_face_angle_deg),
-            occluders=frame.occluders,
-            min_face_width_px=self.face_width_thresholds(),
-        )
+        nodes = self._nodes(T, frame.camera, frame.occluders)
         angles, strong = gradient_angles(
             intensities, nodes.pixels, nodes.normals, c.gradient_threshold
         )
         return float(angles[strong].mean()) if strong.sum() >= 6 else 90.0
+
+    def _nodes(
+        self, T: np.ndarray, camera: CameraModel, occluders: tuple = (), keep_faces: bool = True
+    ) -> Nodes:
+        """The model's tracking nodes at T (project_nodes with the configured spacing and
+        face angle); keep_faces: the faces seen at the last accepted frame keep the lower
+        width threshold (face_width_thresholds), else min_face_width_px for all."""
+        c = self.config
+        return project_nodes(
+            self.wireframe,
+            T,
+            camera,
+            c.node_spacing_px,
+            math.radians(c.max_face_angle_deg),
+            occluders=occluders,
+            min_face_width_px=self.face_width_thresholds() if keep_faces else c.min_face_width_px,
+        )
 
     def _remember_contrast(self, m: Measurement) -> None:
         """After an accepted frame: the contrast of every node matched with weight > 0.5."""
@@ -677,15 +679,7 @@ class EdgeModelTracker:
         """One search-and-fit: (nodes, found (N,), fit or None, contrast (N, C) or None).
         polarity: pass over edges of the opposite contrast to the one remembered."""
         c = self.config
-        nodes = project_nodes(
-            self.wireframe,
-            T,
-            camera,
-            c.node_spacing_px,
-            math.radians(c.max_face_angle_deg),
-            occluders=occluders,
-            min_face_width_px=self.face_width_thresholds(),
-        )
+        nodes = self._nodes(T, camera, occluders)
         if len(nodes.pixels) < 6:
             return nodes, np.zeros(len(nodes.pixels), dtype=bool), None, None
         expected = (
