@@ -157,7 +157,7 @@ def edge_groups(wireframe, nodes) -> np.ndarray:
     limbs; a box's outline, creases and printed lines."""
     base = len(wireframe.edges)
     rim = nodes.edge_id - base  # 0 bottom rim, 1 top rim, 2 and 3 the limbs (cylinders)
-    printed = (nodes.edge_id >= wireframe.first_print_id) & (len(wireframe.print_lines) > 0)
+    printed = nodes.edge_id >= wireframe.first_print_id  # ids past every edge and rim
     return np.select(
         [
             printed,

@@ -412,8 +412,7 @@ class EdgeModelTracker:
         self.failed_frames = self.drift_frames = 0
         self._faces_seen = None
         self._contrast = ContrastMemory(view_relative=self.wireframe.spin_free)
-        m = self._start_measure(frame, T)
-        T = self._given_or_turned(T, m.T_cam_obj)
+        m, T = self._start_measure(frame, T)  # T: the pose it started from, maybe turned
         dT = invert(T) @ m.T_cam_obj
         if self.wireframe.spin_free:  # the turn of the axis; the spin about it is free
             turned = math.acos(float(np.clip(dT[2, 2], -1.0, 1.0)))
@@ -427,23 +426,26 @@ class EdgeModelTracker:
         self._t = frame.t
         return self._track(m, frame)
 
-    def _start_measure(self, frame: CameraFrame, T: np.ndarray) -> Measurement:
-        """The first frame's refinement from T. With printed lines, from T and from T turned
-        half-way round its z axis, which the box's edges cannot tell from it (an
-        initialiser by appearance or edges may return either), keeping the one whose
-        printed lines lie on image edges the most. (The half-turns
-        about x and y, symmetries too, would stand a prop on its head: the initialiser's
-        up direction is kept.)"""
+    def _start_measure(self, frame: CameraFrame, T: np.ndarray) -> tuple[Measurement, np.ndarray]:
+        """The first frame's refinement from T, and the pose it started from (T, or T turned).
+
+        With printed lines, from T and from T turned half-way round its z axis, which
+        the box's edges cannot tell from it (an initialiser by appearance or edges
+        may return either), keeping the one whose printed lines lie on image edges the
+        most. (The half-turns about x and y, symmetries too, would stand a prop on its
+        head: the initialiser's up direction is kept.)
+        """
         c = self.config
         levels = self._start_levels(frame, T)
-        turns = self._upright_turns() if len(self.wireframe.print_lines) else None
-        if turns is None or len(turns) < 2:
-            return self.measure(frame, T, c.start_passes, coarse_levels=levels)
-        intensities = search_image(frame.image)
         given = self.measure(frame, T, c.start_passes, coarse_levels=levels)
+        turns = self.wireframe.symmetries
+        turns = turns[turns[:, 2, 2] > 0][1:] if len(self.wireframe.print_lines) else turns[:0]
+        if not len(turns):
+            return given, T
+        intensities = search_image(frame.image)
         share, nodes = self._print_alignment(intensities, frame, given.T_cam_obj)
-        best = given
-        for R in turns[1:]:
+        best = (given, T)
+        for R in turns:
             S = np.eye(4)
             S[:3, :3] = R
             m = self.measure(frame, T @ S, c.start_passes, coarse_levels=levels)
@@ -456,7 +458,7 @@ class EdgeModelTracker:
                 min(nodes, turned_nodes) >= c.min_print_turn_nodes
                 and turned_share >= share + c.min_print_turn_gain
             ) or not given.ok:
-                best, share, nodes = m, turned_share, turned_nodes
+                best, share, nodes = (m, T @ S), turned_share, turned_nodes
         return best
 
     def _print_alignment(
@@ -474,26 +476,6 @@ class EdgeModelTracker:
         )
         on_edge = m.found & (np.abs(m.distance) <= 0.5)
         return float(on_edge.mean()), int(printed.sum())
-
-    def _upright_turns(self) -> np.ndarray:
-        """(K, 3, 3) the model's symmetries (Wireframe.symmetries) that keep its z axis."""
-        turns = self.wireframe.symmetries()
-        return turns[turns[:, 2, 2] > 0]
-
-    def _given_or_turned(self, T_given: np.ndarray, T_refined: np.ndarray) -> np.ndarray:
-        """T_given, or its turn (_upright_turns) nearest T_refined: the pose the
-        refinement started from, against which its correction is judged."""
-        if not len(self.wireframe.print_lines):
-            return T_given
-        best, best_angle = T_given, math.inf
-        for R in self._upright_turns():
-            S = np.eye(4)
-            S[:3, :3] = R
-            cand = T_given @ S
-            angle = float(np.linalg.norm(so3_log(cand[:3, :3].T @ T_refined[:3, :3])))
-            if angle < best_angle:
-                best, best_angle = cand, angle
-        return best
 
     def update(self, frame: CameraFrame) -> ModelTrack:
         """Track into ``frame``: predict, measure, correct."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +152,7 @@ class Wireframe:
         # edge_id of the first printed line (straight edges, then 4 per cylinder)
         self.first_print_id = len(self.edges) + 4 * len(self.cylinders)
 
+    @cached_property
     def symmetries(self) -> np.ndarray:
         """(K, 3, 3) the half-turns about the object axes (and the identity, first) that map
         the model's vertices onto themselves: the turns of a box its edges cannot tell

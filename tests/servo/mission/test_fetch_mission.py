@@ -1,7 +1,9 @@
 """The fetch state machine with scripted perception (no simulator)."""
 
 import numpy as np
+import pytest
 
+from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, Observation, Track2D, TrackStatus
 from servo.mission.fetch import (
@@ -275,10 +277,6 @@ def test_the_track_window_is_tightened_onto_the_object_where_the_detector_finds_
 
 
 def test_search_settings_out_of_range_are_named():
-    import pytest
-
-    from servo.errors import ConfigError
-
     with pytest.raises(ConfigError, match="search_backoff_speed > 0"):
         FetchConfig(search_backoff_speed=0.0)
     with pytest.raises(ConfigError, match="search_hold_s and search_detect_period_s"):

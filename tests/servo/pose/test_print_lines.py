@@ -133,12 +133,12 @@ def test_bad_print_line_input_is_named():
 
 def test_the_box_s_half_turns_are_its_symmetries_and_none_for_a_can():
     wf = wireframe_for(object_model("raisin_box"), print_lines=True)
-    turns = wf.symmetries()
+    turns = wf.symmetries
     assert len(turns) == 4 and np.allclose(turns[0], np.eye(3))
     for R in turns:  # each maps the corners onto corners
         moved = wf.vertices @ R.T
         assert np.allclose(np.sort(moved, axis=0), np.sort(wf.vertices, axis=0))
-    assert len(wireframe_for(object_model("soda_can")).symmetries()) == 1
+    assert len(wireframe_for(object_model("soda_can")).symmetries) == 1
 
 
 @pytest.mark.render
