@@ -6,11 +6,12 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
         [--hard charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500]
         [--whole-body pirouette,backflip] [--frames 100] [--views cam0] [--C 100]
         [--sigma 2] [--seeds 0,1,2] [--joint-prior 0.001] [--mirror] [--svm-rounds 8]
-        [--rosen-steps 5] [--svm-gate 25] [--fps 20] [--mocap ../shared/data/cmu_mocap]
+        [--rosen-steps 5] [--svm-gate 25] [--fps 20]
+        [--negative-hinges joint-ranges|full-turn] [--mocap ../shared/data/cmu_mocap]
 
-The capture studio plays each sequence at ``--fps`` frames a second (20; paper
-002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a clip
-from its frame k (counted at 20 fps, whatever --fps) — for up to
+The capture studio plays each sequence at ``--fps`` frames a second (20;
+paper 002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a
+clip from its frame k (counted at 20 fps, whatever --fps) — for up to
 ``--frames`` frames; one stereo head (camera ``--views``; depth noise of a
 0.12 m baseline with 0.1 px disparity noise) gives the person's points by
 depth background subtraction (servo.human.depth).
@@ -18,22 +19,24 @@ servo.human.ConstrainedBodyTracker follows the six upper-body limbs from the
 sequence's first pose: T1 with the articulated projection only; T2 with the
 valid-pose SVM too, trained (C, σ) on a library of clip poses at 20 fps
 (with --mirror also their mirror images, left for right) and 6 000 random
-poses. Two libraries, neither holding a tracked pose: "T2 (clip left out)"
-— the other clips only; "T2 (stretch left out)" — also the tracked clip's
-frames more than 2 s before or after the stretch (the activity is known,
-the tracked motion is not; paper 002 trained on 150 000 poses of 200
-sequences). Sets, as paper 002's S1 and S2 (a person in front of a stereo
-camera): easy — slow motions, few self-occlusions; hard — fast motions and
-self-occlusions (a dance, and 14_24's traffic gestures: waving, pointing,
-the arms crossing the body); and, beyond paper 002's setting, whole-body
-turns and flips (pirouette, backflip: the torso spins about its axis or
-turns over, out of one stereo head's upper-body view). Each sequence's mean
-upper-body speed relative to the thorax is printed; the walks and the run
-cross the studio and leave a single static stereo head's view, so they are
-in none. A frame is tracked correctly when all 8 upper-body landmarks
-(thorax, head, shoulders, elbows, wrists) are within 10 cm of the studio's.
---joint-prior weighs the prior that a joint the points leave free stays as
-it was (0: eq. 9 alone). Writes frames.csv (appended as it goes),
+poses (hinges uniform in their joint ranges, or over a full turn). Two
+libraries, neither holding a tracked pose: "T2 (clip left out)" — the other
+clips only; "T2 (stretch left out)" — also the tracked clip's frames more
+than 2 s before or after the stretch (the activity is known, the tracked
+motion is not; paper 002 trained on 150 000 poses of 200 sequences). Sets,
+as paper 002's S1 and S2 (a person in front of a stereo camera): easy — slow
+motions, few self-occlusions; hard — fast motions and self-occlusions (a
+dance, and 14_24's traffic gestures: waving, pointing, the arms crossing the
+body); and, beyond paper 002's setting, whole-body turns and flips
+(pirouette, backflip: the torso spins about its axis or turns over, out of
+one stereo head's upper-body view). Each sequence's mean upper-body speed
+relative to the thorax is printed, and how often a limb is hidden (at the
+true pose fewer than the ICP's 15 points within 6 cm of it); the walks and
+the run cross the studio and leave a single static stereo head's view, so
+they are in none. A frame is tracked correctly when all 8 upper-body
+landmarks (thorax, head, shoulders, elbows, wrists) are within 10 cm of the
+studio's. --joint-prior weighs the prior that a joint the points leave free
+stays as it was (0: eq. 9 alone). Writes frames.csv (appended as it goes),
 summary.md, correct.png (Fig. 3 analogue) and decision.png (the SVM's f
 along the sequence where T2 gains most over T1, Fig. 5 analogue).
 """
@@ -115,6 +118,21 @@ def train_svms(
     return out
 
 
+def hidden_limbs(model, q, frames, backgrounds) -> int:
+    """How many of the six upper-body limbs the stereo points leave unseen at the true pose
+    q (nq,): fewer than the ICP's 15 points (limb_icp.icp_motions' min_points) within its
+    6 cm of the limb — hidden by another limb, turned away, or out of view."""
+    from servo.human.depth import depth_points
+    from servo.human.limb_icp import UpperBody, icp_motions
+
+    pts = np.concatenate([
+        depth_points(f.depth, backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
+        for n, f in sorted(frames.items())
+    ])  # fmt: skip
+    body, R, p = UpperBody.of_body(model, q)
+    return int(np.sum(icp_motions(body, R, p, pts)[2] < 15))
+
+
 def track_clip(
     studio, model, q, views, backgrounds, svms, seed: int, write, config, fps: float
 ) -> float:
@@ -132,6 +150,7 @@ def track_clip(
     for k in range(1, len(q)):
         studio.set_pose(q[k])
         frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
+        hidden = hidden_limbs(model, q[k], frames, backgrounds)
         for name, tracker in trackers.items():
             pose = tracker.update(frames)
             err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
@@ -142,6 +161,7 @@ def track_clip(
                 "seconds": tracker.last_stats["seconds"],
                 "svm_steps": tracker.last_stats["svm_steps"],
                 "svm_rejected": tracker.last_stats["svm_rejected"],
+                "hidden_limbs": hidden,
             })  # fmt: skip
     rel = truth - truth[:, :1]
     return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * fps)
@@ -168,6 +188,10 @@ def main() -> None:
     ap.add_argument("--rosen-steps", type=int, default=5, help="gradient-projection steps a round")
     ap.add_argument("--svm-gate", type=float, default=25.0, help="largest eq. 11 cost (inf: none)")
     ap.add_argument("--fps", type=float, default=20.0, help="tracked frames a second")
+    ap.add_argument(
+        "--negative-hinges", choices=("joint-ranges", "full-turn"), default="joint-ranges",
+        help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
+    )  # fmt: skip
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     if not (args.fps > 0 and np.isfinite(args.fps)):
@@ -176,6 +200,7 @@ def main() -> None:
     from envs.motion import load_clip
     from servo.human.constrained_tracker import ConstrainedConfig
     from servo.human.depth import DepthBackground
+    from servo.human.pose_prior import negative_ranges
 
     sets = {"easy": args.easy, "hard": args.hard, "whole-body": args.whole_body}
     sets = {k: v.split(",") for k, v in sets.items() if v}
@@ -204,7 +229,9 @@ def main() -> None:
 
         studio = CaptureStudio()
         model = studio.body_model()
-        ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+        ranges = negative_ranges(
+            [studio.model.joint(n).range for n in model.joint_names], args.negative_hinges
+        )
         library = pose_library(args.mocap, model, studio, args.mirror)
         studio.close()
         for seed in seeds:
@@ -254,7 +281,8 @@ def write_summary(rows, speeds, sets, args) -> None:
         "# Constraint-based upper-body tracking (paper 002): T1 against T2",
         "",
         f"Stereo view(s) {args.views}, {args.fps:g} fps, up to {args.frames} frames a clip; "
-        f"SVM C = {args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}; "
+        f"SVM C = {args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}, "
+        f"negatives' hinges over {args.negative_hinges}; "
         f"joint prior {args.joint_prior:g}; T2's SVM step on the last {args.svm_rounds} of "
         f"{ConstrainedConfig().iterations} rounds, {args.rosen_steps} gradient-projection steps "
         f"each, gate {args.svm_gate:g}; correct: all 8 landmarks within 10 cm; seeds "
@@ -268,20 +296,34 @@ def write_summary(rows, speeds, sets, args) -> None:
         cells = [cell([r for r in rows if r["set"] == set_name and r["tracker"] == t])
                  for t in TRACKERS]  # fmt: skip
         lines.append(f"| {set_name} | " + " | ".join(cells) + " |")
-    lines += ["", "| set | clip | speed [m/s] | frames | " + " | ".join(
-        f"{t} correct, mean error" for t in TRACKERS) + " |",
-        "|---|---|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
+    lines += ["", "| set | clip | speed [m/s] | limb hidden [% of frames] | frames | " +
+        " | ".join(f"{t} correct, mean error" for t in TRACKERS) + " |",
+        "|---|---|---|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
     for set_name, names in sets.items():
         for clip in names:
             cells = []
             for t in TRACKERS:
                 sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
                 cells.append(f"{cell(sel)}, {np.mean([r['mean_err_mm'] for r in sel]):.0f} mm")
-            n = len([r for r in rows if (r["clip"], r["tracker"], r["seed"]) ==
-                     (clip, "T1", seeds[0])])  # fmt: skip
+            t1 = [r for r in rows if (r["clip"], r["tracker"]) == (clip, "T1")]
+            n = len([r for r in t1 if r["seed"] == seeds[0]])
+            hidden = 100 * np.mean([r["hidden_limbs"] > 0 for r in t1])
             lines.append(
-                f"| {set_name} | {clip} | {speeds[clip]:.2f} | {n} | " + " | ".join(cells) + " |"
+                f"| {set_name} | {clip} | {speeds[clip]:.2f} | {hidden:.0f} | {n} | "
+                + " | ".join(cells)
+                + " |"
             )
+    paper = [r for r in rows if r["set"] != "whole-body"]  # paper 002's setting
+    lines += ["", "Frames by self-occlusion (a limb hidden at the true pose; every sequence "
+              "but the whole-body set's):",
+              "", "| frames | share | " + " | ".join(TRACKERS) + " |",
+              "|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
+    t1 = [r for r in paper if r["tracker"] == "T1"]
+    for label, hidden in (("no limb hidden", False), ("a limb hidden", True)):
+        cells = [cell([r for r in paper if r["tracker"] == t and (r["hidden_limbs"] > 0) == hidden])
+                 for t in TRACKERS]  # fmt: skip
+        share_frames = 100 * np.mean([(r["hidden_limbs"] > 0) == hidden for r in t1])
+        lines.append(f"| {label} | {share_frames:.0f} % | " + " | ".join(cells) + " |")
     lines += ["", "| tracker | median s/frame | frames/s |", "|---|---|---|"]
     for t in TRACKERS:
         s = float(np.median([r["seconds"] for r in rows if r["tracker"] == t]))

@@ -1,12 +1,14 @@
 """The valid-pose SVM of paper 002 §6.2 on the real motion clips: its Tables 1-2.
 
     python experiments/valid_pose_svm.py --out runs/valid_pose_svm
-        [--fps 20] [--negatives 6000] [--mocap ../shared/data/cmu_mocap]
+        [--fps 20] [--negatives 6000] [--negative-hinges joint-ranges|full-turn]
+        [--mocap ../shared/data/cmu_mocap]
 
 Positives: every pose of every clip in the motion library (CMU ASF/AMC,
 through envs.motion at --fps frames per second); negatives: poses with
-every hinge uniform in its joint range and the root turned at random
-(servo.human.pose_prior.random_poses). Features: the torso's orientation
+every hinge uniform in its joint range (or, --negative-hinges full-turn,
+over [-pi, pi]) and the root turned at random
+(servo.human.pose_prior.random_poses, negative_ranges). Features: the torso's orientation
 to the world (heading removed) and the relative orientations of head, upper
 arms and forearms (pose_features). Leave-one-clip-out, as the paper: train
 on all clips but one (and 80 % of the negatives), then count the left-out
@@ -33,19 +35,24 @@ C_VALUES = (1.0, 10.0, 100.0, 1000.0)
 SIGMA_VALUES = (0.25, 0.5, 1.0, 2.0, 4.0)
 
 
-def evaluate(features: dict, negatives: np.ndarray, C: float, sigma: float, rng) -> dict:
-    """Leave-one-clip-out errors of one (C, sigma), and the full model's support vectors."""
+def evaluate(
+    features: dict, negatives: np.ndarray, C: float, sigma: float, rng, in_range: np.ndarray
+) -> dict:
+    """Leave-one-clip-out errors of one (C, sigma), and the full model's support vectors;
+    in_range: features of random poses within the joint ranges (a body can take them: how
+    many the SVM calls valid says how tight it is when the negatives are drawn wider)."""
     from servo.human.pose_prior import ValidPoseSvm
 
     order = rng.permutation(len(negatives))
     cut = int(0.8 * len(negatives))
     neg_train, neg_test = negatives[order[:cut]], negatives[order[cut:]]
-    missed, accepted, errors = [], [], []
+    missed, accepted, errors, body = [], [], [], []
     for name in features:
         train = np.vstack([f for n, f in features.items() if n != name])
         svm = ValidPoseSvm(C=C, sigma=sigma).fit(train, neg_train)
         miss = float(np.mean(svm.decision(features[name]) < 0))
         false = float(np.mean(svm.decision(neg_test) >= 0))
+        body.append(float(np.mean(svm.decision(in_range) >= 0)))
         n_pos, n_neg = len(features[name]), len(neg_test)
         missed.append(miss)
         accepted.append(false)
@@ -60,6 +67,7 @@ def evaluate(features: dict, negatives: np.ndarray, C: float, sigma: float, rng)
         "worst_clip": list(features)[int(np.argmax(missed))],
         "worst_clip_called_invalid": round(float(np.max(missed)), 3),
         "negatives_called_valid": round(float(np.mean(accepted)), 4),
+        "joint_range_poses_called_valid": round(float(np.mean(body)), 4),
         "support_vectors": full.n_support,
         "train_s": round(time.perf_counter() - t, 2),
     }
@@ -73,6 +81,10 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--negatives", type=int, default=6000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--negative-hinges", choices=("joint-ranges", "full-turn"), default="joint-ranges",
+        help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
+    )  # fmt: skip
     ap.add_argument("--mocap", type=Path, default=SHARED)
     args = ap.parse_args()
     clips = sorted(args.mocap.glob("*.amc")) if args.mocap.is_dir() else []
@@ -80,11 +92,12 @@ def main() -> None:
         raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
     from envs.capture import CaptureStudio
     from envs.motion import load_clip
-    from servo.human.pose_prior import pose_features, random_poses
+    from servo.human.pose_prior import negative_ranges, pose_features, random_poses
 
     studio = CaptureStudio()
     model = studio.body_model()
-    ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+    joint_ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
+    ranges = negative_ranges(joint_ranges, args.negative_hinges)
     features = {}
     for path in clips:
         q = load_clip(path, studio.physics, fps=args.fps).qpos
@@ -92,10 +105,11 @@ def main() -> None:
     studio.close()
     rng = np.random.default_rng(args.seed)
     negatives = pose_features(model, random_poses(model, ranges, args.negatives, rng))
+    in_range = pose_features(model, random_poses(model, joint_ranges, 2000, rng))
     args.out.mkdir(parents=True, exist_ok=True)
-    table1 = [evaluate(features, negatives, C, 1.0, np.random.default_rng(args.seed))
+    table1 = [evaluate(features, negatives, C, 1.0, np.random.default_rng(args.seed), in_range)
               for C in C_VALUES]  # fmt: skip
-    table2 = [evaluate(features, negatives, 100.0, s, np.random.default_rng(args.seed))
+    table2 = [evaluate(features, negatives, 100.0, s, np.random.default_rng(args.seed), in_range)
               for s in SIGMA_VALUES]  # fmt: skip
     rows = [{"table": 1, **r} for r in table1] + [{"table": 2, **r} for r in table2]
     with open(args.out / "svm.csv", "w", newline="") as f:
@@ -116,7 +130,9 @@ def main() -> None:
         "# Valid-pose SVM (paper 002 §6.2), leave one clip out",
         "",
         f"{n_pos} poses from {len(features)} clips at {args.fps:g} fps, {args.negatives} random "
-        "negatives; 18 features (torso to world, head, upper arms, forearms)",
+        f"negatives (hinges over {args.negative_hinges}); 18 features (torso to world, head, "
+        "upper arms, forearms); joint_range_poses_called_valid: of 2 000 random poses within "
+        "the joint ranges",
         "",
         "## Table 1: against the error cost C (sigma = 1 rad)",
         "",

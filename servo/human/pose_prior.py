@@ -143,6 +143,25 @@ def random_poses(
     return Q
 
 
+NEGATIVE_HINGES = ("joint-ranges", "full-turn")
+
+
+def negative_ranges(joint_ranges: np.ndarray, hinges: str) -> np.ndarray:
+    """(J, 2) ranges [rad] to draw the random negatives' hinges from: ``"joint-ranges"`` —
+    the model's joint ranges (J, 2), so a negative is a pose a body can take; ``"full-turn"``
+    — every hinge over [−π, π] (paper 002 §6.2: "randomly generated angles for each joint"),
+    so the negatives lie mostly beyond what a body can do and the valid region reaches
+    past the library's poses."""
+    ranges = np.asarray(joint_ranges, dtype=float)
+    if ranges.ndim != 2 or ranges.shape[1] != 2:
+        raise ConfigError(f"negative_ranges: joint_ranges must be (J, 2), got {ranges.shape}")
+    if hinges == "joint-ranges":
+        return ranges
+    if hinges == "full-turn":
+        return np.tile([-np.pi, np.pi], (len(ranges), 1))
+    raise ConfigError(f"negative_ranges: hinges must be one of {NEGATIVE_HINGES}, got {hinges!r}")
+
+
 @dataclass
 class ValidPoseSvm:
     """Gaussian-kernel SVM on pose features: f(x) > 0 for a valid pose (eq. 10).

@@ -12,6 +12,7 @@ from servo.errors import ConfigError
 from servo.human.pose_prior import (
     ValidPoseSvm,
     mirrored_rotations,
+    negative_ranges,
     pose_features,
     random_poses,
 )
@@ -104,3 +105,19 @@ def test_mirrored_pose_gives_each_turn_to_the_mirror_limb_reflected():
     assert np.isclose(np.linalg.det(out["rhumerus"]), 1.0)
     back = mirrored_rotations(out, rest, lateral)  # mirroring twice is the pose again
     assert all(np.allclose(back[n], pose[n]) for n in pose)
+
+
+def test_negatives_over_a_full_turn_reach_beyond_the_joint_ranges(textured_arm):
+    model = textured_arm[0]()
+    joint = np.array([[-1.5, 1.5], [-1.5, 1.5], [0.0, 2.5]])
+    assert np.array_equal(negative_ranges(joint, "joint-ranges"), joint)
+    full = negative_ranges(joint, "full-turn")
+    assert np.allclose(full, [[-np.pi, np.pi]] * 3)
+    Q = random_poses(model, full, 2000, np.random.default_rng(1))
+    elbow = Q[:, 9]
+    assert np.mean(elbow < 0.0) > 0.3  # bent backwards: beyond the joint range
+    assert elbow.min() < -3.0 and elbow.max() > 3.0
+    with pytest.raises(ConfigError, match="hinges must be one of"):
+        negative_ranges(joint, "everywhere")
+    with pytest.raises(ConfigError, match="joint_ranges must be"):
+        negative_ranges(np.zeros(3), "full-turn")
