@@ -120,17 +120,17 @@ def train_svms(
 
 def hidden_limbs(model, q, frames, backgrounds) -> int:
     """How many of the six upper-body limbs the stereo points leave unseen at the true pose
-    q (nq,): fewer than the ICP's 15 points (limb_icp.icp_motions' min_points) within its
-    6 cm of the limb — hidden by another limb, turned away, or out of view."""
+    q (nq,): fewer than the ICP's MIN_LIMB_POINTS (15) within its gate (6 cm) of the limb —
+    hidden by another limb, turned away, or out of view."""
     from servo.human.depth import depth_points
-    from servo.human.limb_icp import UpperBody, icp_motions
+    from servo.human.limb_icp import MIN_LIMB_POINTS, UpperBody, icp_motions
 
     pts = np.concatenate([
         depth_points(f.depth, backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
         for n, f in sorted(frames.items())
     ])  # fmt: skip
     body, R, p = UpperBody.of_body(model, q)
-    return int(np.sum(icp_motions(body, R, p, pts)[2] < 15))
+    return int(np.sum(icp_motions(body, R, p, pts)[2] < MIN_LIMB_POINTS))
 
 
 def track_clip(
@@ -273,8 +273,13 @@ def write_summary(rows, speeds, sets, args) -> None:
         return 100 * np.mean([r["correct"] for r in sel]) if sel else float("nan")
 
     def cell(sel):
-        """pooled share, and each seed's"""
-        per = " / ".join(f"{share([r for r in sel if r['seed'] == sd]):.0f}" for sd in seeds)
+        """pooled share, and each seed's ("–" without frames)"""
+        if not sel:
+            return "–"
+        per = " / ".join(
+            f"{v:.0f}" if np.isfinite(v) else "–"
+            for v in (share([r for r in sel if r["seed"] == sd]) for sd in seeds)
+        )
         return f"{share(sel):.1f} % ({per})"
 
     lines = [

@@ -48,6 +48,7 @@ JOINTS = (
 )
 LANDMARKS = ("thorax", "head", "lhumerus", "lradius", "lwrist", "rhumerus", "rradius", "rwrist")
 UNSEEN_VARIANCE = 1e2  # [rad², m²]: a limb without points
+MIN_LIMB_POINTS = 15  # fewer matched points than this: the limb counts as unseen
 
 
 @dataclass(frozen=True)
@@ -119,7 +120,7 @@ def icp_motions(
     p: np.ndarray,
     points_m: np.ndarray,
     gate_m: float = 0.06,
-    min_points: int = 15,
+    min_points: int = MIN_LIMB_POINTS,
     point_to_plane: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One ICP step: Δ (6N,) of (ω_i, t_i), its block-diagonal covariance Σ (6N, 6N) and the
