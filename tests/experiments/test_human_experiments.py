@@ -108,18 +108,24 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     ct = experiment("constrained_tracking")
     rows = [
         {"seed": sd, "set": "easy", "clip": "a", "tracker": t, "frame": k,
-         "correct": int(k <= (2 if sd == 0 else 4)), "mean_err_mm": 20.0, "seconds": 0.1}
+         "correct": int(k <= (2 if sd == 0 else 4)), "mean_err_mm": 20.0, "seconds": 0.1,
+         "hidden_limbs": int(k >= 3)}  # a limb hidden in frames 3 and 4
         for sd in (0, 1) for t in ct.TRACKERS for k in range(1, 5)
     ]  # fmt: skip
 
     class Args:
         views, frames, C, sigma, out, fps = "cam0", 4, 100.0, 2.0, tmp_path, 10.0
         mirror, joint_prior, svm_rounds, rosen_steps, svm_gate = False, 1e-3, 8, 5, 25.0
+        negative_hinges = "joint-ranges"
 
     ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
     text = (tmp_path / "summary.md").read_text()
     assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
     assert "10 fps" in text
+    assert "| easy | a | 0.10 | 50 | 4 |" in text  # a limb hidden in half the frames
+    # the frames split by self-occlusion: seed 0 lost exactly the two with a limb hidden
+    assert "| no limb hidden | 50 % | 100.0 % (100 / 100) |" in text
+    assert "| a limb hidden | 50 % | 50.0 % (0 / 100) |" in text
 
 
 def test_a_stretch_tracked_at_another_rate_spans_the_same_motion(experiment):
