@@ -118,19 +118,14 @@ def train_svms(
     return out
 
 
-def hidden_limbs(model, q, frames, backgrounds) -> int:
-    """How many of the six upper-body limbs the stereo points leave unseen at the true pose
-    q (nq,): fewer than the ICP's MIN_LIMB_POINTS (15) within its gate (6 cm) of the limb —
-    hidden by another limb, turned away, or out of view."""
-    from servo.human.depth import depth_points
+def hidden_limbs(model, q, points_m) -> int:
+    """How many of the six upper-body limbs the stereo points (M, 3) [m] leave unseen at the
+    true pose q (nq,): fewer than the ICP's MIN_LIMB_POINTS (15) within its gate (6 cm) of
+    the limb — hidden by another limb, turned away, or out of view."""
     from servo.human.limb_icp import MIN_LIMB_POINTS, UpperBody, icp_motions
 
-    pts = np.concatenate([
-        depth_points(f.depth, backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
-        for n, f in sorted(frames.items())
-    ])  # fmt: skip
     body, R, p = UpperBody.of_body(model, q)
-    return int(np.sum(icp_motions(body, R, p, pts)[2] < MIN_LIMB_POINTS))
+    return int(np.sum(icp_motions(body, R, p, points_m)[2] < MIN_LIMB_POINTS))
 
 
 def track_clip(
@@ -139,6 +134,7 @@ def track_clip(
     """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
     Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
     from servo.human.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.depth import person_points
     from servo.human.limb_icp import LANDMARKS
 
     ids = [model.body(b) for b in LANDMARKS]
@@ -150,9 +146,10 @@ def track_clip(
     for k in range(1, len(q)):
         studio.set_pose(q[k])
         frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
-        hidden = hidden_limbs(model, q[k], frames, backgrounds)
+        points = person_points(frames, backgrounds)  # once for the count and every tracker
+        hidden = hidden_limbs(model, q[k], points)
         for name, tracker in trackers.items():
-            pose = tracker.update(frames)
+            pose = tracker.update_points(points)
             err = np.linalg.norm(pose.joint_positions - truth[k], axis=1)
             write({
                 "tracker": name, "frame": k, "correct": int(err.max() <= 0.10),
@@ -168,6 +165,8 @@ def track_clip(
 
 
 def main() -> None:
+    from servo.human.pose_prior import NEGATIVE_HINGES
+
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -189,7 +188,7 @@ def main() -> None:
     ap.add_argument("--svm-gate", type=float, default=25.0, help="largest eq. 11 cost (inf: none)")
     ap.add_argument("--fps", type=float, default=20.0, help="tracked frames a second")
     ap.add_argument(
-        "--negative-hinges", choices=("joint-ranges", "full-turn"), default="joint-ranges",
+        "--negative-hinges", choices=NEGATIVE_HINGES, default="joint-ranges",
         help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
     )  # fmt: skip
     ap.add_argument("--mocap", type=Path, default=SHARED)
@@ -323,12 +322,15 @@ def write_summary(rows, speeds, sets, args) -> None:
               "but the whole-body set's):",
               "", "| frames | share | " + " | ".join(TRACKERS) + " |",
               "|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
-    t1 = [r for r in paper if r["tracker"] == "T1"]
-    for label, hidden in (("no limb hidden", False), ("a limb hidden", True)):
-        cells = [cell([r for r in paper if r["tracker"] == t and (r["hidden_limbs"] > 0) == hidden])
-                 for t in TRACKERS]  # fmt: skip
-        share_frames = 100 * np.mean([(r["hidden_limbs"] > 0) == hidden for r in t1])
-        lines.append(f"| {label} | {share_frames:.0f} % | " + " | ".join(cells) + " |")
+    groups = [("", paper)] + [(f"{name}: ", [r for r in paper if r["set"] == name])
+                              for name in sets if name != "whole-body"]  # fmt: skip
+    for prefix, group in groups:  # all of them, then each set (share: within the set)
+        t1 = [r for r in group if r["tracker"] == "T1"]
+        for label, hidden in (("no limb hidden", False), ("a limb hidden", True)):
+            cells = [cell([r for r in group if r["tracker"] == t
+                           and (r["hidden_limbs"] > 0) == hidden]) for t in TRACKERS]  # fmt: skip
+            share_frames = 100 * np.mean([(r["hidden_limbs"] > 0) == hidden for r in t1])
+            lines.append(f"| {prefix}{label} | {share_frames:.0f} % | " + " | ".join(cells) + " |")
     lines += ["", "| tracker | median s/frame | frames/s |", "|---|---|---|"]
     for t in TRACKERS:
         s = float(np.median([r["seconds"] for r in rows if r["tracker"] == t]))

@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--views", default="cam0")
     args = ap.parse_args()
     from envs.capture import CaptureStudio, StudioConfig
-    from servo.human.depth import DepthBackground, depth_points
+    from servo.human.depth import DepthBackground, person_points
     from servo.human.limb_icp import LANDMARKS, UpperBody
     from servo.human.line_init import initial_pose
 
@@ -58,10 +58,7 @@ def main() -> None:
             q[model.joint_qadr[model.joint(joint)]] += np.radians(rng.uniform(-15, 15))
         studio.set_pose(q)
         frames = studio.frames(cameras=tuple(views), depth=True)
-        pts = np.concatenate([
-            depth_points(f.depth, backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
-            for n, f in frames.items()
-        ])  # fmt: skip
+        pts = person_points(frames, backgrounds)
         toward_3d = np.r_[toward / np.linalg.norm(toward), 0.0]
         R, p = initial_pose(body, R0, p0, pts, toward_camera=toward_3d)
         err = np.linalg.norm(body.landmarks(R, p) - model.forward(q)[0][ids], axis=1)

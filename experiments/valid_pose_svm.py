@@ -74,6 +74,8 @@ def evaluate(
 
 
 def main() -> None:
+    from servo.human.pose_prior import NEGATIVE_HINGES
+
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -82,7 +84,7 @@ def main() -> None:
     ap.add_argument("--negatives", type=int, default=6000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
-        "--negative-hinges", choices=("joint-ranges", "full-turn"), default="joint-ranges",
+        "--negative-hinges", choices=NEGATIVE_HINGES, default="joint-ranges",
         help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
     )  # fmt: skip
     ap.add_argument("--mocap", type=Path, default=SHARED)

@@ -9,7 +9,7 @@ from servo.human.articulated_sfs import ArticulatedConfig, ArticulatedResult, ar
 from servo.human.body import BodyModel, rasterise_capsules, rasterise_views
 from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
 from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
-from servo.human.depth import DepthBackground, depth_points
+from servo.human.depth import DepthBackground, depth_points, person_points
 from servo.human.hierarchical_tracker import HierarchicalConfig, HierarchicalSfsTracker
 from servo.human.hull import PIXEL_TESTS, VisualHull, VoxelGrid, carve
 from servo.human.line_init import initial_pose
@@ -40,6 +40,7 @@ __all__ = [
     "ConstrainedConfig",
     "DepthBackground",
     "depth_points",
+    "person_points",
     "initial_pose",
     "AnnealedParticleFilter",
     "ApfConfig",

@@ -40,7 +40,7 @@ from servo.human.articulated_projection import (
     nullspace_basis,
 )
 from servo.human.body import BodyModel, rotation_matrices
-from servo.human.depth import DepthBackground, depth_points
+from servo.human.depth import DepthBackground, person_points
 from servo.human.limb_icp import (
     LIMBS,
     UpperBody,
@@ -137,17 +137,7 @@ class ConstrainedBodyTracker:
     def update(self, frames: dict[str, CameraFrame]) -> HumanPose:
         """Track from the frames of stereo heads (CameraFrame.depth [m]) with a depth
         background each; colour-only frames are ignored."""
-        views = {n: f for n, f in frames.items() if f.depth is not None}
-        if not views:
-            raise ConfigError("ConstrainedBodyTracker.update needs frames with depth")
-        missing = [n for n in views if n not in self.backgrounds]
-        if missing:
-            raise ConfigError(f"no depth background for views {missing}")
-        pts = [
-            depth_points(f.depth, self.backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
-            for n, f in sorted(views.items())
-        ]
-        return self.update_points(np.concatenate(pts))
+        return self.update_points(person_points(frames, self.backgrounds))
 
     def update_points(self, points_m: np.ndarray) -> HumanPose:
         """Track from the person's 3-D points (M, 3) [m] of this frame."""

@@ -77,3 +77,19 @@ def depth_points(
     P_cam = camera.back_project(np.column_stack([u, v]).astype(float), z[v, u])
     T = np.asarray(T_world_cam, dtype=float)
     return P_cam @ T[:3, :3].T + T[:3, 3]
+
+
+def person_points(frames: dict, backgrounds: dict[str, DepthBackground]) -> np.ndarray:
+    """(M, 3) world points [m] of the person in every frame with depth (CameraFrame.depth;
+    colour-only frames are ignored), each view against its background ``backgrounds[name]``,
+    the views in name order."""
+    views = {n: f for n, f in frames.items() if f.depth is not None}
+    if not views:
+        raise ConfigError("person_points needs frames with depth")
+    missing = [n for n in views if n not in backgrounds]
+    if missing:
+        raise ConfigError(f"no depth background for views {missing}")
+    return np.concatenate([
+        depth_points(f.depth, backgrounds[n].foreground(f.depth), f.camera, f.T_base_cam)
+        for n, f in sorted(views.items())
+    ])  # fmt: skip

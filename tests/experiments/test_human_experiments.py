@@ -126,6 +126,7 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     # the frames split by self-occlusion: seed 0 lost exactly the two with a limb hidden
     assert "| no limb hidden | 50 % | 100.0 % (100 / 100) |" in text
     assert "| a limb hidden | 50 % | 50.0 % (0 / 100) |" in text
+    assert "| easy: a limb hidden | 50 % | 50.0 % (0 / 100) |" in text  # and per set
 
 
 def test_a_stretch_tracked_at_another_rate_spans_the_same_motion(experiment):
