@@ -2,19 +2,22 @@
 analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM).
 
     python experiments/constrained_tracking.py --out runs/constrained_tracking
-        [--easy 49_18,49_19,lambada]
-        [--hard charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500]
-        [--whole-body pirouette,backflip] [--frames 100] [--views cam0] [--C 100]
-        [--sigma 2] [--seeds 0,1,2] [--joint-prior 0.001] [--mirror] [--svm-rounds 8]
-        [--rosen-steps 5] [--svm-gate 25] [--fps 20]
-        [--negative-hinges joint-ranges|full-turn] [--mocap ../shared/data/cmu_mocap]
+        [--candidates CLIP,...] [--slow 0.2] [--occluded 15]
+        [--easy SEQ,... --hard SEQ,...] [--whole-body pirouette,backflip]
+        [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
+        [--joint-prior 0.001] [--mirror] [--svm-rounds 8] [--rosen-steps 5]
+        [--svm-gate 25] [--fps 20] [--negative-hinges joint-ranges|full-turn]
+        [--mocap ../shared/data/cmu_mocap]
+    python experiments/constrained_tracking.py --merge runs/a,runs/b --out runs/c [settings]
 
 The capture studio plays each sequence at ``--fps`` frames a second (20;
 paper 002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a
 clip from its frame k (counted at 20 fps, whatever --fps) — for up to
 ``--frames`` frames; one stereo head (camera ``--views``; depth noise of a
 0.12 m baseline with 0.1 px disparity noise) gives the person's points by
-depth background subtraction (servo.human.depth).
+depth background subtraction (servo.human.depth). The walks and runs
+(IN_PLACE) are played in place, as on a treadmill: crossing the studio they
+would leave a single static stereo head's view.
 servo.human.ConstrainedBodyTracker follows the six upper-body limbs from the
 sequence's first pose: T1 with the articulated projection only; T2 with the
 valid-pose SVM too, trained (C, σ) on a library of clip poses at 20 fps
@@ -23,22 +26,28 @@ poses (hinges uniform in their joint ranges, or over a full turn). Two
 libraries, neither holding a tracked pose: "T2 (clip left out)" — the other
 clips only; "T2 (stretch left out)" — also the tracked clip's frames more
 than 2 s before or after the stretch (the activity is known, the tracked
-motion is not; paper 002 trained on 150 000 poses of 200 sequences). Sets,
-as paper 002's S1 and S2 (a person in front of a stereo camera): easy — slow
-motions, few self-occlusions; hard — fast motions and self-occlusions (a
-dance, and 14_24's traffic gestures: waving, pointing, the arms crossing the
-body); and, beyond paper 002's setting, whole-body turns and flips
-(pirouette, backflip: the torso spins about its axis or turns over, out of
-one stereo head's upper-body view). Each sequence's mean upper-body speed
-relative to the thorax is printed, and how often a limb is hidden (at the
-true pose fewer than the ICP's 15 points within 6 cm of it); the walks and
-the run cross the studio and leave a single static stereo head's view, so
-they are in none. A frame is tracked correctly when all 8 upper-body
-landmarks (thorax, head, shoulders, elbows, wrists) are within 10 cm of the
-studio's. --joint-prior weighs the prior that a joint the points leave free
-stays as it was (0: eq. 9 alone). Writes frames.csv (appended as it goes),
-summary.md, correct.png (Fig. 3 analogue) and decision.png (the SVM's f
-along the sequence where T2 gains most over T1, Fig. 5 analogue).
+motion is not; paper 002 trained on 150 000 poses of 200 sequences).
+
+Sets, as paper 002's S1 and S2 (a person in front of a stereo camera): easy —
+slow motions, few self-occlusions; hard — fast motions and self-occlusions.
+By default they are measured: every stretch of ``--frames`` of each
+candidate clip (all but the whole-body ones) is played once (seed 0's
+noise) and sorted by its mean upper-body speed relative to the thorax and
+the share of its frames in which a limb is hidden (at the true pose fewer
+than the ICP's 15 points within 6 cm of it: behind another limb, turned
+away, out of view) — SETS_RULE with --slow and --occluded; the stretches
+that are slow with self-occlusions, or fast without, are the set "other".
+--easy and --hard give the sets instead. A third set, beyond paper 002's
+setting: whole-body turns and flips (pirouette, backflip: the torso spins
+about its axis or turns over, out of one stereo head's upper-body view). A
+frame is tracked correctly when all 8 upper-body landmarks (thorax, head,
+shoulders, elbows, wrists) are within 10 cm of the studio's. --joint-prior
+weighs the prior that a joint the points leave free stays as it was (0:
+eq. 9 alone). Writes sequences.csv (each sequence's set, speed and
+self-occlusion), frames.csv (appended as it goes), summary.md, correct.png
+(Fig. 3 analogue) and decision.png (the SVM's f along the sequence where T2
+gains most over T1, Fig. 5 analogue). --merge summarises runs made apart
+with the same settings but --seeds (one process a core).
 """
 
 from __future__ import annotations
@@ -51,6 +60,13 @@ import numpy as np
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
 TRACKERS = ("T1", "T2 (clip left out)", "T2 (stretch left out)")
 GUARD_FRAMES = 40  # 2 s at 20 fps kept out of the library either side of a tracked stretch
+IN_PLACE = ("02_01", "07_01", "08_01", "09_01", "16_35", "35_01")  # walks and runs: a treadmill
+MIN_STRETCH = 20  # the shortest candidate stretch: 1 s at 20 fps
+SETS_RULE = (
+    "easy: mean upper-body speed below {slow:g} m/s and a limb hidden in fewer than "
+    "{occluded:g} % of the frames; hard: at least {slow:g} m/s and at least {occluded:g} %; "
+    "other: the rest (slow with self-occlusions, or fast without)"
+)
 
 
 def segment(name: str) -> tuple[str, int]:
@@ -65,6 +81,41 @@ def at_rate(start: int, frames: int, fps: float) -> tuple[int, int]:
     """A stretch from frame ``start`` (at 20 fps) tracked for ``frames`` frames at ``fps``:
     its first frame at fps, and the frames at 20 fps it spans (the library's rate)."""
     return int(round(start * fps / 20.0)), int(np.ceil(frames * 20.0 / fps))
+
+
+def played(clip: str, motion) -> np.ndarray:
+    """The poses (n, nq) the studio plays of a loaded clip: centred on the floor; a walk or
+    a run of IN_PLACE held at its mean place, as on a treadmill (else it crosses the studio
+    and leaves one static stereo head's view)."""
+    q = motion.centred().qpos
+    if clip in IN_PLACE:
+        q = q.copy()
+        q[:, :2] = q[:, :2].mean(axis=0)
+    return q
+
+
+def candidate_stretches(lengths: dict[str, int], span: int) -> list[str]:
+    """Every stretch of ``span`` frames (at 20 fps) of each clip (name -> frames at 20 fps)
+    as "clip" / "clip@k"; a clip's last one however short, if at least MIN_STRETCH."""
+    return [
+        name if start == 0 else f"{name}@{start}"
+        for name, n in lengths.items()
+        for start in range(0, n, span)
+        if start == 0 or n - start >= MIN_STRETCH
+    ]
+
+
+def assign_sets(measures: dict[str, dict], slow_mps: float, occluded_pct: float) -> dict:
+    """Paper 002's S1 and S2 by measurement: sequence -> {"speed", "hidden"} (mean upper-body
+    speed [m/s], share of frames with a limb hidden [%]) -> {"easy": [...], "hard": [...],
+    "other": [...]} (SETS_RULE); an empty set is left out."""
+    sets = {"easy": [], "hard": [], "other": []}
+    for name, m in measures.items():
+        fast, occluded = m["speed"] >= slow_mps, m["hidden"] >= occluded_pct
+        sets["hard" if fast and occluded else "easy" if not (fast or occluded) else "other"].append(
+            name
+        )
+    return {k: v for k, v in sets.items() if v}
 
 
 def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
@@ -128,21 +179,59 @@ def hidden_limbs(model, q, points_m) -> int:
     return int(np.sum(icp_motions(body, R, p, points_m)[2] < MIN_LIMB_POINTS))
 
 
-def track_clip(
-    studio, model, q, views, backgrounds, svms, seed: int, write, config, fps: float
-) -> float:
-    """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker.
-    Returns the clip's mean upper-body speed relative to the thorax [m/s]."""
-    from servo.human.constrained_tracker import ConstrainedBodyTracker
-    from servo.human.depth import person_points
+def sequence_poses(mocap: Path, studio, seq: str, frames: int, fps: float) -> np.ndarray:
+    """The poses (n <= frames + 1, nq) the studio plays of a sequence "clip" / "clip@k"."""
+    from envs.motion import load_clip
+
+    name, start = segment(seq)
+    q = played(name, load_clip(mocap / f"{name}.amc", studio.physics, fps=fps))
+    first = at_rate(start, frames, fps)[0]
+    q = q[first : first + frames + 1]
+    if len(q) < 2:
+        raise SystemExit(f"sequence {seq!r}: the clip ends before frame {start}")
+    return q
+
+
+def landmark_truth(model, q) -> np.ndarray:
+    """(n, 8, 3) the upper-body landmarks [m] at the poses q (n, nq)."""
     from servo.human.limb_icp import LANDMARKS
 
     ids = [model.body(b) for b in LANDMARKS]
+    return np.array([model.forward(x)[0][ids] for x in q])
+
+
+def measure(studio, model, q, views, backgrounds, fps: float) -> dict:
+    """What sorts a sequence (poses q (n, nq)) into a set: its mean upper-body speed
+    relative to the thorax [m/s] and the share [%] of its frames (after the first) in which
+    the stereo points leave a limb hidden at the true pose."""
+    from servo.human.depth import person_points
+
+    rel = landmark_truth(model, q)
+    rel = rel - rel[:, :1]
+    hidden = []
+    for k in range(1, len(q)):
+        studio.set_pose(q[k])
+        frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
+        hidden.append(hidden_limbs(model, q[k], person_points(frames, backgrounds)) > 0)
+    return {
+        "speed": float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * fps),
+        "hidden": 100.0 * float(np.mean(hidden)),
+        "frames": len(q) - 1,
+    }
+
+
+def track_clip(
+    studio, model, q, views, backgrounds, svms, seed: int, write, config, fps: float
+) -> None:
+    """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker."""
+    from servo.human.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.depth import person_points
+
     trackers = {
         name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, config, seed=seed)
         for name, svm in zip(TRACKERS, (None, *svms), strict=True)
     }
-    truth = np.array([model.forward(x)[0][ids] for x in q])
+    truth = landmark_truth(model, q)
     for k in range(1, len(q)):
         studio.set_pose(q[k])
         frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
@@ -160,21 +249,23 @@ def track_clip(
                 "svm_rejected": tracker.last_stats["svm_rejected"],
                 "hidden_limbs": hidden,
             })  # fmt: skip
-    rel = truth - truth[:, :1]
-    return float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * fps)
 
 
-def main() -> None:
+def parse_args(argv=None) -> argparse.Namespace:
     from servo.human.pose_prior import NEGATIVE_HINGES
 
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--out", type=Path, default=Path("runs/constrained_tracking"))
-    ap.add_argument("--easy", default="49_18,49_19,lambada")
+    ap.add_argument("--easy", default=None, help="the easy set given (else measured)")
+    ap.add_argument("--hard", default=None, help="the hard set given (else measured)")
     ap.add_argument(
-        "--hard", default="charleston1,14_24,14_24@100,14_24@200,14_24@300,14_24@400,14_24@500"
-    )
+        "--candidates", default="",
+        help="clips whose stretches the sets are measured from (default: all but --whole-body)",
+    )  # fmt: skip
+    ap.add_argument("--slow", type=float, default=0.2, help="easy below this speed [m/s]")
+    ap.add_argument("--occluded", type=float, default=15.0, help="hard from this limb hidden [%%]")
     ap.add_argument("--whole-body", default="pirouette,backflip")
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--views", default="cam0")
@@ -191,26 +282,42 @@ def main() -> None:
         "--negative-hinges", choices=NEGATIVE_HINGES, default="joint-ranges",
         help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
     )  # fmt: skip
+    ap.add_argument("--merge", default="", help="runs (folders) to summarise together")
     ap.add_argument("--mocap", type=Path, default=SHARED)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if not (args.fps > 0 and np.isfinite(args.fps)):
         raise SystemExit(f"--fps must be > 0, got {args.fps}")
+    return args
+
+
+def main() -> None:
+    args = parse_args()
+    if args.merge:
+        merge([Path(d) for d in args.merge.split(",")], args)
+        return
     from envs.capture import CaptureStudio, StudioConfig
-    from envs.motion import load_clip
     from servo.human.constrained_tracker import ConstrainedConfig
     from servo.human.depth import DepthBackground
     from servo.human.pose_prior import negative_ranges
 
-    sets = {"easy": args.easy, "hard": args.hard, "whole-body": args.whole_body}
-    sets = {k: v.split(",") for k, v in sets.items() if v}
-    clips = [segment(c)[0] for names in sets.values() for c in names]
-    missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
+    available = sorted(p.stem for p in args.mocap.glob("*.amc"))
+    whole_body = [c for c in args.whole_body.split(",") if c]
+    span = at_rate(0, args.frames, args.fps)[1]  # a stretch's frames at 20 fps
+    given = args.easy is not None or args.hard is not None
+    if given:
+        sets = {"easy": args.easy or "", "hard": args.hard or ""}
+        sets = {k: v.split(",") for k, v in sets.items() if v}
+        clips = [segment(c)[0] for names in sets.values() for c in names]
+    else:
+        clips = [c for c in args.candidates.split(",") if c] or [
+            c for c in available if c not in whole_body
+        ]
+    missing = [c for c in clips + whole_body if c not in available]
     if missing:
         raise SystemExit(
             f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
         )
     seeds = [int(v) for v in args.seeds.split(",")]
-    sequences = [c for names in sets.values() for c in names]
     config = ConstrainedConfig(
         joint_prior=args.joint_prior,
         svm_rounds=args.svm_rounds,
@@ -221,32 +328,45 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     from row_log import RowLog
 
-    speeds = {}
+    studio = CaptureStudio()
+    model = studio.body_model()
+    ranges = negative_ranges(
+        [studio.model.joint(n).range for n in model.joint_names], args.negative_hinges
+    )
+    library = pose_library(args.mocap, model, studio, args.mirror)
+    studio.close()
+    if not given:
+        lengths = {c: len(library[c]) for c in dict.fromkeys(clips)}
+        candidates = candidate_stretches(lengths, span)
+    else:
+        candidates = [c for names in sets.values() for c in names]
+    studio = CaptureStudio(StudioConfig(seed=0))  # the sets measured once, whatever --seeds
+    backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
+    measures = {
+        seq: measure(
+            studio, model, sequence_poses(args.mocap, studio, seq, args.frames, args.fps),
+            views, backgrounds, args.fps,
+        )
+        for seq in candidates + whole_body
+    }  # fmt: skip
+    studio.close()
+    if not given:
+        sets = assign_sets({c: measures[c] for c in candidates}, args.slow, args.occluded)
+    if whole_body:
+        sets["whole-body"] = whole_body
+    write_sequences(args.out / "sequences.csv", measures, sets, measured=not given)
+    sequences = [c for names in sets.values() for c in names]
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)
         rows, write = log.rows, log.write
-
-        studio = CaptureStudio()
-        model = studio.body_model()
-        ranges = negative_ranges(
-            [studio.model.joint(n).range for n in model.joint_names], args.negative_hinges
-        )
-        library = pose_library(args.mocap, model, studio, args.mirror)
-        studio.close()
         for seed in seeds:
-            span = at_rate(0, args.frames, args.fps)[1]
             svms = train_svms(library, sequences, span, model, ranges, args.C, args.sigma, seed)
             for set_name, names in sets.items():
                 for clip in names:  # a studio per clip: its noise does not depend on the order
-                    name, start = segment(clip)
                     studio = CaptureStudio(StudioConfig(seed=seed))
                     backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
-                    q = load_clip(args.mocap / f"{name}.amc", studio.physics, fps=args.fps)
-                    first = at_rate(start, args.frames, args.fps)[0]
-                    q = q.centred().qpos[first : first + args.frames + 1]
-                    if len(q) < 2:
-                        raise SystemExit(f"sequence {clip!r}: the clip ends before frame {start}")
-                    speeds[clip] = track_clip(
+                    q = sequence_poses(args.mocap, studio, clip, args.frames, args.fps)
+                    track_clip(
                         studio, model, q, views, backgrounds, svms[clip], seed,
                         lambda row, c=clip, s=set_name, sd=seed: write(
                             {"seed": sd, "set": s, "clip": c, **row}), config, args.fps,
@@ -259,11 +379,74 @@ def main() -> None:
                         err = np.mean([r["mean_err_mm"] for r in sel])
                         print(f"seed {seed} {set_name} {clip} {name}: {ok:.0f} % correct, "
                               f"{err:.0f} mm", flush=True)  # fmt: skip
-    write_summary(rows, speeds, sets, args)
+    write_summary(rows, measures, sets, args, measured=not given)
     plot(rows, sets, args.out)
 
 
-def write_summary(rows, speeds, sets, args) -> None:
+def write_sequences(path: Path, measures: dict, sets: dict, measured: bool) -> None:
+    """sequences.csv: each tracked sequence's set, frames, speed and self-occlusion, and
+    whether the sets were measured or given."""
+    import csv
+
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["set", "clip", "frames", "speed_mps", "limb_hidden_pct", "sets"])
+        for set_name, names in sets.items():
+            for c in names:
+                m = measures[c]
+                w.writerow([set_name, c, m["frames"], f"{m['speed']:.4f}", f"{m['hidden']:.2f}",
+                            "measured" if measured else "given"])  # fmt: skip
+
+
+def read_csv(path: Path, text: tuple[str, ...]) -> list[dict]:
+    """A CSV file's rows, numbers as floats but the columns ``text``."""
+    import csv
+
+    if not path.is_file():
+        raise SystemExit(f"no {path.name} at {path.parent}")
+    with path.open(newline="") as fh:
+        return [{k: v if k in text else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def merge(run_dirs: list[Path], args) -> None:
+    """One summary of runs made apart with the same settings but --seeds (one process a
+    core): their frames.csv rows together in args.out, the sets of the first's
+    sequences.csv (measured sets sorted again by args' --slow and --occluded: every
+    candidate was tracked), summary.md and the figures."""
+    from row_log import RowLog
+
+    rows = [r for d in run_dirs for r in read_csv(d / "frames.csv", ("set", "clip", "tracker"))]
+    sequences = read_csv(run_dirs[0] / "sequences.csv", ("set", "clip", "sets"))
+    sets: dict[str, list[str]] = {}
+    for s in sequences:
+        sets.setdefault(s["set"], []).append(s["clip"])
+    measures = {
+        s["clip"]: {"speed": s["speed_mps"], "hidden": s["limb_hidden_pct"], "frames": s["frames"]}
+        for s in sequences
+    }
+    measured = sequences[0]["sets"] == "measured"
+    if measured:  # every candidate was tracked: sorted again by this --slow and --occluded
+        sorted_ = [c for k, v in sets.items() if k != "whole-body" for c in v]
+        whole_body = sets.get("whole-body", [])
+        sets = assign_sets({c: measures[c] for c in sorted_}, args.slow, args.occluded)
+        if whole_body:
+            sets["whole-body"] = whole_body
+    set_of = {c: k for k, v in sets.items() for c in v}
+    for r in rows:
+        r["set"], r["seed"] = set_of[r["clip"]], int(r["seed"])
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_sequences(args.out / "sequences.csv", measures, sets, measured)
+    with (args.out / "frames.csv").open("w", newline="") as fh:
+        log = RowLog(fh)
+        for r in rows:
+            log.write(r)
+    write_summary(rows, measures, sets, args, measured=measured)
+    plot(rows, sets, args.out)
+
+
+def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
+    """summary.md of a run's rows; measures: sequence -> {"speed" [m/s], "hidden" [%],
+    "frames"} (measure()); measured: the sets were sorted by SETS_RULE (else given)."""
     from servo.human.constrained_tracker import ConstrainedConfig
 
     seeds = sorted({r["seed"] for r in rows})
@@ -293,6 +476,14 @@ def write_summary(rows, speeds, sets, args) -> None:
         f"{', '.join(map(str, seeds))} (depth noise, SVM negatives, point subsets): the "
         "share over all of them, and each seed's in brackets.",
         "",
+        "Sets "
+        + (
+            "measured (seed 0's noise): " + SETS_RULE.format(slow=args.slow, occluded=args.occluded)
+            if measured
+            else "given"
+        )
+        + ".",
+        "",
         "| set | " + " | ".join(TRACKERS) + " |",
         "|---|" + "---|" * len(TRACKERS),
     ]
@@ -300,6 +491,14 @@ def write_summary(rows, speeds, sets, args) -> None:
         cells = [cell([r for r in rows if r["set"] == set_name and r["tracker"] == t])
                  for t in TRACKERS]  # fmt: skip
         lines.append(f"| {set_name} | " + " | ".join(cells) + " |")
+    margins = []
+    for set_name in sets:
+        t1 = share([r for r in rows if r["set"] == set_name and r["tracker"] == "T1"])
+        gains = [share([r for r in rows if r["set"] == set_name and r["tracker"] == t]) - t1
+                 for t in TRACKERS[1:]]  # fmt: skip
+        margins.append(f"{set_name} " + " / ".join(f"{g:+.1f}" for g in gains))
+    lines += ["", "T2's margin over T1 [points] (clip / stretch left out): "
+              + "; ".join(margins) + "."]  # fmt: skip
     lines += ["", "| set | clip | speed [m/s] | limb hidden [% of frames] | frames | " +
         " | ".join(f"{t} correct, mean error" for t in TRACKERS) + " |",
         "|---|---|---|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
@@ -309,23 +508,22 @@ def write_summary(rows, speeds, sets, args) -> None:
             for t in TRACKERS:
                 sel = [r for r in rows if r["clip"] == clip and r["tracker"] == t]
                 cells.append(f"{cell(sel)}, {np.mean([r['mean_err_mm'] for r in sel]):.0f} mm")
-            t1 = [r for r in rows if (r["clip"], r["tracker"]) == (clip, "T1")]
-            n = len([r for r in t1 if r["seed"] == seeds[0]])
-            hidden = 100 * np.mean([r["hidden_limbs"] > 0 for r in t1])
+            m = measures[clip]
             lines.append(
-                f"| {set_name} | {clip} | {speeds[clip]:.2f} | {hidden:.0f} | {n} | "
-                + " | ".join(cells)
-                + " |"
+                f"| {set_name} | {clip} | {m['speed']:.2f} | {m['hidden']:.0f} | "
+                f"{m['frames']:.0f} | " + " | ".join(cells) + " |"
             )
-    paper = [r for r in rows if r["set"] != "whole-body"]  # paper 002's setting
-    lines += ["", "Frames by self-occlusion (a limb hidden at the true pose; every sequence "
-              "but the whole-body set's):",
+    paper = [r for r in rows if r["set"] in ("easy", "hard")]  # paper 002's S1 and S2
+    lines += ["", "Frames by self-occlusion (a limb hidden at the true pose, each seed's "
+              "noise; the easy and hard sets', then each set's but the whole-body one):",
               "", "| frames | share | " + " | ".join(TRACKERS) + " |",
               "|---|---|" + "---|" * len(TRACKERS)]  # fmt: skip
-    groups = [("", paper)] + [(f"{name}: ", [r for r in paper if r["set"] == name])
+    groups = [("", paper)] + [(f"{name}: ", [r for r in rows if r["set"] == name])
                               for name in sets if name != "whole-body"]  # fmt: skip
     for prefix, group in groups:  # all of them, then each set (share: within the set)
         t1 = [r for r in group if r["tracker"] == "T1"]
+        if not t1:
+            continue
         for label, hidden in (("no limb hidden", False), ("a limb hidden", True)):
             cells = [cell([r for r in group if r["tracker"] == t
                            and (r["hidden_limbs"] > 0) == hidden]) for t in TRACKERS]  # fmt: skip

@@ -116,17 +116,60 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     class Args:
         views, frames, C, sigma, out, fps = "cam0", 4, 100.0, 2.0, tmp_path, 10.0
         mirror, joint_prior, svm_rounds, rosen_steps, svm_gate = False, 1e-3, 8, 5, 25.0
-        negative_hinges = "joint-ranges"
+        negative_hinges, slow, occluded = "joint-ranges", 0.2, 15.0
 
-    ct.write_summary(rows, {"a": 0.1}, {"easy": ["a"]}, Args)
+    ct.write_summary(
+        rows, {"a": {"speed": 0.1, "hidden": 50.0, "frames": 4}}, {"easy": ["a"]}, Args
+    )
     text = (tmp_path / "summary.md").read_text()
     assert "| easy | 75.0 % (50 / 100) |" in text  # 6 of 8 frames; seed 0: 2/4, seed 1: 4/4
-    assert "10 fps" in text
+    assert "10 fps" in text and "Sets given." in text
     assert "| easy | a | 0.10 | 50 | 4 |" in text  # a limb hidden in half the frames
+    assert "easy +0.0 / +0.0" in text  # every tracker the same rows: no margin
     # the frames split by self-occlusion: seed 0 lost exactly the two with a limb hidden
     assert "| no limb hidden | 50 % | 100.0 % (100 / 100) |" in text
     assert "| a limb hidden | 50 % | 50.0 % (0 / 100) |" in text
     assert "| easy: a limb hidden | 50 % | 50.0 % (0 / 100) |" in text  # and per set
+
+
+def test_the_sets_are_sorted_by_measured_speed_and_self_occlusion(experiment):
+    ct = experiment("constrained_tracking")
+    measures = {
+        "slow, seen": {"speed": 0.1, "hidden": 5.0},
+        "slow, hidden": {"speed": 0.1, "hidden": 40.0},
+        "fast, seen": {"speed": 0.4, "hidden": 0.0},
+        "fast, hidden": {"speed": 0.4, "hidden": 15.0},  # at the threshold: occluded
+        "at the speed": {"speed": 0.2, "hidden": 20.0},
+    }
+    sets = ct.assign_sets(measures, slow_mps=0.2, occluded_pct=15.0)
+    assert sets == {
+        "easy": ["slow, seen"],
+        "hard": ["fast, hidden", "at the speed"],
+        "other": ["slow, hidden", "fast, seen"],
+    }
+    assert "other" not in ct.assign_sets({"x": {"speed": 0.0, "hidden": 0.0}}, 0.2, 15.0)
+    assert "0.2 m/s" in ct.SETS_RULE.format(slow=0.2, occluded=15)
+
+
+def test_the_candidate_stretches_cover_each_clip_and_drop_a_stub(experiment):
+    ct = experiment("constrained_tracking")
+    names = ct.candidate_stretches({"a": 250, "b": 219, "c": 12}, span=100)
+    # a: 0-99, 100-199, 200-249 (50 frames); b's last 19 frames are less than MIN_STRETCH
+    assert ct.MIN_STRETCH == 20
+    assert names == ["a", "a@100", "a@200", "b", "b@100", "c"]  # a clip shorter than it: once
+
+
+def test_a_walk_is_played_in_place_and_a_dance_where_it_moves(experiment):
+    from envs.motion import MotionClip
+
+    ct = experiment("constrained_tracking")
+    q = np.zeros((5, 10))
+    q[:, 0] = np.linspace(0.0, 4.0, 5)  # walks 4 m along x
+    q[:, 2] = 1.0 + 0.05 * np.arange(5)  # and bobs
+    walk = ct.played(ct.IN_PLACE[0], MotionClip("walk", q, 20.0))
+    assert np.allclose(walk[:, :2], 0.0) and np.array_equal(walk[:, 2:], q[:, 2:])
+    dance = ct.played("lambada", MotionClip("lambada", q, 20.0))
+    assert np.allclose(dance[:, 0], np.linspace(-2.0, 2.0, 5))  # centred, still moving
 
 
 def test_a_stretch_tracked_at_another_rate_spans_the_same_motion(experiment):
@@ -212,3 +255,35 @@ def test_true_segment_motions_move_only_what_a_joint_turns(experiment):
     assert np.allclose(R[i] @ elbow + p[i], elbow, atol=1e-9)  # it turns about the elbow
     angle = np.degrees(np.arccos((np.trace(R[i]) - 1) / 2))
     assert abs(angle - np.degrees(0.7)) < 1e-6
+
+
+def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
+    import csv
+
+    ct = experiment("constrained_tracking")
+    measures = {"a": {"speed": 0.1, "hidden": 0.0, "frames": 2}}
+    for sd in (0, 1):
+        run = tmp_path / f"s{sd}"
+        run.mkdir()
+        ct.write_sequences(run / "sequences.csv", measures, {"easy": ["a"]}, measured=True)
+        with (run / "frames.csv").open("w", newline="") as fh:
+            columns = "seed set clip tracker frame correct mean_err_mm seconds hidden_limbs"
+            w = csv.DictWriter(fh, [*columns.split(), "decision"])
+            w.writeheader()
+            for t in ct.TRACKERS:
+                for k in (1, 2):  # seed 0 gets both frames right, seed 1 one of them
+                    w.writerow({"seed": sd, "set": "easy", "clip": "a", "tracker": t, "frame": k,
+                                "correct": int(sd == 0 or k == 1), "mean_err_mm": 10.0,
+                                "seconds": 0.1, "hidden_limbs": 0, "decision": 0.5})  # fmt: skip
+    args = ct.parse_args(["--merge", "x", "--out", str(tmp_path / "m")])
+    ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
+    text = (tmp_path / "m" / "summary.md").read_text()
+    assert "| easy | 75.0 % (100 / 50) |" in text  # 3 of 4 frames over both runs
+    assert len(ct.read_csv(tmp_path / "m" / "frames.csv", ("set", "clip", "tracker"))) == 12
+    # measured sets are sorted again by the merge's thresholds: at 0.05 m/s "a" is fast
+    args = ct.parse_args(["--merge", "x", "--out", str(tmp_path / "m3"), "--slow", "0.05"])
+    ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
+    text = (tmp_path / "m3" / "summary.md").read_text()
+    assert "| other | 75.0 % (100 / 50) |" in text and "| easy |" not in text
+    with pytest.raises(SystemExit, match="no frames.csv"):
+        ct.merge([tmp_path / "nowhere"], args)
