@@ -287,3 +287,30 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
     assert "| other | 75.0 % (100 / 50) |" in text and "| easy |" not in text
     with pytest.raises(SystemExit, match="no frames.csv"):
         ct.merge([tmp_path / "nowhere"], args)
+
+
+def test_a_limb_counts_as_hidden_when_the_points_leave_it_unseen(experiment):
+    from envs.capture import CaptureStudio
+    from servo.human.limb_icp import MIN_LIMB_POINTS, UpperBody
+
+    ct = experiment("constrained_tracking")
+    studio = CaptureStudio()
+    model, q = studio.body_model(), studio.model.qpos0.copy()
+    studio.close()
+    body, R, p = UpperBody.of_body(model, q)
+    ends, radius = body.capsules_world(R, p), body.capsule_radius
+    rng = np.random.default_rng(0)
+    points, limb = [], []
+    for (a, b), r, i in zip(ends, radius, body.capsule_limb, strict=True):
+        t = rng.uniform(0.0, 1.0, (200, 1))
+        d = rng.normal(size=(200, 3))
+        d -= (d @ (b - a))[:, None] * (b - a) / max(float((b - a) @ (b - a)), 1e-12)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        points.append(a + t * (b - a) + r * d)  # on each capsule's side
+        limb.append(np.full(200, i))
+    points, limb = np.concatenate(points), np.concatenate(limb)
+    assert ct.hidden_limbs(model, q, points) == 0  # every limb seen
+    few = np.flatnonzero(limb == 3)[MIN_LIMB_POINTS - 1 :]  # the fourth limb keeps 14 points
+    assert ct.hidden_limbs(model, q, np.delete(points, few, axis=0)) == 1
+    assert ct.hidden_limbs(model, q, points[limb == 0]) >= 4  # the torso's alone: the arms unseen
+    assert ct.hidden_limbs(model, q, np.zeros((0, 3))) == len(body.limb_names)
