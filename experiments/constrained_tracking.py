@@ -421,7 +421,11 @@ def merge(run_dirs: list[Path], args) -> None:
     for s in sequences:
         sets.setdefault(s["set"], []).append(s["clip"])
     measures = {
-        s["clip"]: {"speed": s["speed_mps"], "hidden": s["limb_hidden_pct"], "frames": s["frames"]}
+        s["clip"]: {
+            "speed": s["speed_mps"],
+            "hidden": s["limb_hidden_pct"],
+            "frames": int(s["frames"]),
+        }
         for s in sequences
     }
     measured = sequences[0]["sets"] == "measured"
