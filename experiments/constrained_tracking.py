@@ -37,7 +37,7 @@ the share of its frames in which a limb is hidden (at the true pose fewer
 than the ICP's 15 points within 6 cm of it: behind another limb, turned
 away, out of view) — SETS_RULE with --slow and --occluded; the stretches
 that are slow with self-occlusions, or fast without, are the set "other".
---easy and --hard give the sets instead. A third set, beyond paper 002's
+--easy and --hard give the sets instead. One more set, beyond paper 002's
 setting: whole-body turns and flips (pirouette, backflip: the torso spins
 about its axis or turns over, out of one stereo head's upper-body view). A
 frame is tracked correctly when all 8 upper-body landmarks (thorax, head,
@@ -436,6 +436,9 @@ def merge(run_dirs: list[Path], args) -> None:
         if whole_body:
             sets["whole-body"] = whole_body
     set_of = {c: k for k, v in sets.items() for c in v}
+    strays = sorted({r["clip"] for r in rows} - set(set_of))
+    if strays:
+        raise SystemExit(f"sequences {strays} are not in {run_dirs[0] / 'sequences.csv'}")
     for r in rows:
         r["set"], r["seed"] = set_of[r["clip"]], int(r["seed"])
     args.out.mkdir(parents=True, exist_ok=True)
