@@ -287,6 +287,10 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
     assert "| other | 75.0 % (100 / 50) |" in text and "| easy |" not in text
     with pytest.raises(SystemExit, match="no frames.csv"):
         ct.merge([tmp_path / "nowhere"], args)
+    other = {"b": {"speed": 0.1, "hidden": 0.0, "frames": 2}}  # a run of other sequences
+    ct.write_sequences(tmp_path / "s0" / "sequences.csv", other, {"easy": ["b"]}, measured=True)
+    with pytest.raises(SystemExit, match=r"\['a'\] are not in"):
+        ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
 
 
 def test_a_limb_counts_as_hidden_when_the_points_leave_it_unseen(experiment):
