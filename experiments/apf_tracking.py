@@ -338,15 +338,9 @@ def main() -> None:
 
 def read_rows(path: Path) -> list[dict]:
     """The rows of a run's frames.csv, numbers as floats (clip and method as text)."""
-    import csv
+    from row_log import read_rows
 
-    if not path.is_file():
-        raise SystemExit(f"no frames.csv at {path}")
-    with path.open(newline="") as fh:
-        return [
-            {k: v if k in ("clip", "method") else float(v) for k, v in r.items()}
-            for r in csv.DictReader(fh)
-        ]
+    return read_rows(path, ("clip", "method"))
 
 
 def merge(run_dirs: list[Path], out: Path) -> None:

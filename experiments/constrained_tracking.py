@@ -118,6 +118,15 @@ def assign_sets(measures: dict[str, dict], slow_mps: float, occluded_pct: float)
     return {k: v for k, v in sets.items() if v}
 
 
+def measured_sets(measures: dict, sorted_: list[str], whole_body: list[str], args) -> dict:
+    """assign_sets of the sequences ``sorted_`` by args' --slow and --occluded, then the
+    whole-body set (not sorted: beyond paper 002's setting)."""
+    sets = assign_sets({c: measures[c] for c in sorted_}, args.slow, args.occluded)
+    if whole_body:
+        sets["whole-body"] = list(whole_body)
+    return sets
+
+
 def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
     """Clip name -> features (n, k, F) of its poses at 20 fps: k = 1, or 2 with the pose
     mirrored left for right when ``mirror``."""
@@ -350,10 +359,10 @@ def main() -> None:
         for seq in candidates + whole_body
     }  # fmt: skip
     studio.close()
-    if not given:
-        sets = assign_sets({c: measures[c] for c in candidates}, args.slow, args.occluded)
-    if whole_body:
-        sets["whole-body"] = whole_body
+    if given:
+        sets = {**sets, "whole-body": whole_body} if whole_body else sets
+    else:
+        sets = measured_sets(measures, candidates, whole_body, args)
     write_sequences(args.out / "sequences.csv", measures, sets, measured=not given)
     sequences = [c for names in sets.values() for c in names]
     with (args.out / "frames.csv").open("w", newline="") as fh:
@@ -398,25 +407,15 @@ def write_sequences(path: Path, measures: dict, sets: dict, measured: bool) -> N
                             "measured" if measured else "given"])  # fmt: skip
 
 
-def read_csv(path: Path, text: tuple[str, ...]) -> list[dict]:
-    """A CSV file's rows, numbers as floats but the columns ``text``."""
-    import csv
-
-    if not path.is_file():
-        raise SystemExit(f"no {path.name} at {path.parent}")
-    with path.open(newline="") as fh:
-        return [{k: v if k in text else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
-
-
 def merge(run_dirs: list[Path], args) -> None:
     """One summary of runs made apart with the same settings but --seeds (one process a
     core): their frames.csv rows together in args.out, the sets of the first's
     sequences.csv (measured sets sorted again by args' --slow and --occluded: every
     candidate was tracked), summary.md and the figures."""
-    from row_log import RowLog
+    from row_log import RowLog, read_rows
 
-    rows = [r for d in run_dirs for r in read_csv(d / "frames.csv", ("set", "clip", "tracker"))]
-    sequences = read_csv(run_dirs[0] / "sequences.csv", ("set", "clip", "sets"))
+    rows = [r for d in run_dirs for r in read_rows(d / "frames.csv", ("set", "clip", "tracker"))]
+    sequences = read_rows(run_dirs[0] / "sequences.csv", ("set", "clip", "sets"))
     sets: dict[str, list[str]] = {}
     for s in sequences:
         sets.setdefault(s["set"], []).append(s["clip"])
@@ -431,10 +430,7 @@ def merge(run_dirs: list[Path], args) -> None:
     measured = sequences[0]["sets"] == "measured"
     if measured:  # every candidate was tracked: sorted again by this --slow and --occluded
         sorted_ = [c for k, v in sets.items() if k != "whole-body" for c in v]
-        whole_body = sets.get("whole-body", [])
-        sets = assign_sets({c: measures[c] for c in sorted_}, args.slow, args.occluded)
-        if whole_body:
-            sets["whole-body"] = whole_body
+        sets = measured_sets(measures, sorted_, sets.get("whole-body", []), args)
     set_of = {c: k for k, v in sets.items() for c in v}
     strays = sorted({r["clip"] for r in rows} - set(set_of))
     if strays:

@@ -8,6 +8,7 @@ the path).
 from __future__ import annotations
 
 import csv
+from pathlib import Path
 from typing import TextIO
 
 
@@ -28,3 +29,14 @@ class RowLog:
         self._writer.writerow(row)
         self._fh.flush()
         self.rows.append(row)
+
+
+def read_rows(path: Path, text: tuple[str, ...]) -> list[dict]:
+    """The rows of a CSV file a RowLog wrote, numbers as floats but the columns ``text``.
+
+    Raises SystemExit naming the file when it is not there."""
+    path = Path(path)
+    if not path.is_file():
+        raise SystemExit(f"no {path.name} at {path.parent}")
+    with path.open(newline="") as fh:
+        return [{k: v if k in text else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]

@@ -279,7 +279,8 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
     ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
     text = (tmp_path / "m" / "summary.md").read_text()
     assert "| easy | 75.0 % (100 / 50) |" in text  # 3 of 4 frames over both runs
-    assert len(ct.read_csv(tmp_path / "m" / "frames.csv", ("set", "clip", "tracker"))) == 12
+    read_rows = experiment("row_log").read_rows
+    assert len(read_rows(tmp_path / "m" / "frames.csv", ("set", "clip", "tracker"))) == 12
     # measured sets are sorted again by the merge's thresholds: at 0.05 m/s "a" is fast
     args = ct.parse_args(["--merge", "x", "--out", str(tmp_path / "m3"), "--slow", "0.05"])
     ct.merge([tmp_path / "s0", tmp_path / "s1"], args)

@@ -16,3 +16,18 @@ def test_rows_are_on_disk_as_they_are_written_with_one_header(experiment, tmp_pa
     assert [r["clip"] for r in csv.DictReader(path.open())] == ["a", "b"]
     assert path.read_text().count("clip,error_mm") == 1
     assert log.rows == [{"clip": "a", "error_mm": 1.5}, {"clip": "b", "error_mm": 2.0}]
+
+
+def test_rows_read_back_as_numbers_but_the_text_columns(experiment, tmp_path):
+    import pytest
+
+    row_log = experiment("row_log")
+    path = tmp_path / "frames.csv"
+    with path.open("w", newline="") as fh:
+        log = row_log.RowLog(fh)
+        log.write({"clip": "14_24@100", "seed": 2, "error_mm": 1.5})
+    assert row_log.read_rows(path, ("clip",)) == [
+        {"clip": "14_24@100", "seed": 2.0, "error_mm": 1.5}
+    ]
+    with pytest.raises(SystemExit, match="no frames.csv at"):
+        row_log.read_rows(tmp_path / "nowhere" / "frames.csv", ("clip",))
