@@ -3,6 +3,14 @@
 Camera frame: x right, y down, z forward (optical axis). Pixel (u, v) =
 (column, row) with (0, 0) the centre of the top-left pixel, so the image
 spans u in [-0.5, W - 0.5]. No lens distortion (the simulator renders none).
+
+Points behind the camera. :meth:`CameraModel.project` refuses them (ValueError):
+use it where every point must be in front. Where some points may lie behind or
+on the camera plane (a model partly behind the camera, a body crossing the
+image plane), :meth:`CameraModel.project_masked` returns finite pixels for all
+of them together with the mask ``in_front = z >= near``; the pixels of points
+outside the mask are placeholders (the point is projected as if its depth were
+``near``) and mean nothing: callers use only ``uv[in_front]``.
 """
 
 from __future__ import annotations
@@ -49,31 +57,41 @@ class CameraModel:
         K = np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
         return cls(K, int(width), int(height))
 
-    @property
-    def fx(self) -> float:
-        return float(self.K[0, 0])
+    fx = property(lambda self: float(self.K[0, 0]), doc="Focal length along u [px].")
+    fy = property(lambda self: float(self.K[1, 1]), doc="Focal length along v [px].")
+    cx = property(lambda self: float(self.K[0, 2]), doc="Principal point u [px].")
+    cy = property(lambda self: float(self.K[1, 2]), doc="Principal point v [px].")
 
-    @property
-    def fy(self) -> float:
-        return float(self.K[1, 1])
-
-    @property
-    def cx(self) -> float:
-        return float(self.K[0, 2])
-
-    @property
-    def cy(self) -> float:
-        return float(self.K[1, 2])
+    def _pixels(self, p: np.ndarray, z: np.ndarray) -> np.ndarray:
+        return np.stack([self.fx * p[:, 0] / z + self.cx, self.fy * p[:, 1] / z + self.cy], axis=1)
 
     def project(self, points_cam: np.ndarray) -> np.ndarray:
-        """Pixels (N, 2) [px] of points (N, 3) [m] in the camera frame (z > 0)."""
+        """Pixels (N, 2) [px] of points (N, 3) [m] in the camera frame.
+
+        Raises ValueError if any point has z <= 0 (on or behind the camera plane);
+        see :meth:`project_masked` for point sets that may reach behind the camera.
+        """
         p = np.asarray(points_cam, dtype=float).reshape(-1, 3)
         z = p[:, 2]
         if np.any(z <= 0):
             raise ValueError("project: every point needs z > 0 in the camera frame")
-        u = self.fx * p[:, 0] / z + self.cx
-        v = self.fy * p[:, 1] / z + self.cy
-        return np.stack([u, v], axis=1)
+        return self._pixels(p, z)
+
+    def project_masked(
+        self, points_cam: np.ndarray, near: float = 1e-6
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) [px] of points (N, 3) [m] at any depth, and the mask in_front (N,).
+
+        ``in_front[i]`` is ``z_i >= near`` (near [m] > 0). For those points the pixels
+        equal :meth:`project`'s. A point with ``z < near`` gets the pixel it would have
+        at depth ``near`` (finite, never NaN or inf) and ``in_front`` False: its pixel
+        is a placeholder, not a projection, and callers must not use it.
+        """
+        if not near > 0:
+            raise ValueError(f"project_masked: near must be > 0 [m], got {near}")
+        p = np.asarray(points_cam, dtype=float).reshape(-1, 3)
+        in_front = p[:, 2] >= near
+        return self._pixels(p, np.maximum(p[:, 2], near)), in_front
 
     def back_project(self, pixels: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
         """Camera-frame points (N, 3) [m] of pixels (N, 2) at depths z (N,) [m]."""

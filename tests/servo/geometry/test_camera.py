@@ -38,3 +38,23 @@ def test_invalid_intrinsics_raise():
         CameraModel.from_fovy(4.0, 320, 240)
     with pytest.raises(ValueError, match="z > 0"):
         CameraModel.from_fovy(1.0, 320, 240).project(np.array([[0, 0, -1.0]]))
+
+
+def test_project_masked_contract(rng):
+    """In front of ``near`` the pixels equal project's; behind it, finite placeholders
+    and a False mask."""
+    cam = CameraModel.from_fovy(np.deg2rad(45.0), 640, 480)
+    pts = np.column_stack(
+        [rng.uniform(-0.3, 0.3, 40), rng.uniform(-0.2, 0.2, 40), rng.uniform(-1.0, 2.0, 40)]
+    )
+    pts[0, 2], pts[1, 2] = 0.0, 0.05  # on the camera plane; exactly at near
+    uv, in_front = cam.project_masked(pts, near=0.05)
+    np.testing.assert_array_equal(in_front, pts[:, 2] >= 0.05)
+    assert not in_front[0] and in_front[1]
+    assert np.all(np.isfinite(uv))
+    np.testing.assert_array_equal(uv[in_front], cam.project(pts[in_front]))
+    behind = pts[~in_front].copy()
+    behind[:, 2] = 0.05
+    np.testing.assert_array_equal(uv[~in_front], cam.project(behind))
+    with pytest.raises(ValueError, match="near"):
+        cam.project_masked(pts, near=0.0)
