@@ -3,7 +3,7 @@
 Close up, the detector's windows stop fitting (the object fills a third of
 the image, seen from above) and the 2-D tracker's window of attention covers
 the part of the object its cues follow; the eigenspace initialiser
-(paper 004 §5.2) needs the whole object's box. :func:`tighten_window` grows
+[004 §5.2] needs the whole object's box. :func:`tighten_window` grows
 the window about its centre, separates the object from what surrounds it
 there with OpenCV's GrabCut (colour mixtures of the object, first learnt on
 the window, and of the background, first learnt around it in the grown

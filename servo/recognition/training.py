@@ -1,4 +1,4 @@
-"""Training the per-prop SVM templates from images with ground-truth boxes (paper 004 §3.1).
+"""Training the per-prop SVM templates from images with ground-truth boxes [004 §3.1].
 
 For each prop: positives are the windows that frame its well-visible views
 (at the pyramid level and cell nearest to the true box); negatives are
@@ -29,18 +29,18 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from servo.errors import ConfigError
-from servo.recognition.detector import (
+from servo.recognition.detector import SvmDetector
+from servo.recognition.features import PyramidLevel
+from servo.recognition.linear_svm import balanced_costs, fit_linear_svm
+from servo.recognition.scoring import iou
+from servo.recognition.templates import (
     KernelSvm,
     PropTemplate,
     RecognitionConfig,
-    SvmDetector,
-    iou,
     template_shape,
     window_box,
     window_features,
 )
-from servo.recognition.features import PyramidLevel
-from servo.recognition.linear_svm import balanced_costs, fit_linear_svm
 
 
 @dataclass(frozen=True)

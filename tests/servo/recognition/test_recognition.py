@@ -18,8 +18,9 @@ from servo.recognition import (
     iou,
     train_templates,
 )
-from servo.recognition.detector import PropTemplate, TemplateBank, window_box, window_features
 from servo.recognition.features import N_CHANNELS, N_ORIENTATIONS
+from servo.recognition.scoring import TemplateBank
+from servo.recognition.templates import PropTemplate, window_box, window_features
 from servo.recognition.training import locate
 
 H, W = 120, 160
@@ -266,7 +267,7 @@ def test_training_needs_views_of_each_label():
 
 def test_greedy_suppression_keeps_each_box_that_overlaps_none_kept_before(rng):
     """The vectorised suppression against the rule itself, on random overlapping boxes."""
-    from servo.recognition.detector import _greedy_nms, iou
+    from servo.recognition.scoring import greedy_nms, iou
 
     for _ in range(20):
         boxes = np.column_stack(
@@ -278,4 +279,4 @@ def test_greedy_suppression_keeps_each_box_that_overlaps_none_kept_before(rng):
             for i, b in enumerate(boxes):
                 if len(expected) < n and all(iou(b, boxes[j]) <= 0.3 for j in expected):
                     expected.append(i)
-            assert _greedy_nms(boxes, 0.3, n) == expected
+            assert greedy_nms(boxes, 0.3, n) == expected
