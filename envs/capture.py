@@ -28,8 +28,7 @@ from envs.cameras import camera_model, camera_pose_world, mujoco_from_opencv_rot
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, quat_to_matrix
-from servo.human.xor_fit import JOINT_BODIES
+from servo.human.common.body import JOINT_BODIES, BodyModel, quat_to_matrix
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 HUMANOID_XML = "humanoid_CMU.xml"  # dm_control.suite's model

@@ -70,7 +70,7 @@ def clip_hulls(path: Path, n_frames: int, fps: float, voxel_m: float, source: st
     """The clip's hulls, the studio's joint positions and the start pose, frame by frame."""
     from envs.capture import CaptureStudio
     from envs.motion import load_clip
-    from servo.human import BackgroundModel, VoxelGrid, carve
+    from servo.human.common import BackgroundModel, VoxelGrid, carve
 
     studio = CaptureStudio()
     clip = load_clip(path, studio.physics, fps=fps).centred()
@@ -106,7 +106,7 @@ def segment_motions(model, q0, q) -> tuple[np.ndarray, np.ndarray]:
     """Each segment's rigid motion from pose q0 to q: R (S, 3, 3), p (S, 3) [m], the
     least-squares fit to the frames (origin and 10 cm along each axis) of its bodies."""
     from servo.geometry.se3 import fit_rigid
-    from servo.human.twist_skeleton import SEGMENT_BODIES
+    from servo.human.apf.twist_skeleton import SEGMENT_BODIES
 
     (pos0, rot0), (pos, rot) = model.forward(q0), model.forward(q)
 
@@ -126,8 +126,8 @@ def track(
 ) -> None:  # fmt: skip
     from envs.capture import JOINT_BODIES
     from servo.human.apf import ApfConfig
-    from servo.human.surface_refine import RefineConfig
-    from servo.human.volume_tracker import VolumeApfTracker
+    from servo.human.apf.surface_refine import RefineConfig
+    from servo.human.apf.volume_tracker import VolumeApfTracker
 
     config = ApfConfig(
         local_memorisation="local memorisation" in method, seed=seed,

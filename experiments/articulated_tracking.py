@@ -68,7 +68,7 @@ def transition(q_from: np.ndarray, q_to: np.ndarray, n: int) -> np.ndarray:
 
 
 def true_joints(body, q: np.ndarray) -> np.ndarray:
-    from servo.human.articulated_model import JOINT_BODY, JOINTS
+    from servo.human.sfs.articulated_model import JOINT_BODY, JOINTS
 
     pos, _ = body.forward(q)
     return np.array([pos[body.body(JOINT_BODY[j])] for j in JOINTS])
@@ -78,7 +78,7 @@ def true_rotations(body, q0: np.ndarray, q: np.ndarray) -> dict:
     """The true values of the tracked rotations: per limb the upper part's turn relative to
     its parent since t0 (rotation vector in the world frame at t0) and the hinge's angle."""
     from servo.geometry.se3 import so3_log
-    from servo.human.articulated_model import HINGE_JOINT, JOINT_BODY, LIMBS
+    from servo.human.sfs.articulated_model import HINGE_JOINT, JOINT_BODY, LIMBS
 
     _, R0 = body.forward(q0)
     _, R1 = body.forward(q)
@@ -97,9 +97,10 @@ def true_rotations(body, q0: np.ndarray, q: np.ndarray) -> dict:
 def known_joints_model(studio, backgrounds):
     """The "known joints" model: the rest pose's CSPs (the studio set to its qpos0),
     labelled and jointed by the body model; backgrounds: camera name -> BackgroundModel."""
-    from servo.human import VoxelGrid, carve, colored_surface_points
-    from servo.human.articulated_model import model_from_body
-    from servo.human.csp import CspConfig
+    from servo.human.common import VoxelGrid, carve
+    from servo.human.sfs import colored_surface_points
+    from servo.human.sfs.articulated_model import model_from_body
+    from servo.human.sfs.csp import CspConfig
 
     q_rest = studio.model.qpos0.copy()
     studio.set_pose(q_rest)
@@ -118,8 +119,9 @@ def known_joints_model(studio, backgrounds):
 def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_csv) -> dict:
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
-    from servo.human import BackgroundModel, HierarchicalConfig, HierarchicalSfsTracker
-    from servo.human.articulated_model import JOINTS, LIMBS, ArticulatedModel
+    from servo.human.common import BackgroundModel
+    from servo.human.sfs import HierarchicalConfig, HierarchicalSfsTracker
+    from servo.human.sfs.articulated_model import JOINTS, LIMBS, ArticulatedModel
 
     studio = CaptureStudio(StudioConfig(radius_m=args.radius))
     clip = load_clip(clip_path, studio.physics, fps=args.fps).centred()
@@ -187,7 +189,7 @@ def _longest_run(flags) -> int:
 
 
 def summarise(runs: list[dict]) -> list[dict]:
-    from servo.human.articulated_model import JOINTS, LIMBS
+    from servo.human.sfs.articulated_model import JOINTS, LIMBS
 
     out = []
     for run in runs:

@@ -131,7 +131,7 @@ def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
     """Clip name -> features (n, k, F) of its poses at 20 fps: k = 1, or 2 with the pose
     mirrored left for right when ``mirror``."""
     from envs.motion import load_clip
-    from servo.human.pose_prior import pose_features
+    from servo.human.constrained.pose_prior import pose_features
 
     def features(q):
         f = pose_features(model, q)
@@ -160,7 +160,7 @@ def train_svms(
 ):
     """Per sequence name: (SVM without its clip, SVM without its stretch — None unless
     ``stretch``); ranges: (J, 2) hinge ranges [rad] for the random negatives."""
-    from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+    from servo.human.constrained.pose_prior import ValidPoseSvm, pose_features, random_poses
 
     negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
     clip_out, out = {}, {}
@@ -182,7 +182,7 @@ def hidden_limbs(model, q, points_m) -> int:
     """How many of the six upper-body limbs the stereo points (M, 3) [m] leave unseen at the
     true pose q (nq,): fewer than the ICP's MIN_LIMB_POINTS (15) within its gate (6 cm) of
     the limb — hidden by another limb, turned away, or out of view."""
-    from servo.human.limb_icp import MIN_LIMB_POINTS, UpperBody, icp_motions
+    from servo.human.constrained.limb_icp import MIN_LIMB_POINTS, UpperBody, icp_motions
 
     body, R, p = UpperBody.of_body(model, q)
     return int(np.sum(icp_motions(body, R, p, points_m)[2] < MIN_LIMB_POINTS))
@@ -203,7 +203,7 @@ def sequence_poses(mocap: Path, studio, seq: str, frames: int, fps: float) -> np
 
 def landmark_truth(model, q) -> np.ndarray:
     """(n, 8, 3) the upper-body landmarks [m] at the poses q (n, nq)."""
-    from servo.human.limb_icp import LANDMARKS
+    from servo.human.constrained.limb_icp import LANDMARKS
 
     ids = [model.body(b) for b in LANDMARKS]
     return np.array([model.forward(x)[0][ids] for x in q])
@@ -213,7 +213,7 @@ def measure(studio, model, q, views, backgrounds, fps: float) -> dict:
     """What sorts a sequence (poses q (n, nq)) into a set: its mean upper-body speed
     relative to the thorax [m/s] and the share [%] of its frames (after the first) in which
     the stereo points leave a limb hidden at the true pose."""
-    from servo.human.depth import person_points
+    from servo.human.common.depth import person_points
 
     rel = landmark_truth(model, q)
     rel = rel - rel[:, :1]
@@ -233,8 +233,8 @@ def track_clip(
     studio, model, q, views, backgrounds, svms, seed: int, write, config, fps: float
 ) -> None:
     """Track the poses q (n, nq) with T1 and both T2; write a row per frame and tracker."""
-    from servo.human.constrained_tracker import ConstrainedBodyTracker
-    from servo.human.depth import person_points
+    from servo.human.common.depth import person_points
+    from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker
 
     trackers = {
         name: ConstrainedBodyTracker(model, q[0], svm, backgrounds, config, seed=seed)
@@ -261,7 +261,7 @@ def track_clip(
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    from servo.human.pose_prior import NEGATIVE_HINGES
+    from servo.human.constrained.pose_prior import NEGATIVE_HINGES
 
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -305,9 +305,9 @@ def main() -> None:
         merge([Path(d) for d in args.merge.split(",")], args)
         return
     from envs.capture import CaptureStudio, StudioConfig
-    from servo.human.constrained_tracker import ConstrainedConfig
-    from servo.human.depth import DepthBackground
-    from servo.human.pose_prior import negative_ranges
+    from servo.human.common.depth import DepthBackground
+    from servo.human.constrained.constrained_tracker import ConstrainedConfig
+    from servo.human.constrained.pose_prior import negative_ranges
 
     available = sorted(p.stem for p in args.mocap.glob("*.amc"))
     whole_body = [c for c in args.whole_body.split(",") if c]
@@ -450,7 +450,7 @@ def merge(run_dirs: list[Path], args) -> None:
 def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
     """summary.md of a run's rows; measures: sequence -> {"speed" [m/s], "hidden" [%],
     "frames"} (measure()); measured: the sets were sorted by SETS_RULE (else given)."""
-    from servo.human.constrained_tracker import ConstrainedConfig
+    from servo.human.constrained.constrained_tracker import ConstrainedConfig
 
     seeds = sorted({r["seed"] for r in rows})
 

@@ -52,19 +52,20 @@ LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
 def build(name: str, studio, model, q0, views: dict, svm, args):
     """The tracker ``name`` and the body names of the joints it reports."""
     from envs.capture import JOINT_BODIES
-    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker, VoxelGrid
     from servo.human.apf import ApfConfig
-    from servo.human.constrained_tracker import ConstrainedBodyTracker
-    from servo.human.depth import DepthBackground
-    from servo.human.limb_icp import LANDMARKS
-    from servo.human.volume_tracker import VolumeApfTracker
+    from servo.human.apf.volume_tracker import VolumeApfTracker
+    from servo.human.common import BackgroundModel, VoxelGrid
+    from servo.human.common.depth import DepthBackground
+    from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker
+    from servo.human.constrained.limb_icp import LANDMARKS
+    from servo.human.xor import MotionFieldConfig, SilhouetteXorTracker
 
     backgrounds = {n: BackgroundModel(v) for n, v in views.items()}
     if name.startswith("000"):
         from articulated_tracking import known_joints_model
 
-        from servo.human import HierarchicalSfsTracker
-        from servo.human.articulated_model import JOINT_BODY, JOINTS
+        from servo.human.sfs import HierarchicalSfsTracker
+        from servo.human.sfs.articulated_model import JOINT_BODY, JOINTS
 
         return HierarchicalSfsTracker(known_joints_model(studio, backgrounds), backgrounds), [
             JOINT_BODY[j] for j in JOINTS

@@ -48,7 +48,7 @@ def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
     """Mean over the views of the luminance PSNR [dB] of the model at pose q, textured from
     the other views' images (leave one view out), against the segmented input view, over
     the union of the model's and the input's silhouettes (paper 001 §10's measure)."""
-    from servo.human.model_render import cast_views, psnr, render_textured
+    from servo.human.common.model_render import cast_views, psnr, render_textured
 
     geometry = cast_views(model, q, cameras, poses)
     rendered, _ = render_textured(
@@ -66,7 +66,8 @@ def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
 def track_clip(path: Path, n_frames: int, fps: float, source: str, motion_field: bool) -> dict:
     from envs.capture import JOINT_BODIES, CaptureStudio
     from envs.motion import load_clip
-    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker
+    from servo.human.common import BackgroundModel
+    from servo.human.xor import MotionFieldConfig, SilhouetteXorTracker
 
     studio = CaptureStudio()
     clip = load_clip(path, studio.physics, fps=fps).centred()
@@ -81,7 +82,7 @@ def track_clip(path: Path, n_frames: int, fps: float, source: str, motion_field:
     method = "xor + motion field" if motion_field else "xor"
     names = sorted(studio.camera_names)
     angle_adr = [model.joint_qadr[model.joint(n)] for n in ANGLES]
-    from servo.human.xor_fit import LEVELS
+    from servo.human.xor.xor_fit import LEVELS
 
     fitted = [n for level in LEVELS for group in level for n in group if n != "root"]
     fitted_adr = [model.joint_qadr[model.joint(n)] for n in fitted]

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from servo.human.articulated_model import PARTS
+from servo.human.sfs.articulated_model import PARTS
 
 # joint -> (hinges that move, the body whose origin is the joint, hinge joint)
 JOINTS = {
@@ -90,8 +90,9 @@ def acquire(
     hull_resolution: int = 128, visibility_tolerance_m: float = 0.015,
 ) -> dict:  # fmt: skip
     from servo.geometry.se3 import so3_log
-    from servo.human import VoxelGrid, carve, colored_surface_points
-    from servo.human.articulated_sfs import PART_A, articulated_sfs
+    from servo.human.common import VoxelGrid, carve
+    from servo.human.sfs import colored_surface_points
+    from servo.human.sfs.articulated_sfs import PART_A, articulated_sfs
 
     hinges, body_name, hinge = JOINTS[joint]
     names = studio.camera_names
@@ -153,7 +154,7 @@ def acquire(
 
 
 def _config(visibility_tolerance_m: float):
-    from servo.human.csp import CspConfig
+    from servo.human.sfs.csp import CspConfig
 
     return CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6,
                      visibility_tolerance_m=visibility_tolerance_m)  # fmt: skip
@@ -179,8 +180,8 @@ def save_acquisitions(path: Path, reference, results: list[dict]) -> None:
 
 def model_from_acquisitions(path: Path):
     """servo.human.articulated_model.assemble_model on a saved acquisitions file."""
-    from servo.human.articulated_model import Acquisition, assemble_model
-    from servo.human.csp import SurfacePoints
+    from servo.human.sfs.articulated_model import Acquisition, assemble_model
+    from servo.human.sfs.csp import SurfacePoints
 
     d = np.load(path)
     reference = SurfacePoints(*(d[f"reference_{k}"] for k in (
@@ -245,7 +246,7 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"unknown joints {unknown}; known: {', '.join(JOINTS)}")
     from envs.capture import CaptureStudio, StudioConfig
-    from servo.human import BackgroundModel
+    from servo.human.common import BackgroundModel
 
     args.out.mkdir(parents=True, exist_ok=True)
     studio = CaptureStudio(StudioConfig(seed=args.seed))

@@ -32,9 +32,9 @@ def main() -> None:
     ap.add_argument("--views", default="cam0")
     args = ap.parse_args()
     from envs.capture import CaptureStudio, StudioConfig
-    from servo.human.depth import DepthBackground, person_points
-    from servo.human.limb_icp import LANDMARKS, UpperBody
-    from servo.human.line_init import initial_pose
+    from servo.human.common.depth import DepthBackground, person_points
+    from servo.human.constrained.limb_icp import LANDMARKS, UpperBody
+    from servo.human.constrained.line_init import initial_pose
 
     studio = CaptureStudio(StudioConfig(seed=args.seed))
     model, q0 = studio.body_model(), studio.model.qpos0.copy()

@@ -44,8 +44,9 @@ def _turned(q0: np.ndarray, yaw: float) -> np.ndarray:
 def main() -> None:
     from envs.capture import CaptureStudio
     from servo.geometry.se3 import so3_log
-    from servo.human import VoxelGrid, align_rigid, carve, colored_surface_points, refined_hull
-    from servo.human.csp import CspConfig
+    from servo.human.common import VoxelGrid, carve
+    from servo.human.sfs import align_rigid, colored_surface_points, refined_hull
+    from servo.human.sfs.csp import CspConfig
 
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

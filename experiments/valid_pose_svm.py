@@ -41,7 +41,7 @@ def evaluate(
     """Leave-one-clip-out errors of one (C, sigma), and the full model's support vectors;
     in_range: features of random poses within the joint ranges (a body can take them: how
     many the SVM calls valid says how tight it is when the negatives are drawn wider)."""
-    from servo.human.pose_prior import ValidPoseSvm
+    from servo.human.constrained.pose_prior import ValidPoseSvm
 
     order = rng.permutation(len(negatives))
     cut = int(0.8 * len(negatives))
@@ -74,7 +74,7 @@ def evaluate(
 
 
 def main() -> None:
-    from servo.human.pose_prior import NEGATIVE_HINGES
+    from servo.human.constrained.pose_prior import NEGATIVE_HINGES
 
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -94,7 +94,7 @@ def main() -> None:
         raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
     from envs.capture import CaptureStudio
     from envs.motion import load_clip
-    from servo.human.pose_prior import negative_ranges, pose_features, random_poses
+    from servo.human.constrained.pose_prior import negative_ranges, pose_features, random_poses
 
     studio = CaptureStudio()
     model = studio.body_model()

@@ -64,7 +64,7 @@ def _poses(studio, clip_path: Path | None, n_frames: int) -> list[np.ndarray]:
 
 def studio_rows(clip: Path | None, n_frames: int) -> list[dict]:
     from envs.capture import CaptureStudio, StudioConfig
-    from servo.human import BackgroundModel, VoxelGrid, carve
+    from servo.human.common import BackgroundModel, VoxelGrid, carve
 
     configs = [(n, 320, 240) for n in (2, 4, 6, 8, 12)] + [(8, 160, 120), (8, 640, 480)]
     grids = {n: VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), n) for n in (64, 128)}
@@ -153,7 +153,7 @@ def real_data(root: Path, out: Path) -> dict:
     import cv2
 
     from servo.geometry.camera import CameraModel
-    from servo.human import BackgroundConfig, BackgroundModel, VoxelGrid, carve
+    from servo.human.common import BackgroundConfig, BackgroundModel, VoxelGrid, carve
 
     ious, sils, cams, poses, times = [], [], [], [], []
     config = BackgroundConfig(

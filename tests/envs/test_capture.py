@@ -114,7 +114,7 @@ def test_the_body_projects_into_its_silhouettes(studio, rng):
 
 @pytest.mark.render
 def test_depth_views_see_the_body_surface_with_stereo_noise(studio):
-    from servo.human.depth import DepthBackground, depth_points
+    from servo.human.common.depth import DepthBackground, depth_points
 
     studio.set_pose(studio.model.qpos0)
     name = "cam0"
@@ -186,7 +186,7 @@ def test_the_oracle_human_tracker_reports_the_pose_it_was_given(studio, rng):
 
 def test_the_body_model_matches_the_simulated_person(studio, rng):
     """servo's kinematics and capsule silhouettes against MuJoCo's for random poses."""
-    from servo.human.model_render import cast_views
+    from servo.human.common.model_render import cast_views
 
     model = studio.body_model()
     assert len(model.joint_names) == 56
@@ -218,7 +218,8 @@ def test_the_body_model_matches_the_simulated_person(studio, rng):
 def test_xor_tracking_follows_a_raised_arm_and_a_step(studio):
     """Background subtraction + XOR fitting on 8 views, against the studio's joints; the
     corrective motion field (paper 001 §9) on the same frames brings the pose closer."""
-    from servo.human import BackgroundModel, MotionFieldConfig, SilhouetteXorTracker
+    from servo.human.common import BackgroundModel
+    from servo.human.xor import MotionFieldConfig, SilhouetteXorTracker
 
     model = studio.body_model()
     empty = studio.empty_views()

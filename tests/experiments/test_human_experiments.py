@@ -9,7 +9,7 @@ import pytest
 
 
 def test_the_turntable_turns_the_whole_body_about_the_vertical(experiment):
-    from servo.human.body import quat_to_matrix
+    from servo.human.common.body import quat_to_matrix
 
     tsfs = experiment("temporal_sfs")
     q0 = np.zeros(63)
@@ -31,7 +31,7 @@ def test_iou_of_silhouettes(experiment):
 
 
 def test_the_acquisition_moves_one_limb_from_the_rest_pose(experiment):
-    from servo.human.body import BodyModel
+    from servo.human.common.body import BodyModel
 
     kin = experiment("kinematics")
     rest = np.linspace(0.0, 0.5, 12)
@@ -213,7 +213,7 @@ def test_the_transition_starts_at_the_reference_pose_and_ends_next_to_the_clip(e
 
 
 def test_the_tracking_summary_counts_the_clip_frames_only(experiment):
-    from servo.human.articulated_model import JOINTS, LIMBS
+    from servo.human.sfs.articulated_model import JOINTS, LIMBS
 
     at = experiment("articulated_tracking")
     rows = []
@@ -237,7 +237,7 @@ def test_true_segment_motions_move_only_what_a_joint_turns(experiment):
     """apf_tracking's oracle: the rest pose to itself is no motion; bending the left elbow
     turns the left forearm and hand about the elbow and leaves every other segment."""
     from envs.capture import CaptureStudio
-    from servo.human.twist_skeleton import SEGMENT_NAMES
+    from servo.human.apf.twist_skeleton import SEGMENT_NAMES
 
     at = experiment("apf_tracking")
     studio = CaptureStudio()
@@ -296,7 +296,7 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
 
 def test_a_limb_counts_as_hidden_when_the_points_leave_it_unseen(experiment):
     from envs.capture import CaptureStudio
-    from servo.human.limb_icp import MIN_LIMB_POINTS, UpperBody
+    from servo.human.constrained.limb_icp import MIN_LIMB_POINTS, UpperBody
 
     ct = experiment("constrained_tracking")
     studio = CaptureStudio()

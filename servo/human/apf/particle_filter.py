@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from servo.errors import ConfigError
-from servo.human.twist_skeleton import TwistSkeleton
+from servo.human.apf.twist_skeleton import TwistSkeleton
 
 
 @dataclass(frozen=True)

@@ -31,9 +31,9 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from servo.errors import ConfigError
-from servo.human.body import closest_on_capsules
-from servo.human.hull import VisualHull
-from servo.human.twist_skeleton import TwistSkeleton
+from servo.human.apf.twist_skeleton import TwistSkeleton
+from servo.human.common.body import closest_on_capsules
+from servo.human.common.hull import VisualHull
 
 
 def hull_mesh(hull: VisualHull) -> tuple[np.ndarray, np.ndarray]:

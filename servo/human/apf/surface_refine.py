@@ -27,7 +27,7 @@ from scipy.sparse.linalg import cg
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.segmented_template import mesh_edges
+from servo.human.apf.segmented_template import mesh_edges
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from servo.errors import ConfigError
-from servo.human.body import BodyModel, axis_angle_matrices
+from servo.human.common.body import BodyModel, axis_angle_matrices
 
 N_GLOBAL = 6  # translation (3) + global rotation (3)
 

@@ -1,15 +1,15 @@
 """Articulated tracking through a sequence of visual hulls (paper 003 §III–V).
 
 The first frame's hull gives the template (its marching-cubes mesh cut into
-the 15 segments, servo.human.segmented_template) and the skeleton its
+the 15 segments, servo.human.apf.segmented_template) and the skeleton its
 known pose (χ = 0). Each later frame: the new hull by voxel carving of the
 background-subtracted silhouettes; the previous frame's labelled voxels,
 brought back to the template frame and sampled 5 % with equal counts per
 segment, are the sample model the annealed particle filter moves onto the
-new hull (servo.human.apf), its search started from the last state moved
+new hull (servo.human.apf.particle_filter), its search started from the last state moved
 on by a damped constant velocity; the surface — the template mesh moved
 segment by segment by the estimate and, given the silhouettes, refined to
-them by eq. 8 (servo.human.surface_refine) — then labels the new hull's
+them by eq. 8 (servo.human.apf.surface_refine) — then labels the new hull's
 voxels by nearest vertex, for the next frame. Implements the
 HumanTracker protocol (the 36 joint angles of the twist model and the
 landmarks' positions).
@@ -24,18 +24,23 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.apf import AnnealedParticleFilter, ApfConfig, OccupancyGrid, motion_diff
-from servo.human.body import BodyModel
-from servo.human.hull import VisualHull, VoxelGrid, carve
-from servo.human.segmented_template import (
+from servo.human.apf.particle_filter import (
+    AnnealedParticleFilter,
+    ApfConfig,
+    OccupancyGrid,
+    motion_diff,
+)
+from servo.human.apf.segmented_template import (
     hull_mesh,
     label_voxels,
     sample_segments,
     segment_mesh,
 )
-from servo.human.silhouette import BackgroundModel
-from servo.human.surface_refine import RefineConfig, refine_surface
-from servo.human.twist_skeleton import TwistSkeleton, skeleton_from_body
+from servo.human.apf.surface_refine import RefineConfig, refine_surface
+from servo.human.apf.twist_skeleton import TwistSkeleton, skeleton_from_body
+from servo.human.common.body import BodyModel
+from servo.human.common.hull import VisualHull, VoxelGrid, carve
+from servo.human.common.silhouette import BackgroundModel
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 

@@ -24,6 +24,13 @@ import numpy as np
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 
+# The 15 joints the studio and the full-body trackers report, each named by the body whose
+# origin it is (humanoid_CMU bodies: "lhumerus" is the left shoulder, "lradius" the left elbow).
+JOINT_BODIES = (
+    "root", "thorax", "head", "lhumerus", "lradius", "lwrist", "rhumerus", "rradius",
+    "rwrist", "lfemur", "ltibia", "lfoot", "rfemur", "rtibia", "rfoot",
+)  # fmt: skip
+
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """R (3, 3) of a quaternion (w, x, y, z) (normalised here)."""

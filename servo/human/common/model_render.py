@@ -25,7 +25,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, rasterise_views
+from servo.human.common.body import BodyModel, rasterise_views
 
 VISIBILITY_TOLERANCE_M = 0.01  # a point this far behind the depth map's surface is hidden
 

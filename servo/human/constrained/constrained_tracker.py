@@ -3,7 +3,7 @@
 Per frame, from the previous pose (§7): (1) every limb's rigid motion by an
 ICP step against the observed points, with its covariance (servo.human.
 limb_icp); (2) the articulated motion closest to it, Δ̂ = P Δ (eq. 9, Φ, V
-and P from the previous pose's joints, servo.human.articulated_projection),
+and P from the previous pose's joints, servo.human.constrained.articulated_projection),
 with a weak prior that the joints stay as they were (joint_rotation_prior:
 what the points leave free, a capsule's spin, follows the parent limb);
 (3) for tracker T2, the valid-pose constraint: the articulated coordinates
@@ -20,7 +20,7 @@ the SVM step then moves the measured limbs too). T1 is the same without
 step 3.
 
 Implements the HumanTracker protocol on the frames of stereo heads
-(CameraFrame.depth; servo.human.depth): joint angles are not estimated (an
+(CameraFrame.depth; servo.human.common.depth): joint angles are not estimated (an
 empty array); joint positions are the LANDMARKS of the upper-body model.
 """
 
@@ -33,22 +33,22 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
-from servo.human.articulated_projection import (
+from servo.human.common.body import BodyModel, rotation_matrices
+from servo.human.common.depth import DepthBackground, person_points
+from servo.human.constrained.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
     joint_rotation_prior,
     nullspace_basis,
 )
-from servo.human.body import BodyModel, rotation_matrices
-from servo.human.depth import DepthBackground, person_points
-from servo.human.limb_icp import (
+from servo.human.constrained.limb_icp import (
     LIMBS,
     UpperBody,
     apply_motions,
     close_joints,
     icp_motions,
 )
-from servo.human.pose_prior import ValidPoseSvm, rest_rotations, rotation_features
+from servo.human.constrained.pose_prior import ValidPoseSvm, rest_rotations, rotation_features
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 

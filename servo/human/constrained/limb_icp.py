@@ -26,7 +26,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import hat
-from servo.human.body import BodyModel, closest_on_capsules, rotation_matrices
+from servo.human.common.body import BodyModel, closest_on_capsules, rotation_matrices
 
 # limb name, the body whose frame is the limb's, the bodies of its capsules
 LIMBS = (

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from servo.errors import ConfigError
-from servo.human.limb_icp import UpperBody
+from servo.human.constrained.limb_icp import UpperBody
 
 
 def _principal_axis(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_log_many
-from servo.human.body import BodyModel
+from servo.human.common.body import BodyModel
 
 # (parent, child) bodies of humanoid_CMU whose relative orientation is a feature; the
 # first entry is the torso, measured against the world

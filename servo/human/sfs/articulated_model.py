@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_exp
-from servo.human.csp import SurfacePoints
+from servo.human.sfs.csp import SurfacePoints
 
 PARTS = (
     "torso",
@@ -281,7 +281,7 @@ def model_from_body(reference: SurfacePoints, body, q0: np.ndarray) -> Articulat
     """The articulated model with the kinematics of a known BodyModel at pose q0: the joint
     centres are its bodies' origins, the hinge axes its elbow and knee hinges', each CSP
     labelled by the part of its nearest capsule (paper 000's model with the joints known)."""
-    from servo.human.body import closest_on_capsules
+    from servo.human.common.body import closest_on_capsules
 
     pos, rot = body.forward(np.asarray(q0, float))
     ends, radius = body.capsules_world(q0)

@@ -2,12 +2,12 @@
 
 A one-joint object of two rigid parts — A, the part that moves (a limb),
 and B, the dominant part (the rest of the body) — is seen over F frames;
-each frame has its coloured surface points (servo.human.csp). The parts
+each frame has its coloured surface points (servo.human.sfs.csp). The parts
 are first treated as independent rigid objects and the algorithm
 alternates (an EM scheme, §3.1.3):
 
 1. alignment with known segmentation (§3.1.1): each part's motion from
-   frame 0 to frame k by temporal SFS (servo.human.temporal_sfs.align_rigid)
+   frame 0 to frame k by temporal SFS (servo.human.sfs.temporal_sfs.align_rigid)
    on that part's CSPs of the two frames, started from the previous estimate
    (in the first round A's start comes from aligning consecutive frames,
    whose small steps lie within the alignment's basin, chained);
@@ -31,7 +31,7 @@ in its own frame (its colour spread over the views and its distance to the
 silhouettes, the CSP's own noise) by ``init_threshold``.
 
 The joint (§3.3, eq. 9) solves R_A,k y + t_A,k = R_B,k y + t_B,k over all
-frames by SVD least squares (servo.human.registration.articulation_point).
+frames by SVD least squares (servo.human.common.registration.articulation_point).
 A hinge (elbow, knee: rotations about one axis only) fixes the joint only
 up to its axis; there the joint is the point of the axis nearest the
 centroid of part A's CSPs within ``hinge_radius_m`` of it (the middle of the
@@ -47,9 +47,9 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.csp import SurfacePoints
-from servo.human.registration import articulation_axis, articulation_point
-from servo.human.temporal_sfs import AlignConfig, FrameViews, align_rigid, motion_errors
+from servo.human.common.registration import articulation_axis, articulation_point
+from servo.human.sfs.csp import SurfacePoints
+from servo.human.sfs.temporal_sfs import AlignConfig, FrameViews, align_rigid, motion_errors
 
 PART_B, PART_A, NEITHER = 0, 1, -1
 

@@ -1,6 +1,6 @@
 """Hierarchical articulated tracking with the acquired 9-part model (paper 000 §4.2).
 
-The 22-DOF pose of :class:`~servo.human.articulated_model.ArticulatedModel`
+The 22-DOF pose of :class:`~servo.human.sfs.articulated_model.ArticulatedModel`
 is fitted to each run-time frame's colour and silhouette images in two
 steps, as paper 000 §4.2 does to avoid the local minima of fitting all 22
 DOF at once:
@@ -17,7 +17,7 @@ projected into a view that sees it costs its colour difference from the
 image where it falls inside the view's silhouette, ``distance_weight`` times
 its distance to the silhouette [px] where it falls outside; minimised by
 Levenberg-Marquardt (scipy's trust-region least squares, soft-L1 loss),
-the silhouette term alone first, then both (servo.human.temporal_sfs).
+the silhouette term alone first, then both (servo.human.sfs.temporal_sfs).
 Which views see a model CSP is decided once per frame at the predicted pose,
 against the run-time visual hull's depth in each view (a point hidden behind
 the body's front there is not seen). Every frame is fitted from the model
@@ -29,7 +29,7 @@ person off are left out, a frame's fit is held within a person's speed of
 the prediction, and the hinges within their anatomical range.
 
 Implements the HumanTracker protocol: joint angles = the 22-vector of
-:mod:`servo.human.articulated_model`, joint positions = its 8 joint centres
+:mod:`servo.human.sfs.articulated_model`, joint positions = its 8 joint centres
 (JOINTS order), LOST when more than ``lost_share`` of the seen model CSPs
 fall outside the silhouettes after the fit, or when no view sees any.
 """
@@ -44,11 +44,11 @@ from scipy.optimize import least_squares
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.articulated_model import LIMBS, N_DOF, TORSO, ArticulatedModel, limb_slice
-from servo.human.csp import hull_depth, project_pixels
-from servo.human.hull import VoxelGrid, carve
-from servo.human.silhouette import BackgroundModel
-from servo.human.temporal_sfs import FrameViews
+from servo.human.common.hull import VoxelGrid, carve
+from servo.human.common.silhouette import BackgroundModel
+from servo.human.sfs.articulated_model import LIMBS, N_DOF, TORSO, ArticulatedModel, limb_slice
+from servo.human.sfs.csp import hull_depth, project_pixels
+from servo.human.sfs.temporal_sfs import FrameViews
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 

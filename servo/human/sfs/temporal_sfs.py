@@ -29,8 +29,8 @@ from scipy.optimize import least_squares
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log, transform
-from servo.human.csp import SurfacePoints
-from servo.human.hull import VisualHull, VoxelGrid, carve
+from servo.human.common.hull import VisualHull, VoxelGrid, carve
+from servo.human.sfs.csp import SurfacePoints
 
 
 @dataclass(frozen=True)

@@ -2,14 +2,14 @@
 
 After silhouette fitting gives P'_sil,t+1, the model standing in that pose
 and textured with the images of time t (at pose P_t) is rendered into every
-view (servo.human.model_render) — a prediction of the person's appearance
+view (servo.human.common.model_render) — a prediction of the person's appearance
 at t+1. For every model vertex seen by a view (z-buffer test on the
 ray-cast depth map, facing the camera) the optical flow from that rendered
 image to the segmented input image of t+1 is measured by pyramidal
 Lucas-Kanade (OpenCV; paper: four levels, a 20x20 window; here 4 levels and
 21x21), kept when the backward flow returns within ``max_fb_px``. A vertex
 with flows in >= ``min_views`` views (paper: three) gets its 3-D scene flow
-by least squares over them (servo.human.registration.scene_flow); flows that
+by least squares over them (servo.human.common.registration.scene_flow); flows that
 disagree with it by more than ``max_residual_px`` are dropped.
 
 The goal positions (vertex + scene flow) then move the model level by level
@@ -33,10 +33,16 @@ from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, axis_angle_matrices
-from servo.human.model_render import ViewGeometry, cast_views, project, render_textured, visible_in
-from servo.human.registration import absolute_orientation, hinge_angle, scene_flow
-from servo.human.xor_fit import LEVELS, turned_quaternion
+from servo.human.common.body import BodyModel, axis_angle_matrices
+from servo.human.common.model_render import (
+    ViewGeometry,
+    cast_views,
+    project,
+    render_textured,
+    visible_in,
+)
+from servo.human.common.registration import absolute_orientation, hinge_angle, scene_flow
+from servo.human.xor.xor_fit import LEVELS, turned_quaternion
 
 
 @dataclass(frozen=True)
@@ -132,7 +138,7 @@ class CorrectiveMotionField:
 
     Args:
         model: the body model; cameras, T_world_cams: the calibrated views.
-        config: parameters; levels: the joint hierarchy (as servo.human.xor_fit.LEVELS).
+        config: parameters; levels: the joint hierarchy (as servo.human.xor.xor_fit.LEVELS).
     """
 
     def __init__(

@@ -2,7 +2,7 @@
 
 Per frame: silhouettes by background subtraction in every view (one
 BackgroundModel per camera), then the body model's pose fitted to them
-(servo.human.xor_fit) from a prediction: the previous pose moved on by
+(servo.human.xor.xor_fit) from a prediction: the previous pose moved on by
 ``prediction`` times the last frame's change of the root position and the
 joint angles (a damped constant velocity; at 20 fps a walking leg moves
 several centimetres a frame — measured on the walk clip, the prediction
@@ -12,7 +12,7 @@ joint positions out, with a status — LOST when the fitted silhouettes
 still disagree with the input on more than ``lost_share`` of it.
 
 With ``motion_field`` set, the fitted pose is then corrected by the motion
-field of paper 001 §9 (servo.human.motion_field): the model textured with
+field of paper 001 §9 (servo.human.xor.motion_field): the model textured with
 the previous frame's images is rendered at the fitted pose, its optical
 flow to this frame's segmented images gives 3-D goals for the model's
 vertices, and the pose follows them level by level (the predictor-corrector
@@ -24,10 +24,10 @@ from __future__ import annotations
 import numpy as np
 
 from servo.errors import ConfigError
-from servo.human.body import BodyModel
-from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig
-from servo.human.silhouette import BackgroundModel
-from servo.human.xor_fit import XorFitConfig, XorFitter
+from servo.human.common.body import BodyModel
+from servo.human.common.silhouette import BackgroundModel
+from servo.human.xor.motion_field import CorrectiveMotionField, MotionFieldConfig
+from servo.human.xor.xor_fit import XorFitConfig, XorFitter
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 

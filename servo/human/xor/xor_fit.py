@@ -24,7 +24,7 @@ from scipy.optimize import minimize
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, rasterise_views
+from servo.human.common.body import JOINT_BODIES, BodyModel, rasterise_views
 
 # Hierarchy levels of joint groups (humanoid_CMU joint names); "root" is the free joint.
 LEVELS = (
@@ -45,10 +45,6 @@ LEVELS = (
         ("rhandrz", "rhandrx"),
     ),
 )
-JOINT_BODIES = (
-    "root", "thorax", "head", "lhumerus", "lradius", "lwrist", "rhumerus", "rradius",
-    "rwrist", "lfemur", "ltibia", "lfoot", "rfemur", "rtibia", "rfoot",
-)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from servo.human.body import BodyModel
-from servo.human.model_render import cast_views
+from servo.human.common.body import BodyModel
+from servo.human.common.model_render import cast_views
 
 
 @pytest.fixture(scope="session")
@@ -139,7 +139,7 @@ def humanoid():
 def _capsule_hull(model: BodyModel, q: np.ndarray, grid):
     """The exact volume of the body model at q as a VisualHull on ``grid``: the voxels
     whose centre lies inside a capsule."""
-    from servo.human.hull import VisualHull
+    from servo.human.common.hull import VisualHull
 
     ends, radius = model.capsules_world(q)
     P = grid.centres()

@@ -7,7 +7,7 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_exp
-from servo.human.apf import (
+from servo.human.apf.particle_filter import (
     AnnealedParticleFilter,
     ApfConfig,
     OccupancyGrid,
@@ -18,9 +18,9 @@ from servo.human.apf import (
     segment_diff,
     weight,
 )
-from servo.human.hull import VoxelGrid
-from servo.human.twist_skeleton import skeleton_from_body
-from servo.human.volume_tracker import VolumeApfTracker, coverage, moved_volume_points
+from servo.human.apf.twist_skeleton import skeleton_from_body
+from servo.human.apf.volume_tracker import VolumeApfTracker, coverage, moved_volume_points
+from servo.human.common.hull import VoxelGrid
 from servo.interfaces import TrackStatus
 
 GRID = VoxelGrid.cube((-0.9, -0.5, 0.0), (0.9, 0.5, 1.8), 90)  # 2 cm voxels
@@ -335,8 +335,8 @@ def test_bad_settings_are_refused(body):
 def test_update_carves_the_subtracted_silhouettes(body, camera_ring):
     """The HumanTracker path: images -> background subtraction -> hull -> APF."""
     from servo.geometry.camera import CameraModel
-    from servo.human.body import rasterise_views
-    from servo.human.silhouette import BackgroundModel
+    from servo.human.common.body import rasterise_views
+    from servo.human.common.silhouette import BackgroundModel
     from servo.interfaces import CameraFrame
 
     model, q, _, _ = body

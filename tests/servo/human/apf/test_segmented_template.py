@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
-from servo.human.body import closest_on_capsules
-from servo.human.hull import VisualHull, VoxelGrid
-from servo.human.segmented_template import (
+from servo.human.apf.segmented_template import (
     hull_mesh,
     label_voxels,
     sample_segments,
     segment_mesh,
 )
-from servo.human.twist_skeleton import skeleton_from_body
+from servo.human.apf.twist_skeleton import skeleton_from_body
+from servo.human.common.body import closest_on_capsules
+from servo.human.common.hull import VisualHull, VoxelGrid
 
 GRID = VoxelGrid.cube((-0.9, -0.5, 0.0), (0.9, 0.5, 1.8), 90)  # 2 cm voxels
 

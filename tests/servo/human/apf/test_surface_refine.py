@@ -7,15 +7,15 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.hull import VisualHull, VoxelGrid
-from servo.human.segmented_template import hull_mesh
-from servo.human.surface_refine import (
+from servo.human.apf.segmented_template import hull_mesh
+from servo.human.apf.surface_refine import (
     RefineConfig,
     mesh_silhouette,
     refine_surface,
     uniform_laplacian,
     vertex_normals,
 )
+from servo.human.common.hull import VisualHull, VoxelGrid
 
 CENTRE, RADIUS = np.array([0.0, 0.0, 1.0]), 0.3
 CAM = CameraModel(np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]]), 320, 240)

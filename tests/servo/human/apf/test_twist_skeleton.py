@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
-from servo.human.twist_skeleton import LEAF_SEGMENTS, SEGMENT_NAMES, skeleton_from_body
+from servo.human.apf.twist_skeleton import LEAF_SEGMENTS, SEGMENT_NAMES, skeleton_from_body
 
 
 @pytest.fixture(scope="module")

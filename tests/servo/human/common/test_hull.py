@@ -10,7 +10,7 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human import VoxelGrid, carve
+from servo.human.common import VoxelGrid, carve
 
 W, H = 400, 300
 CAM = CameraModel.from_fovy(math.radians(40), W, H)

@@ -10,7 +10,7 @@ import pytest
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log
-from servo.human.registration import (
+from servo.human.common.registration import (
     absolute_orientation,
     articulation_point,
     hinge_angle,

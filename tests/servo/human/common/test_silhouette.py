@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
-from servo.human import BackgroundConfig, BackgroundModel
+from servo.human.common import BackgroundConfig, BackgroundModel
 
 H, W = 120, 160
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from servo.errors import ConfigError
-from servo.human.articulated_projection import (
+from servo.human.constrained.articulated_projection import (
     articulated_coordinates,
     joint_constraint_matrix,
     joint_rotation_prior,

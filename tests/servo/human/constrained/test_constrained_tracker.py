@@ -7,11 +7,11 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.articulated_projection import joint_constraint_matrix, nullspace_basis
-from servo.human.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
-from servo.human.depth import DepthBackground, depth_points
-from servo.human.limb_icp import UNSEEN_VARIANCE, UpperBody, apply_motions
-from servo.human.pose_prior import ValidPoseSvm, pose_features, random_poses
+from servo.human.common.depth import DepthBackground, depth_points
+from servo.human.constrained.articulated_projection import joint_constraint_matrix, nullspace_basis
+from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
+from servo.human.constrained.limb_icp import UNSEEN_VARIANCE, UpperBody, apply_motions
+from servo.human.constrained.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.interfaces import TrackStatus
 
 
@@ -165,7 +165,7 @@ def test_bad_points_are_refused(humanoid):
 
 
 def test_three_lines_initialise_the_canonical_pose(humanoid, capsule_surface_points):
-    from servo.human.line_init import initial_pose
+    from servo.human.constrained.line_init import initial_pose
 
     model, q = humanoid  # the rest pose: upright, arms stretched
     body, R0, p0 = UpperBody.of_body(model, q)
@@ -187,7 +187,7 @@ def test_three_lines_initialise_the_canonical_pose(humanoid, capsule_surface_poi
 
 
 def test_a_constant_motion_is_predicted(humanoid, observe):
-    from servo.human.constrained_tracker import ConstrainedConfig
+    from servo.human.constrained.constrained_tracker import ConstrainedConfig
 
     model, q = humanoid
     rng = np.random.default_rng(3)

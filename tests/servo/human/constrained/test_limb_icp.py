@@ -7,8 +7,8 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_exp
-from servo.human.body import closest_on_capsules
-from servo.human.limb_icp import (
+from servo.human.common.body import closest_on_capsules
+from servo.human.constrained.limb_icp import (
     LANDMARKS,
     UNSEEN_VARIANCE,
     UpperBody,

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
-from servo.human.pose_prior import (
+from servo.human.constrained.pose_prior import (
     ValidPoseSvm,
     mirrored_rotations,
     negative_ranges,

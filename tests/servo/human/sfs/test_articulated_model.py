@@ -7,7 +7,7 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.se3 import so3_exp
-from servo.human.articulated_model import (
+from servo.human.sfs.articulated_model import (
     JOINTS,
     LIMBS,
     N_DOF,
@@ -19,7 +19,7 @@ from servo.human.articulated_model import (
     assemble_model,
     limb_slice,
 )
-from servo.human.csp import SurfacePoints
+from servo.human.sfs.csp import SurfacePoints
 
 # a stick person at t0: joint centres and the far ends of the lower parts [m]
 _JOINTS = {

@@ -9,7 +9,8 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.articulated_sfs import (
+from servo.human.common.hull import VoxelGrid, carve
+from servo.human.sfs.articulated_sfs import (
     NEITHER,
     PART_A,
     PART_B,
@@ -19,8 +20,7 @@ from servo.human.articulated_sfs import (
     spatial_coherency,
     temporal_consistency,
 )
-from servo.human.csp import CspConfig, SurfacePoints, colored_surface_points
-from servo.human.hull import VoxelGrid, carve
+from servo.human.sfs.csp import CspConfig, SurfacePoints, colored_surface_points
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)
 

@@ -10,8 +10,8 @@ import pytest
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import transform
-from servo.human import VoxelGrid, carve
-from servo.human.csp import CspConfig, colored_surface_points
+from servo.human.common import VoxelGrid, carve
+from servo.human.sfs.csp import CspConfig, colored_surface_points
 
 CAM = CameraModel.from_fovy(math.radians(40), 240, 180)
 CENTRE, RADIUS = np.array([0.05, -0.04, 1.0]), 0.3

@@ -9,14 +9,14 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.articulated_model import JOINT_BODY, JOINTS, N_DOF, model_from_body
-from servo.human.csp import CspConfig, colored_surface_points
-from servo.human.hierarchical_tracker import (
+from servo.human.common.hull import VoxelGrid, carve
+from servo.human.sfs.articulated_model import JOINT_BODY, JOINTS, N_DOF, model_from_body
+from servo.human.sfs.csp import CspConfig, colored_surface_points
+from servo.human.sfs.hierarchical_tracker import (
     HierarchicalConfig,
     HierarchicalSfsTracker,
     whole_views,
 )
-from servo.human.hull import VoxelGrid, carve
 from servo.interfaces import TrackStatus
 
 CAM = CameraModel.from_fovy(math.radians(50), 320, 240)

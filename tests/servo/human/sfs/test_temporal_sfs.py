@@ -10,9 +10,9 @@ import pytest
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log, transform
-from servo.human import VoxelGrid, carve
-from servo.human.csp import CspConfig, colored_surface_points
-from servo.human.temporal_sfs import FrameViews, _bilinear, align_rigid, refined_hull
+from servo.human.common import VoxelGrid, carve
+from servo.human.sfs.csp import CspConfig, colored_surface_points
+from servo.human.sfs.temporal_sfs import FrameViews, _bilinear, align_rigid, refined_hull
 
 CAM = CameraModel.from_fovy(math.radians(40), 240, 180)
 CENTRE, RADIUS = np.array([0.05, -0.04, 1.0]), 0.3

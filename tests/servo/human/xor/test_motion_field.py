@@ -10,9 +10,9 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import rasterise_views
-from servo.human.model_render import cast_views, psnr, ray_capsule_distance, render_textured
-from servo.human.motion_field import CorrectiveMotionField, MotionFieldConfig, capsule_vertices
+from servo.human.common.body import rasterise_views
+from servo.human.common.model_render import cast_views, psnr, ray_capsule_distance, render_textured
+from servo.human.xor.motion_field import CorrectiveMotionField, MotionFieldConfig, capsule_vertices
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)
 LEVELS = ((("root",),), (("shoulder_y", "shoulder_z"),), (("elbow",),))

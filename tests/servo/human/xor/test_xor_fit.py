@@ -9,8 +9,8 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.body import BodyModel, rasterise_views
-from servo.human.xor_fit import XorFitter
+from servo.human.common.body import BodyModel, rasterise_views
+from servo.human.xor.xor_fit import XorFitter
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)
 
