@@ -1,11 +1,11 @@
-"""Align and track (paper 004 §5.4.1, Figs. 13-14): keep a constant gripper-object pose
+"""Align and track [004 §5.4.1], [004 Figs. 13–14]: keep a constant gripper-object pose
 while the object moves.
 
 The object is seen by a fixed, calibrated camera (eye-to-hand: T_base_cam
 known offline); the model tracker gives T_cam_obj. The gripper first servos
 from wherever it is to the predefined pose relative to the object (the
 pre-grasp of the chosen grasp), then keeps it while the object is pushed and
-turned. The law is PBVS (eqs. 30-37) plus a feed-forward of the object's
+turned. The law is PBVS [004 eqs. 30–37] plus a feed-forward of the object's
 motion: a proportional law alone lags a target moving at v by about v / K,
 so the velocity of the desired gripper pose, from the object's velocity
 estimated over the tracked poses (finite differences smoothed with a first
@@ -23,7 +23,7 @@ import numpy as np
 from servo.control.pbvs import PbvsGains, pbvs_twist
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
-from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
+from servo.grasp.grasps import Grasp, choose_grasp
 from servo.interfaces import (
     Command,
     ModelTracker,
@@ -33,7 +33,7 @@ from servo.interfaces import (
     TrackStatus,
     TwistFrame,
 )
-from servo.objects import object_model
+from servo.mission.common import ModelMission
 
 
 class AlignPhase(enum.Enum):
@@ -62,7 +62,7 @@ class AlignTrackConfig:
             raise ConfigError(f"AlignTrackConfig: time constants must be > 0, got {self}")
 
 
-class AlignTrackMission:
+class AlignTrackMission(ModelMission):
     """Keep the gripper at the pre-grasp of ``target``; call step(obs) every period."""
 
     def __init__(
@@ -74,14 +74,8 @@ class AlignTrackMission:
         config: AlignTrackConfig | None = None,
         camera: str = "standalone",
     ) -> None:
-        self.target = target
-        self.model = object_model(target)
-        self.grasps = predefined_grasps(self.model)
-        self.detector, self.pose_initializer = detector, pose_initializer
-        self.model_tracker = model_tracker
+        super().__init__(target, camera, AlignPhase.INIT, detector, pose_initializer, model_tracker)
         self.config = config or AlignTrackConfig()
-        self.camera = camera
-        self.phase = AlignPhase.INIT
         self.grasp: Grasp | None = None
         self.T_base_obj: np.ndarray | None = None
         self.pose_error: np.ndarray | None = None
@@ -124,12 +118,9 @@ class AlignTrackMission:
         detection = self.detector.detect(frame, self.target)
         if detection is None:
             return Command()
-        T_cam_obj = self.pose_initializer.initialize(frame, detection)
+        T_cam_obj = self._start_model_track(frame, detection)
         if T_cam_obj is None:
             return Command()
-        track = self.model_tracker.start(frame, self.target, T_cam_obj)
-        if track.status is not TrackStatus.LOST:
-            T_cam_obj = track.T_cam_obj
         T_base_obj = frame.T_base_cam @ T_cam_obj
         if self.grasp is None:
             self.grasp = choose_grasp(self.grasps, T_base_obj, obs.T_base_ee)

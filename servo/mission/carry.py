@@ -1,4 +1,4 @@
-"""Carry and place with visual slip monitoring (paper 004 §6.2, Figs. 17-19).
+"""Carry and place with visual slip monitoring [004 §6.2], [004 Figs. 17–19].
 
 The arm on its pedestal grasps the object it sees with the calibrated
 stand-alone camera (eye-to-hand), lifts it, carries it sideways and puts it
@@ -16,7 +16,7 @@ Reactions to a slip (``on_slip``):
 * ``stop``: halt and keep holding (terminal phase ``stopped``), for a person
   or a planner to decide;
 * ``release``: open the hand (terminal ``handed_over``) — someone is taking
-  the object out of the gripper (Fig. 17);
+  the object out of the gripper [004 Fig. 17];
 * ``tighten``: grip with ``tighten_force_n``, hold still, take a new
   reference on the new hand-object transform and go on; the place pose of
   the hand follows from that new transform, so the object still lands where
@@ -38,7 +38,7 @@ from servo.control.law import Convergence
 from servo.control.pbvs import PbvsGains, pbvs_twist
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert
-from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
+from servo.grasp.grasps import Grasp, choose_grasp
 from servo.grasp.gripper import gripper_occluders
 from servo.grasp.slip import VisualSlipMonitor
 from servo.interfaces import (
@@ -51,7 +51,7 @@ from servo.interfaces import (
     TrackStatus,
     TwistFrame,
 )
-from servo.objects import object_model
+from servo.mission.common import ModelMission, gripper_settled
 
 SLIP_REACTIONS = ("stop", "release", "tighten")
 
@@ -157,7 +157,7 @@ class MonitorSample:
     slipping: bool
 
 
-class CarryMission:
+class CarryMission(ModelMission):
     """Grasp ``target``, carry it and put it down, watching for slip; call step(obs)."""
 
     def __init__(
@@ -170,15 +170,9 @@ class CarryMission:
         config: CarryConfig | None = None,
         camera: str = "standalone",
     ) -> None:
-        self.target = target
-        self.model = object_model(target)
-        self.grasps = predefined_grasps(self.model)
-        self.detector, self.pose_initializer = detector, pose_initializer
-        self.model_tracker = model_tracker
+        super().__init__(target, camera, CarryPhase.INIT, detector, pose_initializer, model_tracker)
         self.monitor = slip_monitor or VisualSlipMonitor()
         self.config = config or CarryConfig()
-        self.camera = camera
-        self.phase = CarryPhase.INIT
         self.failure: str | None = None
         self.grasp: Grasp | None = None
         self.T_base_obj: np.ndarray | None = None  # last tracked estimate
@@ -187,8 +181,6 @@ class CarryMission:
         self.samples: list[MonitorSample] = []
         # the hand-object transform at the first grasp (mean position over the hold frames)
         self.T_ee_obj_grasp: np.ndarray | None = None
-        self.durations: dict[str, float] = {}
-        self._t = self._phase_start = 0.0
         self._T_base_obj_grasp: np.ndarray | None = None  # the object where it was grasped
         self._T_ee_obj: np.ndarray | None = None  # the monitor's reference transform
         self._reference: list[np.ndarray] = []
@@ -201,11 +193,6 @@ class CarryMission:
     def finished(self) -> bool:
         """In a terminal phase (after a slip the object is still tracked: keep stepping)."""
         return self.phase in TERMINAL
-
-    def _enter(self, phase: CarryPhase) -> None:
-        key = self.phase.value
-        self.durations[key] = round(self.durations.get(key, 0.0) + self._t - self._phase_start, 3)
-        self.phase, self._phase_start = phase, self._t
 
     def _fail(self, reason: str) -> Command:
         self.failure = reason
@@ -237,7 +224,9 @@ class CarryMission:
             reaction = self._monitor(T_ee_obj)
             if reaction is not None:
                 return reaction
-        elif self.phase in AFTER_SLIP:  # the object is watched on (Fig. 19); the hand keeps still
+        elif (
+            self.phase in AFTER_SLIP
+        ):  # the object is watched on [004 Fig. 19]; the hand keeps still
             self._monitor(T_ee_obj, react=False)
             return self._hold(1.0 if self.phase is CarryPhase.STOPPED else 0.0)
         handler = {
@@ -296,12 +285,9 @@ class CarryMission:
         detection = self.detector.detect(frame, self.target)
         if detection is None:
             return self._hold(0.0)
-        T_cam_obj = self.pose_initializer.initialize(frame, detection)
+        T_cam_obj = self._start_model_track(frame, detection)
         if T_cam_obj is None:
             return self._hold(0.0)
-        track = self.model_tracker.start(frame, self.target, T_cam_obj)
-        if track.status is not TrackStatus.LOST:
-            T_cam_obj = track.T_cam_obj
         self.T_base_obj = frame.T_base_cam @ T_cam_obj
         self.grasp = choose_grasp(self.grasps, self.T_base_obj, obs.T_base_ee)
         if self.grasp is None:
@@ -328,11 +314,9 @@ class CarryMission:
 
     def _close(self, obs: Observation, T_ee_obj) -> Command:
         self._openings.append(obs.gripper_opening)
-        settled = (
-            self._t - self._closing_since > 0.6
-            and len(self._openings) > 5
-            and np.ptp(self._openings[-5:]) < 5e-4
-        ) or self._closing_since == -math.inf
+        settled = self._closing_since == -math.inf or gripper_settled(
+            self._t, self._closing_since, self._openings
+        )
         if not settled:
             return self._hold()
         if obs.gripper_opening < self.config.missed_opening_m:
@@ -357,21 +341,24 @@ class CarryMission:
         T_obj[2, 3] += self.config.place_clearance_m
         return T_obj @ invert(self._T_ee_obj)
 
+    def _waypoint(
+        self, obs: Observation, goal: np.ndarray, then: CarryPhase, closure: float | None = 1.0
+    ) -> Command:
+        """Move the hand to ``goal`` (4, 4); within waypoint_tolerance_m of it, enter ``then``."""
+        command, e = self._move(obs, goal, closure)
+        if np.linalg.norm(e[:3]) < self.config.waypoint_tolerance_m:
+            self._enter(then)
+        return command
+
     def _lift(self, obs: Observation, T_ee_obj) -> Command:
         goal = self._T_base_obj_grasp @ invert(self._T_ee_obj)
         goal[2, 3] += self.config.lift_m
-        command, e = self._move(obs, goal)
-        if np.linalg.norm(e[:3]) < self.config.waypoint_tolerance_m:
-            self._enter(CarryPhase.CARRY)
-        return command
+        return self._waypoint(obs, goal, CarryPhase.CARRY)
 
     def _carry(self, obs: Observation, T_ee_obj) -> Command:
         goal = self._place_pose()
         goal[2, 3] += self.config.lift_m
-        command, e = self._move(obs, goal)
-        if np.linalg.norm(e[:3]) < self.config.waypoint_tolerance_m:
-            self._enter(CarryPhase.PLACE)
-        return command
+        return self._waypoint(obs, goal, CarryPhase.PLACE)
 
     def _place(self, obs: Observation, T_ee_obj) -> Command:
         command, e = self._move(obs, self._place_pose())
@@ -387,7 +374,4 @@ class CarryMission:
     def _retreat(self, obs: Observation, T_ee_obj) -> Command:
         goal = self._place_pose()
         goal[:3, 3] -= self.grasp.pregrasp_distance * goal[:3, 2]
-        command, e = self._move(obs, goal, closure=0.0)
-        if np.linalg.norm(e[:3]) < self.config.waypoint_tolerance_m:
-            self._enter(CarryPhase.DONE)
-        return command
+        return self._waypoint(obs, goal, CarryPhase.DONE, closure=0.0)

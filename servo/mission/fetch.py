@@ -1,11 +1,11 @@
-"""The fetch mission of paper 004 §2 and §6.1 as a state machine.
+"""The fetch mission of [004 §2] and [004 §6.1] as a state machine.
 
 recognise -> transport -> initialise pose -> align (PBVS to the pre-grasp)
 -> grasp (approach, close) -> lift -> drive away -> done.
 
 Each phase has a timeout and each failure a reason, so an evaluation can say
 why an episode failed. A lost 2-D track during transport is a status: the
-robot stops and searches the whole image for the target (paper 004 §4.4.1),
+robot stops and searches the whole image for the target [004 §4.4.1],
 then, lost close up, backs off, and turns towards the side it was last seen
 on, re-detecting all the while.
 The mission sees only Observations (images with calibration, joints,
@@ -15,19 +15,15 @@ Protocols of servo.interfaces.
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from servo.control.coarse import TransportGains, transport_command
-from servo.control.ibvs import IbvsGains, ibvs_twist, model_features
-from servo.control.law import Convergence
-from servo.control.pbvs import PbvsGains, pbvs_error, pbvs_twist
-from servo.errors import ConfigError
+from servo.control.coarse import transport_command
+from servo.control.ibvs import ibvs_twist, model_features
+from servo.control.pbvs import pbvs_error, pbvs_twist
 from servo.geometry.se3 import invert
-from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
+from servo.grasp.grasps import Grasp, choose_grasp
 from servo.interfaces import (
     Command,
     Detection,
@@ -40,134 +36,28 @@ from servo.interfaces import (
     TrackStatus,
     TwistFrame,
 )
-from servo.objects import object_model
+from servo.mission.common import ModelMission, gripper_settled, projected_window
+from servo.mission.fetch_config import (
+    SERVO_LAWS,
+    FailureReason,
+    FetchConfig,
+    FetchStatus,
+    Phase,
+)
 from servo.recognition.segmentation import tighten_window
 
-SERVO_LAWS = ("pbvs", "ibvs")  # alignment laws: paper 004 §5.4.1 and §5.4.2
+__all__ = [
+    "SERVO_LAWS",
+    "FailureReason",
+    "FetchConfig",
+    "FetchMission",
+    "FetchStatus",
+    "Phase",
+    "projected_window",
+]
 
 
-class Phase(enum.Enum):
-    RECOGNISE = "recognise"
-    TRANSPORT = "transport"
-    INIT_POSE = "init_pose"
-    ALIGN = "align"
-    GRASP = "grasp"
-    LIFT = "lift"
-    DRIVE_AWAY = "drive_away"
-    DONE = "done"
-    FAILED = "failed"
-
-
-class FailureReason(enum.Enum):
-    NOT_FOUND = "not_found"  # the target was never recognised
-    LOST_TRACK = "lost_track"  # lost during transport and not re-detected in time
-    POSE_INIT_FAILED = "pose_init_failed"
-    NO_FEASIBLE_GRASP = "no_feasible_grasp"
-    TRACK_LOST_IN_ALIGN = "track_lost_in_align"
-    GRASP_MISSED = "grasp_missed"  # the fingers closed on nothing
-    DROPPED = "dropped"  # the object left the hand while lifting or driving
-    TIMEOUT = "timeout"  # a phase exceeded its time budget
-
-
-@dataclass(frozen=True)
-class FetchConfig:
-    """Mission parameters (timeouts in seconds of mission time)."""
-
-    timeouts: dict = field(
-        default_factory=lambda: {
-            Phase.RECOGNISE: 25.0,
-            Phase.TRANSPORT: 45.0,
-            Phase.INIT_POSE: 4.0,
-            Phase.ALIGN: 25.0,
-            Phase.GRASP: 12.0,
-            Phase.LIFT: 8.0,
-            Phase.DRIVE_AWAY: 10.0,
-        }
-    )
-    transport: TransportGains = TransportGains()
-    servo: str = "pbvs"  # the alignment law: "pbvs" or "ibvs" (on the model's points)
-    pbvs: PbvsGains = PbvsGains()
-    ibvs: IbvsGains = IbvsGains()
-    align_convergence: Convergence = Convergence(2e-3, math.radians(1.0))
-    approach_convergence: Convergence = Convergence(1.5e-3, math.radians(1.0))
-    lift_height: float = 0.15  # [m]
-    drive_away_distance: float = 0.6  # [m]
-    drive_away_speed: float = 0.2  # [m/s]
-    search_turn_rate: float = 0.35  # [rad/s] while searching for the target
-    # After a lost 2-D track in transport: stand still this long, detecting in the
-    # whole image (the object is mostly still in view) [s]; then, lost nearer than
-    # the stand-off plus search_backoff_m, back the base off that far at
-    # search_backoff_speed (the detector finds no window close up) [m, m/s]; then
-    # turn towards the side the object was last seen on.
-    search_hold_s: float = 1.0
-    # While searching, the detector (a whole-image search: 60 ms median for one prop
-    # at 320 x 240, README) runs this often [s]; the base turns 4° in 0.2 s against
-    # the hand camera's 60° vertical field of view.
-    search_detect_period_s: float = 0.2
-    search_backoff_m: float = 0.3
-    search_backoff_speed: float = 0.1
-    grip_force: float = 40.0  # [N]
-    missed_opening: float = 0.005  # fingers closer than this hold nothing [m]
-    max_reinitialisations: int = 3  # model track lost in ALIGN -> back to INIT_POSE
-    reinit_after_lost_s: float = 1.5  # lost this long in ALIGN -> initialise again [s]
-    # Where the detector finds nothing close up, the window the pose is initialised
-    # from — the 2-D track's (on the part of the object its cues follow) — is tightened
-    # onto the whole object by colour segmentation (servo.recognition.segmentation);
-    # how far it looks around the window (None: not at all).
-    tighten_window_grow: float | None = 3.0
-
-    def __post_init__(self) -> None:
-        if not (self.search_hold_s >= 0 and self.search_detect_period_s >= 0):
-            raise ConfigError(
-                f"FetchConfig.search_hold_s and search_detect_period_s must be >= 0 [s], got "
-                f"{self.search_hold_s}, {self.search_detect_period_s}"
-            )
-        if not (self.search_backoff_m >= 0 and self.search_backoff_speed > 0):
-            raise ConfigError(
-                f"FetchConfig.search_backoff_m must be >= 0 [m] and search_backoff_speed > 0 "
-                f"[m/s], got {self.search_backoff_m}, {self.search_backoff_speed}"
-            )
-        if self.tighten_window_grow is not None and not self.tighten_window_grow >= 1.0:
-            raise ConfigError(
-                f"FetchConfig.tighten_window_grow must be >= 1 or None, got "
-                f"{self.tighten_window_grow}"
-            )
-        if self.servo not in SERVO_LAWS:
-            raise ConfigError(
-                f"FetchConfig.servo '{self.servo}' unknown; laws: {', '.join(SERVO_LAWS)}"
-            )
-
-
-@dataclass
-class FetchStatus:
-    phase: Phase
-    failure: FailureReason | None
-    failure_phase: Phase | None
-    phase_durations: dict[str, float]
-    detection: Detection | None
-    track: Track2D | None
-    T_cam_obj: np.ndarray | None
-    pose_error: np.ndarray | None  # last PBVS error (6,)
-    grasp: str | None
-
-
-def projected_window(
-    camera, T_cam_obj: np.ndarray, points_obj: np.ndarray
-) -> tuple[float, float, float, float] | None:
-    """(u, v, w, h) [px] the box of the object's points (M, 3) [m, object frame] seen at
-    T_cam_obj (4, 4), cut to the image; None when it is behind the camera or outside."""
-    P = points_obj @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
-    if np.any(P[:, 2] <= 0.02):
-        return None
-    uv = camera.project(P)
-    u0, v0 = np.maximum(uv.min(axis=0), 0.0)
-    u1, v1 = np.minimum(uv.max(axis=0), [camera.width, camera.height])
-    if u1 - u0 < 2 or v1 - v0 < 2:
-        return None
-    return float(u0), float(v0), float(u1 - u0), float(v1 - v0)
-
-
-class FetchMission:
+class FetchMission(ModelMission):
     """Fetch ``target`` with the given perception modules; call step(obs) every period.
 
     Args:
@@ -186,19 +76,11 @@ class FetchMission:
         config: FetchConfig | None = None,
         camera: str = "hand",
     ) -> None:
-        self.target = target
-        self.model = object_model(target)
-        self.grasps = predefined_grasps(self.model)
-        self.detector, self.tracker = detector, tracker
-        self.pose_initializer, self.model_tracker = pose_initializer, model_tracker
+        super().__init__(target, camera, Phase.RECOGNISE, detector, pose_initializer, model_tracker)
+        self.tracker = tracker
         self.config = config or FetchConfig()
-        self.camera = camera
-        self.phase = Phase.RECOGNISE
         self.failure: FailureReason | None = None
         self.failure_phase: Phase | None = None
-        self._phase_start = 0.0
-        self._t = 0.0
-        self.durations: dict[str, float] = {}
         self.detection: Detection | None = None
         self.track: Track2D | None = None
         self.T_cam_obj: np.ndarray | None = None
@@ -234,13 +116,6 @@ class FetchMission:
             self.pose_error,
             None if self.grasp is None else self.grasp.name,
         )
-
-    def _enter(self, phase: Phase) -> None:
-        self.durations[self.phase.value] = round(
-            self.durations.get(self.phase.value, 0.0) + self._t - self._phase_start, 3
-        )
-        self.phase = phase
-        self._phase_start = self._t
 
     def _fail(self, reason: FailureReason) -> Command:
         self.failure, self.failure_phase = reason, self.phase
@@ -344,13 +219,11 @@ class FetchMission:
 
     def _init_pose(self, obs: Observation) -> Command:
         frame = obs.frames[self.camera]
-        T_cam_obj = self.pose_initializer.initialize(frame, self._init_detection(frame))
-        if T_cam_obj is None:
-            return Command(gripper_closure=0.0)  # retried until the phase times out
-        track = self.model_tracker.start(frame, self.target, T_cam_obj)
         # The refined pose, or the initialiser's own where the refinement
         # failed (object partly out of view); ALIGN bridges until it tracks.
-        T_cam_obj = track.T_cam_obj if track.status is not TrackStatus.LOST else T_cam_obj
+        T_cam_obj = self._start_model_track(frame, self._init_detection(frame))
+        if T_cam_obj is None:
+            return Command(gripper_closure=0.0)  # retried until the phase times out
         self._T_base_obj_good = frame.T_base_cam @ T_cam_obj
         self.T_cam_obj = T_cam_obj
         T_base_obj = self._T_base_obj_good
@@ -380,12 +253,12 @@ class FetchMission:
         return seed if window is None else Detection(self.target, window, seed.confidence)
 
     def _align(self, obs: Observation) -> Command:
-        """PBVS on the model tracker's pose to the pre-grasp (eqs. 30-37).
+        """PBVS on the model tracker's pose to the pre-grasp [004 eqs. 30–37].
 
         A lost model track (the object leaves the close hand camera's view,
         an occlusion) is bridged with the last good estimate in the base
         frame, the object being static on the table; lost for longer than
-        ``reinit_after_lost_s`` the pose is initialised again (paper 004 §5),
+        ``reinit_after_lost_s`` the pose is initialised again [004 §5],
         a few times at most.
         """
         frame = obs.frames[self.camera]
@@ -422,7 +295,7 @@ class FetchMission:
         return command
 
     def _ibvs_command(self, obs: Observation, frame, T_base_ee_goal: np.ndarray) -> Command:
-        """IBVS (eqs. 38-39) on the model's outline points placed by the estimated pose.
+        """IBVS [004 eqs. 38–39] on the model's outline points placed by the estimated pose.
 
         The desired features are where those points appear from the camera
         when the gripper is at the pre-grasp (hand-eye calibration: the
@@ -452,12 +325,7 @@ class FetchMission:
                 grip_force=self.config.grip_force,
             )
         self._opening_history.append(obs.gripper_opening)
-        settled = (
-            self._t - self._closing_since > 0.6
-            and len(self._opening_history) > 5
-            and np.ptp(self._opening_history[-5:]) < 5e-4
-        )
-        if settled:
+        if gripper_settled(self._t, self._closing_since, self._opening_history):
             if obs.gripper_opening < self.config.missed_opening:
                 return self._fail(FailureReason.GRASP_MISSED)
             self._enter(Phase.LIFT)
