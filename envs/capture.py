@@ -404,4 +404,5 @@ class OracleHumanTracker:
 
     def update(self, frames: dict) -> HumanPose:
         q = self.studio.data.qpos
-        return HumanPose(q[7:].copy(), self.studio.joint_positions(), TrackStatus.OK)
+        positions = self.studio.joint_positions()
+        return HumanPose(q[7:].copy(), positions, TrackStatus.OK, JOINT_BODIES)

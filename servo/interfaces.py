@@ -202,11 +202,35 @@ class SlipState:
 
 @dataclass(frozen=True)
 class HumanPose:
-    """Human tracker output: joint angles (J,) [rad], 3-D joint positions (K, 3) [m]."""
+    """Human tracker output: joint angles (J,) [rad] of the tracker's own model, 3-D joint
+    positions (K, 3) [m] in the world frame, and the names (K,) of those joints.
+
+    A joint is named by the body of the person's model whose origin it is (humanoid_CMU
+    bodies: "lhumerus" the left shoulder, "lradius" the left elbow, ...): the same name is
+    the same joint in every tracker, so trackers reporting different joint sets compare on
+    the names they share.
+    """
 
     joint_angles: np.ndarray
     joint_positions: np.ndarray
     status: TrackStatus
+    joint_names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        names = tuple(self.joint_names)
+        if len(names) != len(self.joint_positions):
+            raise ValueError(
+                f"HumanPose: {len(self.joint_positions)} joint positions but "
+                f"{len(names)} joint names"
+            )
+        object.__setattr__(self, "joint_names", names)
+
+    def positions_of(self, names) -> np.ndarray:
+        """(N, 3) [m] the positions of the joints ``names`` (N,), in that order."""
+        missing = [n for n in names if n not in self.joint_names]
+        if missing:
+            raise KeyError(f"joints {missing} not reported; joints: {', '.join(self.joint_names)}")
+        return np.asarray(self.joint_positions)[[self.joint_names.index(n) for n in names]]
 
 
 @runtime_checkable

@@ -38,7 +38,7 @@ from servo.human.apf.segmented_template import (
 )
 from servo.human.apf.surface_refine import RefineConfig, refine_surface
 from servo.human.apf.twist_skeleton import TwistSkeleton, skeleton_from_body
-from servo.human.common.body import BodyModel
+from servo.human.common.body import JOINT_BODIES, BodyModel
 from servo.human.common.hull import VisualHull, VoxelGrid, carve
 from servo.human.common.silhouette import BackgroundModel
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
@@ -133,7 +133,7 @@ class VolumeApfTracker:
         grid: VoxelGrid,
         backgrounds: dict[str, BackgroundModel] | None = None,
         config: ApfConfig | None = None,
-        landmark_bodies: tuple[str, ...] = (),
+        landmark_bodies: tuple[str, ...] = JOINT_BODIES,
         sample_share: float = 0.05,
         lost_sdiff: float = 0.5,
         prediction: float = 0.5,
@@ -152,6 +152,7 @@ class VolumeApfTracker:
         self.samples_from, self.prediction, self.refine = samples_from, prediction, refine
         self.rebase_root = rebase_root
         self.skeleton, _ = skeleton_from_body(model, q_start, landmark_bodies)
+        self.joint_names = tuple(landmark_bodies)
         self.grid, self.backgrounds = grid, dict(backgrounds or {})
         self.filter = AnnealedParticleFilter(self.skeleton, config)
         self.sample_share, self.lost_sdiff = sample_share, lost_sdiff
@@ -294,4 +295,5 @@ class VolumeApfTracker:
 
     def _pose(self, stats: dict) -> HumanPose:
         status = TrackStatus.OK if stats["sdiff"] <= self.lost_sdiff else TrackStatus.LOST
-        return HumanPose(self.chi[6:].copy(), self.skeleton.landmarks(self.chi), status)
+        joints = self.skeleton.landmarks(self.chi)
+        return HumanPose(self.chi[6:].copy(), joints, status, self.joint_names)

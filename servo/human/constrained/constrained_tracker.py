@@ -42,6 +42,7 @@ from servo.human.constrained.articulated_projection import (
     nullspace_basis,
 )
 from servo.human.constrained.limb_icp import (
+    LANDMARKS,
     LIMBS,
     UpperBody,
     apply_motions,
@@ -178,7 +179,7 @@ class ConstrainedBodyTracker:
         )  # fmt: skip
         self.last_stats = stats
         status = TrackStatus.OK if matched >= 0.2 * max(len(Y), 1) else TrackStatus.LOST
-        return HumanPose(np.zeros(0), self.body.landmarks(R, p), status)
+        return HumanPose(np.zeros(0), self.body.landmarks(R, p), status, LANDMARKS)
 
     def _predicted(self) -> tuple[np.ndarray, np.ndarray]:
         """The ICP's start: each limb moved on by ``prediction`` times its last frame's

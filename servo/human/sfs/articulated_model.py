@@ -273,6 +273,7 @@ BODY_PARTS = {
 JOINT_BODY = {"lshoulder": "lhumerus", "lelbow": "lradius", "rshoulder": "rhumerus",
               "relbow": "rradius", "lhip": "lfemur", "lknee": "ltibia", "rhip": "rfemur",
               "rknee": "rtibia"}  # fmt: skip
+JOINT_NAMES = tuple(JOINT_BODY[j] for j in JOINTS)  # JOINTS by body, as HumanPose names them
 HINGE_JOINT = {"lelbow": "lradiusrx", "relbow": "rradiusrx", "lknee": "ltibiarx",
                "rknee": "rtibiarx"}  # fmt: skip
 

@@ -46,7 +46,14 @@ from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.human.common.hull import VoxelGrid, carve
 from servo.human.common.silhouette import BackgroundModel
-from servo.human.sfs.articulated_model import LIMBS, N_DOF, TORSO, ArticulatedModel, limb_slice
+from servo.human.sfs.articulated_model import (
+    JOINT_NAMES,
+    LIMBS,
+    N_DOF,
+    TORSO,
+    ArticulatedModel,
+    limb_slice,
+)
 from servo.human.sfs.csp import hull_depth, project_pixels
 from servo.human.sfs.temporal_sfs import FrameViews
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
@@ -221,7 +228,7 @@ class HierarchicalSfsTracker:
             "outside_share": outside,
             "views_used": int(whole.sum()),
         }
-        return HumanPose(x.copy(), self.model.joints_at(x), status)
+        return HumanPose(x.copy(), self.model.joints_at(x), status, JOINT_NAMES)
 
     # ------------------------------------------------------------------ steps
     def _visibility(self, x, silhouettes, cameras, T_world_cams) -> np.ndarray:

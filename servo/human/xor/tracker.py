@@ -127,4 +127,5 @@ class SilhouetteXorTracker:
         self.last_stats = stats
         if status is TrackStatus.OK:
             self.q_prev, self.q = self.q, q
-        return HumanPose(self.q[7:].copy(), self._fitter.joint_positions(self.q), status)
+        joints = self._fitter.joint_positions(self.q)
+        return HumanPose(self.q[7:].copy(), joints, status, self._fitter.joint_names)

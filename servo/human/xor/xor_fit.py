@@ -114,6 +114,7 @@ class XorFitter:
             [tuple(model.joint(n) for n in g) if g != ("root",) else "root" for g in level]
             for level in levels
         ]
+        self.joint_names = tuple(joint_bodies)
         self.joint_bodies = np.array([model.body(n) for n in joint_bodies])
         self.evaluations = 0
 

@@ -220,6 +220,7 @@ def test_the_tracker_folds_the_body_turn_into_the_root(body):
     chi[8] = 0.3
     pose = tracker.follow(capsule_hull(model, q, GRID), chi)
     assert np.allclose(pose.joint_positions, skeleton.landmarks(chi), atol=1e-12)
+    assert pose.joint_names == LANDMARKS
     assert np.all(tracker.chi[3:6] == 0) and tracker.chi[8] == 0.3
     assert np.allclose((tracker.chi - tracker.chi_prev)[3:6], chi[3:6])
     fixed = VolumeApfTracker(model, q, GRID, landmark_bodies=LANDMARKS, rebase_root=False)

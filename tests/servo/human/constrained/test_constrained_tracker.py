@@ -10,7 +10,7 @@ from servo.geometry.camera import CameraModel
 from servo.human.common.depth import DepthBackground, depth_points
 from servo.human.constrained.articulated_projection import joint_constraint_matrix, nullspace_basis
 from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
-from servo.human.constrained.limb_icp import UNSEEN_VARIANCE, UpperBody, apply_motions
+from servo.human.constrained.limb_icp import LANDMARKS, UNSEEN_VARIANCE, UpperBody, apply_motions
 from servo.human.constrained.pose_prior import ValidPoseSvm, pose_features, random_poses
 from servo.interfaces import TrackStatus
 
@@ -49,7 +49,7 @@ def test_t1_follows_moving_limbs_and_keeps_the_joints(humanoid, observe):
         qk[:3] += [0.01 * k, 0.0, 0.0]  # the whole body drifts too
         pose = tracker.update_points(observe(qk, rng))
         err = np.linalg.norm(pose.joint_positions - _truth(model, qk), axis=1)
-        assert pose.status is TrackStatus.OK
+        assert pose.status is TrackStatus.OK and pose.joint_names == LANDMARKS
         assert err.max() < 0.002, (k, err)  # exact points: ICP converges
     J = tracker.body.joints_world(tracker.R, tracker.p)
     assert np.allclose(J[:, 0], J[:, 1], atol=1e-9)  # articulated throughout

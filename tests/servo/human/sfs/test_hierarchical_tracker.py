@@ -77,6 +77,7 @@ def test_the_two_step_fit_recovers_the_torso_and_every_limb(scene):
     images, sils = images_of(model, q1, poses, CAM)
     tracker = HierarchicalSfsTracker(art, config=HierarchicalConfig(prediction=0.0))
     pose = tracker.update_silhouettes(images, sils, cams, poses)
+    assert pose.joint_names == tuple(JOINT_BODY[j] for j in JOINTS)
     truth = _truth(model, q1)
     before = np.linalg.norm(art.joints - truth, axis=1)
     after = np.linalg.norm(pose.joint_positions - truth, axis=1)
