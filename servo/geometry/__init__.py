@@ -11,6 +11,8 @@ from servo.geometry.se3 import (
     so3_log,
     transform,
     transform_points,
+    yaw_quaternion,
+    yaw_rotation,
 )
 
 __all__ = [
@@ -24,4 +26,6 @@ __all__ = [
     "so3_log",
     "transform",
     "transform_points",
+    "yaw_quaternion",
+    "yaw_rotation",
 ]

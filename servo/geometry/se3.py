@@ -1,6 +1,6 @@
 """SE(3) and SO(3): exponential and logarithm maps, adjoint, small helpers.
 
-Conventions (DESIGN.md): ``T_a_b`` is the 4x4 pose of frame b in frame a and
+Conventions (docs/design.md): ``T_a_b`` is the 4x4 pose of frame b in frame a and
 maps points from b to a. A twist is ``(v, w)``: linear velocity [m/s] then
 angular velocity [rad/s]. ``se3_exp(xi)`` is the displacement reached by
 holding the body twist ``xi`` for unit time, so a frame moving with constant
@@ -32,6 +32,17 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     if theta < _EPS:
         return np.eye(3) + K + 0.5 * K @ K
     return np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * K @ K
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """Rotation (3, 3) by ``yaw`` [rad] about z: ``so3_exp((0, 0, yaw))`` in closed form."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """Unit quaternion (4,) (w, x, y, z) of the rotation by ``yaw`` [rad] about z."""
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:

@@ -10,6 +10,8 @@ from servo.geometry.se3 import (
     so3_exp,
     so3_log,
     transform_points,
+    yaw_quaternion,
+    yaw_rotation,
 )
 
 
@@ -104,3 +106,13 @@ def test_so3_log_many_matches_so3_log_near_zero_near_pi_and_in_between():
     assert np.allclose(got[below_pi], w[below_pi], atol=1e-8)
     assert np.allclose(got[:34], Rotation.from_matrix(R[:34]).as_rotvec(), atol=1e-10)
     assert so3_log_many(R.reshape(4, 10, 3, 3)).shape == (4, 10, 3)
+
+
+def test_yaw_rotation_and_quaternion_are_so3_exp_about_z(rng):
+    from scipy.spatial.transform import Rotation
+
+    for yaw in np.r_[0.0, np.pi, -np.pi / 2, rng.uniform(-4.0, 4.0, 20)]:
+        R = yaw_rotation(yaw)
+        np.testing.assert_allclose(R, so3_exp(np.array([0.0, 0.0, yaw])), atol=1e-12)
+        q = yaw_quaternion(yaw)  # (w, x, y, z)
+        np.testing.assert_allclose(Rotation.from_quat(q[[1, 2, 3, 0]]).as_matrix(), R, atol=1e-12)
