@@ -23,7 +23,7 @@ from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchConfig, FetchMission, Phase
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
-from servo.pose.eigenspace import EigenspaceInitializer, edge_verifier
+from servo.pose.initializer import EigenspaceInitializer, edge_verifier
 from servo.recognition import SvmDetector
 from servo.tracking import CueTracker
 

@@ -51,7 +51,7 @@ from servo.geometry.se3 import se3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model, object_models
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, load_cao
-from servo.pose.tracker import project_nodes
+from servo.pose.nodes import project_nodes
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "visp_teabox"
 TEABOX_INIT_PX = Path(__file__).resolve().parents[1] / "tests" / "data" / "visp_teabox_init_px.txt"

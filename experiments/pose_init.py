@@ -45,12 +45,8 @@ from servo.geometry.se3 import so3_exp, so3_log
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.objects import object_model
 from servo.pose import EdgeModelTracker
-from servo.pose.eigenspace import (
-    EigenspaceInitializer,
-    EigenspacePoseModel,
-    edge_verifier,
-    fit_box,
-)
+from servo.pose.eigenspace import EigenspacePoseModel
+from servo.pose.initializer import EigenspaceInitializer, edge_verifier, fit_box
 
 TARGETS = (
     "rice_package",

@@ -1,9 +1,12 @@
-"""Model-based 6-DOF pose (paper 004 §5): eigenspace initial pose, wire-frame edge tracking."""
+"""Model-based 6-DOF pose [004 §5]: eigenspace initial pose, wire-frame edge tracking."""
 
-from servo.pose.eigenspace import EigenspaceInitializer, EigenspacePoseModel, edge_verifier
+from servo.pose.cao import load_cao
+from servo.pose.eigenspace import EigenspacePoseModel
 from servo.pose.filter import PoseFilter, PoseFilterConfig
-from servo.pose.tracker import EdgeModelTracker, EdgeTrackerConfig
-from servo.pose.wireframe import Wireframe, box_wireframe, load_cao, wireframe_for
+from servo.pose.initializer import EigenspaceInitializer, edge_verifier
+from servo.pose.tracker import EdgeModelTracker
+from servo.pose.tracker_config import EdgeTrackerConfig
+from servo.pose.wireframe import Wireframe, box_wireframe, wireframe_for
 
 __all__ = [
     "EigenspaceInitializer",

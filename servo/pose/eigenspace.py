@@ -1,4 +1,4 @@
-"""Appearance-based initial pose from a PCA eigenspace (paper 004 §5.2).
+"""The eigenspace pose model: appearance of an object against its pose [004 §5.2].
 
 Training: views of the object at known poses T_cam_obj (the paper's 96:
 8 rotations at each of 3 elevations at 4 depths; or a denser grid); from
@@ -18,15 +18,15 @@ alike.) Each training pose is first turned about the camera centre
 from its own box centre onto the optical axis, and at the end onto the ray
 through the detected box's centre (offset compensation: the object may sit
 anywhere in the image); crops being scale-normalised, the distance is set
-so that the model's projected box has the detected box's size. The result
-is the starting pose that the edge tracker refines (§5.3).
+so that the model's projected box has the detected box's size
+(:mod:`servo.pose.initializer`). The result is the starting pose that the edge
+tracker refines [004 §5.3].
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -36,8 +36,6 @@ from sklearn.decomposition import PCA
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log
-from servo.interfaces import CameraFrame, Detection
-from servo.objects import object_model
 
 
 @dataclass(frozen=True)
@@ -287,7 +285,7 @@ class EigenspacePoseModel:
 @dataclass(frozen=True)
 class ManifoldPatch:
     """The pose manifold around one training point p0, as the fan of triangles it
-    forms with its neighbours (paper 004 §5.2: the closest point on the manifold,
+    forms with its neighbours ([004 §5.2]: the closest point on the manifold,
     interpolated between the training views).
 
     The neighbours j are the training views nearest to it in rotation at its
@@ -377,134 +375,3 @@ def interpolate_poses(poses: np.ndarray, distances: np.ndarray) -> np.ndarray:
     T[:3, :3] = R0 @ so3_exp(dw)
     T[:3, 3] = np.einsum("k,ki->i", w, poses[:, :3, 3])
     return T
-
-
-def fit_box(
-    T_cam_obj: np.ndarray,
-    outline_obj: np.ndarray,
-    camera: CameraModel,
-    window: tuple[float, float, float, float],
-    iterations: int = 3,
-) -> np.ndarray:
-    """Move T_cam_obj (rotation kept) so the object's projected box matches ``window``.
-
-    The distance is scaled by the ratio of apparent sizes and the position
-    shifted so the box centres coincide: the depth the eigenspace's discrete
-    training distances give only coarsely, from the model and the detection.
-    outline_obj: (M, 3) [m] points whose convex hull is the object.
-    """
-    T = np.array(T_cam_obj, dtype=float)
-    target_c, target_s = window_centre(window), window_size(window)
-    for _ in range(iterations):
-        P = outline_obj @ T[:3, :3].T + T[:3, 3]
-        if np.any(P[:, 2] <= 0.02):
-            break
-        uv = camera.project(P)
-        lo, hi = uv.min(axis=0), uv.max(axis=0)
-        box = (lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1])
-        T[:3, 3] *= window_size(box) / target_s  # apparent size ~ 1 / distance
-        shift = (
-            camera.back_project(target_c[None], T[2, 3])[0]
-            - camera.back_project(window_centre(box)[None], T[2, 3])[0]
-        )
-        T[:3, 3] += shift
-    return T
-
-
-class EigenspaceInitializer:
-    """PoseInitializer from per-object eigenspace models (paper 004 §5.2).
-
-    Args:
-        models: label -> trained EigenspacePoseModel.
-        loader: called with a label not in ``models`` to get its model (for
-            example envs.training.load_or_train_eigenspace); None: unknown
-            labels are an error.
-        canonical_roll: turn the crop so the base's up is up (the training
-            views have no roll about the optical axis; an eye-in-hand
-            camera has).
-        verifier: (frame, label, T_cam_obj) -> (refined T_cam_obj, score) or
-            None; when given, the interpolated pose and the ``hypotheses``
-            nearest training poses are each verified and the best refined
-            one returned (see :func:`edge_verifier`: the paper's local
-            refinement, Fig. 11, applied to several candidates).
-    """
-
-    def __init__(
-        self,
-        models: dict[str, EigenspacePoseModel] | None = None,
-        loader: Callable[[str], EigenspacePoseModel] | None = None,
-        canonical_roll: bool = True,
-        verifier: Callable | None = None,
-        hypotheses: int = 5,
-    ) -> None:
-        self.models = dict(models or {})
-        self.loader = loader
-        self.canonical_roll = canonical_roll
-        self.verifier = verifier
-        self.hypotheses = hypotheses
-        self.last_distance = np.nan
-
-    def model(self, label: str) -> EigenspacePoseModel:
-        if label not in self.models:
-            if self.loader is None:
-                raise ConfigError(
-                    f"no eigenspace model for '{label}'; trained: {', '.join(self.models)}"
-                )
-            self.models[label] = self.loader(label)
-        return self.models[label]
-
-    def initialize(self, frame: CameraFrame, detection: Detection) -> np.ndarray | None:
-        """T_cam_obj (4, 4) of the detected object (None for an empty window)."""
-        model = self.model(detection.label)
-        window = detection.window
-        if not (window[2] > 0 and window[3] > 0):
-            return None
-        centre = window_centre(window)
-        # the robot knows which way is up (the base's z, through T_base_cam): the
-        # crop is turned so that up is up, as in the training views, and the
-        # pose turned back about the optical axis by the same roll
-        up_cam = frame.T_base_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-        roll = image_roll_of_up(frame.camera, centre, up_cam) if self.canonical_roll else 0.0
-        crop = crop_around(frame.image, window, model.config, roll)
-        R = rotation_onto_ray(frame.camera, centre) @ so3_exp(np.array([0.0, 0.0, roll]))
-        outline = object_model(detection.label).outline_points(16)
-
-        def placed(T_centred: np.ndarray) -> np.ndarray:
-            T = np.eye(4)
-            T[:3, :3] = R @ T_centred[:3, :3]
-            T[:3, 3] = R @ T_centred[:3, 3]
-            return fit_box(T, outline, frame.camera, window)
-
-        T_centred, d = model.query(crop, window_size(window))
-        self.last_distance = float(d[0])
-        T_init = placed(T_centred)
-        if self.verifier is None:
-            return T_init
-        # Several hypotheses (the interpolated pose and the nearest training
-        # poses), each refined against the image's edges: the best supported wins.
-        poses, _ = model.hypotheses(crop, window_size(window), self.hypotheses)
-        best, best_score = T_init, -np.inf
-        for T in [T_init, *(placed(P) for P in poses)]:
-            verified = self.verifier(frame, detection.label, T)
-            if verified is not None and verified[1] > best_score:
-                best, best_score = verified
-        return best
-
-
-def edge_verifier(config=None) -> Callable:
-    """A verifier for :class:`EigenspaceInitializer`: the edge tracker's first-frame refinement.
-
-    Returns (refined T_cam_obj, share of matched nodes), or None when the
-    refinement is LOST.
-    """
-    from servo.interfaces import TrackStatus
-    from servo.pose.tracker import EdgeModelTracker
-
-    def verify(frame: CameraFrame, label: str, T_cam_obj: np.ndarray):
-        tracker = EdgeModelTracker(config)
-        track = tracker.start(frame, label, T_cam_obj)
-        if track.status is TrackStatus.LOST:
-            return None
-        return track.T_cam_obj, tracker.last.match_share
-
-    return verify

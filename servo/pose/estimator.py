@@ -1,4 +1,4 @@
-"""Pose from normal distances: robust Gauss-Newton in se(3) (Drummond-Cipolla; paper 004 §5.3).
+"""Pose from normal distances: robust Gauss-Newton in se(3) (Drummond-Cipolla) [004 §5.3].
 
 Each matched node i gives a model point X_i (object frame), the image normal
 n_i of its edge and the image edge point e_i found along that normal. The
@@ -12,9 +12,7 @@ for a twist xi = (v, w) [m, rad] applied in the camera frame (left
 perturbation). The weights w_i come from Tukey's biweight with a scale from
 1.4826 x the median absolute residual (iteratively reweighted least
 squares, robust from the first step), so occluded and mismatched nodes drop
-out. (A first step of plain least squares let a few matches 3-4 px off
-carry the pose of a box 28 mm along its thin side, onto its other face's
-edges, on a coarse pyramid level at the start.)
+out.
 """
 
 from __future__ import annotations
@@ -163,9 +161,7 @@ def fit_pose(
             not exactly unobservable on a finite set of nodes: its least
             eigenvalue of J^T W J lies a few degrees off the spin's twist, so a
             step along it turns the can a fraction of a radian and moves it in
-            depth by centimetres (measured on a rendered can 0.5 m away: a
-            fit started 19 mm deep went to 27 mm in two passes, ten iterations
-            each, while the edges it found all lay outwards of the model).
+            depth by centimetres.
     """
     T = np.array(T_cam_obj, dtype=float)
     n = len(points_obj)

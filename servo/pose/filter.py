@@ -1,12 +1,12 @@
-"""12-state pose filter with piecewise-constant white acceleration (paper 004 §5.1, eqs. 26-29).
+"""12-state pose filter with piecewise-constant white acceleration [004 §5.1] [004 eqs. 26–29].
 
-State x = (X, Y, Z, roll, pitch, yaw, and their rates) (eq. 26), motion
+State x = (X, Y, Z, roll, pitch, yaw, and their rates) [004 eq. 26], motion
 
-    x_{k+1} = F x_k + G v_k,   z_k = H x_k + w_k                          (eq. 27)
+    x_{k+1} = F x_k + G v_k,   z_k = H x_k + w_k                          [004 eq. 27]
 
-with F = [[I, dT I], [0, I]], G = [dT^2/2 I; dT I], H = [I | 0] (eq. 28): the
+with F = [[I, dT I], [0, I]], G = [dT^2/2 I; dT I], H = [I | 0] [004 eq. 28]: the
 measurement is the pose itself, not image features, so H stays 6 x 12
-whatever the number of matched edges (eq. 29). Prediction and update are
+whatever the number of matched edges [004 eq. 29]. Prediction and update are
 filterpy's Kalman filter.
 
 Angles: roll, pitch, yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) are taken relative
@@ -22,38 +22,20 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
+from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
+from servo.geometry.se3 import hat
 
 
 def rotation_from_rpy(rpy: np.ndarray) -> np.ndarray:
-    """R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll) of rpy (3,) [rad]."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    """R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll) of rpy (3,) [rad] (extrinsic x, y, z)."""
+    return Rotation.from_euler("xyz", np.asarray(rpy, dtype=float)).as_matrix()
 
 
 def rpy_from_rotation(R: np.ndarray) -> np.ndarray:
     """(roll, pitch, yaw) (3,) [rad] with rotation_from_rpy(rpy) == R (|pitch| < pi/2)."""
-    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
-
-
-def _hat(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return Rotation.from_matrix(np.asarray(R, dtype=float)).as_euler("xyz")
 
 
 def body_rates(rpy: np.ndarray, rpy_rates: np.ndarray) -> np.ndarray:
@@ -80,7 +62,7 @@ class PoseFilterConfig:
         angle_noise_rad: measurement std of each angle [rad].
         initial_speed_m_s, initial_rate_rad_s: prior std of the velocities.
         velocity_time_constant_s: inf is the paper's constant-velocity model
-            (eq. 28); a finite tau lets the velocity decay as exp(-t / tau),
+            [004 eq. 28]; a finite tau lets the velocity decay as exp(-t / tau),
             for objects that mostly rest: where the image cannot tell a
             motion (edges all parallel), a velocity estimate would otherwise
             carry the pose away for ever.
@@ -102,12 +84,12 @@ class PoseFilterConfig:
 
 
 class PoseFilter:
-    """Kalman filter on a 6-DOF pose T_ref_obj and its velocity (eqs. 26-29)."""
+    """Kalman filter on a 6-DOF pose T_ref_obj and its velocity [004 eqs. 26–29]."""
 
     def __init__(self, config: PoseFilterConfig | None = None) -> None:
         self.config = config or PoseFilterConfig()
         self._kf = KalmanFilter(dim_x=12, dim_z=6)
-        self._kf.H = np.hstack([np.eye(6), np.zeros((6, 6))])
+        self._kf.H = np.hstack([np.eye(6), np.zeros((6, 6))])  # [004 eq. 28]
         c = self.config
         self._R_nominal = np.diag([c.position_noise_m**2] * 3 + [c.angle_noise_rad**2] * 3)
         self._kf.R = self._R_nominal
@@ -119,7 +101,7 @@ class PoseFilter:
         """Start at pose T_ref_obj (4, 4) with zero velocity."""
         c = self.config
         self._R_anchor = np.array(T_ref_obj[:3, :3], dtype=float)
-        self._kf.x = np.zeros((12, 1))
+        self._kf.x = np.zeros((12, 1))  # [004 eq. 26]: (X, Y, Z, roll, pitch, yaw, rates)
         self._kf.x[:3, 0] = T_ref_obj[:3, 3]
         self._kf.P = np.diag(
             [c.position_noise_m**2] * 3
@@ -146,7 +128,7 @@ class PoseFilter:
         return self._kf.x[6:, 0].copy()
 
     def predict(self, dt: float) -> np.ndarray:
-        """Propagate dt [s] (eq. 29, first line); returns the predicted T_ref_obj."""
+        """Propagate dt [s] [004 eq. 29] (its first line); returns the predicted T_ref_obj."""
         if not self.initialised:
             raise ConfigError("PoseFilter.predict before reset")
         if not (dt > 0 and math.isfinite(dt)):
@@ -154,20 +136,20 @@ class PoseFilter:
         c = self.config
         F = np.eye(12)
         tau = c.velocity_time_constant_s
-        if math.isinf(tau):  # eq. 28
+        if math.isinf(tau):  # [004 eq. 28]
             F[:6, 6:] = dt * np.eye(6)
         else:  # velocity decaying to rest (first-order Gauss-Markov)
             decay = math.exp(-dt / tau)
             F[:6, 6:] = tau * (1.0 - decay) * np.eye(6)
             F[6:, 6:] = decay * np.eye(6)
-        g = np.array([0.5 * dt**2, dt])
+        g = np.array([0.5 * dt**2, dt])  # G of [004 eq. 28]
         q_block = np.outer(g, g)
         Q = np.zeros((12, 12))
         for axis in range(6):
             sigma = c.acceleration_m_s2 if axis < 3 else c.angular_acceleration_rad_s2
             idx = [axis, axis + 6]
             Q[np.ix_(idx, idx)] = q_block * sigma**2
-        self._kf.predict(F=F, Q=Q)
+        self._kf.predict(F=F, Q=Q)  # [004 eq. 29]
         return self.pose
 
     def update(
@@ -177,7 +159,7 @@ class PoseFilter:
         gate: float | None = None,
         spin_free: bool = False,
     ) -> np.ndarray | None:
-        """Correct with a measured pose (4, 4) (eq. 29); returns the estimate T_ref_obj.
+        """Correct with a measured pose (4, 4) [004 eq. 29]; returns the estimate T_ref_obj.
 
         ``twist_covariance`` (6, 6): uncertainty of the measurement as a left
         twist (v [m], w [rad]) in the ref frame (T_meas = exp(xi^) T_true). It
@@ -198,7 +180,7 @@ class PoseFilter:
             # d(t, rpy) = [[I, -[t]x], [0, R^T]] xi  (rpy near zero: body rotation)
             G = np.zeros((6, 6))
             G[:3, :3] = np.eye(3)
-            G[:3, 3:] = -_hat(T[:3, 3])
+            G[:3, 3:] = -hat(T[:3, 3])
             G[3:, 3:] = T[:3, :3].T
             R = R + G @ np.asarray(twist_covariance, dtype=float) @ G.T
         if gate is not None:  # against the nominal noise: a poor fit must not widen its gate
@@ -209,7 +191,7 @@ class PoseFilter:
             self.last_innovation_distance = float(y @ np.linalg.solve(S, y))
             if self.last_innovation_distance > gate:
                 return None
-        self._kf.update(z.reshape(6, 1), R=R)
+        self._kf.update(z.reshape(6, 1), R=R)  # [004 eq. 29]
         self._reanchor()
         return self.pose
 

@@ -1,4 +1,4 @@
-"""1-D search for image edges along the normals of projected model edges (paper 004 §5.3).
+"""1-D search for image edges along the normals of projected model edges [004 §5.3].
 
 At each tracking node p_i the search visits pixels ``p_i + j * d`` for
 ``j in [-s - 2, s + 2]``, where ``d`` is the edge normal quantised to one of the
@@ -14,10 +14,6 @@ is the signed distance d_i along the true edge normal.
 Differences of neighbouring samples locate a step between the two pixels it
 separates; a wider derivative kernel (Sobel's central difference) mixes in
 the shading or print next to an outline and pulls the maximum towards it.
-On rendered cans, whose lids and sides darken towards the rim, the Sobel
-maximum of a lid's outline sat 0.4 px inside it at the true pose and the
-difference maximum 0.2 px (median over two sequences at 0.3-0.8 m) — part of
-that the averaging along a curved rim, which ``curvature`` corrects.
 """
 
 from __future__ import annotations
@@ -85,7 +81,7 @@ def search_along_normals(
         threshold: least edge strength [levels / px].
         half_length: intensities are averaged over 2 * half_length + 1 pixels
             along the edge direction (0: the single pixel).
-        nearest: take the maximum nearest to the node (paper 004 §5.3);
+        nearest: take the maximum nearest to the node [004 §5.3];
             False: the strongest in range (for coarse pyramid levels, where
             the outline is the strongest edge left).
         expected: (N, C) the contrast each node's edge had before (NaN rows:
@@ -97,11 +93,11 @@ def search_along_normals(
             between its contrast and the expected one (as colour vectors)
             exceeds this; 0 keeps every maximum of the same polarity.
         curvature: (N,) [1/px] how the model edge bends towards each node's
-            normal (:func:`servo.pose.tracker.project_nodes`; None: straight).
+            normal (:func:`servo.pose.nodes.project_nodes`; None: straight).
             The samples averaged along the edge lie on a straight line, so on
             a curved edge they meet it displaced by c l^2 / 2 at l px from the
-            node, and the averaged step sits c <l^2> / 2 towards the bend
-            (0.3 px on a can's rim 0.5 m away); that is taken off the distance.
+            node, and the averaged step sits c <l^2> / 2 towards the bend;
+            that is taken off the distance.
     """
     h, w = image.shape[:2]
     n = len(pixels)

@@ -1,11 +1,11 @@
 """Printed lines on a box's faces, from its texture, as extra model edges.
 
-A box's wire-frame (paper 004 §5.3) holds its 12 geometric edges. Its print
+A box's wire-frame [004 §5.3] holds its 12 geometric edges. Its print
 has straight edges too — the border of a colour band, of a label — and the
 image search cannot tell them from the box's creases: where a printed band
 as dark as the top runs along the top/side crease, the crease shows no step
-and the search takes the band's far border a few pixels away instead
-(README, "What still fails"). The print is part of the object model the
+and the search takes the band's far border a few pixels away instead.
+The print is part of the object model the
 robot loads (the texture atlas beside the mesh in ``models_mjcf``), so its
 long straight step edges can be model edges themselves: 3-D segments on the
 face's plane, tracked as the creases are (ViSP's ``.cao`` models list such
@@ -239,7 +239,7 @@ def textured_faces(prop: str) -> tuple[tuple[TexturedFace, ...], np.ndarray]:
 def box_print_lines(prop: str, config: PrintLineConfig | None = None):
     """Printed lines of a box prop in its object frame: segments (K, 2, 3) [m] and the
     outward normal (K, 3) of the face each lies on (read-only arrays, found once per
-    prop and config: 0.2 s)."""
+    prop and config)."""
     faces, atlas = textured_faces(prop)
     segs, normals = [], []
     for face in faces:

@@ -1,4 +1,4 @@
-"""Wire-frame object models for edge-based tracking (paper 004 §5.3).
+"""Wire-frame object models for edge-based tracking [004 §5.3].
 
 A model is a set of straight edges between polygonal faces (boxes, ViSP
 ``.cao`` polyhedra) and of cylinders (rims as circles, and the two contour
@@ -19,13 +19,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
 from servo.errors import ModelError
 from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import invert, transform_points
 from servo.objects import ObjectModel
+from servo.pose.edge_samples import EdgeSamples, cylinder_samples, straight_samples
 from servo.pose.print_lines import box_print_lines
 
 
@@ -36,32 +37,6 @@ class Cylinder:
     radius: float
     z0: float
     z1: float
-
-
-@dataclass(frozen=True)
-class EdgeSamples:
-    """Points along the visible model edges, in the object frame.
-
-    Attributes:
-        points_obj: (N, 3) [m] points on the edges.
-        tangents_obj: (N, 3) unit edge directions at the points.
-        bends_obj: (N, 3) [1/m] the second derivative of the edge point with
-            respect to arc length (zero on straight edges; on a rim of radius
-            r, -radial / r): what the tracker needs to follow a curved edge.
-        edge_id: (N,) index of the edge each point samples (for drawing and tests).
-        outline: (N,) bool, the point is on the object's outline (a face or
-            surface beside it turns away from the camera) rather than on a
-            crease between two visible faces, which printed texture can mimic.
-        faces_visible: (F,) bool, the faces visible from this pose
-            (:meth:`Wireframe.visible_faces`); None for a model without faces.
-    """
-
-    points_obj: np.ndarray
-    tangents_obj: np.ndarray
-    bends_obj: np.ndarray
-    edge_id: np.ndarray
-    outline: np.ndarray
-    faces_visible: np.ndarray | None = None
 
 
 def _face_normal(points: np.ndarray) -> np.ndarray:
@@ -268,29 +243,27 @@ class Wireframe:
         face may be in the image, a number or one per face (F,)
         (:meth:`visible_edges`).
         """
-        R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
-        c_obj = -R.T @ t
+        c_obj = invert(T_cam_obj)[:3, 3]  # the camera centre in the object frame
         pts, tans, bends, ids, outl = [], [], [], [], []
         index = np.arange(len(self.edges))  # indices into self.edges of the tracked ones
         faces_visible = None
         if len(index):
-            P = self.vertices @ R.T + t
-            z = np.maximum(P[:, 2], near_m)
-            uv = np.column_stack(
-                [camera.fx * P[:, 0] / z + camera.cx, camera.fy * P[:, 1] / z + camera.cy]
-            )
+            P = transform_points(T_cam_obj, self.vertices)
+            # a face's width takes a vertex behind near_m at its placeholder pixel; the
+            # edges through that vertex are dropped below
+            uv, in_front = camera.project_masked(P, near_m)
+            z = P[:, 2]
             widths = self.face_widths_px(uv)
             angles = self.face_angles(c_obj)
             faces_visible = self._visible(angles, max_face_angle, widths, min_face_width_px)
             index = index[self._tracked_edges(angles, faces_visible)]
             front_face = angles < math.pi / 2
-            in_front = P[:, 2] >= near_m
             e = self.edges[index]
             index = index[in_front[e[:, 0]] & in_front[e[:, 1]]]
         if len(index):
             edges = self.edges[index]
             a, b = edges[:, 0], edges[:, 1]
-            p, d, edge_of = _straight_samples(
+            p, d, edge_of = straight_samples(
                 self.vertices[a], self.vertices[b], uv[a], uv[b], z[a], z[b], spacing_px
             )
             pts.append(p)
@@ -301,7 +274,7 @@ class Wireframe:
             outl.append(on_outline[edge_of])
         base = len(self.edges)
         for ci, cyl in enumerate(self.cylinders):
-            parts = _cylinder_samples(
+            parts = cylinder_samples(
                 cyl, c_obj, T_cam_obj, camera, spacing_px, max_face_angle, near_m
             )
             for k, (p, tan, bend, o) in enumerate(parts):
@@ -314,11 +287,11 @@ class Wireframe:
         if len(self.print_lines) and faces_visible is not None:
             lines = np.flatnonzero(faces_visible[self.print_faces])
             A, B = self.print_lines[lines, 0], self.print_lines[lines, 1]
-            PA, PB = A @ R.T + t, B @ R.T + t
+            PA, PB = transform_points(T_cam_obj, A), transform_points(T_cam_obj, B)
             front = (PA[:, 2] >= near_m) & (PB[:, 2] >= near_m)
             lines, A, B, PA, PB = lines[front], A[front], B[front], PA[front], PB[front]
             if len(lines):
-                p, d, line_of = _straight_samples(
+                p, d, line_of = straight_samples(
                     A, B, camera.project(PA), camera.project(PB), PA[:, 2], PB[:, 2], spacing_px
                 )
                 pts.append(p)
@@ -338,92 +311,6 @@ class Wireframe:
             np.concatenate(outl),
             faces_visible,
         )
-
-
-def _straight_samples(A, B, uv_a, uv_b, z_a, z_b, spacing_px: float):
-    """Points along 3-D segments A-B (K, 3) evenly spaced in the image, about spacing_px
-    apart (exact under perspective: the image parameter mapped back through the depths
-    z_a, z_b (K,) of the ends at pixels uv_a, uv_b (K, 2)): points (N, 3), unit
-    directions (N, 3) and the segment of each point (N,)."""
-    counts = (np.linalg.norm(uv_b - uv_a, axis=1) / spacing_px).astype(int)
-    seg_of = np.repeat(np.arange(len(A)), counts)
-    start = np.cumsum(counts) - counts
-    k = np.arange(len(seg_of)) - start[seg_of]
-    s_img = (k + 0.5) / counts[seg_of]  # image parameter, evenly spaced
-    z0, z1 = z_a[seg_of], z_b[seg_of]
-    s3 = s_img * z0 / ((1 - s_img) * z1 + s_img * z0)  # same points on the 3-D segment
-    p0, p1 = A[seg_of], B[seg_of]
-    d = B - A
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return p0 + s3[:, None] * (p1 - p0), d[seg_of], seg_of
-
-
-def _segment_samples(p0, p1, T_cam_obj, camera: CameraModel, spacing_px: float, near_m: float):
-    """Parameters t (K,) in (0, 1) of points on p0-p1 evenly spaced in the image."""
-    P = (T_cam_obj[:3, :3] @ np.stack([p0, p1]).T).T + T_cam_obj[:3, 3]
-    if np.any(P[:, 2] < near_m):
-        return np.zeros(0)
-    uv = camera.project(P)
-    n = int(np.linalg.norm(uv[1] - uv[0]) / spacing_px)
-    if n < 1:
-        return np.zeros(0)
-    s = (np.arange(n) + 0.5) / n  # image parameter
-    z0, z1 = P[0, 2], P[1, 2]
-    return s * z0 / ((1 - s) * z1 + s * z0)  # 3-D parameter of the same points
-
-
-_NO_SAMPLES = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool))
-_RIM_POINTS = 96  # rim points used to measure a rim's image perimeter
-
-
-def _cylinder_samples(
-    cyl, c_obj, T_cam_obj, camera: CameraModel, spacing_px, max_face_angle, near_m
-):
-    """(points, tangents, bends, outline flags) of the visible parts of both rims and both limbs."""
-    r = cyl.radius
-    R, t = T_cam_obj[:3, :3], T_cam_obj[:3, 3]
-    cos_max = math.cos(max_face_angle)
-    out = []
-    for z, cap_normal in ((cyl.z0, -1.0), (cyl.z1, 1.0)):
-        a = np.linspace(0.0, 2 * np.pi, _RIM_POINTS, endpoint=False)
-        ring = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(len(a), z)])
-        P = ring @ R.T + t
-        to_centre = c_obj - np.array([0.0, 0.0, z])
-        cap_angle = math.acos(cap_normal * to_centre[2] / np.linalg.norm(to_centre))
-        grazing = max_face_angle <= cap_angle < math.pi / 2  # as for a box's faces
-        if grazing or np.any(P[:, 2] < near_m):
-            out.append(_NO_SAMPLES)
-            continue
-        uv = camera.project(P)
-        perimeter = np.sum(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1))
-        a = np.linspace(0.0, 2 * np.pi, max(int(perimeter / spacing_px), 1), endpoint=False)
-        radial = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
-        ring = np.column_stack([r * radial[:, :2], np.full(len(a), z)])
-        to_cam = c_obj - ring
-        dist = np.linalg.norm(to_cam, axis=1)
-        cap_vis = cap_normal * to_cam[:, 2] / dist > cos_max
-        side_vis = np.einsum("ij,ij->i", radial, to_cam) / dist > 0.0
-        vis = cap_vis | side_vis
-        outline = ~((cap_normal * to_cam[:, 2] > 0) & side_vis)
-        tangent = np.column_stack([-radial[:, 1], radial[:, 0], np.zeros_like(a)])
-        out.append((ring[vis], tangent[vis], -radial[vis] / r, outline[vis]))
-    rho = math.hypot(c_obj[0], c_obj[1])
-    if rho <= r * 1.001:  # camera inside the cylinder's column: no limbs
-        return out + [_NO_SAMPLES] * 2
-    phi0, half = math.atan2(c_obj[1], c_obj[0]), math.acos(r / rho)
-    for phi in (phi0 - half, phi0 + half):
-        p0 = np.array([r * math.cos(phi), r * math.sin(phi), cyl.z0])
-        p1 = np.array([p0[0], p0[1], cyl.z1])
-        s = _segment_samples(p0, p1, T_cam_obj, camera, spacing_px, near_m)
-        out.append(
-            (
-                p0 + s[:, None] * (p1 - p0),
-                np.tile([0.0, 0.0, 1.0], (len(s), 1)),
-                np.zeros((len(s), 3)),
-                np.ones(len(s), dtype=bool),
-            )
-        )
-    return out
 
 
 def box_wireframe(size: tuple[float, float, float], name: str = "box") -> Wireframe:
@@ -463,54 +350,3 @@ def wireframe_for(model: ObjectModel, print_lines: bool = False) -> Wireframe:
         r, h = model.size
         return Wireframe(np.zeros((0, 3)), [], (Cylinder(r, -h / 2, h / 2),), model.name)
     raise ModelError(f"{model.name}: no wire-frame for shape '{model.shape}'")
-
-
-def _cao_numbers(path: Path):
-    """Numbers of a ``.cao`` file in order, comments (#) removed."""
-    for line in path.read_text().splitlines():
-        line = line.split("#", 1)[0].strip()
-        if line:
-            yield from line.split()
-
-
-def load_cao(path: str | Path) -> Wireframe:
-    """Read a ViSP ``.cao`` model (format V1): points, lines and faces from points.
-
-    Faces given by lines, cylinders and circles are not supported and raise
-    ModelError when present (a count other than 0).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"CAO model not found: {path}")
-    tokens = list(_cao_numbers(path))
-    if not tokens or tokens[0] != "V1":
-        raise ModelError(f"{path}: not a ViSP .cao V1 file (first token {tokens[:1]})")
-    pos = 1
-
-    def take(n: int, what: str) -> list[float]:
-        nonlocal pos
-        if pos + n > len(tokens):
-            raise ModelError(f"{path}: file ends inside {what}")
-        try:
-            values = [float(x) for x in tokens[pos : pos + n]]
-        except ValueError as exc:
-            raise ModelError(f"{path}: malformed {what}: {exc}") from exc
-        pos += n
-        return values
-
-    n_points = int(take(1, "point count")[0])
-    vertices = np.array(take(3 * n_points, "points")).reshape(-1, 3)
-    n_lines = int(take(1, "line count")[0])
-    take(2 * n_lines, "lines")
-    n_line_faces = int(take(1, "line-face count")[0])
-    if n_line_faces:
-        raise ModelError(f"{path}: faces from lines are not supported")
-    n_faces = int(take(1, "face count")[0])
-    faces = []
-    for _ in range(n_faces):
-        k = int(take(1, "face size")[0])
-        faces.append([int(i) for i in take(k, "face vertex indices")])
-    for what in ("cylinder", "circle"):
-        if pos < len(tokens) and int(take(1, f"{what} count")[0]) != 0:
-            raise ModelError(f"{path}: {what}s are not supported")
-    return Wireframe(vertices, faces, name=path.stem)

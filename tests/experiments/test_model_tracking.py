@@ -40,7 +40,7 @@ def test_real_teabox_is_tracked_through_all_39_frames(experiment):
     grey = cv2.cvtColor(images[-1], cv2.COLOR_RGB2GRAY).astype(np.float32)
     mag = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
     mag = cv2.dilate(mag, np.ones((3, 3), np.uint8))
-    from servo.pose.tracker import project_nodes
+    from servo.pose.nodes import project_nodes
 
     on = project_nodes(model, track.T_cam_obj, camera, 2.0, math.radians(80)).pixels
     shifted = on + np.array([25.0, 0.0])  # the same outline 25 px to the side

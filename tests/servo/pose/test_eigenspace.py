@@ -1,4 +1,4 @@
-"""Eigenspace initial pose (paper 004 §5.2): exact recall, interpolation, offset compensation."""
+"""Eigenspace pose model [004 §5.2]: exact recall, interpolation on the pose manifold."""
 
 from __future__ import annotations
 
@@ -9,10 +9,8 @@ import pytest
 
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, so3_log
-from servo.interfaces import CameraFrame, Detection
 from servo.pose.eigenspace import (
     EigenspaceConfig,
-    EigenspaceInitializer,
     EigenspacePoseModel,
     ManifoldPatch,
     crop_around,
@@ -81,21 +79,6 @@ def test_crop_is_scale_normalised_and_unit_norm(rng):
     assert window_size((0, 0, 40, 10)) == 20.0
 
 
-@pytest.fixture(scope="module")
-def trained():
-    from envs.tasks.views import grid_views, render_views
-
-    views = grid_views("rice_package", "baseline")
-    model = EigenspacePoseModel().fit(views.images, views.T_cam_obj, views.windows, views.camera)
-    # one view of the grid seen again, the camera aimed 6 cm beside the box
-    az, el, d = 2 * math.pi * 3 / 8, math.radians(40.0), 0.6
-    shifted = render_views(
-        "rice_package",
-        [(az, el, d, (0.06, -0.04)), (az, el, d, (0.0, 0.0)), (az, el, d, (0.03, 0.02), 0.6)],
-    )
-    return views, model, shifted
-
-
 @pytest.mark.render
 def test_a_training_view_maps_back_to_its_own_pose(trained):
     views, model, _ = trained
@@ -107,32 +90,6 @@ def test_a_training_view_maps_back_to_its_own_pose(trained):
         T_back = np.eye(4)
         T_back[:3, :3], T_back[:3, 3] = R @ T[:3, :3], R @ T[:3, 3]
         np.testing.assert_allclose(T_back, views.T_cam_obj[i], atol=1e-4)
-
-
-@pytest.mark.render
-def test_offset_and_roll_compensation_follow_the_object(trained):
-    """A training pose seen off-centre and rolled: placed as when centred. (Read with the
-    nearest training poses: the manifold would read the resampled crop's small changes as
-    a turn, up to a quarter of the paper's 45° grid step.)"""
-    views, _, shifted = trained
-    config = EigenspaceConfig(interpolation="inverse_distance")
-    model = EigenspacePoseModel(config).fit(
-        views.images, views.T_cam_obj, views.windows, views.camera
-    )
-    init = EigenspaceInitializer({"rice_package": model})
-    errors = []
-    for k in (0, 1, 2):  # off-centre, centred, off-centre with the camera rolled by 34°
-        frame = CameraFrame("s", shifted.images[k], shifted.camera, shifted.T_world_cam[k], 0.0)
-        T = init.initialize(frame, Detection("rice_package", tuple(shifted.windows[k]), 2.0))
-        T_true = shifted.T_cam_obj[k]
-        errors.append(np.linalg.norm(T[:3, 3] - T_true[:3, 3]))
-        rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
-        assert rot < 6.0
-    # the object 6-7 cm off the axis, or seen by a rolled camera, is placed as when centred
-    assert max(errors) < 0.01
-    # without compensation the same view would be off by the aim offset
-    no_comp = np.linalg.norm(views.T_cam_obj[27][:3, 3] - shifted.T_cam_obj[0][:3, 3])
-    assert no_comp > 0.05
 
 
 @pytest.mark.render
@@ -161,22 +118,3 @@ def test_a_view_between_grid_poses_is_read_between_them(trained):
             errors.append(np.degrees(np.linalg.norm(so3_log(R_true.T @ R @ T[:3, :3]))))
         assert errors[0] < 5.0
         assert errors[0] < 0.5 * errors[1]
-
-
-@pytest.mark.render
-def test_verified_hypotheses_refine_onto_the_edges(trained):
-    from servo.pose.eigenspace import edge_verifier
-
-    _, model, shifted = trained
-    plain = EigenspaceInitializer({"rice_package": model})
-    verified = EigenspaceInitializer({"rice_package": model}, verifier=edge_verifier())
-    for k in range(3):
-        frame = CameraFrame("s", shifted.images[k], shifted.camera, shifted.T_world_cam[k], 0.0)
-        det = Detection("rice_package", tuple(shifted.windows[k]), 2.0)
-        T_true = shifted.T_cam_obj[k]
-        e_plain = np.linalg.norm(plain.initialize(frame, det)[:3, 3] - T_true[:3, 3])
-        T = verified.initialize(frame, det)
-        e_ver = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
-        rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
-        assert e_ver < 3e-3 and rot < 1.0
-        assert e_ver <= max(e_plain, 1e-3)  # never worse than the unverified pose

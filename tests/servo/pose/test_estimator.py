@@ -17,7 +17,7 @@ from servo.pose.estimator import (
     spin_twist,
     tukey_weights,
 )
-from servo.pose.tracker import project_nodes
+from servo.pose.nodes import project_nodes
 from servo.pose.wireframe import box_wireframe, wireframe_for
 
 CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)

@@ -1,4 +1,4 @@
-"""12-state pose filter (eqs. 26-29): exact constant-velocity prediction, angles, gating."""
+"""12-state pose filter [004 eqs. 26–29]: exact constant-velocity prediction, angles, gating."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The 1-D edge search along model-edge normals (paper 004 §5.3) on synthetic images."""
+"""The 1-D edge search along model-edge normals [004 §5.3] on synthetic images."""
 
 import numpy as np
 import pytest

@@ -10,7 +10,7 @@ from servo.geometry.boxes import OrientedBox, segments_blocked
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import so3_exp, transform
 from servo.objects import object_model
-from servo.pose.tracker import project_nodes
+from servo.pose.nodes import project_nodes
 from servo.pose.wireframe import wireframe_for
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)

@@ -15,8 +15,8 @@ from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig
 from servo.pose.moving_edges import search_along_normals, search_image
+from servo.pose.nodes import project_nodes
 from servo.pose.print_lines import box_print_lines, find_print_lines
-from servo.pose.tracker import project_nodes
 from servo.pose.wireframe import Wireframe, wireframe_for
 
 CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)

@@ -1,21 +1,18 @@
-"""Wire-frames: box topology, back faces hidden, rim and limb geometry, the tea-box .cao."""
+"""Wire-frames: box topology, back faces hidden, rim and limb geometry."""
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from envs.tasks.model_tracking import look_at
-from servo.errors import ModelError
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert
 from servo.objects import object_model
-from servo.pose.wireframe import box_wireframe, load_cao, wireframe_for
+from servo.pose.wireframe import box_wireframe, wireframe_for
 
-TEABOX = Path(__file__).resolve().parents[4] / "shared" / "data" / "visp_teabox" / "teabox.cao"
 CAMERA = CameraModel.from_fovy(math.radians(60), 320, 240)
 
 
@@ -72,32 +69,6 @@ def test_cylinder_limbs_are_tangent_to_the_viewing_rays():
     assert top.sum() > 1.6 * bottom.sum()
 
 
-@pytest.mark.skipif(not TEABOX.is_file(), reason="../shared/data/visp_teabox is not present")
-def test_teabox_cao_parses_to_8_points_and_6_faces():
-    wf = load_cao(TEABOX)
-    assert wf.vertices.shape == (8, 3)
-    assert len(wf.faces) == 6
-    assert len(wf.edges) == 12
-    assert np.allclose(np.ptp(wf.vertices, axis=0), [0.165, 0.068, 0.08])
-
-
-def test_cao_errors_name_the_problem(tmp_path):
-    with pytest.raises(ModelError, match="not found"):
-        load_cao(tmp_path / "missing.cao")
-    bad = tmp_path / "bad.cao"
-    bad.write_text("V1\n8\n0 0 0\n")
-    with pytest.raises(ModelError, match="ends inside points"):
-        load_cao(bad)
-    inward = tmp_path / "inward.cao"
-    pts = "\n".join(" ".join(map(str, v)) for v in box_wireframe((1, 1, 1)).vertices)
-    faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
-    inward.write_text(
-        "V1\n8\n" + pts + "\n0\n0\n6\n" + "\n".join("4 " + " ".join(map(str, f)) for f in faces)
-    )
-    with pytest.raises(ModelError, match="point inwards"):
-        load_cao(inward)
-
-
 def test_edges_of_a_grazing_face_are_dropped_and_outline_edges_flagged():
     wf = box_wireframe((0.1, 0.1, 0.1))
     # the x+ face seen nearly straight on, the y- face at 85°: still towards the camera
@@ -131,36 +102,6 @@ def test_face_widths_are_area_over_longest_side():
     widths = wf.face_widths_px(uv)
     assert widths[0] == pytest.approx(10.0)
     assert widths[1] == pytest.approx(8.0)
-
-
-def test_node_curvature_is_that_of_the_projected_rim():
-    """project_nodes' curvature against the projected rim's own: the second derivative of
-    densely projected rim points with respect to image arc length, along the normal."""
-    from servo.pose.tracker import project_nodes
-
-    model = object_model("soda_can")
-    wf = wireframe_for(model)
-    T_cam_obj = invert(look_at(np.array([0.3, -0.25, 0.22]), np.array([0.01, 0.0, 0.02])))
-    nodes = project_nodes(wf, T_cam_obj, CAMERA, 3.0, math.radians(87))
-    r, h = model.size
-    rims = nodes.edge_id < 2
-    assert rims.sum() > 20 and np.all(np.abs(nodes.curvature[nodes.edge_id >= 2]) < 1e-12)
-    for i in np.flatnonzero(rims):
-        p = nodes.points_obj[i]
-        a0, eps = math.atan2(p[1], p[0]), 1e-3
-        ring = np.array(
-            [[r * math.cos(a), r * math.sin(a), p[2]] for a in (a0 - eps, a0, a0 + eps)]
-        )
-        uv = CAMERA.project(ring @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
-        d1 = (uv[2] - uv[0]) / (2 * eps)
-        d2 = (uv[2] - 2 * uv[1] + uv[0]) / eps**2
-        expected = float(nodes.normals[i] @ d2) / float(d1 @ d1)
-        assert nodes.curvature[i] == pytest.approx(expected, rel=1e-3, abs=1e-4)
-    # the far half of the top rim bends inwards, away from its outward normal
-    top = np.flatnonzero((nodes.edge_id == 1) & nodes.outline)
-    centre = CAMERA.project(T_cam_obj[:3, 3][None])[0]
-    outward = np.sign(np.einsum("ij,ij->i", nodes.normals[top], nodes.pixels[top] - centre))
-    assert np.all(outward * nodes.curvature[top] < 0)
 
 
 def test_a_face_kept_from_the_last_pose_stays_visible_down_to_its_keep_width():

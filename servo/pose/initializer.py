@@ -1,0 +1,159 @@
+"""Appearance-based initial pose of a detected object [004 §5.2].
+
+The detected window is cut out and normalised as the training views were (turned so
+that the robot's up is up), the object's eigenspace model gives the pose of the
+nearest point of its pose manifold for an object on the optical axis, and that pose
+is turned onto the ray through the window's centre (offset compensation) and moved
+so that the model's projected box matches the window (:func:`fit_box`). Optionally
+several hypotheses are each refined by the edge tracker's first-frame refinement
+(the local refinement [004 Fig. 11]) and the best supported is returned (:func:`edge_verifier`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import so3_exp, transform_points
+from servo.interfaces import CameraFrame, Detection
+from servo.loading import model_for
+from servo.objects import object_model
+from servo.pose.eigenspace import (
+    EigenspacePoseModel,
+    crop_around,
+    image_roll_of_up,
+    rotation_onto_ray,
+    window_centre,
+    window_size,
+)
+
+
+def fit_box(
+    T_cam_obj: np.ndarray,
+    outline_obj: np.ndarray,
+    camera: CameraModel,
+    window: tuple[float, float, float, float],
+    iterations: int = 3,
+) -> np.ndarray:
+    """Move T_cam_obj (rotation kept) so the object's projected box matches ``window``.
+
+    The distance is scaled by the ratio of apparent sizes and the position
+    shifted so the box centres coincide: the depth the eigenspace's discrete
+    training distances give only coarsely, from the model and the detection.
+    outline_obj: (M, 3) [m] points whose convex hull is the object.
+    """
+    T = np.array(T_cam_obj, dtype=float)
+    target_c, target_s = window_centre(window), window_size(window)
+    for _ in range(iterations):
+        P = transform_points(T, outline_obj)
+        if np.any(P[:, 2] <= 0.02):  # too near or behind the camera: leave it
+            break
+        uv = camera.project(P)
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        box = (lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1])
+        T[:3, 3] *= window_size(box) / target_s  # apparent size ~ 1 / distance
+        shift = (
+            camera.back_project(target_c[None], T[2, 3])[0]
+            - camera.back_project(window_centre(box)[None], T[2, 3])[0]
+        )
+        T[:3, 3] += shift
+    return T
+
+
+class EigenspaceInitializer:
+    """PoseInitializer from per-object eigenspace models [004 §5.2].
+
+    Args:
+        models: label -> trained EigenspacePoseModel.
+        loader: called with a label not in ``models`` to get its model (for
+            example envs.training.load_or_train_eigenspace); None: unknown
+            labels are an error.
+        canonical_roll: turn the crop so the base's up is up (the training
+            views have no roll about the optical axis; an eye-in-hand
+            camera has).
+        verifier: (frame, label, T_cam_obj) -> (refined T_cam_obj, score) or
+            None; when given, the interpolated pose and the ``hypotheses``
+            nearest training poses are each verified and the best refined
+            one returned (see :func:`edge_verifier`: the paper's local
+            refinement [004 Fig. 11], applied to several candidates).
+    """
+
+    def __init__(
+        self,
+        models: dict[str, EigenspacePoseModel] | None = None,
+        loader: Callable[[str], EigenspacePoseModel] | None = None,
+        canonical_roll: bool = True,
+        verifier: Callable | None = None,
+        hypotheses: int = 5,
+    ) -> None:
+        self.models = dict(models or {})
+        self.loader = loader
+        self.canonical_roll = canonical_roll
+        self.verifier = verifier
+        self.hypotheses = hypotheses
+        self.last_distance = np.nan
+
+    def model(self, label: str) -> EigenspacePoseModel:
+        """The model of ``label`` (from the loader on first use)."""
+        return model_for(
+            self.models, label, self.loader, "eigenspace model", "trained", ConfigError
+        )
+
+    def initialize(self, frame: CameraFrame, detection: Detection) -> np.ndarray | None:
+        """T_cam_obj (4, 4) of the detected object (None for an empty window)."""
+        model = self.model(detection.label)
+        window = detection.window
+        if not (window[2] > 0 and window[3] > 0):
+            return None
+        centre = window_centre(window)
+        # the robot knows which way is up (the base's z, through T_base_cam): the
+        # crop is turned so that up is up, as in the training views, and the
+        # pose turned back about the optical axis by the same roll
+        up_cam = frame.T_base_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        roll = image_roll_of_up(frame.camera, centre, up_cam) if self.canonical_roll else 0.0
+        crop = crop_around(frame.image, window, model.config, roll)
+        R = rotation_onto_ray(frame.camera, centre) @ so3_exp(np.array([0.0, 0.0, roll]))
+        outline = object_model(detection.label).outline_points(16)
+
+        def placed(T_centred: np.ndarray) -> np.ndarray:
+            T = np.eye(4)
+            T[:3, :3] = R @ T_centred[:3, :3]
+            T[:3, 3] = R @ T_centred[:3, 3]
+            return fit_box(T, outline, frame.camera, window)
+
+        T_centred, d = model.query(crop, window_size(window))
+        self.last_distance = float(d[0])
+        T_init = placed(T_centred)
+        if self.verifier is None:
+            return T_init
+        # Several hypotheses (the interpolated pose and the nearest training
+        # poses), each refined against the image's edges: the best supported wins.
+        poses, _ = model.hypotheses(crop, window_size(window), self.hypotheses)
+        best, best_score = T_init, -np.inf
+        for T in [T_init, *(placed(P) for P in poses)]:
+            verified = self.verifier(frame, detection.label, T)
+            if verified is not None and verified[1] > best_score:
+                best, best_score = verified
+        return best
+
+
+def edge_verifier(config=None) -> Callable:
+    """A verifier for :class:`EigenspaceInitializer`: the edge tracker's first-frame refinement.
+
+    Returns (refined T_cam_obj, share of matched nodes), or None when the
+    refinement is LOST.
+    """
+    from servo.interfaces import TrackStatus
+    from servo.pose.tracker import EdgeModelTracker
+
+    def verify(frame: CameraFrame, label: str, T_cam_obj: np.ndarray):
+        tracker = EdgeModelTracker(config)
+        track = tracker.start(frame, label, T_cam_obj)
+        if track.status is TrackStatus.LOST:
+            return None
+        return track.T_cam_obj, tracker.last.match_share
+
+    return verify
