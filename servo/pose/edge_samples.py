@@ -78,9 +78,9 @@ def _segment_samples(
     evenly spaced about spacing_px [px] apart in the image (none where an end is nearer
     than near_m [m] to the camera plane)."""
     P = transform_points(T_cam_obj, np.stack([p0, p1]))
-    if np.any(P[:, 2] < near_m):
+    uv, in_front = camera.project_masked(P, near_m)
+    if not in_front.all():
         return np.zeros(0)
-    uv = camera.project(P)
     n = int(np.linalg.norm(uv[1] - uv[0]) / spacing_px)
     if n < 1:
         return np.zeros(0)
@@ -116,10 +116,10 @@ def cylinder_samples(
         to_centre = c_obj - np.array([0.0, 0.0, z])
         cap_angle = math.acos(cap_normal * to_centre[2] / np.linalg.norm(to_centre))
         grazing = max_face_angle <= cap_angle < math.pi / 2  # as for a box's faces
-        if grazing or np.any(P[:, 2] < near_m):
+        uv, in_front = camera.project_masked(P, near_m)
+        if grazing or not in_front.all():
             out.append(_NO_SAMPLES)
             continue
-        uv = camera.project(P)
         perimeter = np.sum(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1))
         a = np.linspace(0.0, 2 * np.pi, max(int(perimeter / spacing_px), 1), endpoint=False)
         radial = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])

@@ -288,11 +288,12 @@ class Wireframe:
             lines = np.flatnonzero(faces_visible[self.print_faces])
             A, B = self.print_lines[lines, 0], self.print_lines[lines, 1]
             PA, PB = transform_points(T_cam_obj, A), transform_points(T_cam_obj, B)
-            front = (PA[:, 2] >= near_m) & (PB[:, 2] >= near_m)
+            (uv_a, front_a), (uv_b, front_b) = (camera.project_masked(P, near_m) for P in (PA, PB))
+            front = front_a & front_b
             lines, A, B, PA, PB = lines[front], A[front], B[front], PA[front], PB[front]
             if len(lines):
                 p, d, line_of = straight_samples(
-                    A, B, camera.project(PA), camera.project(PB), PA[:, 2], PB[:, 2], spacing_px
+                    A, B, uv_a[front], uv_b[front], PA[:, 2], PB[:, 2], spacing_px
                 )
                 pts.append(p)
                 tans.append(d)

@@ -8,7 +8,7 @@ import numpy as np
 
 from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, se3_exp, so3_log
+from servo.geometry.se3 import invert, se3_exp, so3_log, transform_points
 from servo.objects import object_model
 from servo.pose.estimator import (
     _residuals,
@@ -36,7 +36,7 @@ def _nodes(T):
 def test_jacobian_matches_finite_differences():
     T = _pose()
     n = _nodes(T)
-    P = n.points_obj @ T[:3, :3].T + T[:3, 3]
+    P = transform_points(T, n.points_obj)
     J = normal_distance_jacobian(CAMERA, P, n.normals)
     eps = 1e-6
     for k in range(6):

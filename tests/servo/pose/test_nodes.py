@@ -9,7 +9,7 @@ import pytest
 
 from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, transform_points
 from servo.objects import object_model
 from servo.pose.nodes import project_nodes
 from servo.pose.wireframe import wireframe_for
@@ -33,7 +33,7 @@ def test_node_curvature_is_that_of_the_projected_rim():
         ring = np.array(
             [[r * math.cos(a), r * math.sin(a), p[2]] for a in (a0 - eps, a0, a0 + eps)]
         )
-        uv = CAMERA.project(ring @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
+        uv = CAMERA.project(transform_points(T_cam_obj, ring))
         d1 = (uv[2] - uv[0]) / (2 * eps)
         d2 = (uv[2] - 2 * uv[1] + uv[0]) / eps**2
         expected = float(nodes.normals[i] @ d2) / float(d1 @ d1)

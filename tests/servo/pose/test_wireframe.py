@@ -9,7 +9,7 @@ import pytest
 
 from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, transform_points
 from servo.objects import object_model
 from servo.pose.wireframe import box_wireframe, wireframe_for
 
@@ -43,7 +43,7 @@ def test_samples_lie_on_visible_edges_and_project_evenly():
     half = np.array([0.06, 0.025, 0.1])
     on_bound = np.isclose(np.abs(s.points_obj), half, atol=1e-9)
     assert np.all(on_bound.sum(axis=1) >= 2)
-    uv = CAMERA.project(s.points_obj @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
+    uv = CAMERA.project(transform_points(T_cam_obj, s.points_obj))
     for e in np.unique(s.edge_id):
         gaps = np.linalg.norm(np.diff(uv[s.edge_id == e], axis=0), axis=1)
         assert np.allclose(gaps, gaps[0], rtol=1e-6)  # regular in the image (perspective-exact)
@@ -114,7 +114,7 @@ def test_a_face_kept_from_the_last_pose_stays_visible_down_to_its_keep_width():
     for y in np.linspace(-0.09, -0.3, 106):  # turn the camera until y- is 3-4 px wide
         c_obj = np.array([0.6, y, 0.0])
         T_cam_obj = invert(look_at(c_obj, np.zeros(3)))
-        uv = CAMERA.project(wf.vertices @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3])
+        uv = CAMERA.project(transform_points(T_cam_obj, wf.vertices))
         widths = wf.face_widths_px(uv)
         if wf.face_angles(c_obj)[side] < math.pi / 2 and 3.2 < widths[side] < 3.8:
             narrow = (c_obj, T_cam_obj, widths)
