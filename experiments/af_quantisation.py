@@ -20,19 +20,13 @@ error per bin setting) and floor.md (the measurement figures).
 
 from __future__ import annotations
 
-import argparse
-import csv
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import tracking_cues  # noqa: E402  (the shared scoring of Tables 1-2)
-
-from servo.interfaces import Detection, TrackStatus  # noqa: E402
-from servo.tracking import CueTracker  # noqa: E402
-from servo.tracking.voting import (  # noqa: E402
+from experiments import tracking_cues  # the shared scoring of Tables 1-2
+from experiments.common import experiment_parser, write_table
+from servo.interfaces import Detection, TrackStatus
+from servo.tracking import CueTracker
+from servo.tracking.voting import (
     PAPER_BINS,
     ActionBins,
     bin_speed,
@@ -73,19 +67,21 @@ def run_af(frames, box0, bins: ActionBins, centre, visible):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/af_quantisation"))
+    ap = experiment_parser(
+        "af_quantisation", __doc__, "2 runs of 40 frames",
+        seed_help="the first sequence's seed (run i renders seed + i)",
+    )  # fmt: skip
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--frames", type=int, default=150)
     args = ap.parse_args()
+    if args.quick:
+        args.runs, args.frames = 2, 40
     from envs.tasks.tracking import CONFIGURATIONS, render_sequence
 
     args.out.mkdir(parents=True, exist_ok=True)
     results = {name: [] for name in VARIANTS}
     floor = []
-    for i in range(args.runs):
+    for i in range(args.seed, args.seed + args.runs):
         config = CONFIGURATIONS[i % len(CONFIGURATIONS)]
         seq = render_sequence(config, seed=i, n_frames=args.frames)
         for name, bins in VARIANTS.items():
@@ -95,7 +91,7 @@ def main() -> None:
             if bins is PAPER_BINS:
                 floor += f
         print(
-            f"run {i + 1}/{args.runs} {config}: "
+            f"run {i - args.seed + 1}/{args.runs} {config}: "
             + " ".join(f"[{n}] {'ok' if results[n][-1][0] else 'fail'}" for n in VARIANTS),
             flush=True,
         )
@@ -108,14 +104,7 @@ def main() -> None:
         }
         for name, r in results.items()
     ]
-    with open(args.out / "af_quantisation.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    md = ["# Action fusion against its bins", "", "| " + " | ".join(rows[0]) + " |"]
-    md.append("|" + "---|" * len(rows[0]))
-    md += ["| " + " | ".join(str(v) for v in r.values()) + " |" for r in rows]
-    (args.out / "af_quantisation.md").write_text("\n".join(md) + "\n")
+    write_table(rows, args.out, "af_quantisation", "Action fusion against its bins")
     need, ideal, actual = (np.array(c) for c in zip(*floor, strict=True))
     last = bin_speed(PAPER_BINS.speeds - 1)  # the largest step the vote can make [px]
     text = "\n".join(

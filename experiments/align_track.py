@@ -20,13 +20,13 @@ errors.png (the gripper-object error against time for a few seeds).
 
 from __future__ import annotations
 
-import argparse
-import json
-import multiprocessing as mp
 import os
 from pathlib import Path
 
 import numpy as np
+
+from experiments.common import experiment_parser, markdown_table, pyplot
+from experiments.common.runs import read_records, run_pool
 
 CONFIGS = {
     "vision": ("model_tracker=vision", True),
@@ -43,10 +43,6 @@ def _run(job: tuple) -> dict:
     record = run_align_track(AlignTrackTask(), seed, perception, feed_forward)
     record["name"] = name
     return record
-
-
-def _init(threads: int) -> None:
-    os.environ["LP_NUM_THREADS"] = str(threads)
 
 
 def summarise(records: list[dict]) -> list[dict]:
@@ -82,10 +78,7 @@ def summarise(records: list[dict]) -> list[dict]:
 
 
 def plot(records: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharex=True)
     for name, style in zip(CONFIGS, ("-", "--", ":"), strict=True):
@@ -106,44 +99,30 @@ def plot(records: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ap = experiment_parser(
+        "align_track", __doc__, "1 seed", seed_help="the first seed (runs seed .. seed + seeds - 1)"
     )
-    ap.add_argument("--out", type=Path, default=Path("runs/align_track"))
-    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--seeds", type=int, default=30, help="how many seeds")
     ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     args = ap.parse_args()
+    if args.quick:
+        args.seeds = 1
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "runs.jsonl"
-    records = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
-                pass  # a torn last line from a kill
+    records = read_records(path)
     done = {(r["name"], r["seed"]) for r in records}
-    jobs = [(n, s) for n in CONFIGS for s in range(args.seeds) if (n, s) not in done]
-    threads = max(1, (os.cpu_count() or 1) // args.workers)
-    with (
-        open(path, "a") as f,
-        mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(threads,)) as pool,
-    ):
-        for record in pool.imap_unordered(_run, jobs):
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-            records.append(record)
-            print(record["name"], record["seed"], record["converged_s"],
-                  record["moving_within_share"], flush=True)  # fmt: skip
-    rows = summarise(records)
-    keys = list(rows[0])
+    seeds = range(args.seed, args.seed + args.seeds)
+    jobs = [(n, s) for n in CONFIGS for s in seeds if (n, s) not in done]
+
+    def report(record: dict) -> None:
+        print(record["name"], record["seed"], record["converged_s"],
+              record["moving_within_share"], flush=True)  # fmt: skip
+
+    records += run_pool(_run, jobs, path, args.workers, report)
     md = [
         "# Align and track: gripper-object pose while the object moves",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows],
+        *markdown_table(summarise(records)),
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))

@@ -47,13 +47,22 @@ hand, right foot and right calf, Figs. 8–11 analogue).
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+from experiments.common import (
+    RowLog,
+    experiment_parser,
+    markdown_grid,
+    markdown_table,
+    pyplot,
+    required_data,
+    write_rows,
+)
+from experiments.common import read_rows as read_log
+
 ORACLE = "true segment motions"
 METHODS = (
     ORACLE,
@@ -210,10 +219,7 @@ def per_segment_table(rows: list[dict]) -> tuple[list[str], list[list[str]]]:
 
 
 def plot(rows: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     segs = [k[5:] for k in rows[0] if k.startswith("diff_")]
     clips = sorted({r["clip"] for r in rows})
@@ -254,16 +260,15 @@ def plot(rows: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/apf_tracking"))
+    ap = experiment_parser(
+        "apf_tracking", __doc__, "charleston1, 2 frames, 2 cm voxels, the oracle and apf",
+        seed_help="the filter's particles",
+    )  # fmt: skip
     ap.add_argument("--clips", default="charleston1,pirouette,backflip")
     ap.add_argument("--frames", type=int, default=0, help="frames after the first; 0: all")
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--voxel", type=float, default=0.01, help="voxel size [m]")
     ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--velocity-spread", type=float, default=0.5,
         help="ApfConfig.velocity_spread: the search widened by this share of the last change",
@@ -285,7 +290,7 @@ def main() -> None:
         default=";".join(METHODS),
         help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
     )
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     ap.add_argument(
         "--merge", default="",
         help="comma-separated run folders: summarise their frames.csv together into --out "
@@ -295,21 +300,22 @@ def main() -> None:
     if args.merge:
         merge([Path(d) for d in args.merge.split(",")], args.out)
         return
+    if args.quick:
+        args.clips, args.frames, args.voxel, args.methods = "charleston1", 2, 0.02, "apf"
+    mocap = required_data(args.mocap, "cmu_mocap")
     methods = [m.strip() for m in args.methods.split(";")]
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise SystemExit(f"unknown methods {unknown}; known: {'; '.join(METHODS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "frames.csv"
-    from row_log import RowLog
-
     carve_s = {}
     with csv_path.open("w", newline="") as fh:
         log = RowLog(fh)
         rows = log.rows
         for name in args.clips.split(","):
             clip, model, q0, grid, hulls, views, truth, motions, carve_s[name] = clip_hulls(
-                args.mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
+                mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
             )
             for method in methods:
 
@@ -338,24 +344,17 @@ def main() -> None:
 
 def read_rows(path: Path) -> list[dict]:
     """The rows of a run's frames.csv, numbers as floats (clip and method as text)."""
-    from row_log import read_rows
-
-    return read_rows(path, ("clip", "method"))
+    return read_log(path, ("clip", "method"))
 
 
 def merge(run_dirs: list[Path], out: Path) -> None:
     """One summary of runs made apart (e.g. one process a core, each with its --clips):
     their frames.csv rows together in out/frames.csv, summary.md and the figures."""
-    from row_log import RowLog
-
     rows = [r for d in run_dirs for r in read_rows(d / "frames.csv")]
     if not rows:
         raise SystemExit(f"no rows in {', '.join(map(str, run_dirs))}")
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "frames.csv").open("w", newline="") as fh:
-        log = RowLog(fh)
-        for r in rows:
-            log.write(r)
+    write_rows(out / "frames.csv", rows)
     heads = [(d / "summary.md").read_text().splitlines()[2:3] for d in run_dirs]
     setting = "merged from " + "; ".join(
         f"{d} ({h[0] if h else 'no summary'})" for d, h in zip(run_dirs, heads, strict=True)
@@ -371,15 +370,11 @@ def write_outputs(rows: list[dict], out: Path, setting: str) -> None:
         "",
         setting,
         "",
-        "| " + " | ".join(summary[0]) + " |",
-        "|" + "---|" * len(summary[0]),
-        *["| " + " | ".join(str(v) for v in s.values()) + " |" for s in summary],
+        *markdown_table(summary),
         "",
         "Mean mismatch Diff(X_χ(i), Z) per segment [%]:",
         "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
-        *["| " + " | ".join(r) + " |" for r in table],
+        *markdown_grid([header, *table]),
         "",
     ]
     (out / "summary.md").write_text("\n".join(lines))

@@ -33,38 +33,22 @@ Writes frames.csv (row by row as frames finish), summary.md, fig8.png.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+from envs.human_library import known_joints_model, transition
+from experiments.common import (
+    RowLog,
+    experiment_parser,
+    longest_run,
+    markdown_table,
+    pyplot,
+    required_data,
+)
+
 ARM_PARENT, LEG_PARENT = "thorax", "root"
-
-
-def _quat_slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
-    q0, q1 = q0 / np.linalg.norm(q0), q1 / np.linalg.norm(q1)
-    dot = float(np.dot(q0, q1))
-    if dot < 0:
-        q1, dot = -q1, -dot
-    theta = np.arccos(min(dot, 1.0))
-    if theta < 1e-6:
-        return q0
-    return (np.sin((1 - s) * theta) * q0 + np.sin(s * theta) * q1) / np.sin(theta)
-
-
-def transition(q_from: np.ndarray, q_to: np.ndarray, n: int) -> np.ndarray:
-    """(n, nq) poses blending from q_from (frame 0) towards q_to (reached after them),
-    smoothstep in time: root position and hinges linearly, root orientation by slerp."""
-    out = []
-    for k in range(n):
-        s = k / n
-        s = s * s * (3 - 2 * s)
-        q = (1 - s) * q_from + s * q_to
-        q[3:7] = _quat_slerp(q_from[3:7], q_to[3:7], s)
-        out.append(q)
-    return np.array(out)
 
 
 def true_joints(body, q: np.ndarray) -> np.ndarray:
@@ -94,28 +78,6 @@ def true_rotations(body, q0: np.ndarray, q: np.ndarray) -> dict:
     return out
 
 
-def known_joints_model(studio, backgrounds):
-    """The "known joints" model: the rest pose's CSPs (the studio set to its qpos0),
-    labelled and jointed by the body model; backgrounds: camera name -> BackgroundModel."""
-    from servo.human.common import VoxelGrid, carve
-    from servo.human.sfs import colored_surface_points
-    from servo.human.sfs.articulated_model import model_from_body
-    from servo.human.sfs.csp import CspConfig
-
-    q_rest = studio.model.qpos0.copy()
-    studio.set_pose(q_rest)
-    frames = studio.frames()
-    names = sorted(frames)
-    sils = [backgrounds[n].segment(frames[n].image) for n in names]
-    cams = [frames[n].camera for n in names]
-    poses = [frames[n].T_base_cam for n in names]
-    hull = carve(VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), 128), sils, cams, poses)
-    config = CspConfig(boundary_step_px=2, near_m=1.5, far_m=4.6, visibility_tolerance_m=0.015)
-    images = [frames[n].image for n in names]
-    csp = colored_surface_points(images, sils, cams, poses, hull.points(), config)
-    return model_from_body(csp, studio.body_model(), q_rest)
-
-
 def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_csv) -> dict:
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
@@ -123,7 +85,7 @@ def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_c
     from servo.human.sfs import HierarchicalConfig, HierarchicalSfsTracker
     from servo.human.sfs.articulated_model import JOINTS, LIMBS, ArticulatedModel
 
-    studio = CaptureStudio(StudioConfig(radius_m=args.radius))
+    studio = CaptureStudio(StudioConfig(radius_m=args.radius, seed=args.seed))
     clip = load_clip(clip_path, studio.physics, fps=args.fps).centred()
     body = studio.body_model()
     q0 = studio.model.qpos0.copy()
@@ -180,14 +142,6 @@ def track(clip_path: Path, model_kind: str, model_path: Path | None, args, out_c
     return {"clip": clip.name, "model": model_kind, "rows": rows}
 
 
-def _longest_run(flags) -> int:
-    best = run = 0
-    for f in flags:
-        run = run + 1 if f else 0
-        best = max(best, run)
-    return best
-
-
 def summarise(runs: list[dict]) -> list[dict]:
     from servo.human.sfs.articulated_model import JOINTS, LIMBS
 
@@ -197,7 +151,7 @@ def summarise(runs: list[dict]) -> list[dict]:
         trans = [r for r in run["rows"] if r["phase"] == "transition"]
         e = np.array([[r[f"err_{j}_mm"] for j in JOINTS] for r in rows])
         within = (e <= 100).mean(axis=0)
-        runs_beyond = [_longest_run(e[:, i] > 100) for i in range(len(JOINTS))]
+        runs_beyond = [longest_run(e[:, i] > 100) for i in range(len(JOINTS))]
         worst = int(np.argmin(within))
         hinge_err = [np.degrees(np.mean([abs(r[f"{j}_est"] - r[f"{j}_true"]) for r in rows]))
                      for _, j, _, _ in LIMBS]  # fmt: skip
@@ -233,10 +187,7 @@ def summarise(runs: list[dict]) -> list[dict]:
 
 def plot(runs: list[dict], out: Path) -> None:
     """Fig. 8 analogue: left arm and right leg joint angles, estimated and true, per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     series = [("lshoulder_x", "l. shoulder x"), ("lshoulder_y", "l. shoulder y"),
               ("lshoulder_z", "l. shoulder z"), ("lelbow", "l. elbow"),
@@ -261,10 +212,10 @@ def plot(runs: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/articulated_tracking"))
+    ap = experiment_parser(
+        "articulated_tracking", __doc__, "the known-joints model on 14_24, 2 + 3 frames",
+        seed_help="the studio's pixel noise",
+    )  # fmt: skip
     ap.add_argument("--model", type=Path, default=Path("runs/kinematics/model.npz"))
     ap.add_argument("--models", default="acquired,known joints")
     ap.add_argument("--clips", default="35_01,14_24")
@@ -273,10 +224,11 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--smoothness", type=float, default=1.0, help="HierarchicalConfig.smoothness")
     ap.add_argument("--radius", type=float, default=3.0, help="the camera ring's radius [m]")
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args()
-    if not args.mocap.is_dir():
-        raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
+    if args.quick:
+        args.models, args.clips, args.frames, args.transition = "known joints", "14_24", 3, 2
+    args.mocap = required_data(args.mocap, "cmu_mocap")
     kinds = [m for m in args.models.split(",") if m]
     bad = [m for m in kinds if m not in ("acquired", "known joints")]
     if bad:
@@ -285,16 +237,12 @@ def main() -> None:
         raise SystemExit(f"{args.model} not found: run experiments/kinematics.py first "
                          "(or --models 'known joints')")  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    from row_log import RowLog
-
     runs = []
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)  # a killed run keeps every finished frame
         for name in [c for c in args.clips.split(",") if c]:
             for kind in kinds:
                 runs.append(track(args.mocap / f"{name}.amc", kind, args.model, args, log.write))
-    summary = summarise(runs)
-    keys = list(summary[0])
     md = [
         "# Hierarchical articulated tracking with the 9-part model (8 views, 320x240)",
         "",
@@ -302,9 +250,7 @@ def main() -> None:
         f"{args.transition} frames of transition, "
         f"then up to {args.frames} frames of the clip (judged); 8 joints",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in summary],
+        *markdown_table(summarise(runs)),
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))

@@ -10,7 +10,6 @@ commanded (the Cartesian controller runs every physics step).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -20,6 +19,7 @@ import mujoco
 import numpy as np
 
 import envs
+from experiments.common import experiment_parser, report
 from servo.interfaces import Command, TwistFrame
 
 
@@ -34,45 +34,48 @@ def rate(fn, seconds: float) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = experiment_parser(
+        "bench_sim", __doc__, "0.2 s per figure", seed_help="the scene's reset seed"
+    )
     ap.add_argument("--seconds", type=float, default=3.0, help="wall time per figure")
     ap.add_argument("--shadows", action="store_true")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     args = ap.parse_args()
+    if args.quick:
+        args.seconds = 0.2
     cfg = envs.SceneConfig(shadows=args.shadows, camera_width=args.width, camera_height=args.height)
     sim = envs.Simulation(cfg)
-    sim.reset(0)
+    sim.reset(args.seed)
     m, d = sim.model, sim.data
     physics = rate(lambda: mujoco.mj_step(m, d), args.seconds)
-    sim.reset(0)
+    sim.reset(args.seed)
     render = rate(lambda: sim.render("hand"), args.seconds)
     idle = Command()
-    sim.reset(0)
+    sim.reset(args.seed)
     env_idle = rate(lambda: sim.step(idle), args.seconds)
     moving = Command(
         arm_twist=np.array([0.0, 0.0, 0.0, 0.0, 0.05, 0.0]), arm_frame=TwistFrame.CAMERA
     )
-    sim.reset(0)
+    sim.reset(args.seed)
     env_twist = rate(lambda: sim.step(moving), args.seconds)
-    print(
-        json.dumps(
-            {
-                "scene": "living_room",
-                "resolution": f"{args.width}x{args.height}",
-                "shadows": args.shadows,
-                "mujoco_gl": os.environ.get("MUJOCO_GL"),
-                "mujoco": mujoco.__version__,
-                "cpu": platform.processor() or platform.machine(),
-                "physics_steps_per_s": round(physics, 1),
-                "hand_renders_per_s": round(render, 1),
-                "env_steps_per_s_idle_arm": round(env_idle, 1),
-                "env_steps_per_s_camera_twist": round(env_twist, 1),
-                "realtime_factor_camera_twist": round(env_twist * cfg.control_period, 2),
-            },
-            indent=2,
-        )
+    text = json.dumps(
+        {
+            "scene": "living_room",
+            "resolution": f"{args.width}x{args.height}",
+            "shadows": args.shadows,
+            "mujoco_gl": os.environ.get("MUJOCO_GL"),
+            "mujoco": mujoco.__version__,
+            "cpu": platform.processor() or platform.machine(),
+            "physics_steps_per_s": round(physics, 1),
+            "hand_renders_per_s": round(render, 1),
+            "env_steps_per_s_idle_arm": round(env_idle, 1),
+            "env_steps_per_s_camera_twist": round(env_twist, 1),
+            "realtime_factor_camera_twist": round(env_twist * cfg.control_period, 2),
+        },
+        indent=2,
     )
+    report(args.out, "bench_sim.json", text)
 
 
 if __name__ == "__main__":

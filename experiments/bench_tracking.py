@@ -12,16 +12,16 @@ is searched), as the sequence has the target out of view for a third of it.
 
 from __future__ import annotations
 
-import argparse
-import importlib.util
 import json
-from pathlib import Path
 
 import cv2
 import numpy as np
 
+from experiments import tracking_cues as tc
+from experiments.common import experiment_parser, report
 
-def time_cue_tracker(tc, method: str, frames, box):
+
+def time_cue_tracker(method: str, frames, box):
     """Update times [s] of the voting tracker: all (N-1,) and, by the status before
     each update, {"tracking": ..., "search": ...}."""
     import time
@@ -44,51 +44,49 @@ def time_cue_tracker(tc, method: str, frames, box):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = experiment_parser(
+        "bench_tracking", __doc__, "30 frames", seed_help="the rendered sequence's seed"
+    )
     ap.add_argument("--frames", type=int, default=300)
     args = ap.parse_args()
+    if args.quick:
+        args.frames = 30
     cv2.setNumThreads(1)
-    spec = importlib.util.spec_from_file_location(
-        "tracking_cues", Path(__file__).with_name("tracking_cues.py")
-    )
-    tc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tc)
     from envs.tasks.tracking import render_sequence
 
-    seq = render_sequence("moving_sensor", seed=0, n_frames=args.frames)
+    seq = render_sequence("moving_sensor", seed=args.seed, n_frames=args.frames)
     cu, cv = seq.centre[0]
     box = (cu - 30, cv - 30, 60, 60)
     out = {}
     split = {}
     for m in ("RF", "AF"):
-        t, split[m] = time_cue_tracker(tc, m, seq.frames, box)
+        t, split[m] = time_cue_tracker(m, seq.frames, box)
         out[m] = t
     for name, make in tc.opencv_peers().items():
         _, _, t = tc.run_opencv(make, seq.frames, box)
         out[name] = t
-    print(
-        json.dumps(
-            {
-                m: {
-                    "median_ms": round(1000 * float(np.median(t)), 3),
-                    "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
-                }
-                for m, t in out.items()
+    text = json.dumps(
+        {
+            m: {
+                "median_ms": round(1000 * float(np.median(t)), 3),
+                "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
             }
-            | {
-                f"{m} {kind}": {
-                    "frames": len(t),
-                    "median_ms": round(1000 * float(np.median(t)), 3),
-                    "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
-                }
-                for m, kinds in split.items()
-                for kind, t in kinds.items()
-                if len(t)
+            for m, t in out.items()
+        }
+        | {
+            f"{m} {kind}": {
+                "frames": len(t),
+                "median_ms": round(1000 * float(np.median(t)), 3),
+                "p95_ms": round(1000 * float(np.percentile(t, 95)), 3),
             }
-            | {"frames": args.frames, "window": "60x60", "resolution": "320x240"},
-            indent=2,
-        )
+            for m, kinds in split.items()
+            for kind, t in kinds.items()
+            if len(t)
+        }
+        | {"frames": args.frames, "window": "60x60", "resolution": "320x240"},
+        indent=2,
     )
+    report(args.out, "bench_tracking.json", text)
 
 
 if __name__ == "__main__":

@@ -57,176 +57,30 @@ from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
-TRACKERS = ("T1", "T2 (clip left out)", "T2 (stretch left out)")
-GUARD_FRAMES = 40  # 2 s at 20 fps kept out of the library either side of a tracked stretch
-IN_PLACE = ("02_01", "07_01", "08_01", "09_01", "16_35", "35_01")  # walks and runs: a treadmill
-MIN_STRETCH = 20  # the shortest candidate stretch: 1 s at 20 fps
-SETS_RULE = (
-    "easy: mean upper-body speed below {slow:g} m/s and a limb hidden in fewer than "
-    "{occluded:g} % of the frames; hard: at least {slow:g} m/s and at least {occluded:g} %; "
-    "other: the rest (slow with self-occlusions, or fast without)"
+from envs.human_library import pose_library
+from experiments.common import (
+    RowLog,
+    clip_paths,
+    experiment_parser,
+    pyplot,
+    read_rows,
+    required_data,
+    write_rows,
 )
+from experiments.common.sequences import (
+    SETS_RULE,
+    at_rate,
+    candidate_stretches,
+    hidden_limbs,
+    landmark_truth,
+    measure,
+    measured_sets,
+    segment,
+    sequence_poses,
+)
+from experiments.common.valid_pose import train_svms
 
-
-def segment(name: str) -> tuple[str, int]:
-    """A sequence name "clip" or "clip@start" -> (clip, first frame at 20 fps)."""
-    clip, _, start = name.partition("@")
-    if start and not start.isdigit():
-        raise SystemExit(f"sequence {name!r}: expected clip or clip@first_frame")
-    return clip, int(start or 0)
-
-
-def at_rate(start: int, frames: int, fps: float) -> tuple[int, int]:
-    """A stretch from frame ``start`` (at 20 fps) tracked for ``frames`` frames at ``fps``:
-    its first frame at fps, and the frames at 20 fps it spans (the library's rate)."""
-    return int(round(start * fps / 20.0)), int(np.ceil(frames * 20.0 / fps))
-
-
-def played(clip: str, motion) -> np.ndarray:
-    """The poses (n, nq) the studio plays of a loaded clip: centred on the floor; a walk or
-    a run of IN_PLACE held at its mean place, as on a treadmill (else it crosses the studio
-    and leaves one static stereo head's view)."""
-    q = motion.centred().qpos
-    if clip in IN_PLACE:
-        q = q.copy()
-        q[:, :2] = q[:, :2].mean(axis=0)
-    return q
-
-
-def candidate_stretches(lengths: dict[str, int], span: int) -> list[str]:
-    """Every stretch of ``span`` frames (at 20 fps) of each clip (name -> frames at 20 fps)
-    as "clip" / "clip@k"; a clip's last one however short, if at least MIN_STRETCH."""
-    return [
-        name if start == 0 else f"{name}@{start}"
-        for name, n in lengths.items()
-        for start in range(0, n, span)
-        if start == 0 or n - start >= MIN_STRETCH
-    ]
-
-
-def assign_sets(measures: dict[str, dict], slow_mps: float, occluded_pct: float) -> dict:
-    """Paper 002's S1 and S2 by measurement: sequence -> {"speed", "hidden"} (mean upper-body
-    speed [m/s], share of frames with a limb hidden [%]) -> {"easy": [...], "hard": [...],
-    "other": [...]} (SETS_RULE); an empty set is left out."""
-    sets = {"easy": [], "hard": [], "other": []}
-    for name, m in measures.items():
-        fast, occluded = m["speed"] >= slow_mps, m["hidden"] >= occluded_pct
-        sets["hard" if fast and occluded else "easy" if not (fast or occluded) else "other"].append(
-            name
-        )
-    return {k: v for k, v in sets.items() if v}
-
-
-def measured_sets(measures: dict, sorted_: list[str], whole_body: list[str], args) -> dict:
-    """assign_sets of the sequences ``sorted_`` by args' --slow and --occluded, then the
-    whole-body set (not sorted: beyond paper 002's setting)."""
-    sets = assign_sets({c: measures[c] for c in sorted_}, args.slow, args.occluded)
-    if whole_body:
-        sets["whole-body"] = list(whole_body)
-    return sets
-
-
-def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
-    """Clip name -> features (n, k, F) of its poses at 20 fps: k = 1, or 2 with the pose
-    mirrored left for right when ``mirror``."""
-    from envs.motion import load_clip
-    from servo.human.constrained.pose_prior import pose_features
-
-    def features(q):
-        f = pose_features(model, q)
-        return np.stack([f, pose_features(model, q, mirror=True)] if mirror else [f], axis=1)
-
-    return {
-        p.stem: features(load_clip(p, studio.physics, fps=20.0).qpos)
-        for p in sorted(mocap.glob("*.amc"))
-    }
-
-
-def library_without(library: dict, clip: str, stretch: tuple[int, int] | None) -> np.ndarray:
-    """(M, F) library features without ``clip`` — or, with ``stretch`` (first, last frame),
-    without the clip's frames from GUARD_FRAMES before the stretch to GUARD_FRAMES after."""
-    parts = [f for name, f in library.items() if name != clip]
-    if stretch is not None:
-        own = library[clip]
-        keep = np.ones(len(own), dtype=bool)
-        keep[max(stretch[0] - GUARD_FRAMES, 0) : stretch[1] + GUARD_FRAMES + 1] = False
-        parts.append(own[keep])
-    return np.concatenate(parts).reshape(-1, next(iter(library.values())).shape[-1])
-
-
-def train_svms(
-    library, sequences, frames, model, ranges, C: float, sigma: float, seed: int, stretch=True
-):
-    """Per sequence name: (SVM without its clip, SVM without its stretch — None unless
-    ``stretch``); ranges: (J, 2) hinge ranges [rad] for the random negatives."""
-    from servo.human.constrained.pose_prior import ValidPoseSvm, pose_features, random_poses
-
-    negatives = pose_features(model, random_poses(model, ranges, 6000, np.random.default_rng(seed)))
-    clip_out, out = {}, {}
-    for name in sequences:
-        clip, start = segment(name)
-        if clip not in clip_out:
-            clip_out[clip] = ValidPoseSvm(C, sigma).fit(
-                library_without(library, clip, None), negatives
-            )
-        stretch_out = None
-        if stretch:
-            valid = library_without(library, clip, (start, start + frames))
-            stretch_out = ValidPoseSvm(C, sigma).fit(valid, negatives)
-        out[name] = (clip_out[clip], stretch_out)
-    return out
-
-
-def hidden_limbs(model, q, points_m) -> int:
-    """How many of the six upper-body limbs the stereo points (M, 3) [m] leave unseen at the
-    true pose q (nq,): fewer than the ICP's MIN_LIMB_POINTS (15) within its gate (6 cm) of
-    the limb — hidden by another limb, turned away, or out of view."""
-    from servo.human.constrained.limb_icp import MIN_LIMB_POINTS, UpperBody, icp_motions
-
-    body, R, p = UpperBody.of_body(model, q)
-    return int(np.sum(icp_motions(body, R, p, points_m)[2] < MIN_LIMB_POINTS))
-
-
-def sequence_poses(mocap: Path, studio, seq: str, frames: int, fps: float) -> np.ndarray:
-    """The poses (n <= frames + 1, nq) the studio plays of a sequence "clip" / "clip@k"."""
-    from envs.motion import load_clip
-
-    name, start = segment(seq)
-    q = played(name, load_clip(mocap / f"{name}.amc", studio.physics, fps=fps))
-    first = at_rate(start, frames, fps)[0]
-    q = q[first : first + frames + 1]
-    if len(q) < 2:
-        raise SystemExit(f"sequence {seq!r}: the clip ends before frame {start}")
-    return q
-
-
-def landmark_truth(model, q) -> np.ndarray:
-    """(n, 8, 3) the upper-body landmarks [m] at the poses q (n, nq)."""
-    from servo.human.constrained.limb_icp import LANDMARKS
-
-    ids = [model.body(b) for b in LANDMARKS]
-    return np.array([model.forward(x)[0][ids] for x in q])
-
-
-def measure(studio, model, q, views, backgrounds, fps: float) -> dict:
-    """What sorts a sequence (poses q (n, nq)) into a set: its mean upper-body speed
-    relative to the thorax [m/s] and the share [%] of its frames (after the first) in which
-    the stereo points leave a limb hidden at the true pose."""
-    from servo.human.common.depth import person_points
-
-    rel = landmark_truth(model, q)
-    rel = rel - rel[:, :1]
-    hidden = []
-    for k in range(1, len(q)):
-        studio.set_pose(q[k])
-        frames = studio.frames(t=k / fps, cameras=tuple(views), depth=True)
-        hidden.append(hidden_limbs(model, q[k], person_points(frames, backgrounds)) > 0)
-    return {
-        "speed": float(np.linalg.norm(np.diff(rel, axis=0), axis=2).mean() * fps),
-        "hidden": 100.0 * float(np.mean(hidden)),
-        "frames": len(q) - 1,
-    }
+TRACKERS = ("T1", "T2 (clip left out)", "T2 (stretch left out)")
 
 
 def track_clip(
@@ -263,10 +117,10 @@ def track_clip(
 def parse_args(argv=None) -> argparse.Namespace:
     from servo.human.constrained.pose_prior import NEGATIVE_HINGES
 
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/constrained_tracking"))
+    ap = experiment_parser(
+        "constrained_tracking", __doc__, "the easy set 14_24, 10 frames, seed 0, no whole-body set",
+        seed="0,1,2", seed_help="depth-noise and SVM seeds",
+    )  # fmt: skip
     ap.add_argument("--easy", default=None, help="the easy set given (else measured)")
     ap.add_argument("--hard", default=None, help="the hard set given (else measured)")
     ap.add_argument(
@@ -280,7 +134,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--views", default="cam0")
     ap.add_argument("--C", type=float, default=100.0)
     ap.add_argument("--sigma", type=float, default=2.0)
-    ap.add_argument("--seeds", default="0,1,2", help="depth-noise and SVM seeds, one run each")
     ap.add_argument("--joint-prior", type=float, default=0.001)
     ap.add_argument("--mirror", action="store_true", help="mirrored poses in the library too")
     ap.add_argument("--svm-rounds", type=int, default=8, help="T2's SVM step on the last N rounds")
@@ -292,8 +145,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
     )  # fmt: skip
     ap.add_argument("--merge", default="", help="runs (folders) to summarise together")
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.easy, args.hard, args.frames, args.seeds, args.whole_body = "14_24", None, 10, [0], ""
     if not (args.fps > 0 and np.isfinite(args.fps)):
         raise SystemExit(f"--fps must be > 0, got {args.fps}")
     return args
@@ -309,7 +164,8 @@ def main() -> None:
     from servo.human.constrained.constrained_tracker import ConstrainedConfig
     from servo.human.constrained.pose_prior import negative_ranges
 
-    available = sorted(p.stem for p in args.mocap.glob("*.amc"))
+    mocap = required_data(args.mocap, "cmu_mocap")
+    available = sorted(p.stem for p in mocap.glob("*.amc"))
     whole_body = [c for c in args.whole_body.split(",") if c]
     span = at_rate(0, args.frames, args.fps)[1]  # a stretch's frames at 20 fps
     given = args.easy is not None or args.hard is not None
@@ -321,12 +177,7 @@ def main() -> None:
         clips = [c for c in args.candidates.split(",") if c] or [
             c for c in available if c not in whole_body
         ]
-    missing = [c for c in clips + whole_body if c not in available]
-    if missing:
-        raise SystemExit(
-            f"clips not found in {args.mocap}: {missing} (see ../shared/data/README.md)"
-        )
-    seeds = [int(v) for v in args.seeds.split(",")]
+    clip_paths(mocap, clips + whole_body)
     config = ConstrainedConfig(
         joint_prior=args.joint_prior,
         svm_rounds=args.svm_rounds,
@@ -335,14 +186,12 @@ def main() -> None:
     )
     views = args.views.split(",")
     args.out.mkdir(parents=True, exist_ok=True)
-    from row_log import RowLog
-
     studio = CaptureStudio()
     model = studio.body_model()
     ranges = negative_ranges(
         [studio.model.joint(n).range for n in model.joint_names], args.negative_hinges
     )
-    library = pose_library(args.mocap, model, studio, args.mirror)
+    library = pose_library(mocap, model, studio, args.mirror)
     studio.close()
     if not given:
         lengths = {c: len(library[c]) for c in dict.fromkeys(clips)}
@@ -353,7 +202,7 @@ def main() -> None:
     backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
     measures = {
         seq: measure(
-            studio, model, sequence_poses(args.mocap, studio, seq, args.frames, args.fps),
+            studio, model, sequence_poses(mocap, studio, seq, args.frames, args.fps),
             views, backgrounds, args.fps,
         )
         for seq in candidates + whole_body
@@ -362,19 +211,19 @@ def main() -> None:
     if given:
         sets = {**sets, "whole-body": whole_body} if whole_body else sets
     else:
-        sets = measured_sets(measures, candidates, whole_body, args)
+        sets = measured_sets(measures, candidates, whole_body, args.slow, args.occluded)
     write_sequences(args.out / "sequences.csv", measures, sets, measured=not given)
     sequences = [c for names in sets.values() for c in names]
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)
         rows, write = log.rows, log.write
-        for seed in seeds:
+        for seed in args.seeds:
             svms = train_svms(library, sequences, span, model, ranges, args.C, args.sigma, seed)
             for set_name, names in sets.items():
                 for clip in names:  # a studio per clip: its noise does not depend on the order
                     studio = CaptureStudio(StudioConfig(seed=seed))
                     backgrounds = {n: DepthBackground(studio.empty_depth(n)) for n in views}
-                    q = sequence_poses(args.mocap, studio, clip, args.frames, args.fps)
+                    q = sequence_poses(mocap, studio, clip, args.frames, args.fps)
                     track_clip(
                         studio, model, q, views, backgrounds, svms[clip], seed,
                         lambda row, c=clip, s=set_name, sd=seed: write(
@@ -412,8 +261,6 @@ def merge(run_dirs: list[Path], args) -> None:
     core): their frames.csv rows together in args.out, the sets of the first's
     sequences.csv (measured sets sorted again by args' --slow and --occluded: every
     candidate was tracked), summary.md and the figures."""
-    from row_log import RowLog, read_rows
-
     rows = [r for d in run_dirs for r in read_rows(d / "frames.csv", ("set", "clip", "tracker"))]
     sequences = read_rows(run_dirs[0] / "sequences.csv", ("set", "clip", "sets"))
     sets: dict[str, list[str]] = {}
@@ -430,7 +277,9 @@ def merge(run_dirs: list[Path], args) -> None:
     measured = sequences[0]["sets"] == "measured"
     if measured:  # every candidate was tracked: sorted again by this --slow and --occluded
         sorted_ = [c for k, v in sets.items() if k != "whole-body" for c in v]
-        sets = measured_sets(measures, sorted_, sets.get("whole-body", []), args)
+        sets = measured_sets(
+            measures, sorted_, sets.get("whole-body", []), args.slow, args.occluded
+        )
     set_of = {c: k for k, v in sets.items() for c in v}
     strays = sorted({r["clip"] for r in rows} - set(set_of))
     if strays:
@@ -439,10 +288,7 @@ def merge(run_dirs: list[Path], args) -> None:
         r["set"], r["seed"] = set_of[r["clip"]], int(r["seed"])
     args.out.mkdir(parents=True, exist_ok=True)
     write_sequences(args.out / "sequences.csv", measures, sets, measured)
-    with (args.out / "frames.csv").open("w", newline="") as fh:
-        log = RowLog(fh)
-        for r in rows:
-            log.write(r)
+    write_rows(args.out / "frames.csv", rows)
     write_summary(rows, measures, sets, args, measured=measured)
     plot(rows, sets, args.out)
 
@@ -542,11 +388,7 @@ def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
 
 
 def plot(rows, sets, out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3))
     width = 0.8 / len(TRACKERS)
     for k, t in enumerate(TRACKERS):

@@ -35,13 +35,15 @@ summary.md.
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+from envs.human_library import known_joints_model, pose_library, transition
+from experiments.common import RowLog, clip_paths, experiment_parser, required_data
+from experiments.common.valid_pose import train_svms
+
 COMMON = ("lhumerus", "lradius", "rhumerus", "rradius")  # shoulders and elbows
 TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2",
             "003 APF + local memorisation",
@@ -62,8 +64,6 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
 
     backgrounds = {n: BackgroundModel(v) for n, v in views.items()}
     if name.startswith("000"):
-        from articulated_tracking import known_joints_model
-
         from servo.human.sfs import HierarchicalSfsTracker
         from servo.human.sfs.articulated_model import JOINT_BODY, JOINTS
 
@@ -87,8 +87,6 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
 
 
 def run_clip(clip: str, args, svm, write) -> None:
-    from articulated_tracking import transition
-
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
 
@@ -132,8 +130,6 @@ def run_clip(clip: str, args, svm, write) -> None:
 def svms_for(clips: list[str], args) -> dict:
     """Paper 002's T2 SVM for each clip: the other clips' poses and random negatives (the
     pose library read once for all clips)."""
-    from constrained_tracking import pose_library, train_svms
-
     from envs.capture import CaptureStudio
 
     studio = CaptureStudio()
@@ -146,14 +142,13 @@ def svms_for(clips: list[str], args) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/human_comparison"))
+    ap = experiment_parser(
+        "human_comparison", __doc__, "clip 14_24, 3 frames, trackers 001 and 002 T1",
+        seed_help="the studio's pixel and depth noise, the SVM's negatives, APF's particles",
+    )  # fmt: skip
     ap.add_argument("--clips", default="14_24,charleston1")
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--fps", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trackers", default=",".join(TRACKERS), help="of: " + ", ".join(TRACKERS))
     ap.add_argument(
         "--apf-prediction",
@@ -167,19 +162,18 @@ def main() -> None:
         default="previous",
         help="VolumeApfTracker's sample model: the last frame's hull or the first",
     )
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args()
+    if args.quick:
+        args.clips, args.frames, args.trackers = "14_24", 3, ",".join(TRACKERS[1:3])
     args.trackers = args.trackers.split(",")
     unknown = [t for t in args.trackers if t not in TRACKERS]
     if unknown:
         raise SystemExit(f"unknown trackers {unknown}; known: {', '.join(TRACKERS)}")
     clips = args.clips.split(",")
-    missing = [c for c in clips if not (args.mocap / f"{c}.amc").exists()]
-    if missing:
-        raise SystemExit(f"clips not found in {args.mocap}: {missing} (see ../shared/data)")
+    args.mocap = required_data(args.mocap, "cmu_mocap")
+    clip_paths(args.mocap, clips)
     args.out.mkdir(parents=True, exist_ok=True)
-    from row_log import RowLog
-
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)
         svms = svms_for(clips, args) if TRACKERS[3] in args.trackers else {}

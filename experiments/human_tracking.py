@@ -25,23 +25,21 @@ frame) and joint_angle_errors.png (every fitted joint against frame).
 
 from __future__ import annotations
 
-import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+from experiments.common import (
+    experiment_parser,
+    longest_run,
+    markdown_table,
+    pyplot,
+    required_data,
+    write_csv,
+)
+
 ANGLES = ("lfemurrx", "ltibiarx", "rhumerusrx", "rradiusrx")  # hip, knee, shoulder, elbow
-
-
-def _longest_run(flags: np.ndarray) -> int:
-    best = run = 0
-    for f in flags:
-        run = run + 1 if f else 0
-        best = max(best, run)
-    return best
 
 
 def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
@@ -63,13 +61,15 @@ def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
-def track_clip(path: Path, n_frames: int, fps: float, source: str, motion_field: bool) -> dict:
-    from envs.capture import JOINT_BODIES, CaptureStudio
+def track_clip(
+    path: Path, n_frames: int, fps: float, source: str, motion_field: bool, seed: int = 0
+) -> dict:
+    from envs.capture import JOINT_BODIES, CaptureStudio, StudioConfig
     from envs.motion import load_clip
     from servo.human.common import BackgroundModel
     from servo.human.xor import MotionFieldConfig, SilhouetteXorTracker
 
-    studio = CaptureStudio()
+    studio = CaptureStudio(StudioConfig(seed=seed))
     clip = load_clip(path, studio.physics, fps=fps).centred()
     q_all = clip.qpos[: n_frames + 1]
     model = studio.body_model()
@@ -148,7 +148,7 @@ def summarise(runs: list[dict]) -> list[dict]:
         mp = np.array([r["mpjpe_mm"] for r in rows])
         per = np.array([[r[f"err_{j}_mm"] for j in JOINT_BODIES] for r in rows])
         within = (per <= 100).mean(axis=0)
-        longest = [_longest_run(per[:, j] > 100) for j in range(per.shape[1])]
+        longest = [longest_run(per[:, j] > 100) for j in range(per.shape[1])]
         angle_keys = [k for k in rows[0] if k.startswith("abs_err_")]
         angles = np.array([[r[k] for k in angle_keys] for r in rows]).mean(axis=0)
         out.append(
@@ -182,10 +182,7 @@ def summarise(runs: list[dict]) -> list[dict]:
 
 
 def plot(runs: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for run in runs:
@@ -232,18 +229,18 @@ def plot(runs: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ap = experiment_parser(
+        "human_tracking", __doc__, "clip 14_24, 2 frames", seed_help="the studio's pixel noise"
     )
-    ap.add_argument("--out", type=Path, default=Path("runs/human_tracking"))
     ap.add_argument("--clips", default="35_01,14_24")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--fps", type=float, default=20.0)
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     ap.add_argument("--no-motion-field", action="store_true", help="silhouette fitting only")
     args = ap.parse_args()
-    if not args.mocap.is_dir():
-        raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
+    if args.quick:
+        args.clips, args.frames = "14_24", 2
+    args.mocap = required_data(args.mocap, "cmu_mocap")
     args.out.mkdir(parents=True, exist_ok=True)
     runs = []
     variants = [("subtracted", False), ("subtracted", True), ("exact", False)]
@@ -251,23 +248,16 @@ def main() -> None:
         variants = [v for v in variants if not v[1]]
     for name in [c for c in args.clips.split(",") if c]:
         for source, mf in variants:
-            runs.append(track_clip(args.mocap / f"{name}.amc", args.frames, args.fps, source, mf))
-    rows = [r for run in runs for r in run["rows"]]
-    with open(args.out / "frames.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    summary = summarise(runs)
-    keys = list(summary[0])
+            path = args.mocap / f"{name}.amc"
+            runs.append(track_clip(path, args.frames, args.fps, source, mf, args.seed))
+    write_csv(args.out / "frames.csv", [r for run in runs for r in run["rows"]])
     md = [
         "# Human tracking by silhouette XOR fitting (8 views, 320x240)",
         "",
         f"{args.fps:g} fps, up to {args.frames} frames per clip, started from the clip's "
         "first pose; 15 joints",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in summary],
+        *markdown_table(summarise(runs)),
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))

@@ -28,13 +28,12 @@ experiments/articulated_tracking.py.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments.common import RowLog, experiment_parser, markdown_table, pyplot
 from servo.human.sfs.articulated_model import PARTS
 
 # joint -> (hinges that move, the body whose origin is the joint, hinge joint)
@@ -196,10 +195,7 @@ def model_from_acquisitions(path: Path):
 
 
 def plot(results: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     cols = 4
     rows = (len(results) + cols - 1) // cols
@@ -227,13 +223,12 @@ def plot(results: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/kinematics"))
+    ap = experiment_parser(
+        "kinematics", __doc__, "the left elbow, 3 frames, a 64^3 hull",
+        seed_help="the studio's pixel-noise seed",
+    )  # fmt: skip
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--joints", default=",".join(JOINTS))
-    ap.add_argument("--seed", type=int, default=0, help="the studio's pixel-noise seed")
     ap.add_argument("--amplitude", type=float, default=AMPLITUDE_RAD,
                     help="shoulder and hip hinges' amplitude [rad]")  # fmt: skip
     ap.add_argument("--hull-resolution", type=int, default=128,
@@ -241,6 +236,8 @@ def main() -> None:
     ap.add_argument("--visibility-tolerance", type=float, default=0.015,
                     help="CSP visibility tolerance behind the hull's front [m]")  # fmt: skip
     args = ap.parse_args()
+    if args.quick:
+        args.joints, args.frames, args.hull_resolution = "lelbow", 3, 64
     joints = [j for j in args.joints.split(",") if j]
     unknown = [j for j in joints if j not in JOINTS]
     if unknown:
@@ -253,20 +250,16 @@ def main() -> None:
     empty = studio.empty_views()
     backgrounds = {n: BackgroundModel(empty[n]) for n in studio.camera_names}
     results = []
-    path = args.out / "joints.csv"
-    for joint in joints:
-        results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude,
-                               args.hull_resolution, args.visibility_tolerance))  # fmt: skip
-        # the model data set: the first acquisition's frame 0 (the rest pose, paper 000 §4.2)
-        save_acquisitions(args.out / "acquisitions.npz", results[0]["csp0"], results)
-        with open(path, "a" if len(results) > 1 else "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(results[0]["row"]))
-            if len(results) == 1:
-                w.writeheader()
-            w.writerow(results[-1]["row"])
+    with (args.out / "joints.csv").open("w", newline="") as fh:
+        log = RowLog(fh)  # a killed run keeps every finished joint
+        for joint in joints:
+            results.append(acquire(studio, backgrounds, joint, args.frames, args.amplitude,
+                                   args.hull_resolution, args.visibility_tolerance))  # fmt: skip
+            # the model data set: the first acquisition's frame 0 (the rest pose, [000 §4.2])
+            save_acquisitions(args.out / "acquisitions.npz", results[0]["csp0"], results)
+            log.write(results[-1]["row"])
     studio.close()
     rows = [r["row"] for r in results]
-    keys = list(rows[0])
     errors = np.array([r["error_mm"] for r in rows])
     md = [
         "# Kinematics acquisition by articulated SFS (8 views, 320x240)",
@@ -274,9 +267,7 @@ def main() -> None:
         f"{args.frames} frames per joint, 3-DOF amplitude {args.amplitude:g} rad, pixel-noise "
         f"seed {args.seed}; joint error against the studio's joint centres",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows],
+        *markdown_table(rows),
         "",
         f"joints within 3 cm: {int((errors <= 30).sum())} of {len(errors)}; "
         f"median error {np.median(errors):.1f} mm",

@@ -15,22 +15,20 @@ trials.csv and summary.md.
 
 from __future__ import annotations
 
-import argparse
-import csv
-from pathlib import Path
-
 import numpy as np
+
+from experiments.common import experiment_parser, write_csv
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ap = experiment_parser(
+        "line_init", __doc__, "2 trials", seed_help="the person's placements and the depth noise"
     )
-    ap.add_argument("--out", type=Path, default=Path("runs/line_init"))
     ap.add_argument("--trials", type=int, default=12)
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--views", default="cam0")
     args = ap.parse_args()
+    if args.quick:
+        args.trials = 2
     from envs.capture import CaptureStudio, StudioConfig
     from servo.human.common.depth import DepthBackground, person_points
     from servo.human.constrained.limb_icp import LANDMARKS, UpperBody
@@ -72,10 +70,7 @@ def main() -> None:
               flush=True)  # fmt: skip
     studio.close()
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "trials.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "trials.csv", rows)
     mean = np.array([r["mean_mm"] for r in rows])
     worst = np.array([r["max_mm"] for r in rows])
     text = (

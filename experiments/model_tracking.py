@@ -37,26 +37,19 @@ motion, as in the paper. A lost track is restarted from the ground truth
 
 from __future__ import annotations
 
-import argparse
-import csv
 import math
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from servo.geometry.camera import CameraModel
+from experiments.common import experiment_parser, optional_data, pyplot, write_table
+from experiments.common.teabox import teabox
 from servo.geometry.se3 import se3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model, object_models
-from servo.pose import EdgeModelTracker, EdgeTrackerConfig, load_cao
+from servo.pose import EdgeModelTracker, EdgeTrackerConfig
 from servo.pose.nodes import project_nodes
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "visp_teabox"
-TEABOX_INIT_PX = Path(__file__).resolve().parents[1] / "tests" / "data" / "visp_teabox_init_px.txt"
-# 640 x 480 video: nodes every 5 px (ViSP's sample step is 4), search up to 20 px
-TEABOX_CONFIG = EdgeTrackerConfig(node_spacing_px=5.0, range_px_m=4.0, max_range_px=20)
 
 
 def pose_errors(T_est: np.ndarray, T_true: np.ndarray, symmetric: bool) -> tuple[float, float]:
@@ -237,17 +230,6 @@ def write_edge_bias(tallies: dict, out: Path) -> None:
     )
 
 
-def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
-    with open(out / f"{name}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    keys = list(rows[0])
-    md = [f"# {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    (out / f"{name}.md").write_text("\n".join(md) + "\n")
-
-
 def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
     """Share of single-frame starts converging (< 1 cm, 3°) against the offset.
 
@@ -292,10 +274,7 @@ def basin(props, seeds, out: Path, rng: np.random.Generator) -> None:
         for o, (c, n) in counts.items()
     ]
     write_table(rows, out, "basin", "Convergence basin of the initial refinement (< 1 cm and 3°)")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.plot(
@@ -324,92 +303,19 @@ def timings(seq, out: Path) -> None:
     (out / "timings.md").write_text("\n".join(lines) + "\n")
 
 
-def load_teabox(data: Path = DATA):
-    """(images (N, 480, 640, 3) RGB, camera, wire-frame, T_cam_obj of frame 0 from PnP)."""
-    model = load_cao(data / "teabox.cao")
-    init_obj = np.loadtxt(data / "teabox.init", skiprows=1, usecols=(0, 1, 2), max_rows=4)
-    init_px = np.loadtxt(TEABOX_INIT_PX)
-    cap = cv2.VideoCapture(str(data / "teabox.mp4"))
-    images = []
-    while True:
-        ok, bgr = cap.read()
-        if not ok:
-            break
-        images.append(np.ascontiguousarray(bgr[..., ::-1]))
-    h, w = images[0].shape[:2]
-    K = np.array([[839.21470, 0, 325.66776], [0, 839.44555, 243.69727], [0, 0, 1.0]])  # teabox.xml
-    ok, rvec, tvec = cv2.solvePnP(init_obj, init_px, K, None, flags=cv2.SOLVEPNP_SQPNP)
-    T0 = np.eye(4)
-    T0[:3, :3] = cv2.Rodrigues(rvec)[0]
-    T0[:3, 3] = tvec.ravel()
-    return np.array(images), CameraModel(K, w, h), model, T0
-
-
-def teabox(out: Path) -> str:
-    """Track the real tea-box video from the PnP pose of its 4 init points.
-
-    Per frame: status, node count, match share and the mean |distance| [px]
-    of matched nodes to the image edge they found; teabox.png overlays the
-    model's visible edges on the first, middle and last frames.
-    """
-    if not (DATA / "teabox.mp4").is_file():
-        text = f"skipped: {DATA} is not present\n"
-        (out / "teabox.md").write_text(text)
-        return text
-    images, camera, model, T0 = load_teabox()
-    tracker = EdgeModelTracker(TEABOX_CONFIG, models={"teabox": model})
-    lines = [
-        "# ViSP tea box (real video, 640 x 480, 39 frames)",
-        "",
-        "| frame | status | nodes | match share | mean d of matched nodes [px] |",
-        "|---|---|---|---|---|",
-    ]
-    overlays, tracked, mean_d = [], 0, []
-    for k, img in enumerate(images):
-        f = CameraFrame("cam", img, camera, np.eye(4), 0.04 * k)
-        track = tracker.start(f, "teabox", T0) if k == 0 else tracker.update(f)
-        m = tracker.last
-        tracked += track.status is TrackStatus.OK
-        ok = m.fit is not None
-        d = float(np.abs(m.fit.residuals[m.fit.weights > 0.5]).mean()) if ok else float("nan")
-        mean_d.append(d)
-        lines.append(
-            f"| {k} | {track.status.name} | {len(m.nodes.pixels)} | {m.match_share:.2f} | {d:.2f} |"
-        )
-        if k in (0, len(images) // 2, len(images) - 1):
-            o = img.copy()
-            n = project_nodes(model, track.T_cam_obj, camera, 1.0, math.radians(80))
-            for p in n.pixels.astype(int):
-                cv2.circle(o, tuple(p), 1, (255, 0, 0), -1)
-            overlays.append(o)
-    lines += [
-        "",
-        f"tracked (OK) in {tracked} of {len(images)} frames; "
-        f"mean edge distance of matched nodes: median {np.nanmedian(mean_d):.2f} px, "
-        f"max {np.nanmax(mean_d):.2f} px",
-    ]
-    cv2.imwrite(str(out / "teabox.png"), cv2.cvtColor(np.hstack(overlays), cv2.COLOR_RGB2BGR))
-    text = "\n".join(lines) + "\n"
-    (out / "teabox.md").write_text(text)
-    return text
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/model_tracking"))
-    ap.add_argument("--seeds", type=int, default=3)
+    ap = experiment_parser(
+        "model_tracking", __doc__, "2 props, 1 seed, 40 frames",
+        seed_help="the first sequence seed (seeds seed .. seed + seeds - 1)",
+        seed_aliases=("--first-seed",),
+    )  # fmt: skip
+    ap.add_argument("--seeds", type=int, default=3, help="how many seeds")
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--props", default="", help="comma list (default: the seven props)")
-    ap.add_argument("--quick", action="store_true", help="2 props, 1 seed, 40 frames")
     ap.add_argument(
         "--no-curvature",
         action="store_true",
         help="ablation: search without the rims' curvature correction (follow_curvature=False)",
-    )
-    ap.add_argument(
-        "--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1"
     )
     ap.add_argument(
         "--contrast-cosine",
@@ -417,6 +323,7 @@ def main() -> None:
         default=EdgeTrackerConfig.min_contrast_cosine,
         help="EdgeTrackerConfig.min_contrast_cosine (the contrast test's least cosine)",
     )
+    ap.add_argument("--teabox", type=Path, default=None, help="default: visp_teabox")
     args = ap.parse_args()
     from envs.tasks.model_tracking import render_model_sequence
 
@@ -424,9 +331,9 @@ def main() -> None:
     props = [p for p, m in object_models().items() if p != "pasta_box"]
     if args.props:
         props = args.props.split(",")
-    seeds, n = range(args.first_seed, args.first_seed + args.seeds), args.frames
+    seeds, n = range(args.seed, args.seed + args.seeds), args.frames
     if args.quick:
-        props, seeds, n = ["rice_package", "soda_can"], range(1), 40
+        props, seeds, n = ["rice_package", "soda_can"], range(args.seed, args.seed + 1), 40
     config = EdgeTrackerConfig(
         follow_curvature=not args.no_curvature, min_contrast_cosine=args.contrast_cosine
     )
@@ -460,7 +367,7 @@ def main() -> None:
     print((args.out / "timings.md").read_text())
     basin(props[:2] if args.quick else props, range(1), args.out, np.random.default_rng(0))
     print((args.out / "basin.md").read_text())
-    print(teabox(args.out))
+    print(teabox(args.out, optional_data(args.teabox, "visp_teabox")))
 
 
 if __name__ == "__main__":

@@ -33,14 +33,13 @@ starts from the true pose.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments.common import experiment_parser, pyplot, write_table
 from servo.geometry.se3 import so3_exp, so3_log
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.objects import object_model
@@ -75,7 +74,7 @@ def along_ray(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
 
 
 def evaluate(
-    prop: str, grid: str, n_views: int, held_out: str = "training"
+    prop: str, grid: str, n_views: int, held_out: str = "training", seed: int = 1
 ) -> tuple[list[dict], dict]:
     from envs.tasks.views import (
         MISSION_INIT_DISTANCE_M,
@@ -93,7 +92,9 @@ def evaluate(
     span = {}
     if held_out == "mission":
         span = {"elevation_deg": MISSION_INIT_ELEVATION_DEG, "distance_m": MISSION_INIT_DISTANCE_M}
-    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30), **span)
+    held = random_views(
+        prop, n_views, seed=seed, off_centre_m=0.05, roll_rad=math.radians(30), **span
+    )
     symmetric = object_model(prop).shape == "cylinder"
     rows = []
     for k in range(len(held.images)):
@@ -161,12 +162,12 @@ def evaluate(
     return rows, summary
 
 
-def box_fit_sensitivity(prop: str, n_views: int, rng: np.random.Generator) -> dict:
+def box_fit_sensitivity(prop: str, n_views: int, rng: np.random.Generator, seed: int = 1) -> dict:
     """Depth error [mm] of the box fit (the initialiser's distance from the detected box's
     size) when the true rotation is turned by 2° and 5° about random axes."""
     from envs.tasks.views import random_views
 
-    held = random_views(prop, n_views, seed=1, off_centre_m=0.05, roll_rad=math.radians(30))
+    held = random_views(prop, n_views, seed=seed, off_centre_m=0.05, roll_rad=math.radians(30))
     outline = object_model(prop).outline_points(16)
     row = {"prop": prop}
     for deg in (0.0, 2.0, 5.0):
@@ -181,22 +182,8 @@ def box_fit_sensitivity(prop: str, n_views: int, rng: np.random.Generator) -> di
     return row
 
 
-def write_table(rows: list[dict], out: Path, name: str, title: str) -> None:
-    with open(out / f"{name}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    keys = list(rows[0])
-    md = [f"# {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    (out / f"{name}.md").write_text("\n".join(md) + "\n")
-
-
 def plot(rows: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for grid in dict.fromkeys(r["grid"] for r in rows):
@@ -213,12 +200,11 @@ def plot(rows: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/pose_init"))
+    ap = experiment_parser(
+        "pose_init", __doc__, "one prop, baseline grid, 6 views", seed=1,
+        seed_help="the held-out views' seed",
+    )  # fmt: skip
     ap.add_argument("--views", type=int, default=30, help="held-out views per prop")
-    ap.add_argument("--quick", action="store_true", help="one prop, baseline grid, 6 views")
     ap.add_argument("--grids", default="baseline,dense", help="comma list of training grids")
     ap.add_argument("--props", default="", help="comma list (default: the target props)")
     ap.add_argument(
@@ -236,14 +222,14 @@ def main() -> None:
     rows, summaries = [], []
     for grid in grids:
         for prop in props:
-            r, s = evaluate(prop, grid, n, args.held_out)
+            r, s = evaluate(prop, grid, n, args.held_out, args.seed)
             rows += r
             summaries.append(s)
             print(s, flush=True)
     write_table(rows, args.out, "views", "Initial pose per held-out view")
     write_table(summaries, args.out, "summary", "Eigenspace initial pose")
-    rng = np.random.default_rng(0)
-    sensitivity = [box_fit_sensitivity(p, n, rng) for p in props]
+    rng = np.random.default_rng(0)  # the box fit's rotation errors
+    sensitivity = [box_fit_sensitivity(p, n, rng, args.seed) for p in props]
     write_table(sensitivity, args.out, "box_fit", "Depth from the box size against rotation error")
     print((args.out / "box_fit.md").read_text())
     plot(rows, args.out)

@@ -32,7 +32,6 @@ the true box by IoU >= 0.5. Writes to --out:
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import time
@@ -40,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.common import experiment_parser, markdown_grid, pyplot
 from servo.recognition import RecognitionConfig, SvmDetector, iou
 
 PRESENT_VISIBLE = 0.6
@@ -131,10 +131,7 @@ def confusion(rows: list[dict], labels: list[str], threshold: float) -> list[lis
 
 
 def plot(rows: list[dict], out: Path, threshold: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     judged = [r for r in rows if r["state"] != "ignored" and r["rival"] == ""]
     conf = np.array([float(r["confidence"]) for r in judged])
@@ -241,20 +238,12 @@ def fetch_starts(detector: SvmDetector, n: int, target: str = "rice_package") ->
     }
 
 
-def _table(rows: list[list]) -> list[str]:
-    out = ["| " + " | ".join(str(x) for x in rows[0]) + " |", "|" + "---|" * len(rows[0])]
-    return out + ["| " + " | ".join(str(x) for x in r) + " |" for r in rows[1:]]
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/recognition"))
+    ap = experiment_parser(
+        "recognition", __doc__, "40 training scenes, 6 held-out, 2 fetch starts", seed=2002,
+        seed_help="held-out scenes' seed (1001 served for tuning)",
+    )  # fmt: skip
     ap.add_argument("--scenes", type=int, default=150, help="held-out scenes")
-    ap.add_argument(
-        "--seed", type=int, default=2002, help="held-out scenes' seed (1001 served for tuning)"
-    )
     ap.add_argument("--retrain", action="store_true", help="ignore the cache (times training)")
     ap.add_argument(
         "--workers", type=int, default=None, help="training processes (default: one per core)"
@@ -262,9 +251,6 @@ def main() -> None:
     ap.add_argument("--resume", action="store_true", help="keep the scenes already judged")
     ap.add_argument(
         "--fetch-starts", type=int, default=25, help="fetch seeds whose first frame is searched"
-    )
-    ap.add_argument(
-        "--quick", action="store_true", help="40 training scenes, 6 held-out: a smoke run"
     )
     args = ap.parse_args()
     from envs.tasks.recognition import render_recognition_scenes
@@ -337,16 +323,16 @@ def main() -> None:
         "",
         "## Precision, recall, F1",
         "",
-        *_table(per_prop),
+        *markdown_grid(per_prop),
         "",
         "## Against the threshold",
         "",
-        *_table(sweep),
+        *markdown_grid(sweep),
         "",
         "## Confusion (what lies under the window found; 'not found': below the threshold "
         "or another prop's classifier more confident)",
         "",
-        *_table(confusion(rows, labels, threshold)),
+        *markdown_grid(confusion(rows, labels, threshold)),
         "",
         "## Timings",
         "",

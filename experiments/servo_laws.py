@@ -26,13 +26,12 @@ desired or the mean of both. Both laws are saturated at 0.12 m/s and
 
 from __future__ import annotations
 
-import argparse
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from experiments.common import experiment_parser, markdown_table, pyplot, write_csv
 from servo.control.ibvs import IbvsGains, ibvs_twist, model_features
 from servo.control.law import Convergence
 from servo.control.pbvs import PbvsGains, pbvs_error, pbvs_twist
@@ -40,6 +39,7 @@ from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert, se3_exp, so3_exp
 from servo.objects import object_model
 
+LAWS = ("pbvs", "ibvs-current", "ibvs-desired", "ibvs-mean")
 CAMERA = CameraModel.from_fovy(math.radians(60.0), 320, 240)
 DT = 0.01
 
@@ -112,10 +112,7 @@ def run(
 
 
 def plot(results: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     shown = [r for r in results if r["law"] in ("pbvs", "ibvs-mean", "ibvs-current")]
     fig = plt.figure(figsize=(4.2 * len(shown), 7.5))
@@ -145,10 +142,10 @@ def plot(results: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/servo_laws"))
+    ap = experiment_parser(
+        "servo_laws", __doc__, "PBVS and IBVS (current depths) only",
+        seed_help="unused: the servoing is deterministic (exact poses, no noise)",
+    )  # fmt: skip
     ap.add_argument("--rotation-deg", type=float, default=90.0, help="about the optical axis")
     ap.add_argument(
         "--tilt-deg", type=float, default=40.0, help="the object turned about the camera's y too"
@@ -158,21 +155,16 @@ def main() -> None:
     )
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    laws = ("pbvs", "ibvs-current", "ibvs-desired", "ibvs-mean")
+    laws = ("pbvs", "ibvs-current") if args.quick else LAWS
     results = [run(law, args.rotation_deg, args.tilt_deg, args.offset_m) for law in laws]
     keys = [k for k in results[0] if not k.startswith("_")]
-    with open(args.out / "summary.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows([{k: r[k] for k in keys} for r in results])
+    write_csv(args.out / "summary.csv", [{k: r[k] for k in keys} for r in results])
     md = [
         f"# PBVS and IBVS: {args.rotation_deg:.0f}° about the optical axis, "
         f"{args.tilt_deg:.0f}° about the vertical, {args.offset_m} m off the axis, approach "
         "0.8 -> 0.45 m",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in results],
+        *markdown_table(results, keys),
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))

@@ -21,14 +21,14 @@ scenario: the analogue of Figs. 18-19).
 
 from __future__ import annotations
 
-import argparse
 import csv
-import json
-import multiprocessing as mp
 import os
 from pathlib import Path
 
 import numpy as np
+
+from experiments.common import experiment_parser, markdown_table, pyplot, rounded
+from experiments.common.runs import read_records, run_pool
 
 SCENARIOS = ("stable", "pull", "heavy")
 
@@ -38,15 +38,6 @@ def _run(job: tuple) -> dict:
 
     scenario, seed, perception, mask = job
     return run_slip_safe(SlipTask(scenario=scenario, mask_gripper=mask), seed, perception)
-
-
-def _init(threads: int) -> None:
-    os.environ["LP_NUM_THREADS"] = str(threads)
-
-
-def _stat(values, fn, digits=3):
-    values = [v for v in values if v is not None]
-    return round(float(fn(values)), digits) if values else None
 
 
 def summarise(records: list[dict]) -> list[dict]:
@@ -70,31 +61,28 @@ def summarise(records: list[dict]) -> list[dict]:
                 "other_failures": sum(
                     r["failure"] not in (None, "missed", "false_alarm") for r in rs
                 ),
-                "latency_s_median": _stat(lat, np.median),
-                "latency_s_p95": _stat(lat, lambda v: np.percentile(v, 95)),
-                "latency_s_max": _stat(lat, np.max),
-                "held_max_est_mm_median": _stat([r["max_est_mm"] for r in held], np.median, 2),
-                "held_max_est_mm_worst": _stat([r["max_est_mm"] for r in held], np.max, 2),
-                "held_max_monitor_mm_worst": _stat(
+                "latency_s_median": rounded(lat, np.median),
+                "latency_s_p95": rounded(lat, lambda v: np.percentile(v, 95)),
+                "latency_s_max": rounded(lat, np.max),
+                "held_max_est_mm_median": rounded([r["max_est_mm"] for r in held], np.median, 2),
+                "held_max_est_mm_worst": rounded([r["max_est_mm"] for r in held], np.max, 2),
+                "held_max_monitor_mm_worst": rounded(
                     [r.get("max_monitor_mm") for r in held], np.max, 2
                 ),
-                "held_max_true_mm_worst": _stat([r["max_true_mm"] for r in held], np.max, 2),
+                "held_max_true_mm_worst": rounded([r["max_true_mm"] for r in held], np.max, 2),
                 "placed": sum(bool(r.get("placed")) for r in rs),
-                "place_error_mm_median": _stat(
+                "place_error_mm_median": rounded(
                     [r["place_error_mm"] for r in rs if r.get("placed")], np.median, 1
                 ),
                 "success": sum(bool(r["success"]) for r in rs),
-                "wall_s_per_run": _stat([r["wall_time_s"] for r in rs], np.mean, 1),
+                "wall_s_per_run": rounded([r["wall_time_s"] for r in rs], np.mean, 1),
             }
         )
     return rows
 
 
 def plot(records: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     chosen = []
     for scenario in SCENARIOS:
@@ -142,11 +130,11 @@ CSV_KEYS = (
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/slip"))
-    ap.add_argument("--seeds", type=int, default=30)
+    ap = experiment_parser(
+        "slip", __doc__, "1 seed of the stable scenario",
+        seed_help="the first seed (runs seed .. seed + seeds - 1)",
+    )  # fmt: skip
+    ap.add_argument("--seeds", type=int, default=30, help="how many seeds")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--perception", default="model_tracker=vision")
     ap.add_argument(
@@ -156,46 +144,34 @@ def main() -> None:
     )
     ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     args = ap.parse_args()
+    if args.quick:
+        args.seeds, args.scenarios = 1, "stable"
     scenarios = [s for s in args.scenarios.split(",") if s]
     unknown = set(scenarios) - set(SCENARIOS)
     if unknown:
         ap.error(f"unknown scenarios {sorted(unknown)}; scenarios: {', '.join(SCENARIOS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "runs.jsonl"
-    records = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
-                pass  # a torn last line from a kill
+    records = read_records(path)
     done = {(r.get("scenario"), r["seed"]) for r in records}
     jobs = [
         (sc, s, args.perception, not args.no_gripper_mask)
         for sc in scenarios
-        for s in range(args.seeds)
+        for s in range(args.seed, args.seed + args.seeds)
         if (sc, s) not in done
     ]
-    threads = max(1, (os.cpu_count() or 1) // args.workers)
-    with (
-        open(path, "a") as f,
-        mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(threads,)) as pool,
-    ):
-        for record in pool.imap_unordered(_run, jobs):
-            record.setdefault("scenario", record.get("config", {}).get("task", {}).get("scenario"))
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-            records.append(record)
-            print(record["scenario"], record["seed"], record["failure"],
-                  record.get("latency_s"), record.get("max_est_mm"), flush=True)  # fmt: skip
+
+    def report(record: dict) -> None:
+        record.setdefault("scenario", record.get("config", {}).get("task", {}).get("scenario"))
+        print(record["scenario"], record["seed"], record["failure"],
+              record.get("latency_s"), record.get("max_est_mm"), flush=True)  # fmt: skip
+
+    records += run_pool(_run, jobs, path, args.workers, report)
     with open(args.out / "runs.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(CSV_KEYS)
         for r in sorted(records, key=lambda r: (str(r.get("scenario")), r["seed"])):
             w.writerow([r.get(k) for k in CSV_KEYS])
-    rows = summarise(records)
-    keys = list(rows[0])
     md = [
         "# Slip detection by vision while carrying and placing",
         "",
@@ -203,9 +179,7 @@ def main() -> None:
         "slip: the object moved 1 cm in the hand (ground truth); latency: first slip report "
         "minus that moment.",
         "",
-        "| " + " | ".join(keys) + " |",
-        "|" + "---|" * len(keys),
-        *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows],
+        *markdown_table(summarise(records)),
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))

@@ -17,12 +17,12 @@ Writes summary.md and csps.png (unaligned and aligned CSPs, Fig. 2 b-c).
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
-from pathlib import Path
 
 import numpy as np
+
+from experiments.common import experiment_parser, pyplot
 
 
 def _turned(q0: np.ndarray, yaw: float) -> np.ndarray:
@@ -42,21 +42,22 @@ def _turned(q0: np.ndarray, yaw: float) -> np.ndarray:
 
 
 def main() -> None:
-    from envs.capture import CaptureStudio
+    from envs.capture import CaptureStudio, StudioConfig
     from servo.geometry.se3 import so3_log
     from servo.human.common import VoxelGrid, carve
     from servo.human.sfs import align_rigid, colored_surface_points, refined_hull
     from servo.human.sfs.csp import CspConfig
 
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ap = experiment_parser(
+        "temporal_sfs", __doc__, "3 frames", seed_help="the studio's pixel noise"
     )
-    ap.add_argument("--out", type=Path, default=Path("runs/temporal_sfs"))
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--step-deg", type=float, default=10.0)
     args = ap.parse_args()
+    if args.quick:
+        args.frames = 3
     args.out.mkdir(parents=True, exist_ok=True)
-    studio = CaptureStudio()
+    studio = CaptureStudio(StudioConfig(seed=args.seed))
     names = studio.camera_names
     cams = [studio.camera(n) for n in names]
     poses = [studio.T_world_cam(n) for n in names]
@@ -122,10 +123,7 @@ def main() -> None:
         "",
     ]
     (args.out / "summary.md").write_text("\n".join(md))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig = plt.figure(figsize=(9, 4.5))
     for i, (title, aligned) in enumerate((("unaligned CSPs", False), ("aligned CSPs", True))):

@@ -31,8 +31,6 @@ CSRT and KCF when opencv-contrib is importable). Writes to --out:
 
 from __future__ import annotations
 
-import argparse
-import csv
 import json
 import time
 from pathlib import Path
@@ -40,6 +38,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from experiments.common import experiment_parser, optional_data, pyplot, write_table
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.tracking import CueTracker
@@ -292,14 +291,7 @@ def write_tables(data: dict, out: Path) -> dict:
         )
     rows2.sort(key=lambda r: -r["success"])
     for name, rows in (("table1", rows1), ("table2", rows2)):
-        with open(out / f"{name}.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        keys = list(rows[0])
-        md = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-        md += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-        (out / f"{name}.md").write_text("\n".join(md) + "\n")
+        write_table(rows, out, name)
     timing = {
         LABELS.get(m, m): {
             "median_ms": round(1000 * float(np.median(t)), 3),
@@ -314,10 +306,7 @@ def write_tables(data: dict, out: Path) -> dict:
 
 
 def plot_example(example, out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     seq, curves = example
     fig, ax = plt.subplots(figsize=(9, 4))
@@ -333,10 +322,11 @@ def plot_example(example, out: Path) -> None:
     plt.close(fig)
 
 
-def otb_deer(out: Path, shared: Path) -> str:
-    folder = shared / "data" / "otb" / "deer"
-    if not folder.is_dir():
-        text = f"skipped: {folder} is absent\n"
+def otb_deer(out: Path, folder: Path | None) -> str:
+    """Centre error and success of every method on OTB's Deer (``folder``: its frames and
+    groundtruth_rect.txt), written to otb_deer.md; skipped when ``folder`` is None."""
+    if folder is None or not folder.is_dir():
+        text = f"skipped: {folder or 'otb/deer'} is absent\n"
         (out / "otb_deer.md").write_text(text)
         return text
     files = sorted(p for p in folder.rglob("*.jpg"))
@@ -369,13 +359,13 @@ def otb_deer(out: Path, shared: Path) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", default="runs/tracking")
+    ap = experiment_parser(
+        "tracking_cues", __doc__, "3 runs of 90 frames", out="runs/tracking",
+        seed_help="seeds seed .. seed + runs - 1 (the thresholds were chosen on 100)",
+        seed_aliases=("--first-seed",),
+    )  # fmt: skip
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--frames", type=int, default=150)
-    ap.add_argument("--quick", action="store_true", help="3 runs of 90 frames (CI size)")
     ap.add_argument(
         "--colour-fill",
         type=float,
@@ -383,26 +373,20 @@ def main() -> None:
         help="response fusion's colour approval with gaps shorter than this share of the "
         f"target's size closed (CueTracker(colour_fill=...); default {COLOUR_FILL}, 0: off)",
     )
-    ap.add_argument(
-        "--first-seed",
-        type=int,
-        default=0,
-        help="seeds first-seed .. first-seed + runs - 1 (the thresholds were chosen on 100)",
-    )
-    ap.add_argument("--shared", default=str(Path(__file__).resolve().parents[2] / "shared"))
+    ap.add_argument("--otb", type=Path, default=None, help="OTB's Deer (default: otb/deer)")
     args = ap.parse_args()
     if args.quick:
         args.runs, args.frames = 3, 90
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    data = evaluate_sequences(args.runs, args.frames, out, args.colour_fill, args.first_seed)
+    data = evaluate_sequences(args.runs, args.frames, out, args.colour_fill, args.seed)
     tables = write_tables(data, out)
     if data["example"] is not None:
         plot_example(data["example"], out)
     print((out / "table1.md").read_text())
     print((out / "table2.md").read_text())
     print(json.dumps(tables["timings"], indent=2))
-    print(otb_deer(out, Path(args.shared)))
+    print(otb_deer(out, optional_data(args.otb, "otb", "deer")))
 
 
 if __name__ == "__main__":

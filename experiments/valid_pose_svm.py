@@ -23,14 +23,13 @@ Writes summary.md, svm.csv, svm.png.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu_mocap"
+from experiments.common import experiment_parser, markdown_table, pyplot, required_data, write_csv
+
 C_VALUES = (1.0, 10.0, 100.0, 1000.0)
 SIGMA_VALUES = (0.25, 0.5, 1.0, 2.0, 4.0)
 
@@ -76,22 +75,25 @@ def evaluate(
 def main() -> None:
     from servo.human.constrained.pose_prior import NEGATIVE_HINGES
 
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/valid_pose_svm"))
+    ap = experiment_parser(
+        "valid_pose_svm", __doc__, "2 fps, 500 negatives, C = 100 and sigma = 1 rad only",
+        seed_help="the random negatives and their split",
+    )  # fmt: skip
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--negatives", type=int, default=6000)
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--negative-hinges", choices=NEGATIVE_HINGES, default="joint-ranges",
         help="the random negatives' hinges: uniform in the joint ranges, or over a full turn",
     )  # fmt: skip
-    ap.add_argument("--mocap", type=Path, default=SHARED)
+    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args()
-    clips = sorted(args.mocap.glob("*.amc")) if args.mocap.is_dir() else []
+    c_values, sigma_values = C_VALUES, SIGMA_VALUES
+    if args.quick:
+        args.fps, args.negatives, c_values, sigma_values = 2.0, 500, (100.0,), (1.0,)
+    mocap = required_data(args.mocap, "cmu_mocap")
+    clips = sorted(mocap.glob("*.amc"))
     if not clips:
-        raise SystemExit(f"motion clips not found: {args.mocap} (see ../shared/data/README.md)")
+        raise SystemExit(f"no motion clips (.amc) in {mocap}")
     from envs.capture import CaptureStudio
     from envs.motion import load_clip
     from servo.human.constrained.pose_prior import negative_ranges, pose_features, random_poses
@@ -110,23 +112,16 @@ def main() -> None:
     in_range = pose_features(model, random_poses(model, joint_ranges, 2000, rng))
     args.out.mkdir(parents=True, exist_ok=True)
     table1 = [evaluate(features, negatives, C, 1.0, np.random.default_rng(args.seed), in_range)
-              for C in C_VALUES]  # fmt: skip
+              for C in c_values]  # fmt: skip
     table2 = [evaluate(features, negatives, 100.0, s, np.random.default_rng(args.seed), in_range)
-              for s in SIGMA_VALUES]  # fmt: skip
+              for s in sigma_values]  # fmt: skip
     rows = [{"table": 1, **r} for r in table1] + [{"table": 2, **r} for r in table2]
-    with open(args.out / "svm.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "svm.csv", rows)
     keys = [k for k in rows[0] if k != "table"]
     n_pos = sum(len(f) for f in features.values())
 
     def table(rs):
-        return [
-            "| " + " | ".join(keys) + " |",
-            "|" + "---|" * len(keys),
-            *["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rs],
-        ]
+        return markdown_table(rs, keys)
 
     md = [
         "# Valid-pose SVM (paper 002 §6.2), leave one clip out",
@@ -151,10 +146,7 @@ def main() -> None:
 
 
 def plot(table1, table2, out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
     panels = (

@@ -26,14 +26,15 @@ Writes summary.md, studio.csv, hull_vs_views.png, real_hull.png (if real).
 
 from __future__ import annotations
 
-import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+from experiments.common import experiment_parser, markdown_grid, optional_data, pyplot, write_csv
+
+CONFIGS = [(n, 320, 240) for n in (2, 4, 6, 8, 12)] + [(8, 160, 120), (8, 640, 480)]
+"""(views, width, height) of the studio set-ups compared."""
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -62,15 +63,14 @@ def _poses(studio, clip_path: Path | None, n_frames: int) -> list[np.ndarray]:
     return poses
 
 
-def studio_rows(clip: Path | None, n_frames: int) -> list[dict]:
+def studio_rows(clip: Path | None, n_frames: int, configs=CONFIGS, seed: int = 0) -> list[dict]:
     from envs.capture import CaptureStudio, StudioConfig
     from servo.human.common import BackgroundModel, VoxelGrid, carve
 
-    configs = [(n, 320, 240) for n in (2, 4, 6, 8, 12)] + [(8, 160, 120), (8, 640, 480)]
     grids = {n: VoxelGrid.cube((-1.1, -1.1, 0.0), (1.1, 1.1, 2.2), n) for n in (64, 128)}
     rows = []
     for n_cams, w, h in configs:
-        studio = CaptureStudio(StudioConfig(n_cameras=n_cams, width=w, height=h))
+        studio = CaptureStudio(StudioConfig(n_cameras=n_cams, width=w, height=h, seed=seed))
         names = studio.camera_names
         empty = studio.empty_views()
         t = time.perf_counter()
@@ -177,10 +177,7 @@ def real_data(root: Path, out: Path) -> dict:
     grid = VoxelGrid.cube((-1.0, -0.5, -2.0), (2.0, 2.5, 0.1), 150)
     hull = carve(grid, sils, cams, poses, test="centre")
     P = hull.points()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig = plt.figure(figsize=(5, 6))
     ax = fig.add_subplot(projection="3d")
@@ -206,10 +203,7 @@ def real_data(root: Path, out: Path) -> dict:
 
 
 def plot(rows: list[dict], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ring = [r for r in rows if r["image"] == "320x240"]
     views = [r["views"] for r in ring]
@@ -230,22 +224,22 @@ def plot(rows: list[dict], out: Path) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--out", type=Path, default=Path("runs/visual_hull"))
+    ap = experiment_parser(
+        "visual_hull", __doc__, "8 views at 320x240 only, 1 frame, no real data",
+        seed_help="the studio's pixel noise",
+    )  # fmt: skip
     ap.add_argument("--frames", type=int, default=8)
-    ap.add_argument("--clip", type=Path, default=SHARED / "cmu_mocap" / "35_01.amc")
-    ap.add_argument("--real", type=Path, default=SHARED / "multiview_uu")
+    ap.add_argument("--clip", type=Path, default=None, help="default: cmu_mocap/35_01.amc")
+    ap.add_argument("--real", type=Path, default=None, help="default: multiview_uu")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    clip = args.clip if args.clip.is_file() else None
-    rows = studio_rows(clip, args.frames)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(args.out / "studio.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    clip = optional_data(args.clip, "cmu_mocap", "35_01.amc")
+    real = None if args.quick else optional_data(args.real, "multiview_uu")
+    configs = [(8, 320, 240)] if args.quick else CONFIGS
+    if args.quick:
+        args.frames = 1
+    rows = studio_rows(clip, args.frames, configs, args.seed)
+    write_csv(args.out / "studio.csv", rows, list(dict.fromkeys(k for r in rows for k in r)))
     plot(rows, args.out)
     cols = ["views", "image", "silhouette_iou", "64^3 centre true recall",
             "64^3 centre true excess", "64^3 centre subtracted recall",
@@ -258,11 +252,13 @@ def main() -> None:
         f"clip: {clip.name if clip else 'rest pose, turning'}; {args.frames} frames; recall: "
         "worst frame; the rest: mean over frames",
         "",
-        "| " + " | ".join(cols) + " |",
-        "|" + "---|" * len(cols),
+        *markdown_grid(
+            [
+                cols,
+                *[[f"{r[c]:.4g}" if isinstance(r[c], float) else r[c] for c in cols] for r in rows],
+            ]
+        ),
     ]
-    md += ["| " + " | ".join(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c])
-                             for c in cols) + " |" for r in rows]  # fmt: skip
     eight = next(r for r in rows if r["views"] == 8 and r["image"] == "320x240")
     md += ["", "Pixel tests at 8 views, 320x240 (true silhouettes):", ""]
     md += ["| test | grid | recall | excess | ms |", "|---|---|---|---|---|"]
@@ -271,11 +267,11 @@ def main() -> None:
             k = f"{n}^3 {test} true"
             md.append(f"| {test} | {n}^3 | {eight[k + ' recall']:.4f} | "
                       f"{eight[k + ' excess']:.2f} | {eight[k + ' ms']:.1f} |")  # fmt: skip
-    if args.real.is_dir():
-        real = real_data(args.real, args.out)
-        md += ["", "Real data (multiview_uu, frame 0, 4 views):", "", "```", str(real), "```"]
+    if real is not None:
+        figures = real_data(real, args.out)
+        md += ["", "Real data (multiview_uu, frame 0, 4 views):", "", "```", str(figures), "```"]
     else:
-        md += ["", f"Real data skipped: {args.real} is not present."]
+        md += ["", f"Real data skipped: {args.real or 'multiview_uu'} is not present."]
     (args.out / "summary.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 

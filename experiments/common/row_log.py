@@ -1,9 +1,4 @@
-"""Per-frame rows of an experiment appended to a CSV file as they come.
-
-Imported by the experiment scripts from inside their ``main`` (the scripts are
-files, not a package: run as ``python experiments/NAME.py``, this folder is on
-the path).
-"""
+"""Per-frame rows of an experiment appended to a CSV file as they come, and read back."""
 
 from __future__ import annotations
 
@@ -40,3 +35,11 @@ def read_rows(path: Path, text: tuple[str, ...]) -> list[dict]:
         raise SystemExit(f"no {path.name} at {path.parent}")
     with path.open(newline="") as fh:
         return [{k: v if k in text else float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def write_rows(path: Path, rows: list[dict]) -> None:
+    """Rows (from runs made apart, read back with read_rows) into one CSV file at ``path``."""
+    with Path(path).open("w", newline="") as fh:
+        log = RowLog(fh)
+        for r in rows:
+            log.write(r)

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 
+from experiments import af_quantisation as aq
+
 
 def _moving_patch(n: int = 25, speed=(3.0, 1.0)):
     """Frames (n, 120, 160, 3) uint8 of a red textured square moving at ``speed`` px/frame
@@ -26,8 +28,7 @@ def _moving_patch(n: int = 25, speed=(3.0, 1.0)):
     return np.array(frames), np.array(centres)
 
 
-def test_the_ideal_vote_errs_no_more_than_its_bins_allow(experiment):
-    aq = experiment("af_quantisation")
+def test_the_ideal_vote_errs_no_more_than_its_bins_allow():
     frames, centre = _moving_patch()
     box0 = (centre[0, 0] - 10, centre[0, 1] - 10, 20.0, 20.0)
     visible = np.ones(len(frames), bool)

@@ -7,11 +7,18 @@ import math
 import numpy as np
 import pytest
 
+from experiments import apf_tracking as apf
+from experiments import articulated_tracking as at
+from experiments import constrained_tracking as ct
+from experiments import kinematics as kin
+from experiments import temporal_sfs as tsfs
+from experiments import visual_hull as vh
+from experiments.common import RowLog, read_rows
 
-def test_the_turntable_turns_the_whole_body_about_the_vertical(experiment):
+
+def test_the_turntable_turns_the_whole_body_about_the_vertical():
     from servo.human.common.body import quat_to_matrix
 
-    tsfs = experiment("temporal_sfs")
     q0 = np.zeros(63)
     q0[:3] = (0.3, 0.1, 1.0)
     q0[3:7] = (math.cos(0.3), math.sin(0.3), 0.0, 0.0)  # some tilt of the root
@@ -21,8 +28,7 @@ def test_the_turntable_turns_the_whole_body_about_the_vertical(experiment):
     assert np.allclose(q[:3], Rz @ q0[:3]) and np.array_equal(q[7:], q0[7:])
 
 
-def test_iou_of_silhouettes(experiment):
-    vh = experiment("visual_hull")
+def test_iou_of_silhouettes():
     a = np.zeros((4, 4), bool)
     b = np.zeros((4, 4), bool)
     a[:2], b[1:3] = True, True
@@ -30,10 +36,9 @@ def test_iou_of_silhouettes(experiment):
     assert vh._iou(np.zeros((2, 2), bool), np.zeros((2, 2), bool)) == 1.0
 
 
-def test_the_acquisition_moves_one_limb_from_the_rest_pose(experiment):
+def test_the_acquisition_moves_one_limb_from_the_rest_pose():
     from servo.human.common.body import BodyModel
 
-    kin = experiment("kinematics")
     rest = np.linspace(0.0, 0.5, 12)
     q0 = kin.exercise(rest, [7, 8, 9], False, 0, 8)
     assert np.array_equal(q0, rest)  # frame 0 is the rest pose
@@ -56,8 +61,7 @@ def test_the_acquisition_moves_one_limb_from_the_rest_pose(experiment):
     assert kin.on_subtree(model, q, 0, points).all()
 
 
-def test_apf_summary_averages_segments_and_names_the_worst(experiment):
-    apf = experiment("apf_tracking")
+def test_apf_summary_averages_segments_and_names_the_worst():
     rows = [
         {"clip": "c", "method": "apf", "frame": k, "mpjpe_mm": 10.0 * k, "sdiff": 0.0,
          "model_inside_hull": 0.8, "hull_covered": 0.6, "seconds": 1.0, "filter_s": 1.0,
@@ -72,12 +76,7 @@ def test_apf_summary_averages_segments_and_names_the_worst(experiment):
     assert header[2:] == ["head", "lhand", "rfoot"] and table[0][2:4] == ["15", "50"]
 
 
-def test_apf_runs_made_apart_merge_into_one_summary(experiment, tmp_path, monkeypatch):
-    from pathlib import Path
-
-    apf = experiment("apf_tracking")
-    RowLog = experiment("row_log").RowLog
-    monkeypatch.syspath_prepend(str(Path(apf.__file__).parent))  # merge imports row_log
+def test_apf_runs_made_apart_merge_into_one_summary(tmp_path):
 
     def run(folder, clip, diff):
         folder.mkdir()
@@ -104,8 +103,7 @@ def test_apf_runs_made_apart_merge_into_one_summary(experiment, tmp_path, monkey
         apf.merge([tmp_path / "nowhere"], tmp_path / "m2")
 
 
-def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
-    ct = experiment("constrained_tracking")
+def test_constrained_summary_pools_the_seeds(tmp_path):
     rows = [
         {"seed": sd, "set": "easy", "clip": "a", "tracker": t, "frame": k,
          "correct": int(k <= (2 if sd == 0 else 4)), "mean_err_mm": 20.0, "seconds": 0.1,
@@ -132,90 +130,9 @@ def test_constrained_summary_pools_the_seeds(experiment, tmp_path):
     assert "| easy: a limb hidden | 50 % | 50.0 % (0 / 100) |" in text  # and per set
 
 
-def test_the_sets_are_sorted_by_measured_speed_and_self_occlusion(experiment):
-    ct = experiment("constrained_tracking")
-    measures = {
-        "slow, seen": {"speed": 0.1, "hidden": 5.0},
-        "slow, hidden": {"speed": 0.1, "hidden": 40.0},
-        "fast, seen": {"speed": 0.4, "hidden": 0.0},
-        "fast, hidden": {"speed": 0.4, "hidden": 15.0},  # at the threshold: occluded
-        "at the speed": {"speed": 0.2, "hidden": 20.0},
-    }
-    sets = ct.assign_sets(measures, slow_mps=0.2, occluded_pct=15.0)
-    assert sets == {
-        "easy": ["slow, seen"],
-        "hard": ["fast, hidden", "at the speed"],
-        "other": ["slow, hidden", "fast, seen"],
-    }
-    assert "other" not in ct.assign_sets({"x": {"speed": 0.0, "hidden": 0.0}}, 0.2, 15.0)
-    assert "0.2 m/s" in ct.SETS_RULE.format(slow=0.2, occluded=15)
-
-
-def test_the_candidate_stretches_cover_each_clip_and_drop_a_stub(experiment):
-    ct = experiment("constrained_tracking")
-    names = ct.candidate_stretches({"a": 250, "b": 219, "c": 12}, span=100)
-    # a: 0-99, 100-199, 200-249 (50 frames); b's last 19 frames are less than MIN_STRETCH
-    assert ct.MIN_STRETCH == 20
-    assert names == ["a", "a@100", "a@200", "b", "b@100", "c"]  # a clip shorter than it: once
-
-
-def test_a_walk_is_played_in_place_and_a_dance_where_it_moves(experiment):
-    from envs.motion import MotionClip
-
-    ct = experiment("constrained_tracking")
-    q = np.zeros((5, 10))
-    q[:, 0] = np.linspace(0.0, 4.0, 5)  # walks 4 m along x
-    q[:, 2] = 1.0 + 0.05 * np.arange(5)  # and bobs
-    walk = ct.played(ct.IN_PLACE[0], MotionClip("walk", q, 20.0))
-    assert np.allclose(walk[:, :2], 0.0) and np.array_equal(walk[:, 2:], q[:, 2:])
-    dance = ct.played("lambada", MotionClip("lambada", q, 20.0))
-    assert np.allclose(dance[:, 0], np.linspace(-2.0, 2.0, 5))  # centred, still moving
-
-
-def test_a_stretch_tracked_at_another_rate_spans_the_same_motion(experiment):
-    ct = experiment("constrained_tracking")
-    assert ct.at_rate(100, 100, 20.0) == (100, 100)
-    assert ct.at_rate(100, 50, 10.0) == (50, 100)  # half the frames, the same 5 s
-    assert ct.at_rate(300, 33, 6.67) == (100, 99)
-
-
-def test_a_stretch_left_out_keeps_its_frames_and_their_guard_out_of_the_library(experiment):
-    ct = experiment("constrained_tracking")
-    # features = (clip id, frame index): which poses a library holds, read off its rows
-    library = {
-        name: np.stack([np.full(n, i), np.arange(n)], axis=1)[:, None, :].astype(float)
-        for i, (name, n) in enumerate((("a", 300), ("b", 50)))
-    }
-    assert ct.segment("a@120") == ("a", 120) and ct.segment("b") == ("b", 0)
-    with pytest.raises(SystemExit, match="clip@first_frame"):
-        ct.segment("a@x")
-    out = ct.library_without(library, "a", None)
-    assert set(out[:, 0]) == {1.0} and len(out) == 50
-    out = ct.library_without(library, "a", (120, 220))
-    own = out[out[:, 0] == 0, 1]
-    g = ct.GUARD_FRAMES
-    assert len(out) == 50 + 300 - (220 + g - (120 - g) + 1)
-    assert own.max() == 299 and own.min() == 0
-    assert not np.any((own >= 120 - g) & (own <= 220 + g))  # nothing tracked, nothing near
-
-
-def test_the_transition_starts_at_the_reference_pose_and_ends_next_to_the_clip(experiment):
-    at = experiment("articulated_tracking")
-    q_from, q_to = np.zeros(10), np.zeros(10)
-    q_from[3], q_to[3:7] = 1.0, (math.cos(0.5), 0.0, 0.0, math.sin(0.5))  # a 1 rad turn
-    q_to[:3], q_to[7:] = (1.0, -2.0, 0.1), (0.3, -0.6, 1.2)
-    qs = at.transition(q_from, q_to, 10)
-    assert np.array_equal(qs[0], q_from) and len(qs) == 10
-    assert np.allclose(np.linalg.norm(qs[:, 3:7], axis=1), 1.0)
-    steps = np.linalg.norm(np.diff(np.vstack([qs, q_to]), axis=0), axis=1)
-    assert steps.max() < 2.5 * steps.mean()  # smooth: no jump at either end
-    assert steps[0] < steps[4] and steps[-1] < steps[4]  # it eases in and out
-
-
-def test_the_tracking_summary_counts_the_clip_frames_only(experiment):
+def test_the_tracking_summary_counts_the_clip_frames_only():
     from servo.human.sfs.articulated_model import JOINTS, LIMBS
 
-    at = experiment("articulated_tracking")
     rows = []
     for k in range(8):
         phase = "transition" if k < 3 else "clip"
@@ -233,21 +150,20 @@ def test_the_tracking_summary_counts_the_clip_frames_only(experiment):
     assert s["elbow/knee angle error [deg]"] == "5.0 / 5.0 / 5.0 / 5.0"
 
 
-def test_true_segment_motions_move_only_what_a_joint_turns(experiment):
+def test_true_segment_motions_move_only_what_a_joint_turns():
     """apf_tracking's oracle: the rest pose to itself is no motion; bending the left elbow
     turns the left forearm and hand about the elbow and leaves every other segment."""
     from envs.capture import CaptureStudio
     from servo.human.apf.twist_skeleton import SEGMENT_NAMES
 
-    at = experiment("apf_tracking")
     studio = CaptureStudio()
     model, q = studio.body_model(), studio.model.qpos0.copy()
     studio.close()
-    R, p = at.segment_motions(model, q, q)
+    R, p = apf.segment_motions(model, q, q)
     assert np.allclose(R, np.eye(3), atol=1e-9) and np.allclose(p, 0.0, atol=1e-9)
     bent = q.copy()
     bent[model.joint_qadr[model.joint("lradiusrx")]] += 0.7
-    R, p = at.segment_motions(model, q, bent)
+    R, p = apf.segment_motions(model, q, bent)
     moved = {SEGMENT_NAMES[s] for s in range(len(R)) if not np.allclose(R[s], np.eye(3))}
     assert moved == {"lforearm", "lhand"}
     elbow = model.forward(q)[0][model.body("lradius")]
@@ -257,10 +173,9 @@ def test_true_segment_motions_move_only_what_a_joint_turns(experiment):
     assert abs(angle - np.degrees(0.7)) < 1e-6
 
 
-def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
+def test_runs_of_different_seeds_merge_into_one_summary(tmp_path):
     import csv
 
-    ct = experiment("constrained_tracking")
     measures = {"a": {"speed": 0.1, "hidden": 0.0, "frames": 2}}
     for sd in (0, 1):
         run = tmp_path / f"s{sd}"
@@ -279,7 +194,6 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
     ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
     text = (tmp_path / "m" / "summary.md").read_text()
     assert "| easy | 75.0 % (100 / 50) |" in text  # 3 of 4 frames over both runs
-    read_rows = experiment("row_log").read_rows
     assert len(read_rows(tmp_path / "m" / "frames.csv", ("set", "clip", "tracker"))) == 12
     # measured sets are sorted again by the merge's thresholds: at 0.05 m/s "a" is fast
     args = ct.parse_args(["--merge", "x", "--out", str(tmp_path / "m3"), "--slow", "0.05"])
@@ -292,30 +206,3 @@ def test_runs_of_different_seeds_merge_into_one_summary(experiment, tmp_path):
     ct.write_sequences(tmp_path / "s0" / "sequences.csv", other, {"easy": ["b"]}, measured=True)
     with pytest.raises(SystemExit, match=r"\['a'\] are not in"):
         ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
-
-
-def test_a_limb_counts_as_hidden_when_the_points_leave_it_unseen(experiment):
-    from envs.capture import CaptureStudio
-    from servo.human.constrained.limb_icp import MIN_LIMB_POINTS, UpperBody
-
-    ct = experiment("constrained_tracking")
-    studio = CaptureStudio()
-    model, q = studio.body_model(), studio.model.qpos0.copy()
-    studio.close()
-    body, R, p = UpperBody.of_body(model, q)
-    ends, radius = body.capsules_world(R, p), body.capsule_radius
-    rng = np.random.default_rng(0)
-    points, limb = [], []
-    for (a, b), r, i in zip(ends, radius, body.capsule_limb, strict=True):
-        t = rng.uniform(0.0, 1.0, (200, 1))
-        d = rng.normal(size=(200, 3))
-        d -= (d @ (b - a))[:, None] * (b - a) / max(float((b - a) @ (b - a)), 1e-12)
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        points.append(a + t * (b - a) + r * d)  # on each capsule's side
-        limb.append(np.full(200, i))
-    points, limb = np.concatenate(points), np.concatenate(limb)
-    assert ct.hidden_limbs(model, q, points) == 0  # every limb seen
-    few = np.flatnonzero(limb == 3)[MIN_LIMB_POINTS - 1 :]  # the fourth limb keeps 14 points
-    assert ct.hidden_limbs(model, q, np.delete(points, few, axis=0)) == 1
-    assert ct.hidden_limbs(model, q, points[limb == 0]) >= 4  # the torso's alone: the arms unseen
-    assert ct.hidden_limbs(model, q, np.zeros((0, 3))) == len(body.limb_names)

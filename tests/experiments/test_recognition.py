@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from experiments.recognition import confusion, scores
+
 
 def _row(label, state, confidence, right, under="background", rival=""):
     return {
@@ -21,19 +23,19 @@ ROWS = [
 ]
 
 
-def test_scores_count_hits_misses_and_false_found(experiment):
-    s = experiment("recognition").scores(ROWS, threshold=0.5)
+def test_scores_count_hits_misses_and_false_found():
+    s = scores(ROWS, threshold=0.5)
     assert (s["present"], s["absent"]) == (4, 2)
     assert s["precision"] == round(2 / 4, 3)  # 2 right of 4 found (outside ignored views)
     assert s["recall"] == round(2 / 4, 3)
     assert s["false_found_absent"] == 0.5
     assert s["f1"] == 0.5
-    strict = experiment("recognition").scores(ROWS, threshold=1.2)
+    strict = scores(ROWS, threshold=1.2)
     assert strict["recall"] == 0.25 and strict["false_found_absent"] == 0.0
 
 
-def test_confusion_rows_say_what_lies_under_the_window(experiment):
-    table = experiment("recognition").confusion(ROWS, ["cup", "soup_can"], threshold=0.5)
+def test_confusion_rows_say_what_lies_under_the_window():
+    table = confusion(ROWS, ["cup", "soup_can"], threshold=0.5)
     header, rows = table[0], {r[0]: dict(zip(table[0], r, strict=True)) for r in table[1:]}
     assert header[-2:] == ["background", "not found"]
     assert rows["cup (present)"]["cup"] == 1 and rows["cup (present)"]["background"] == 1

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from experiments import servo_laws as sl
 
-def test_pbvs_goes_straight_in_space_ibvs_straight_in_the_image(experiment):
-    sl = experiment("servo_laws")
+
+def test_pbvs_goes_straight_in_space_ibvs_straight_in_the_image():
     pbvs = sl.run("pbvs", 90.0, 40.0, 0.2)
     ibvs = sl.run("ibvs-current", 90.0, 40.0, 0.2)
     mean = sl.run("ibvs-mean", 90.0, 40.0, 0.2)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from experiments import slip
+
 
 def _record(scenario, seed, failure=None, latency=None, true_slip=None, detected=None, **kw):
     return {
@@ -13,8 +15,7 @@ def _record(scenario, seed, failure=None, latency=None, true_slip=None, detected
     }  # fmt: skip
 
 
-def test_summary_counts_detections_false_alarms_and_latencies(experiment):
-    slip = experiment("slip")
+def test_summary_counts_detections_false_alarms_and_latencies():
     records = [
         _record("stable", 0, placed=True, mon=3.0),
         _record("stable", 1, failure="false_alarm", detected=5.0, mon=8.0),
@@ -36,9 +37,3 @@ def test_summary_counts_detections_false_alarms_and_latencies(experiment):
     assert pull["true_slips"] == 3 and pull["detected"] == 2 and pull["missed"] == 1
     assert pull["latency_s_median"] == 0.16 and pull["latency_s_max"] == 0.2
     assert heavy["other_failures"] == 1 and heavy["latency_s_median"] is None
-
-
-def test_longest_run_of_frames_beyond_the_limit(experiment):
-    ht = experiment("human_tracking")
-    assert ht._longest_run([False, True, True, False, True, True, True, False]) == 3
-    assert ht._longest_run([]) == 0

@@ -1,6 +1,5 @@
 """The tracking experiment runs at its CI size and writes its tables and figure."""
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -8,17 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import experiments.tracking_cues as tc
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def load_tracking_cues():
-    """experiments/tracking_cues.py as a module (experiments/ is not a package)."""
-    spec = importlib.util.spec_from_file_location(
-        "tracking_cues", ROOT / "experiments" / "tracking_cues.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.mark.render
@@ -56,7 +47,6 @@ def test_quick_run_writes_tables_figure_and_timings(tmp_path):
 
 
 def test_coalition_table_shares_and_errors():
-    tc = load_tracking_cues()
     records = [
         {"config": "a", "coalition": "colour+ssd", "error": 3.0},
         {"config": "a", "coalition": "colour+ssd", "error": 4.0},
@@ -72,7 +62,6 @@ def test_coalition_table_shares_and_errors():
 
 
 def test_table1_all_column_averages_every_run_of_every_configuration(tmp_path):
-    tc = load_tracking_cues()
 
     def run(rms, std, lost=0.0, in_view=100):
         return {
@@ -103,7 +92,6 @@ def test_table1_all_column_averages_every_run_of_every_configuration(tmp_path):
 
 
 def test_kept_until_first_exit_judges_only_the_frames_before_the_target_leaves():
-    tc = load_tracking_cues()
     # a 20 x 20 box at (0, 0): the window of attention reaches 15 px from its centre
     boxes = np.tile([0.0, 0.0, 20.0, 20.0], (6, 1))
     centre = np.array([[10, 10], [24, 10], [10, 10], [10, 10], [90, 90], [10, 10]], float)

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import csv
 
+import pytest
 
-def test_rows_are_on_disk_as_they_are_written_with_one_header(experiment, tmp_path):
+from experiments.common.row_log import RowLog, read_rows, write_rows
+
+
+def test_rows_are_on_disk_as_they_are_written_with_one_header(tmp_path):
     path = tmp_path / "frames.csv"
     with path.open("w", newline="") as fh:
-        log = experiment("row_log").RowLog(fh)
+        log = RowLog(fh)
         log.write({"clip": "a", "error_mm": 1.5})
         # before the file is closed (a run killed here keeps this row)
         assert list(csv.DictReader(path.open())) == [{"clip": "a", "error_mm": "1.5"}]
@@ -18,16 +22,17 @@ def test_rows_are_on_disk_as_they_are_written_with_one_header(experiment, tmp_pa
     assert log.rows == [{"clip": "a", "error_mm": 1.5}, {"clip": "b", "error_mm": 2.0}]
 
 
-def test_rows_read_back_as_numbers_but_the_text_columns(experiment, tmp_path):
-    import pytest
-
-    row_log = experiment("row_log")
+def test_rows_read_back_as_numbers_but_the_text_columns(tmp_path):
     path = tmp_path / "frames.csv"
     with path.open("w", newline="") as fh:
-        log = row_log.RowLog(fh)
+        log = RowLog(fh)
         log.write({"clip": "14_24@100", "seed": 2, "error_mm": 1.5})
-    assert row_log.read_rows(path, ("clip",)) == [
-        {"clip": "14_24@100", "seed": 2.0, "error_mm": 1.5}
-    ]
+    assert read_rows(path, ("clip",)) == [{"clip": "14_24@100", "seed": 2.0, "error_mm": 1.5}]
     with pytest.raises(SystemExit, match="no frames.csv at"):
-        row_log.read_rows(tmp_path / "nowhere" / "frames.csv", ("clip",))
+        read_rows(tmp_path / "nowhere" / "frames.csv", ("clip",))
+
+
+def test_rows_written_together_read_back_the_same(tmp_path):
+    rows = [{"clip": "a", "frame": 1.0}, {"clip": "b", "frame": 2.0}]
+    write_rows(tmp_path / "merged.csv", rows)
+    assert read_rows(tmp_path / "merged.csv", ("clip",)) == rows
