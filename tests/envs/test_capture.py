@@ -12,8 +12,6 @@ from envs.capture import CaptureStudio, StudioConfig
 from envs.motion import AMC_SEGMENTS, check_amc, load_clip
 from servo.errors import ConfigError
 
-SHARED_MOCAP = Path(__file__).resolve().parents[3] / "shared" / "data" / "cmu_mocap"
-
 
 @pytest.fixture(scope="module")
 def studio():
@@ -150,11 +148,11 @@ def test_bad_studio_input_is_named(studio):
         studio.set_pose(np.full(studio.model.nq, np.nan))
 
 
-@pytest.mark.skipif(not SHARED_MOCAP.is_dir(), reason="../shared/data/cmu_mocap is not present")
-def test_real_clips_load_and_keep_the_person_on_the_floor(studio):
+def test_real_clips_load_and_keep_the_person_on_the_floor(studio, shared_data):
     for name in ("35_01", "14_24", "lambada", "16_35"):
-        clip = load_clip(SHARED_MOCAP / f"{name}.amc", studio.physics, fps=20)
-        n_source = check_amc(SHARED_MOCAP / f"{name}.amc")
+        path = shared_data("cmu_mocap", f"{name}.amc")
+        clip = load_clip(path, studio.physics, fps=20)
+        n_source = check_amc(path)
         assert abs(clip.n_frames - n_source / 6) <= 1
         feet = []
         for q in clip.qpos[:: max(1, clip.n_frames // 10)]:
