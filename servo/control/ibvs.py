@@ -29,6 +29,8 @@ import numpy as np
 
 from servo.control.law import saturate_twist
 from servo.errors import ConfigError
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import transform_points
 
 DEPTH_MODES = ("current", "desired", "mean")
 
@@ -71,10 +73,10 @@ def point_interaction_matrix(points: np.ndarray, depths: np.ndarray) -> np.ndarr
 
 def model_features(T_cam_obj: np.ndarray, points_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Normalised image points (N, 2) and depths (N,) [m] of model points (N, 3) [m]."""
-    P = np.asarray(points_obj, float) @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    P = transform_points(T_cam_obj, points_obj)
     if np.any(P[:, 2] <= 1e-3):
         raise ConfigError("model_features: a model point is behind the camera")
-    return P[:, :2] / P[:, 2:3], P[:, 2]
+    return CameraModel.normalised(P)
 
 
 def ibvs_twist(

@@ -93,6 +93,18 @@ class CameraModel:
         in_front = p[:, 2] >= near
         return self._pixels(p, np.maximum(p[:, 2], near)), in_front
 
+    @staticmethod
+    def normalised(points_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised image coordinates (N, 2) (X/Z, Y/Z) and depths Z (N,) [m] of points
+        (N, 3) [m] in the camera frame: the projection of a camera with K = I.
+
+        Raises ValueError, as :meth:`project` does, if any point has z <= 0.
+        """
+        p = np.asarray(points_cam, dtype=float).reshape(-1, 3)
+        if np.any(p[:, 2] <= 0):
+            raise ValueError("normalised: every point needs z > 0 in the camera frame")
+        return p[:, :2] / p[:, 2:3], p[:, 2]
+
     def back_project(self, pixels: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
         """Camera-frame points (N, 3) [m] of pixels (N, 2) at depths z (N,) [m]."""
         uv = np.asarray(pixels, dtype=float).reshape(-1, 2)

@@ -58,3 +58,15 @@ def test_project_masked_contract(rng):
     np.testing.assert_array_equal(uv[~in_front], cam.project(behind))
     with pytest.raises(ValueError, match="near"):
         cam.project_masked(pts, near=0.0)
+
+
+def test_normalised_coordinates_are_the_projection_with_identity_intrinsics(rng):
+    cam = CameraModel.from_fovy(np.deg2rad(50.0), 320, 240)
+    pts = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-1, 1, 20), rng.uniform(0.2, 3, 20)])
+    xy, z = CameraModel.normalised(pts)
+    np.testing.assert_array_equal(z, pts[:, 2])
+    np.testing.assert_allclose(
+        xy * [cam.fx, cam.fy] + [cam.cx, cam.cy], cam.project(pts), atol=1e-9
+    )
+    with pytest.raises(ValueError, match="z > 0"):
+        CameraModel.normalised(np.array([[0.0, 0.0, 0.0]]))
