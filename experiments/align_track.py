@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_table, pyplot
+from experiments.common import experiment_parser, pyplot, save_figure, summary_text
 from experiments.common.runs import read_records, run_pool
 
 CONFIGS = {
@@ -93,9 +93,7 @@ def plot(records: list[dict], out: Path) -> None:
         ax.set_xlabel("time [s] (the object moves after 5 s)")
         ax.set_ylabel(f"gripper-object pose error [{unit}]")
     axes[0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(out / "errors.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "errors.png", dpi=120)
 
 
 def main() -> None:
@@ -119,15 +117,9 @@ def main() -> None:
               record["moving_within_share"], flush=True)  # fmt: skip
 
     records += run_pool(_run, jobs, path, args.workers, report)
-    md = [
-        "# Align and track: gripper-object pose while the object moves",
-        "",
-        *markdown_table(summarise(records)),
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+    title = "Align and track: gripper-object pose while the object moves"
+    report(args.out, "summary.md", summary_text(title, summarise(records)))
     plot(records, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

@@ -58,10 +58,13 @@ from experiments.common import (
     markdown_grid,
     markdown_table,
     pyplot,
+    report,
     required_data,
+    save_figure,
     write_rows,
 )
 from experiments.common import read_rows as read_log
+from experiments.common.cli import add_clip_options
 
 ORACLE = "true segment motions"
 METHODS = (
@@ -236,9 +239,7 @@ def plot(rows: list[dict], out: Path) -> None:
         ax.set_ylabel("mismatch Diff [%]")
         ax.set_title(clip, fontsize=9)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "segment_mismatch.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "segment_mismatch.png", dpi=110)
     fig, axes = plt.subplots(len(FIGURE_SEGMENTS), len(clips), figsize=(3.6 * len(clips), 8),
                              squeeze=False, sharey=True)  # fmt: skip
     for c, clip in enumerate(clips):
@@ -254,9 +255,7 @@ def plot(rows: list[dict], out: Path) -> None:
     axes[0, 0].legend(fontsize=6)
     for ax in axes[-1]:
         ax.set_xlabel("frame")
-    fig.tight_layout()
-    fig.savefig(out / "limb_mismatch.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "limb_mismatch.png", dpi=110)
 
 
 def main() -> None:
@@ -264,9 +263,7 @@ def main() -> None:
         "apf_tracking", __doc__, "charleston1, 2 frames, 2 cm voxels, the oracle and apf",
         seed_help="the filter's particles",
     )  # fmt: skip
-    ap.add_argument("--clips", default="charleston1,pirouette,backflip")
-    ap.add_argument("--frames", type=int, default=0, help="frames after the first; 0: all")
-    ap.add_argument("--fps", type=float, default=20.0)
+    add_clip_options(ap, "charleston1,pirouette,backflip", 0, "frames after the first; 0: all")
     ap.add_argument("--voxel", type=float, default=0.01, help="voxel size [m]")
     ap.add_argument("--silhouettes", choices=("subtracted", "exact"), default="subtracted")
     ap.add_argument(
@@ -290,7 +287,6 @@ def main() -> None:
         default=";".join(METHODS),
         help="semicolon-separated (a name holds a comma), of: " + "; ".join(METHODS),
     )
-    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     ap.add_argument(
         "--merge", default="",
         help="comma-separated run folders: summarise their frames.csv together into --out "
@@ -377,9 +373,8 @@ def write_outputs(rows: list[dict], out: Path, setting: str) -> None:
         *markdown_grid([header, *table]),
         "",
     ]
-    (out / "summary.md").write_text("\n".join(lines))
+    report(out, "summary.md", "\n".join(lines))
     plot(rows, out)
-    print("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -43,10 +43,13 @@ from experiments.common import (
     RowLog,
     experiment_parser,
     longest_run,
-    markdown_table,
     pyplot,
+    report,
     required_data,
+    save_figure,
+    summary_text,
 )
+from experiments.common.cli import add_clip_options
 
 ARM_PARENT, LEG_PARENT = "thorax", "root"
 
@@ -206,9 +209,7 @@ def plot(runs: list[dict], out: Path) -> None:
             ax.tick_params(labelsize=6)
         row_axes[0].set_ylabel("deg", fontsize=7)
     axes[0, 0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(out / "fig8.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "fig8.png", dpi=100)
 
 
 def main() -> None:
@@ -218,13 +219,10 @@ def main() -> None:
     )  # fmt: skip
     ap.add_argument("--model", type=Path, default=Path("runs/kinematics/model.npz"))
     ap.add_argument("--models", default="acquired,known joints")
-    ap.add_argument("--clips", default="35_01,14_24")
-    ap.add_argument("--frames", type=int, default=60)
+    add_clip_options(ap, "35_01,14_24", 60, "frames of each clip after the transition")
     ap.add_argument("--transition", type=int, default=30)
-    ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--smoothness", type=float, default=1.0, help="HierarchicalConfig.smoothness")
     ap.add_argument("--radius", type=float, default=3.0, help="the camera ring's radius [m]")
-    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args()
     if args.quick:
         args.models, args.clips, args.frames, args.transition = "known joints", "14_24", 3, 2
@@ -243,19 +241,14 @@ def main() -> None:
         for name in [c for c in args.clips.split(",") if c]:
             for kind in kinds:
                 runs.append(track(args.mocap / f"{name}.amc", kind, args.model, args, log.write))
-    md = [
-        "# Hierarchical articulated tracking with the 9-part model (8 views, 320x240)",
-        "",
+    setting = (
         f"{args.fps:g} fps, camera ring radius {args.radius:g} m; from the rest pose (t0), "
         f"{args.transition} frames of transition, "
-        f"then up to {args.frames} frames of the clip (judged); 8 joints",
-        "",
-        *markdown_table(summarise(runs)),
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+        f"then up to {args.frames} frames of the clip (judged); 8 joints"
+    )
+    title = "Hierarchical articulated tracking with the 9-part model (8 views, 320x240)"
+    report(args.out, "summary.md", summary_text(title, summarise(runs), setting))
     plot(runs, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

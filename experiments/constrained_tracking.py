@@ -64,7 +64,9 @@ from experiments.common import (
     experiment_parser,
     pyplot,
     read_rows,
+    report,
     required_data,
+    save_figure,
     write_rows,
 )
 from experiments.common.sequences import (
@@ -383,8 +385,7 @@ def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
         s = float(np.median([r["seconds"] for r in rows if r["tracker"] == t]))
         lines.append(f"| {t} | {s:.3f} | {1 / s:.1f} |")
     lines.append("")
-    (args.out / "summary.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    report(args.out, "summary.md", "\n".join(lines))
 
 
 def plot(rows, sets, out: Path) -> None:
@@ -398,9 +399,7 @@ def plot(rows, sets, out: Path) -> None:
     ax.set_xticks(range(len(sets)), list(sets))
     ax.set_ylabel("frames correctly tracked [%]")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "correct.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "correct.png", dpi=110)
 
     first = min(r["seed"] for r in rows)
     rows = [r for r in rows if r["seed"] == first]  # the decision plot: one seed's runs
@@ -423,9 +422,7 @@ def plot(rows, sets, out: Path) -> None:
     ax.set_ylabel("SVM decision f (stretch left out)")
     ax.set_title(clip, fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "decision.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "decision.png", dpi=110)
 
 
 if __name__ == "__main__":

@@ -36,12 +36,12 @@ summary.md.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from envs.human_library import known_joints_model, pose_library, transition
-from experiments.common import RowLog, clip_paths, experiment_parser, required_data
+from experiments.common import RowLog, clip_paths, experiment_parser, report, required_data
+from experiments.common.cli import add_clip_options
 from experiments.common.valid_pose import train_svms
 
 COMMON = ("lhumerus", "lradius", "rhumerus", "rradius")  # shoulders and elbows
@@ -146,9 +146,7 @@ def main() -> None:
         "human_comparison", __doc__, "clip 14_24, 3 frames, trackers 001 and 002 T1",
         seed_help="the studio's pixel and depth noise, the SVM's negatives, APF's particles",
     )  # fmt: skip
-    ap.add_argument("--clips", default="14_24,charleston1")
-    ap.add_argument("--frames", type=int, default=40)
-    ap.add_argument("--fps", type=float, default=20.0)
+    add_clip_options(ap, "14_24,charleston1", 40)
     ap.add_argument("--trackers", default=",".join(TRACKERS), help="of: " + ", ".join(TRACKERS))
     ap.add_argument(
         "--apf-prediction",
@@ -162,7 +160,6 @@ def main() -> None:
         default="previous",
         help="VolumeApfTracker's sample model: the last frame's hull or the first",
     )
-    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
     args = ap.parse_args()
     if args.quick:
         args.clips, args.frames, args.trackers = "14_24", 3, ",".join(TRACKERS[1:3])
@@ -204,8 +201,7 @@ def main() -> None:
                 f"{np.median([r['seconds'] for r in sel]):.3f} |"
             )
     lines.append("")
-    (args.out / "summary.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    report(args.out, "summary.md", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -33,11 +33,14 @@ import numpy as np
 from experiments.common import (
     experiment_parser,
     longest_run,
-    markdown_table,
     pyplot,
+    report,
     required_data,
+    save_figure,
+    summary_text,
     write_csv,
 )
+from experiments.common.cli import add_clip_options
 
 ANGLES = ("lfemurrx", "ltibiarx", "rhumerusrx", "rradiusrx")  # hip, knee, shoulder, elbow
 
@@ -193,9 +196,7 @@ def plot(runs: list[dict], out: Path) -> None:
     ax.set_xlabel("frame")
     ax.set_ylabel("MPJPE [mm]")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "mpjpe.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "mpjpe.png", dpi=110)
     subtracted = [r for r in runs if r["source"] == "subtracted"]
     if not subtracted:
         return
@@ -210,9 +211,7 @@ def plot(runs: list[dict], out: Path) -> None:
         ax.set_ylabel("[deg]")
         ax.legend(fontsize=7, ncol=4)
     axes[-1, 0].set_xlabel("frame")
-    fig.tight_layout()
-    fig.savefig(out / "joint_angles.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "joint_angles.png", dpi=110)
     # every fitted joint against frame: |estimate - truth| as an image per run
     keys = [k for k in subtracted[0]["rows"][0] if k.startswith("abs_err_")]
     fig, axes = plt.subplots(1, len(subtracted), figsize=(3.4 * len(subtracted), 7.5),
@@ -232,10 +231,7 @@ def main() -> None:
     ap = experiment_parser(
         "human_tracking", __doc__, "clip 14_24, 2 frames", seed_help="the studio's pixel noise"
     )
-    ap.add_argument("--clips", default="35_01,14_24")
-    ap.add_argument("--frames", type=int, default=60)
-    ap.add_argument("--fps", type=float, default=20.0)
-    ap.add_argument("--mocap", type=Path, default=None, help="motion clips (default: cmu_mocap)")
+    add_clip_options(ap, "35_01,14_24", 60)
     ap.add_argument("--no-motion-field", action="store_true", help="silhouette fitting only")
     args = ap.parse_args()
     if args.quick:
@@ -251,18 +247,13 @@ def main() -> None:
             path = args.mocap / f"{name}.amc"
             runs.append(track_clip(path, args.frames, args.fps, source, mf, args.seed))
     write_csv(args.out / "frames.csv", [r for run in runs for r in run["rows"]])
-    md = [
-        "# Human tracking by silhouette XOR fitting (8 views, 320x240)",
-        "",
+    setting = (
         f"{args.fps:g} fps, up to {args.frames} frames per clip, started from the clip's "
-        "first pose; 15 joints",
-        "",
-        *markdown_table(summarise(runs)),
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+        "first pose; 15 joints"
+    )
+    title = "Human tracking by silhouette XOR fitting (8 views, 320x240)"
+    report(args.out, "summary.md", summary_text(title, summarise(runs), setting))
     plot(runs, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

@@ -33,7 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import RowLog, experiment_parser, markdown_table, pyplot
+from experiments.common import (
+    RowLog,
+    experiment_parser,
+    pyplot,
+    report,
+    save_figure,
+    summary_text,
+)
 from servo.human.sfs.articulated_model import PARTS
 
 # joint -> (hinges that move, the body whose origin is the joint, hinge joint)
@@ -217,9 +224,7 @@ def plot(results: list[dict], out: Path) -> None:
     legend = axes[0, 0].legend(fontsize=6, loc="lower left")
     for handle in legend.legend_handles[:3]:  # the scatter dots, readable
         handle.set_sizes([12])
-    fig.tight_layout()
-    fig.savefig(out / "kinematics.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "kinematics.png", dpi=110)
 
 
 def main() -> None:
@@ -261,21 +266,17 @@ def main() -> None:
     studio.close()
     rows = [r["row"] for r in results]
     errors = np.array([r["error_mm"] for r in rows])
-    md = [
-        "# Kinematics acquisition by articulated SFS (8 views, 320x240)",
-        "",
+    setting = (
         f"{args.frames} frames per joint, 3-DOF amplitude {args.amplitude:g} rad, pixel-noise "
-        f"seed {args.seed}; joint error against the studio's joint centres",
-        "",
-        *markdown_table(rows),
-        "",
+        f"seed {args.seed}; joint error against the studio's joint centres"
+    )
+    within = (
         f"joints within 3 cm: {int((errors <= 30).sum())} of {len(errors)}; "
-        f"median error {np.median(errors):.1f} mm",
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+        f"median error {np.median(errors):.1f} mm"
+    )
+    title = "Kinematics acquisition by articulated SFS (8 views, 320x240)"
+    report(args.out, "summary.md", summary_text(title, rows, setting, after=(within,)))
     plot(results, args.out)
-    print("\n".join(md))
     if set(joints) == set(JOINTS):
         model = model_from_acquisitions(args.out / "acquisitions.npz")
         model.save(args.out / "model.npz")

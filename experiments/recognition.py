@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_grid, pyplot
+from experiments.common import experiment_parser, markdown_grid, pyplot, report, save_figure
 from servo.recognition import RecognitionConfig, SvmDetector, iou
 
 PRESENT_VISIBLE = 0.6
@@ -157,9 +157,7 @@ def plot(rows: list[dict], out: Path, threshold: float) -> None:
     axes[1].set_xlabel("confidence")
     axes[1].set_ylabel("windows")
     axes[1].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "calibration.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "calibration.png", dpi=120)
 
 
 def example(detector: SvmDetector, scenes, labels: list[str], out: Path, n: int = 4) -> None:
@@ -349,10 +347,9 @@ def main() -> None:
         f"{json.dumps(starts)}",
         "",
     ]
-    (args.out / "summary.md").write_text("\n".join(md))
+    report(args.out, "summary.md", "\n".join(md))
     plot(rows, args.out, threshold)
     example(detector, scenes, labels, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

@@ -31,7 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_table, pyplot, write_csv
+from experiments.common import (
+    experiment_parser,
+    pyplot,
+    report,
+    save_figure,
+    summary_text,
+    write_csv,
+)
 from servo.control.ibvs import IbvsGains, ibvs_twist, model_features
 from servo.control.law import Convergence
 from servo.control.pbvs import PbvsGains, pbvs_error, pbvs_twist
@@ -136,9 +143,7 @@ def plot(results: list[dict], out: Path) -> None:
         ax3.plot(*path[-1], "r+")
         ax3.plot(0, 0, 0, "gs")
         ax3.set_title(f"{r['law']}: camera path [m]")
-    fig.tight_layout()
-    fig.savefig(out / "trajectories.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "trajectories.png", dpi=110)
 
 
 def main() -> None:
@@ -159,17 +164,13 @@ def main() -> None:
     results = [run(law, args.rotation_deg, args.tilt_deg, args.offset_m) for law in laws]
     keys = [k for k in results[0] if not k.startswith("_")]
     write_csv(args.out / "summary.csv", [{k: r[k] for k in keys} for r in results])
-    md = [
-        f"# PBVS and IBVS: {args.rotation_deg:.0f}° about the optical axis, "
+    title = (
+        f"PBVS and IBVS: {args.rotation_deg:.0f}° about the optical axis, "
         f"{args.tilt_deg:.0f}° about the vertical, {args.offset_m} m off the axis, approach "
-        "0.8 -> 0.45 m",
-        "",
-        *markdown_table(results, keys),
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+        "0.8 -> 0.45 m"
+    )
+    report(args.out, "summary.md", summary_text(title, results, keys=keys))
     plot(results, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

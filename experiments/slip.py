@@ -27,7 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_table, pyplot, rounded
+from experiments.common import (
+    experiment_parser,
+    pyplot,
+    rounded,
+    save_figure,
+    summary_text,
+)
 from experiments.common.runs import read_records, run_pool
 
 SCENARIOS = ("stable", "pull", "heavy")
@@ -117,9 +123,7 @@ def plot(records: list[dict], out: Path) -> None:
         axes[2, col].set_xlabel("frame number (25 Hz, from the monitor's reference)")
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Change of the hand-object transform (gripper frame: x closing, z approach)")
-    fig.tight_layout()
-    fig.savefig(out / "slip_series.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "slip_series.png", dpi=110)
 
 
 CSV_KEYS = (
@@ -172,19 +176,14 @@ def main() -> None:
         w.writerow(CSV_KEYS)
         for r in sorted(records, key=lambda r: (str(r.get("scenario")), r["seed"])):
             w.writerow([r.get(k) for k in CSV_KEYS])
-    md = [
-        "# Slip detection by vision while carrying and placing",
-        "",
+    setting = (
         f"perception: {args.perception}; gripper mask: {not args.no_gripper_mask}; a true "
         "slip: the object moved 1 cm in the hand (ground truth); latency: first slip report "
-        "minus that moment.",
-        "",
-        *markdown_table(summarise(records)),
-        "",
-    ]
-    (args.out / "summary.md").write_text("\n".join(md))
+        "minus that moment."
+    )
+    title = "Slip detection by vision while carrying and placing"
+    report(args.out, "summary.md", summary_text(title, summarise(records), setting))
     plot(records, args.out)
-    print("\n".join(md))
 
 
 if __name__ == "__main__":

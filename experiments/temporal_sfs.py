@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from experiments.common import experiment_parser, pyplot
+from experiments.common import experiment_parser, pyplot, save_figure
 
 
 def _turned(q0: np.ndarray, yaw: float) -> np.ndarray:
@@ -135,9 +135,7 @@ def main() -> None:
                 P = P @ Ti[:3, :3].T + Ti[:3, 3]
             ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=0.5, c=f[2].colours / 255.0)
         ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(args.out / "csps.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, args.out / "csps.png", dpi=110)
     studio.close()
     print("\n".join(md))
 

@@ -38,7 +38,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from experiments.common import experiment_parser, optional_data, pyplot, write_table
+from experiments.common import experiment_parser, optional_data, pyplot, save_figure, write_table
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.tracking import CueTracker
@@ -317,9 +317,7 @@ def plot_example(example, out: Path) -> None:
     ax.set_ylim(0, 100)
     ax.set_title(f"{seq.configuration}, seed {seq.seed}: occlusion, distractor, out of view")
     ax.legend(ncol=4)
-    fig.tight_layout()
-    fig.savefig(out / "fig8.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "fig8.png", dpi=100)
 
 
 def otb_deer(out: Path, folder: Path | None) -> str:

@@ -28,7 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_table, pyplot, required_data, write_csv
+from experiments.common import (
+    experiment_parser,
+    markdown_table,
+    pyplot,
+    report,
+    required_data,
+    save_figure,
+    write_csv,
+)
 
 C_VALUES = (1.0, 10.0, 100.0, 1000.0)
 SIGMA_VALUES = (0.25, 0.5, 1.0, 2.0, 4.0)
@@ -140,9 +148,8 @@ def main() -> None:
         *table(table2),
         "",
     ]
-    (args.out / "summary.md").write_text("\n".join(md))
+    report(args.out, "summary.md", "\n".join(md))
     plot(table1, table2, args.out)
-    print("\n".join(md))
 
 
 def plot(table1, table2, out: Path) -> None:
@@ -161,9 +168,7 @@ def plot(table1, table2, out: Path) -> None:
         twin = ax.twinx()
         twin.semilogx(x, [r["support_vectors"] for r in rows], "s--", color="tab:orange")
         twin.set_ylabel("support vectors", color="tab:orange")
-    fig.tight_layout()
-    fig.savefig(out / "svm.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "svm.png", dpi=110)
 
 
 if __name__ == "__main__":

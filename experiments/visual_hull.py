@@ -31,7 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.common import experiment_parser, markdown_grid, optional_data, pyplot, write_csv
+from experiments.common import (
+    experiment_parser,
+    markdown_grid,
+    optional_data,
+    pyplot,
+    report,
+    save_figure,
+    write_csv,
+)
 
 CONFIGS = [(n, 320, 240) for n in (2, 4, 6, 8, 12)] + [(8, 160, 120), (8, 640, 480)]
 """(views, width, height) of the studio set-ups compared."""
@@ -187,9 +195,7 @@ def real_data(root: Path, out: Path) -> dict:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("height [m]")
     ax.set_title("visual hull, 4 real views (multiview_uu, frame 0)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "real_hull.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "real_hull.png", dpi=110)
     extent = np.ptp(P, axis=0) if len(P) else np.zeros(3)
     return {
         "silhouette_iou_per_camera": [round(v, 3) for v in ious],
@@ -218,9 +224,7 @@ def plot(rows: list[dict], out: Path) -> None:
     for ax in axes:
         ax.set_xlabel("views (320x240)")
     axes[1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "hull_vs_views.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "hull_vs_views.png", dpi=110)
 
 
 def main() -> None:
@@ -272,8 +276,7 @@ def main() -> None:
         md += ["", "Real data (multiview_uu, frame 0, 4 views):", "", "```", str(figures), "```"]
     else:
         md += ["", f"Real data skipped: {args.real or 'multiview_uu'} is not present."]
-    (args.out / "summary.md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    report(args.out, "summary.md", "\n".join(md) + "\n")
 
 
 if __name__ == "__main__":

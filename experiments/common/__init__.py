@@ -16,13 +16,14 @@
 
 from experiments.common.cli import experiment_parser, seed_list
 from experiments.common.data import clip_paths, optional_data, required_data
-from experiments.common.plots import pyplot
+from experiments.common.plots import pyplot, save_figure
 from experiments.common.row_log import RowLog, read_rows, write_rows
 from experiments.common.stats import longest_run, rounded
 from experiments.common.tables import (
     markdown_grid,
     markdown_table,
     report,
+    summary_text,
     write_csv,
     write_table,
 )
@@ -40,6 +41,8 @@ __all__ = [
     "report",
     "required_data",
     "rounded",
+    "save_figure",
+    "summary_text",
     "seed_list",
     "write_csv",
     "write_rows",

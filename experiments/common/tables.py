@@ -43,7 +43,22 @@ def write_table(rows: Sequence[Mapping], out: Path, name: str, title: str | None
 
 
 def report(out: Path, name: str, text: str) -> None:
-    """``text`` printed and written to ``out/name`` (the folder made if needed)."""
+    """``text`` written to ``out/name`` (the folder made if needed) and printed."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / name).write_text(text if text.endswith("\n") else text + "\n")
+    (out / name).write_text(text)
     print(text)
+
+
+def summary_text(
+    title: str,
+    rows: Sequence[Mapping],
+    *paragraphs: str,
+    keys: Sequence[str] | None = None,
+    after: Sequence[str] = (),
+) -> str:
+    """A summary page in Markdown: ``# title``, the paragraphs, the table of ``rows`` (the
+    columns ``keys``), then the paragraphs ``after``, each followed by a blank line."""
+    lines = [f"# {title}", ""]
+    for p in (*paragraphs, "\n".join(markdown_table(rows, keys)), *after):
+        lines += [p, ""]
+    return "\n".join(lines)
