@@ -2,7 +2,7 @@
 
     python -m experiments.NAME --out runs/NAME [--seed S] [--quick]
 
-(or ``python experiments/NAME.py``). Every script takes the same ``--out`` (the
+(or ``python -m experiments.NAME``). Every script takes the same ``--out`` (the
 folder it writes its tables and figures to), ``--seed`` and ``--quick`` (a smoke
 run small enough for CI); what they share lives in :mod:`experiments.common`.
 """

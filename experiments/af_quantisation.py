@@ -1,8 +1,8 @@
 """Why action fusion ranks below the best single cues here: its vote's bins.
 
-    python experiments/af_quantisation.py --out runs/af_quantisation [--runs 30]
+    python -m experiments.af_quantisation --out runs/af_quantisation [--runs 30]
 
-Action fusion (paper 004 §4.4.2, eqs. 20-25) moves the prediction by the
+Action fusion ([004 §4.4.2], [004 eqs. 20–25]) moves the prediction by the
 voted direction (8 sectors of 45°) at the voted speed (20 bins of 0.5 px, so
 at most 9.75 px a frame). On the same seeded sequences as
 ``tracking_cues.py`` (the three configurations, occluder, same-coloured
@@ -14,7 +14,7 @@ with finer or wider ones, and measures on the paper's bins:
 - the error floor of the bins: the error left if every cue voted exactly the
   true motion (``voting.quantised_action``), against AF's own measurement error.
 
-Writes to --out: af_quantisation.md / .csv (success as in Table 2 and RMS
+Writes to --out: af_quantisation.md / .csv (success as in [004 Table 2] and RMS
 error per bin setting) and floor.md (the measurement figures).
 """
 
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from experiments import tracking_cues  # the shared scoring of Tables 1-2
+from experiments import tracking_cues  # the shared scoring of [004 Tables 1–2]
 from experiments.common import experiment_parser, write_table
 from servo.interfaces import Detection, TrackStatus
 from servo.tracking import CueTracker

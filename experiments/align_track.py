@@ -1,6 +1,6 @@
-"""Align and track a moving object (paper 004 §5.4.1, Figs. 13-14) over seeded runs.
+"""Align and track a moving object ([004 §5.4.1], [004 Figs. 13–14]) over seeded runs.
 
-    python experiments/align_track.py --out runs/align_track [--seeds 30] [--workers 2]
+    python -m experiments.align_track --out runs/align_track [--seeds 30] [--workers 2]
 
 Runs the align-and-track task (envs/tasks/align_track.py: the object rests
 for 5 s, then is pushed and turned for 12 s at peak speeds of 2.5-5 cm/s and

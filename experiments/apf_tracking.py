@@ -1,12 +1,12 @@
 """Articulated tracking through visual hulls: APF against APF with local memorisation
-(paper 003 §IV, Figs. 5–11 analogue) on fast motion clips.
+([003 §IV], [003 Figs. 5–11] analogue) on fast motion clips.
 
-    python experiments/apf_tracking.py --out runs/apf_tracking
+    python -m experiments.apf_tracking --out runs/apf_tracking
         [--clips charleston1,pirouette,backflip] [--frames 0] [--fps 20]
         [--voxel 0.01] [--silhouettes subtracted|exact] [--seed 0]
         [--velocity-spread 0.5] [--fixed-root] [--fill-weight 2] [--sigma-root 0.06]
-        [--methods "true segment motions;apf"] [--mocap ../shared/data/cmu_mocap]
-    python experiments/apf_tracking.py --merge runs/a,runs/b --out runs/apf_tracking
+        [--methods "true segment motions;apf"] [--mocap DIR]
+    python -m experiments.apf_tracking --merge runs/a,runs/b --out runs/apf_tracking
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip;
 every frame's visual hull is carved (10 mm voxels, as in the paper) from
@@ -20,9 +20,9 @@ template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker)
 * ``no motion``: the previous frame's labelled model left where it was — the
   paper's first comparison, the mismatch between consecutive hulls;
 * ``apf``: Deutscher and Reid's annealed particle filter, M = 10, N = 300;
-* ``apf + local memorisation``: the paper's variant (§IV-D);
+* ``apf + local memorisation``: the paper's variant ([003 §IV-D]);
 * ``apf + local memorisation + fill term``: the same with the fill term beyond
-  eqs. 4–6 (servo.human.apf, ApfConfig.fill_weight = ``--fill-weight``): the
+  [003 eqs. 4–6] (servo.human.apf, ApfConfig.fill_weight = ``--fill-weight``): the
   share of the hull's 4 cm cells the samples leave empty, added to every
   segment's Diff, so that a limb held inside the body no longer scores as
   well as one in its place;
@@ -31,18 +31,18 @@ template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker)
 
 The three former filters take their sample model from the previous frame's hull,
 labelled by the surface moved by the estimate and refined to the
-silhouettes (§V, eq. 8), as the paper does.
+silhouettes ([003 §V], [003 eq. 8]), as the paper does.
 
-Per frame: the mismatch of every segment, Diff(X_χ(i), Z) of eq. 4 over all
+Per frame: the mismatch of every segment, Diff(X_χ(i), Z) of [003 eq. 4] over all
 the model's labelled voxels moved by the estimate against the new hull; its
-mean (SDiff, eq. 5); the share of the model inside the hull (1 − Diff of the
+mean (SDiff, [003 eq. 5]); the share of the model inside the hull (1 − Diff of the
 whole model, the paper's "cover about 93 %"); the share of the hull's voxels
 the moved model's volume covers (each voxel sampled at 2 x 2 x 2 points:
 servo.human.volume_tracker.moved_volume_points); MPJPE against the studio's 15 joint positions; the
 filter's seconds. Writes frames.csv (one row per frame, appended as it
 goes), summary.md, segment_mismatch.png (mean Diff per segment and method,
-Fig. 5 analogue) and limb_mismatch.png (Diff against frame for head, left
-hand, right foot and right calf, Figs. 8–11 analogue).
+[003 Fig. 5] analogue) and limb_mismatch.png (Diff against frame for head, left
+hand, right foot and right calf, [003 Figs. 8–11] analogue).
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ METHODS = (
     "apf + local memorisation + fill term",
     "apf + local memorisation, template samples",
 )
-FIGURE_SEGMENTS = ("head", "lhand", "rfoot", "rcalf")  # paper 003 Figs. 8-11
+FIGURE_SEGMENTS = ("head", "lhand", "rfoot", "rcalf")  # [003 Figs. 8–11]
 
 
 def clip_hulls(path: Path, n_frames: int, fps: float, voxel_m: float, source: str):

@@ -1,8 +1,8 @@
-"""Hierarchical articulated tracking with the acquired 9-part model (paper 000 §4.2, Fig. 8).
+"""Hierarchical articulated tracking with the acquired 9-part model ([000 §4.2], [000 Fig. 8]).
 
-    python experiments/articulated_tracking.py --out runs/articulated_tracking
+    python -m experiments.articulated_tracking --out runs/articulated_tracking
         [--model runs/kinematics/model.npz] [--clips 35_01,14_24] [--frames 60]
-        [--transition 30] [--fps 20] [--radius 3.0] [--mocap ../shared/data/cmu_mocap]
+        [--transition 30] [--fps 20] [--radius 3.0] [--mocap DIR]
 
 The capture studio (8 views, 320x240) plays each clip on the simulated
 person. As in paper 000, the person starts in the pose the model was
@@ -12,7 +12,7 @@ servo.human.HierarchicalSfsTracker follows every frame from t0 on
 silhouettes by background subtraction: the torso by temporal SFS, then each
 limb's two joints together. Two models:
 
-- "acquired": the model assembled by ``experiments/kinematics.py`` from
+- "acquired": the model assembled by ``experiments.kinematics`` from
   the joints' acquisitions one at a time (its ``model.npz``);
 - "known joints": the same rest-pose CSPs labelled by the body model's
   capsules, with the studio's own joint centres and hinge axes — the
@@ -24,7 +24,7 @@ joint the share of frames within 10 cm and the longest run beyond it; the
 elbow and knee angles against the clip's, and the shoulder and hip
 rotations (the upper part's turn relative to the torso since t0, thorax
 for the arms, pelvis for the legs) as rotation vectors against the true
-ones — the analogue of paper 000 Fig. 8 (left arm, right leg); seconds per
+ones — the analogue of [000 Fig. 8] (left arm, right leg); seconds per
 frame of every stage. Evaluated over the clip's frames (after the
 transition); the transition's frames are tracked but reported apart.
 
@@ -189,7 +189,7 @@ def summarise(runs: list[dict]) -> list[dict]:
 
 
 def plot(runs: list[dict], out: Path) -> None:
-    """Fig. 8 analogue: left arm and right leg joint angles, estimated and true, per run."""
+    """[000 Fig. 8] analogue: left arm and right leg joint angles, estimated and true, per run."""
     plt = pyplot()
 
     series = [("lshoulder_x", "l. shoulder x"), ("lshoulder_y", "l. shoulder y"),
@@ -232,7 +232,7 @@ def main() -> None:
     if bad:
         raise SystemExit(f"unknown models {bad}; known: acquired, known joints")
     if "acquired" in kinds and not args.model.is_file():
-        raise SystemExit(f"{args.model} not found: run experiments/kinematics.py first "
+        raise SystemExit(f"{args.model} not found: run python -m experiments.kinematics first "
                          "(or --models 'known joints')")  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     runs = []

@@ -1,6 +1,6 @@
 """Wall time of fetch episodes on one core (oracle perception), printed as JSON.
 
-    python experiments/bench_fetch.py [--episodes 5] [--seed-start 0]
+    python -m experiments.bench_fetch [--episodes 5] [--seed 0]
 
 Pins the process to one CPU and Mesa's rasteriser to one thread
 (LP_NUM_THREADS=1), then runs the episodes one after another and reports the

@@ -1,6 +1,6 @@
 """Simulation speed in the living room, printed as JSON.
 
-    python experiments/bench_sim.py [--seconds 3] [--shadows]
+    python -m experiments.bench_sim [--seconds 3] [--shadows]
 
 Figures: physics steps/s (2 ms steps, robot and 8 props), hand-camera
 renders/s at the configured resolution, env steps/s (one 40 ms control step

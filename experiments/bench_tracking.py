@@ -1,6 +1,6 @@
 """Per-frame update time of the voting tracker and OpenCV's trackers, as JSON.
 
-    python experiments/bench_tracking.py [--frames 300]
+    python -m experiments.bench_tracking [--frames 300]
 
 A rendered living-room sequence (moving sensor) at 320x240, the target
 initialised with a 60 x 60 window; every method runs on the same frames on

@@ -1,14 +1,14 @@
-"""Constraint-based upper-body tracking on stereo points (paper 002 §8, Figs. 3 and 5
+"""Constraint-based upper-body tracking on stereo points ([002 §8], [002 Figs. 3 and 5]
 analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM).
 
-    python experiments/constrained_tracking.py --out runs/constrained_tracking
+    python -m experiments.constrained_tracking --out runs/constrained_tracking
         [--candidates CLIP,...] [--slow 0.2] [--occluded 15]
         [--easy SEQ,... --hard SEQ,...] [--whole-body pirouette,backflip]
         [--frames 100] [--views cam0] [--C 100] [--sigma 2] [--seeds 0,1,2]
         [--joint-prior 0.001] [--mirror] [--svm-rounds 8] [--rosen-steps 5]
         [--svm-gate 25] [--fps 20] [--negative-hinges joint-ranges|full-turn]
-        [--mocap ../shared/data/cmu_mocap]
-    python experiments/constrained_tracking.py --merge runs/a,runs/b --out runs/c [settings]
+        [--mocap DIR]
+    python -m experiments.constrained_tracking --merge runs/a,runs/b --out runs/c [settings]
 
 The capture studio plays each sequence at ``--fps`` frames a second (20;
 paper 002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a
@@ -43,10 +43,10 @@ about its axis or turns over, out of one stereo head's upper-body view). A
 frame is tracked correctly when all 8 upper-body landmarks (thorax, head,
 shoulders, elbows, wrists) are within 10 cm of the studio's. --joint-prior
 weighs the prior that a joint the points leave free stays as it was (0:
-eq. 9 alone). Writes sequences.csv (each sequence's set, speed and
+[002 eq. 9] alone). Writes sequences.csv (each sequence's set, speed and
 self-occlusion), frames.csv (appended as it goes), summary.md, correct.png
-(Fig. 3 analogue) and decision.png (the SVM's f along the sequence where T2
-gains most over T1, Fig. 5 analogue). --merge summarises runs made apart
+([002 Fig. 3] analogue) and decision.png (the SVM's f along the sequence where T2
+gains most over T1, [002 Fig. 5] analogue). --merge summarises runs made apart
 with the same settings but --seeds (one process a core).
 """
 

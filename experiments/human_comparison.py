@@ -1,18 +1,18 @@
 """All human trackers of the project (papers 000-003) on the same sequences.
 
-    python experiments/human_comparison.py --out runs/human_comparison
+    python -m experiments.human_comparison --out runs/human_comparison
         [--clips 14_24,charleston1] [--frames 40] [--fps 20] [--seed 0]
         [--trackers "002 T1,003 APF + local memorisation"] [--apf-prediction 0.5]
         [--apf-samples previous|template]
-        [--mocap ../shared/data/cmu_mocap]
+        [--mocap DIR]
 
 The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps; every
 tracker sees the same frames, through the HumanTracker protocol, with the
 input its paper uses:
 
 - 000 hierarchical SFS: colour views (background subtraction, CSPs); the
-  model is the rest pose's CSPs jointed by the body model ("known joints" of
-  experiments/articulated_tracking.py) and, as in paper 000, the person
+  model is the rest pose's CSPs jointed by the body model ("known joints",
+  envs.human_library.known_joints_model) and, as in paper 000, the person
   starts in that pose and moves into the clip's first pose over 30 frames
   (tracked, not scored);
 - 001 silhouette XOR + motion field: colour views, from the clip's first pose;
@@ -20,7 +20,7 @@ input its paper uses:
   depth), from the clip's first pose;
 - 003 APF + local memorisation: the visual hull carved at 1 cm from the
   subtracted silhouettes, its template the first frame's hull; "+ fill term"
-  with the fill term beyond paper 003's eqs. 4-6 (ApfConfig.fill_weight = 2,
+  with the fill term beyond [003 eqs. 4–6] (ApfConfig.fill_weight = 2,
   servo.human.apf).
 
 Scored from the clip's second frame on.

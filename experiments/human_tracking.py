@@ -1,7 +1,7 @@
-"""Multi-view human tracking by silhouette XOR fitting (paper 001 §6) on real motion clips.
+"""Multi-view human tracking by silhouette XOR fitting ([001 §6]) on real motion clips.
 
-    python experiments/human_tracking.py --out runs/human_tracking
-        [--clips 35_01,14_24] [--frames 60] [--fps 20] [--mocap ../shared/data/cmu_mocap]
+    python -m experiments.human_tracking --out runs/human_tracking
+        [--clips 35_01,14_24] [--frames 60] [--fps 20] [--mocap DIR]
         [--no-motion-field]
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip on
@@ -10,14 +10,14 @@ clip's first frame (the known initial pose of paper 001), on silhouettes
 from background subtraction ("subtracted") and, to separate the silhouettes'
 share of the error from the fitting's, on the renderer's exact silhouettes
 ("exact"); on the subtracted silhouettes also with the corrective motion
-field of paper 001 §9 after each fit ("xor + motion field"), and the
-luminance PSNR of paper 001 §10 for both (the model at the estimated pose
+field of [001 §9] after each fit ("xor + motion field"), and the
+luminance PSNR of [001 §10] for both (the model at the estimated pose
 textured from the other views, against each segmented input view, over the
 two silhouettes' union). Judged against the studio's joint positions: MPJPE per frame
 (15 joints), per joint the share of frames within 10 cm and the longest run
 of frames beyond it, the mean absolute error of every fitted joint angle
 (and the worst joint), the error of four joint angles against frame (the
-analogue of paper 000 Fig. 8), and the time per frame of every stage.
+analogue of [000 Fig. 8]), and the time per frame of every stage.
 
 Writes frames.csv, summary.md, mpjpe.png, joint_angles.png (four joints against
 frame) and joint_angle_errors.png (every fitted joint against frame).
@@ -48,7 +48,7 @@ ANGLES = ("lfemurrx", "ltibiarx", "rhumerusrx", "rradiusrx")  # hip, knee, shoul
 def frame_psnr(model, q, cameras, poses, images, silhouettes) -> float:
     """Mean over the views of the luminance PSNR [dB] of the model at pose q, textured from
     the other views' images (leave one view out), against the segmented input view, over
-    the union of the model's and the input's silhouettes (paper 001 §10's measure)."""
+    the union of the model's and the input's silhouettes ([001 §10]'s measure)."""
     from servo.human.common.model_render import cast_views, psnr, render_textured
 
     geometry = cast_views(model, q, cameras, poses)

@@ -1,6 +1,6 @@
-"""Human body kinematics acquisition by articulated SFS (paper 000 §3.4), in the capture studio.
+"""Human body kinematics acquisition by articulated SFS ([000 §3.4]), in the capture studio.
 
-    python experiments/kinematics.py --out runs/kinematics [--frames 8] [--joints lshoulder,...]
+    python -m experiments.kinematics --out runs/kinematics [--frames 8] [--joints lshoulder,...]
         [--seed 0] [--amplitude 0.3] [--hull-resolution 128] [--visibility-tolerance 0.015]
 
 As in the paper, the joints are acquired one at a time: the person stands
@@ -22,8 +22,8 @@ Writes joints.csv (one row per joint as it finishes), acquisitions.npz (the
 rest pose's CSPs and every finished acquisition's frame-0 labels, joint and
 axis, rewritten as each joint finishes), summary.md, kinematics.png, and —
 when all eight joints were acquired — model.npz, the 9-part articulated
-model assembled from them (servo.human.assemble_model; paper 000 §4.1) for
-experiments/articulated_tracking.py.
+model assembled from them (servo.human.assemble_model; [000 §4.1]) for
+experiments.articulated_tracking.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""The three-line initialisation of paper 002 §7 on rendered stereo views.
+"""The three-line initialisation of [002 §7] on rendered stereo views.
 
-    python experiments/line_init.py [--out runs/line_init] [--trials 12] [--seed 0]
+    python -m experiments.line_init [--out runs/line_init] [--trials 12] [--seed 0]
         [--views cam0]
 
 The studio's person stands in the canonical pose (its rest pose: upright,
@@ -74,7 +74,7 @@ def main() -> None:
     mean = np.array([r["mean_mm"] for r in rows])
     worst = np.array([r["max_mm"] for r in rows])
     text = (
-        f"# Three-line initialisation (paper 002 §7), {len(rows)} trials, views {args.views}\n\n"
+        f"# Three-line initialisation ([002 §7]), {len(rows)} trials, views {args.views}\n\n"
         f"landmark error: median of the trial means {np.median(mean):.0f} mm, "
         f"worst trial mean {mean.max():.0f} mm; worst landmark {worst.max():.0f} mm; "
         f"trials with every landmark within 10 cm: {np.mean(worst <= 100):.0%}\n"

@@ -1,6 +1,6 @@
-"""Edge-based model tracking (paper 004 §5) against rendered ground truth, and on ViSP's tea box.
+"""Edge-based model tracking ([004 §5]) against rendered ground truth, and on ViSP's tea box.
 
-    python experiments/model_tracking.py --out runs/model_tracking [--seeds 3] [--quick]
+    python -m experiments.model_tracking --out runs/model_tracking [--seeds 3] [--quick]
 
 Writes to --out:
 
@@ -24,7 +24,7 @@ Writes to --out:
   least squares;
 - teabox.md / teabox.png: the real tea-box video, tracked from the PnP pose
   of its 4 init points (image positions in tests/data/visp_teabox_init_px.txt);
-  skipped with a reason when ../shared/data/visp_teabox is absent.
+  skipped with a reason when visp_teabox is not in the data folder.
 
 Sequences: envs.tasks.model_tracking (approach 1.2 -> 0.3 m, 100° turn,
 occluder for a third, lights dimmed for the last third; each also without

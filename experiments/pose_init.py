@@ -1,6 +1,6 @@
-"""Eigenspace initial pose (paper 004 §5.2) against rendered ground truth.
+"""Eigenspace initial pose ([004 §5.2]) against rendered ground truth.
 
-    python experiments/pose_init.py --out runs/pose_init [--views 30] [--quick]
+    python -m experiments.pose_init --out runs/pose_init [--views 30] [--quick]
         [--grids baseline,dense] [--props rice_package] [--held-out training|mission]
 
 For each target prop and each training grid (``baseline``: the paper's 96

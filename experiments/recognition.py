@@ -1,6 +1,6 @@
-"""View-based SVM recognition (paper 004 §3.1) on held-out rendered scenes.
+"""View-based SVM recognition ([004 §3.1]) on held-out rendered scenes.
 
-    python experiments/recognition.py --out runs/recognition [--scenes 150] [--quick]
+    python -m experiments.recognition --out runs/recognition [--scenes 150] [--quick]
 
 The configuration (features, verifier, threshold) was chosen on held-out
 seed 1001; the figures are reported on seed 2002 by default.
@@ -25,7 +25,7 @@ the true box by IoU >= 0.5. Writes to --out:
   without rendering, recognition per image for one prop and for all);
 - calibration.png: empirical share of right windows against confidence,
   and the confidence histograms of right and wrong windows;
-- example.png: detections with their confidences on a few scenes (Fig. 2);
+- example.png: detections with their confidences on a few scenes ([004 Fig. 2]);
 - and, in summary.md, whether the fetch target is found in the first
   hand-camera frame of --fetch-starts fetch seeds (1.6-3.3 m away).
 """

@@ -1,6 +1,6 @@
-"""PBVS against IBVS on a large motion (paper 004 §5.4, Fig. 15), on a kinematic camera.
+"""PBVS against IBVS on a large motion ([004 §5.4], [004 Fig. 15]), on a kinematic camera.
 
-    python experiments/servo_laws.py --out runs/servo_laws [--rotation-deg 90]
+    python -m experiments.servo_laws --out runs/servo_laws [--rotation-deg 90]
 
 A camera (60° fovy, 320 x 240) looks at a box model (the rice package's 8
 corners) and must reach a goal 0.45 m in front of it, centred, from a start
@@ -8,8 +8,8 @@ corners) and must reach a goal 0.45 m in front of it, centred, from a start
 by --rotation-deg about the optical axis and --tilt-deg about the camera's
 vertical axis. Each
 law integrates its camera twist at 100 Hz with exact model poses (the model
-tracker's output without noise): PBVS (eqs. 30-37, ``servo.control.pbvs``,
-gain 1.2) and IBVS on the model's points (eqs. 38-39,
+tracker's output without noise): PBVS ([004 eqs. 30–37], ``servo.control.pbvs``,
+gain 1.2) and IBVS on the model's points ([004 eqs. 38–39],
 ``servo.control.ibvs``, gain 1.0) with the Jacobian's depths current,
 desired or the mean of both. Both laws are saturated at 0.12 m/s and
 0.6 rad/s. Writes to --out:

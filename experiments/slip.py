@@ -1,6 +1,6 @@
-"""Slippage detection by vision while carrying and placing (paper 004 §6.2, Figs. 17-19).
+"""Slippage detection by vision while carrying and placing ([004 §6.2], [004 Figs. 17–19]).
 
-    python experiments/slip.py --out runs/slip [--seeds 30] [--workers 2]
+    python -m experiments.slip --out runs/slip [--seeds 30] [--workers 2]
                                [--perception model_tracker=vision] [--no-gripper-mask]
 
 Runs the slip task (envs/tasks/slip.py: grasp, lift 10 cm, carry 15 cm
@@ -16,7 +16,7 @@ scenario: true slips, detected, missed, false alarms, detection latency after
 the true displacement passes 1 cm, the largest estimated change on grasps
 that did not slip, placements) and slip_series.png (dX, dY, dZ of the
 hand-object transform against frame, estimated and true, one run per
-scenario: the analogue of Figs. 18-19).
+scenario: the analogue of [004 Figs. 18–19]).
 """
 
 from __future__ import annotations

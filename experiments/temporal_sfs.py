@@ -1,6 +1,6 @@
-"""Temporal SFS on a person standing on a turntable (paper 000 §2.3, Figs. 2-3).
+"""Temporal SFS on a person standing on a turntable ([000 §2.3], [000 Figs. 2–3]).
 
-    python experiments/temporal_sfs.py --out runs/temporal_sfs [--frames 12] [--step-deg 10]
+    python -m experiments.temporal_sfs --out runs/temporal_sfs [--frames 12] [--step-deg 10]
 
 The capture studio's person stands still (the rest pose, arms out) while
 the floor turns --step-deg degrees about the vertical per frame — a rigid
@@ -12,7 +12,7 @@ turn: the error of each pair's rotation [deg] and of the body's centre
 frames' silhouettes moved into frame 0 (servo.human.refined_hull) against
 the single-frame hull: recall of the body's voxels and excess volume.
 
-Writes summary.md and csps.png (unaligned and aligned CSPs, Fig. 2 b-c).
+Writes summary.md and csps.png (unaligned and aligned CSPs, [000 Fig. 2 b-c]).
 """
 
 from __future__ import annotations

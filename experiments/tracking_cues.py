@@ -1,7 +1,7 @@
-"""Paper 004 §4.5 in simulation: Tables 1-2 and Fig. 8 for the voting tracker.
+"""[004 §4.5] in simulation: [004 Tables 1–2] and [004 Fig. 8] for the voting tracker.
 
-    python experiments/tracking_cues.py --out runs/tracking [--runs 30] [--quick]
-        [--colour-fill F] [--first-seed S]
+    python -m experiments.tracking_cues --out runs/tracking [--runs 30] [--quick]
+        [--colour-fill F] [--seed S]
 
 Renders seeded sequences of the three sensor/object configurations
 (envs.tasks.tracking: occlusion, a same-coloured distractor, the target
@@ -25,7 +25,7 @@ CSRT and KCF when opencv-contrib is importable). Writes to --out:
 - timings.json: per-frame update time (median, p95) per method;
 - coalitions.md: which cues response fusion's winning pixels had the approval of
   (per configuration: share of frames, RMS error in them);
-- otb_deer.md: centre error and success on ../shared/data/otb/deer (skipped
+- otb_deer.md: centre error and success on OTB's Deer (otb/deer in the data folder; skipped
   with a reason when absent).
 """
 
@@ -163,7 +163,7 @@ def inside_window(boxes, centre):
 
 
 def kept_until_first_exit(boxes, centre, visible) -> bool:
-    """Table 2's test on the frames before the target first leaves the view only: every
+    """[004 Table 2]'s test on the frames before the target first leaves the view only: every
     sequence has it leave, so a tracker without re-detection (OpenCV's) can pass this
     and not the whole sequence; what it shows is whether it kept the target through
     what comes before the exit (the occlusion and the distractor's pass begin

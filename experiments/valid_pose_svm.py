@@ -1,8 +1,8 @@
-"""The valid-pose SVM of paper 002 §6.2 on the real motion clips: its Tables 1-2.
+"""The valid-pose SVM of [002 §6.2] on the real motion clips: its [002 Tables 1–2].
 
-    python experiments/valid_pose_svm.py --out runs/valid_pose_svm
+    python -m experiments.valid_pose_svm --out runs/valid_pose_svm
         [--fps 20] [--negatives 6000] [--negative-hinges joint-ranges|full-turn]
-        [--mocap ../shared/data/cmu_mocap]
+        [--mocap DIR]
 
 Positives: every pose of every clip in the motion library (CMU ASF/AMC,
 through envs.motion at --fps frames per second); negatives: poses with
@@ -14,7 +14,7 @@ arms and forearms (pose_features). Leave-one-clip-out, as the paper: train
 on all clips but one (and 80 % of the negatives), then count the left-out
 clip's poses called invalid (its error) and the held-out negatives called
 valid; "error" is the misclassification rate over both, averaged over the
-folds. Table 1: against the error cost C at sigma = 1 rad; Table 2: against
+folds. [002 Table 1]: against the error cost C at sigma = 1 rad; [002 Table 2]: against
 the kernel width sigma at C = 100. Also the support-vector count of the
 SVM trained on everything.
 
@@ -132,7 +132,7 @@ def main() -> None:
         return markdown_table(rs, keys)
 
     md = [
-        "# Valid-pose SVM (paper 002 §6.2), leave one clip out",
+        "# Valid-pose SVM ([002 §6.2]), leave one clip out",
         "",
         f"{n_pos} poses from {len(features)} clips at {args.fps:g} fps, {args.negatives} random "
         f"negatives (hinges over {args.negative_hinges}); 18 features (torso to world, head, "

@@ -1,7 +1,7 @@
 """Silhouettes and the visual hull in the capture studio and on real multi-view video.
 
-    python experiments/visual_hull.py --out runs/visual_hull [--frames 8]
-        [--clip ../shared/data/cmu_mocap/35_01.amc] [--real ../shared/data/multiview_uu]
+    python -m experiments.visual_hull --out runs/visual_hull [--frames 8]
+        [--clip AMC] [--real DIR]
 
 Studio (envs/capture.py): the person walks (or plays --clip); for camera
 counts 2-12 at 320x240 and for image sizes 160x120-640x480 at 8 views, on

@@ -10,8 +10,9 @@
 * :mod:`~experiments.common.runs`: seeded episodes in a process pool, one JSON line each;
 * :mod:`~experiments.common.plots`: matplotlib for files (no display);
 * :mod:`~experiments.common.sequences`, :mod:`~experiments.common.valid_pose`: stretches
-  of motion clips and the valid-pose SVMs trained on the others (papers 000-003's
-  human experiments).
+  of motion clips and the valid-pose SVMs trained on the others ([002 §6.2], [002 §8]);
+* :mod:`~experiments.common.teabox`: ViSP's tea-box video, the real sequence of the
+  model-tracking experiment.
 """
 
 from experiments.common.cli import experiment_parser, seed_list

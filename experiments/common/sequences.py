@@ -57,7 +57,7 @@ def candidate_stretches(lengths: dict[str, int], span: int) -> list[str]:
 
 
 def assign_sets(measures: dict[str, dict], slow_mps: float, occluded_pct: float) -> dict:
-    """Paper 002's S1 and S2 by measurement: sequence -> {"speed", "hidden"} (mean upper-body
+    """S1 and S2 of [002 §8] by measurement: sequence -> {"speed", "hidden"} (mean upper-body
     speed [m/s], share of frames with a limb hidden [%]) -> {"easy": [...], "hard": [...],
     "other": [...]} (SETS_RULE); an empty set is left out."""
     sets = {"easy": [], "hard": [], "other": []}
