@@ -1,26 +1,26 @@
-"""Annealed particle filtering on labelled visual hulls (paper 003 §IV-B–D).
+"""Annealed particle filtering on labelled visual hulls [003 §IV-B–D].
 
 The likelihood compares the sample model — an equal number of labelled
 voxels per segment, in the template frame — moved by a candidate state χ
 with the target hull Z, an occupancy grid over Z's bounding box: a moved
-voxel scores when it falls on an occupied cell. Diff of eq. 4 is the share
-that miss, per segment Diff(X_χ(i), Z); SDiff (eq. 5) their mean over the
-15 segments; the weight w = exp(−SDiff) (eq. 6). All particles of a layer
+voxel scores when it falls on an occupied cell. Diff of [003 eq. 4] is the share
+that miss, per segment Diff(X_χ(i), Z); SDiff [003 eq. 5] their mean over the
+15 segments; the weight w = exp(−SDiff) [003 eq. 6]. All particles of a layer
 are scored together: one batched rigid motion per segment and one lookup.
 
 :class:`AnnealedParticleFilter` is Deutscher and Reid's filter — M layers;
 in each, the particles weighted by w^β, β set so that a share ``survival``
 of them survives resampling, resampled, and diffused with Gaussian noise
 whose variance shrinks by that share each layer — and, with
-``local_memorisation``, the variant of §IV-D: each particle split into its
-15 per-segment elements χ^i (the state elements that move segment i, eq. 7)
+``local_memorisation``, the variant of [003 §IV-D]: each particle split into its
+15 per-segment elements χ^i (the state elements that move segment i, [003 eq. 7])
 with their own fitness Diff(X_χ(i), Z); per segment the particles sorted by
 that fitness; the r-th new particle takes, for each element k, the mean of
 the k-th element of the r-th best particles of the segments that k moves;
 these N/2 combinations replace the globally worst half before resampling.
 The estimate is the weighted mean of the last layer.
 
-Beyond eqs. 4–6, ``ApfConfig.fill_weight`` adds a fill term: eq. 4 is
+Beyond [003 eqs. 4–6], ``ApfConfig.fill_weight`` adds a fill term: [003 eq. 4] is
 one-sided — a segment's samples score wherever they fall inside the hull,
 so a forearm held inside the trunk scores as well as one in its place, and
 nothing asks the model to fill the hull. U, the share of the hull's coarse
@@ -107,7 +107,7 @@ class OccupancyGrid:
 def segment_diff(
     skeleton: TwistSkeleton, chi: np.ndarray, samples_m: list[np.ndarray], target: OccupancyGrid
 ) -> np.ndarray:
-    """(N, S) Diff(X_χ(i), Z) (eq. 4 per segment) for states χ (N, 42).
+    """(N, S) Diff(X_χ(i), Z) ([003 eq. 4] per segment) for states χ (N, 42).
 
     samples_m: per segment its sample voxels (n_i, 3) [m] in the template frame; NaN
     for a segment without samples.
@@ -123,7 +123,7 @@ def motion_diff(
     target: OccupancyGrid,
     fill: OccupancyGrid | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """(N, S) Diff of eq. 4 per segment for N sets of segment motions from the template
+    """(N, S) Diff of [003 eq. 4] per segment for N sets of segment motions from the template
     frame, R (N, S, 3, 3), p (N, S, 3) [m] (x -> R x + p); NaN for a segment without
     samples. With ``fill`` (the target coarsened, OccupancyGrid.coarsened) also (N,)
     the share of its occupied cells none of a set's moved samples falls in."""
@@ -168,13 +168,13 @@ class _CellMarks:
 
 
 def sdiff(diffs: np.ndarray) -> np.ndarray:
-    """SDiff (eq. 5): the mean of the per-segment Diff (..., S) over the segments (those
+    """SDiff [003 eq. 5]: the mean of the per-segment Diff (..., S) over the segments (those
     with samples)."""
     return np.nanmean(np.asarray(diffs), axis=-1)
 
 
 def weight(diffs: np.ndarray) -> np.ndarray:
-    """w = exp(−SDiff) (eq. 6) of per-segment Diff (..., S)."""
+    """w = exp(−SDiff) [003 eq. 6] of per-segment Diff (..., S)."""
     return np.exp(-sdiff(diffs))
 
 
@@ -203,7 +203,7 @@ def annealing_exponent(log_w: np.ndarray, survival: float) -> float:
 
 @dataclass(frozen=True)
 class ApfConfig:
-    """Annealed particle filter settings (paper 003 §IV-D: M = 10, N = 300).
+    """Annealed particle filter settings ([003 §IV-D]: M = 10, N = 300).
 
     Attributes:
         layers: M.
@@ -217,7 +217,7 @@ class ApfConfig:
             the whole body that moved fast is searched wider, as its next change is as
             uncertain as its speed (0: the fixed stds alone).
         local_memorisation: the paper's variant (recombination of the best segments).
-        fill_weight: λ of the fill term (module docstring; beyond eqs. 4–6): the share of
+        fill_weight: λ of the fill term (module docstring; beyond [003 eqs. 4–6]): the share of
             the hull's coarse cells a particle's samples leave empty, times λ, added to
             every segment's Diff; 0: the paper's likelihood.
         fill_cell_voxels: the coarse cells' side in voxels (4: at 5 % sampling and 1 cm
@@ -274,7 +274,7 @@ class ApfResult:
 def combine_by_segment(
     particles: np.ndarray, diffs: np.ndarray, affects: np.ndarray, count: int
 ) -> np.ndarray:
-    """(count, 42) new particles by local memorisation (paper 003 §IV-D step 4).
+    """(count, 42) new particles by local memorisation ([003 §IV-D] step 4).
 
     particles (N, 42), diffs (N, S) their per-segment Diff, affects (S, 42). The r-th
     new particle's element k is the mean of element k of the r-th best particle (by
@@ -322,7 +322,7 @@ class AnnealedParticleFilter:
         fill: OccupancyGrid | None = None,
     ) -> np.ndarray:
         """(N, S) what the filter ranks and weighs states χ (N, 42) by: Diff per segment
-        (eq. 4), plus fill_weight times the share of ``fill``'s occupied cells (the
+        [003 eq. 4], plus fill_weight times the share of ``fill``'s occupied cells (the
         target coarsened) their samples leave empty, when ``fill`` is given."""
         if fill is None:
             return segment_diff(self.skeleton, chi, samples_m, target)
@@ -365,7 +365,7 @@ class AnnealedParticleFilter:
                 keep = np.argsort(sdiff(diffs), kind="stable")[: N - half]
                 particles = np.concatenate([particles[keep], combos])
                 diffs = np.concatenate([diffs[keep], combo_diffs])
-            log_w = -sdiff(diffs)  # log of eq. 6's weight
+            log_w = -sdiff(diffs)  # log of [003 eq. 6]'s weight
             beta = annealing_exponent(log_w, c.survival)
             betas.append(beta)
             pi = np.exp(beta * (log_w - log_w.max()))

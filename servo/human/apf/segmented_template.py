@@ -1,9 +1,9 @@
-"""The segmented template of paper 003 §III–IV-A: a mesh of the first visual hull cut
+"""The segmented template of [003 §III–IV-A]: a mesh of the first visual hull cut
 into the skeleton's 15 segments by geodesic distance, and labelled visual hulls.
 
 * :func:`hull_mesh`: the marching-cubes surface (scikit-image) of a hull's
   occupancy [m, world].
-* :func:`segment_mesh`: the paper's segmentation (§IV-A steps 1–3). The
+* :func:`segment_mesh`: the paper's segmentation ([003 §IV-A] steps 1–3). The
   leaves first (head, hands, feet): from the vertex nearest the leaf's end
   the geodesic distances over the mesh are computed; the plane through the
   segment's joint that splits its bone from its parent's (their bisector)
@@ -19,7 +19,7 @@ into the skeleton's 15 segments by geodesic distance, and labelled visual hulls.
   (a limb folded on itself) takes the vertices nearest its bone.
 * :func:`label_voxels`: every voxel of a hull takes the label of its
   nearest template vertex (the template moved to the hull's frame).
-* :func:`sample_segments`: the sample model of §IV-B, an equal number of
+* :func:`sample_segments`: the sample model of [003 §IV-B], an equal number of
   voxels per segment, 5 % of the hull in all.
 """
 
@@ -103,7 +103,7 @@ def _cut_normal(skeleton: TwistSkeleton, s: int) -> np.ndarray:
 
 
 def segment_mesh(vertices: np.ndarray, faces: np.ndarray, skeleton: TwistSkeleton) -> np.ndarray:
-    """(V,) segment label of every template vertex (paper 003 §IV-A)."""
+    """(V,) segment label of every template vertex [003 §IV-A]."""
     vertices = np.asarray(vertices, dtype=float)
     n = len(vertices)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or n == 0:

@@ -1,9 +1,9 @@
-"""Laplacian surface refinement to the silhouettes (paper 003 §V, eq. 8).
+"""Laplacian surface refinement to the silhouettes ([003 §V], [003 eq. 8]).
 
 The template mesh moved rigidly segment by segment (T V*) keeps the shape
 of the previous frame; the refined mesh solves
 
-    argmin_V ‖L V − δ‖² + α ‖V − T V*‖² + β ‖C_sil V − q_sil‖²      (eq. 8)
+    argmin_V ‖L V − δ‖² + α ‖V − T V*‖² + β ‖C_sil V − q_sil‖²    [003 eq. 8]
 
 with L the mesh's (uniform, graph) Laplacian and δ = L (T V*) its
 differential coordinates after the rigid motion (the previous frame's
@@ -28,11 +28,12 @@ from scipy.sparse.linalg import cg
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
 from servo.human.apf.segmented_template import mesh_edges
+from servo.human.common.model_render import project
 
 
 @dataclass(frozen=True)
 class RefineConfig:
-    """Weights and matching of eq. 8.
+    """Weights and matching of [003 eq. 8].
 
     Attributes:
         alpha: weight of the rigid prediction T V*.
@@ -84,22 +85,12 @@ def mesh_silhouette(
     vertices: np.ndarray, faces: np.ndarray, camera: CameraModel, T_world_cam: np.ndarray
 ) -> np.ndarray:
     """(H, W) bool: the mesh's triangles filled in a calibrated view."""
-    uv, z = _project(vertices, camera, T_world_cam)
+    uv, z, _ = project(vertices, camera, T_world_cam)
     mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
     good = np.all(z[faces] > 0.05, axis=1)
     tri = np.rint(uv[faces[good]] * 16).astype(np.int32)
     cv2.fillPoly(mask, list(tri), 1, cv2.LINE_8, 4)
     return mask.astype(bool)
-
-
-def _project(points: np.ndarray, camera: CameraModel, T_world_cam: np.ndarray):
-    T = np.asarray(T_world_cam, dtype=float)
-    P = (np.asarray(points) - T[:3, 3]) @ T[:3, :3]
-    z = P[:, 2]
-    zs = np.where(z > 1e-6, z, 1e-6)
-    K = camera.K
-    uv = np.column_stack([K[0, 0] * P[:, 0] / zs + K[0, 2], K[1, 1] * P[:, 1] / zs + K[1, 2]])
-    return uv, z
 
 
 def _outline(mask: np.ndarray) -> np.ndarray:
@@ -122,7 +113,7 @@ def rim_constraints(
         sil = np.asarray(sil, dtype=bool)
         if sil.shape != (cam.height, cam.width):
             raise ConfigError(f"silhouette must be {(cam.height, cam.width)}, got {sil.shape}")
-        uv, z = _project(vertices, cam, T)
+        uv, z, _ = project(vertices, cam, T)
         ray = vertices - T[:3, 3]
         ray /= np.linalg.norm(ray, axis=1, keepdims=True)
         model_outline = _outline(mesh_silhouette(vertices, faces, cam, T))
@@ -168,7 +159,7 @@ def refine_surface(
     T_world_cams: list[np.ndarray],
     config: RefineConfig | None = None,
 ) -> tuple[np.ndarray, dict]:
-    """The mesh (V, 3) [m] refined to the silhouettes by eq. 8 from its rigid motion T V*.
+    """The mesh (V, 3) [m] refined to the silhouettes by [003 eq. 8] from its rigid motion T V*.
 
     Returns the vertices and stats: rim constraints per iteration.
     """

@@ -1,14 +1,14 @@
-"""The 15-segment, 42-DOF articulated model of paper 003 §IV-B, in twists.
+"""The 15-segment, 42-DOF articulated model of [003 §IV-B], in twists.
 
-State χ (42,): the global translation t [m] (eq. 1), three global rotation
+State χ (42,): the global translation t [m] [003 eq. 1], three global rotation
 angles about the world axes through the root joint, then 36 joint angles
 [rad]: 3 each at the waist (upper body), neck, shoulders, elbows and hips,
 2 each at the wrists, knees and ankles (the paper gives wrist, knee and
 ankle 2 DOF and shoulder, hip, neck and upper body 3; the 36 − 34 = 2 left
 over go to the elbows). Every rotation is a twist about a fixed axis ω
 through a fixed joint point J of the template pose, exp(ξθ) =
-[R(ω, θ), (I − R) J] (eq. 2, the pure-rotation case), and segment i moves
-by the product of the twists on its path from the root (eq. 3):
+[R(ω, θ), (I − R) J] ([003 eq. 2], the pure-rotation case), and segment i moves
+by the product of the twists on its path from the root [003 eq. 3]:
 T_i = T_G · Π_{j ∈ k(i)} exp(ξ_j θ_j). χ = 0 is the template pose.
 
 The skeleton comes from the tracker's body model posed at the known first
@@ -71,7 +71,7 @@ class TwistSkeleton:
         dof_axis: (D, 3) unit axes of the D = 39 rotations; dof_point_m: (D, 3) their
             points J [m]; dof_segment: (D,) the segment each rotation turns (with its
             descendants).
-        affects: (S, 42) bool, state element k moves segment s (the set k(i) of eq. 3,
+        affects: (S, 42) bool, state element k moves segment s (the set k(i) of [003 eq. 3],
             with the global elements).
         landmarks_m: (K, 3) template points reported as the tracker's joint positions
             [m]; landmark_segment: (K,) the segment carrying each.
@@ -121,7 +121,7 @@ class TwistSkeleton:
         """Rigid motions of every segment for states χ (N, 42) (or (42,)).
 
         Returns R (N, S, 3, 3) and p (N, S, 3) [m]: a template point x of segment s
-        moves to R[n, s] x + p[n, s] (eq. 3).
+        moves to R[n, s] x + p[n, s] [003 eq. 3].
         """
         chi = self.check_state(chi)
         n, S = len(chi), len(self.segment_names)

@@ -1,4 +1,4 @@
-"""Articulated tracking through a sequence of visual hulls (paper 003 §III–V).
+"""Articulated tracking through a sequence of visual hulls [003 §III–V].
 
 The first frame's hull gives the template (its marching-cubes mesh cut into
 the 15 segments, servo.human.apf.segmented_template) and the skeleton its
@@ -9,7 +9,7 @@ segment, are the sample model the annealed particle filter moves onto the
 new hull (servo.human.apf.particle_filter), its search started from the last state moved
 on by a damped constant velocity; the surface — the template mesh moved
 segment by segment by the estimate and, given the silhouettes, refined to
-them by eq. 8 (servo.human.apf.surface_refine) — then labels the new hull's
+them by [003 eq. 8] (servo.human.apf.surface_refine) — then labels the new hull's
 voxels by nearest vertex, for the next frame. Implements the
 HumanTracker protocol (the 36 joint angles of the twist model and the
 landmarks' positions).
@@ -104,7 +104,7 @@ class VolumeApfTracker:
     Args:
         model: the person's body model (its skeleton at q_start seeds the template).
         q_start: the known pose (nq,) of the first frame.
-        grid: the capture volume's voxel grid (paper 003: 10 mm voxels).
+        grid: the capture volume's voxel grid ([003]: 10 mm voxels).
         backgrounds: camera name -> BackgroundModel, for update(frames).
         config: the filter's settings.
         landmark_bodies: the body model's bodies reported as joint positions.
@@ -116,7 +116,7 @@ class VolumeApfTracker:
             5 % rule, ApfConfig.keep_below).
         samples_from: "previous" (the paper: the last frame's hull, labelled by the
             moved surface) or "template" (the first frame's labelled hull throughout).
-        refine: the surface refinement to the silhouettes (paper 003 §V, eq. 8) after
+        refine: the surface refinement to the silhouettes ([003 §V], [003 eq. 8]) after
             each frame, when the frame's silhouettes are given (update() gives them);
             None: the rigidly moved surface only.
         rebase_root: after each frame fold the state's three global rotation angles into
@@ -242,8 +242,8 @@ class VolumeApfTracker:
 
     def measure(self, target: OccupancyGrid, chi: np.ndarray) -> dict:
         """How the labelled model of the last frame, moved by state χ (42,), fits a hull:
-        ``segment_diff`` (S,) Diff of eq. 4 per segment over all its voxels (NaN for a
-        segment without voxels), ``sdiff`` their mean (eq. 5), ``model_inside_hull`` the
+        ``segment_diff`` (S,) Diff of [003 eq. 4] per segment over all its voxels (NaN for a
+        segment without voxels), ``sdiff`` their mean [003 eq. 5], ``model_inside_hull`` the
         share of all the model's voxels inside the hull, ``hull_covered`` the share of the
         hull's cells the moved model's volume covers (moved_volume_points)."""
         R, p = self.skeleton.transforms(np.asarray(chi))
@@ -262,7 +262,7 @@ class VolumeApfTracker:
 
     def _move_surface(self, views: Views | None, R: np.ndarray, p: np.ndarray) -> dict:
         """The surface at the new segment motions R (S, 3, 3), p (S, 3): the template moved
-        segment by segment, T V* (eq. 8's rigid prediction), refined to the silhouettes
+        segment by segment, T V* ([003 eq. 8]'s rigid prediction), refined to the silhouettes
         when views and a refinement are given. The refinement starts from the template
         each frame: its corrections do not accumulate."""
         labels = self.template.labels

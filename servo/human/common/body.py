@@ -1,6 +1,6 @@
 """An articulated body model of capsules: its kinematics and its silhouettes.
 
-The tracker's own model of the person (paper 001 §5 adapts a generic model
+The tracker's own model of the person ([001 §5] adapts a generic model
 to the actor; here the model's geometry is given): a tree of bodies, each
 placed in its parent's frame by an offset and turned by its hinge joints
 (axes through the body's origin), the root by a free 6-DOF joint; the
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
@@ -34,31 +35,20 @@ JOINT_BODIES = (
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """R (3, 3) of a quaternion (w, x, y, z) (normalised here)."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def axis_angle_matrices(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotations (J, 3, 3) by ``angles`` (J,) [rad] about the unit ``axes`` (J, 3) (Rodrigues)."""
-    x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
-    zero = np.zeros_like(x)
-    K = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=1).reshape(-1, 3, 3)
-    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
+    return Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True).as_matrix()
 
 
 def rotation_matrices(rotvecs: np.ndarray) -> np.ndarray:
     """Rotations (..., 3, 3) of rotation vectors (..., 3) [rad]."""
     w = np.asarray(rotvecs, dtype=float)
-    angle = np.linalg.norm(w, axis=-1).reshape(-1)
-    axis = w.reshape(-1, 3) / np.maximum(angle, 1e-12)[:, None]
-    return axis_angle_matrices(axis, angle).reshape(*w.shape[:-1], 3, 3)
+    if w.size == 0:
+        return np.zeros((*w.shape[:-1], 3, 3))
+    return Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(*w.shape[:-1], 3, 3)
+
+
+def axis_angle_matrices(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotations (J, 3, 3) by ``angles`` (J,) [rad] about the unit ``axes`` (J, 3)."""
+    return rotation_matrices(np.asarray(axes, dtype=float) * np.asarray(angles, float)[:, None])
 
 
 def closest_on_capsules(points: np.ndarray, ends: np.ndarray, radius: np.ndarray):
@@ -171,6 +161,7 @@ class BodyModel:
 
 
 ARC_POINTS = 8  # polygon vertices per half circle of a capsule's outline
+NEAR_M = 0.05  # a capsule with an end nearer a camera than this [m] is skipped in that view
 _HALF_TURN = np.linspace(0.0, np.pi, ARC_POINTS)
 
 
@@ -196,18 +187,16 @@ def rasterise_views(
     if C == 0:
         return [m.astype(bool) for m in masks]
     T = np.asarray(T_world_cams, dtype=float).reshape(V, 4, 4)
-    K = np.array([[cam.fx, cam.fy, cam.cx, cam.cy] for cam in cameras])  # (V, 4)
     X = np.asarray(ends_world, dtype=float).reshape(1, C * 2, 3) - T[:, None, :3, 3]
-    P = np.einsum("vni,vij->vnj", X, T[:, :3, :3]).reshape(V, C, 2, 3)  # camera frames
-    z = P[..., 2]
-    ok = np.all(z > 0.05, axis=2)  # (V, C)
-    zs = np.where(z > 0.05, z, 1.0)
-    u = K[:, 0, None, None] * P[..., 0] / zs + K[:, 2, None, None]
-    v = K[:, 1, None, None] * P[..., 1] / zs + K[:, 3, None, None]
+    P = np.einsum("vni,vij->vnj", X, T[:, :3, :3])  # (V, 2 C, 3) camera frames
+    views = [cam.project_masked(P[k], near=NEAR_M) for k, cam in enumerate(cameras)]
+    uv, front = zip(*views, strict=True)
+    u, v = np.stack(uv).reshape(V, C, 2, 2).transpose(3, 0, 1, 2)
+    ok = np.all(np.stack(front).reshape(V, C, 2), axis=2)  # (V, C) in front of the view
+    zs = np.maximum(P[..., 2].reshape(V, C, 2), NEAR_M)
+    fx = np.array([cam.fx for cam in cameras])[:, None, None]
     # cv2 also fills the pixels the outline touches: half a pixel in
-    r_px = np.maximum(
-        np.asarray(radius, float)[None, :, None] * K[:, 0, None, None] / zs - 0.5, 0.3
-    )
+    r_px = np.maximum(np.asarray(radius, float)[None, :, None] * fx / zs - 0.5, 0.3)
     phi = np.arctan2(v[..., 1] - v[..., 0], u[..., 1] - u[..., 0])  # (V, C)
     ang = np.concatenate(
         [phi[..., None] - np.pi / 2 + _HALF_TURN, phi[..., None] + np.pi / 2 + _HALF_TURN], -1

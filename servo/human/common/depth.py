@@ -1,4 +1,4 @@
-"""3-D points of the person from depth views (paper 002's stereo input).
+"""3-D points of the person from depth views ([002]'s stereo input).
 
 A :class:`DepthBackground` learns each pixel's depth of the empty scene
 (mean and spread over a few frames); a pixel is the person's when it is

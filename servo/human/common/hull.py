@@ -1,4 +1,4 @@
-"""Visual hull by voxel carving (shape from silhouette, paper 000 §2).
+"""Visual hull by voxel carving (shape from silhouette, [000 §2]).
 
 A voxel survives when it projects into the silhouette in every view: the
 intersection of the silhouette cones, so a voxel outside a camera's image is

@@ -1,4 +1,4 @@
-"""The body model rendered by ray casting, and textured from calibrated images (paper 001 §7).
+"""The body model rendered by ray casting, and textured from calibrated images [001 §7].
 
 :func:`cast_views` intersects every pixel's ray with the model's capsules
 (exact: a capsule is the union of a cylinder segment and two spheres, the
@@ -8,12 +8,12 @@ normal. Only pixels inside the rasterised silhouette (dilated by a pixel)
 are cast.
 
 :func:`texture_colours` colours surface points from the images of a
-(possibly other) pose — the multi-view texture of paper 001 §7: a point,
+(possibly other) pose — the multi-view texture of [001 §7]: a point,
 carried rigidly with its body to the source pose, takes the blend of the
 views that see it there (not hidden behind the model in that view's depth
 map, facing the camera), weighted by the squared cosine between its normal
 and the direction to the camera. :func:`render_textured` puts the two
-together, and :func:`psnr` is the luminance PSNR of paper 001 §10.
+together, and :func:`psnr` is the luminance PSNR of [001 §10].
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def ray_capsule_distance(
 def _capsule_boxes(ends, radius, camera: CameraModel, T_world_cam: np.ndarray) -> np.ndarray:
     """(C, 4) image boxes (col min, col max, row min, row max) [px] containing each capsule;
     capsules reaching behind the camera get the whole image."""
-    uv, z = project(ends.reshape(-1, 3), camera, T_world_cam)
+    uv, z, _ = project(ends.reshape(-1, 3), camera, T_world_cam)
     uv, z = uv.reshape(-1, 2, 2), z.reshape(-1, 2)
     front = np.all(z > 0.05, axis=1)
     r_px = np.where(front, radius * camera.fx / np.where(front, z.min(axis=1), 1.0), 0.0) + 2.0
@@ -160,15 +160,16 @@ def cast_views(
     return out
 
 
-def project(points: np.ndarray, camera: CameraModel, T_world_cam: np.ndarray):
-    """Pixel coordinates (N, 2) (x = column, y = row) and depths (N,) [m] of world points."""
+def project(
+    points: np.ndarray, camera: CameraModel, T_world_cam: np.ndarray, near: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixels (..., 2) (u = column, v = row) [px], depths z (...,) [m] and the mask in_front
+    (...,) (z >= near [m]) of world points (..., 3) in a view posed at T_world_cam (4, 4):
+    CameraModel.project_masked, whose pixels of points not in front are placeholders."""
     T = np.asarray(T_world_cam, float)
-    P = (points - T[:3, 3]) @ T[:3, :3]
-    z = P[:, 2]
-    zs = np.where(z > 1e-6, z, np.nan)
-    return np.column_stack(
-        [camera.fx * P[:, 0] / zs + camera.cx, camera.fy * P[:, 1] / zs + camera.cy]
-    ), z
+    P = (np.asarray(points) - T[:3, 3]) @ T[:3, :3]
+    uv, in_front = camera.project_masked(P.reshape(-1, 3), near)
+    return uv.reshape(*P.shape[:-1], 2), P[..., 2], in_front.reshape(P.shape[:-1])
 
 
 def visible_in(
@@ -182,11 +183,10 @@ def visible_in(
     """Which points (N, 3) with normals (N, 3) a view sees (the z-buffer test against the
     model's ``depth`` map there, and facing the camera); returns (visible (N,), uv (N, 2),
     cosine between the normal and the direction to the camera (N,))."""
-    uv, z = project(points, camera, T_world_cam)
+    uv, z, in_front = project(points, camera, T_world_cam)
     col = np.rint(uv[:, 0])
     row = np.rint(uv[:, 1])
-    inside = (col >= 0) & (col < camera.width) & (row >= 0) & (row < camera.height)
-    inside &= np.isfinite(uv).all(axis=1)
+    inside = in_front & (col >= 0) & (col < camera.width) & (row >= 0) & (row < camera.height)
     r, c = np.where(inside, row, 0).astype(int), np.where(inside, col, 0).astype(int)
     to_cam = np.asarray(T_world_cam, float)[:3, 3] - points
     cosine = np.einsum("ni,ni->n", normals, to_cam) / np.linalg.norm(to_cam, axis=1)

@@ -1,26 +1,27 @@
-"""Closed-form registration, 3-D scene flow and articulation points (papers 000, 001).
+"""Closed-form registration, 3-D scene flow and articulation points ([000], [001]).
 
 * :func:`absolute_orientation` — Horn's closed-form absolute orientation with
-  unit quaternions (paper 001 §9, eqs. 6-8 and the appendix's matrix N): the
+  unit quaternions ([001 §9], [001 eqs. 6–8] and the appendix's matrix N): the
   rotation is the eigenvector of the largest eigenvalue of the symmetric
   4x4 matrix N built from the sums S_ab = sum_i x1_a x2_b; the translation
   the difference of the centroids. ``about_centroid=False`` gives the
   rotation about the origin of the points' frame (a joint's centre,
-  eqs. 9-10).
+  [001 eqs. 9–10]).
 * :func:`hinge_angle` — the same for a 1-DOF joint: both point sets are
-  projected onto the plane normal to the axis (paper 001 §9, level 3).
+  projected onto the plane normal to the axis ([001 §9], level 3).
 * :func:`scene_flow` — the 3-D displacement of points from their optical
   flow in several calibrated views, by least squares over the views
-  (paper 001 §8; >= 3 views in the paper, 2 suffice geometrically).
+  ([001 §8]; >= 3 views in the paper, 2 suffice geometrically).
 * :func:`articulation_point` — the joint shared by two rigid parts from
   their motions: R_a y + t_a = R_b y + t_b at every frame, stacked and
-  solved by SVD least squares (paper 000 §3.3, eq. 9); for a hinge, whose
+  solved by SVD least squares ([000 §3.3], [000 eq. 9]); for a hinge, whose
   motions fix the joint only up to its axis, :func:`articulation_axis`.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
@@ -31,18 +32,6 @@ def _points(name: str, x) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
         raise ConfigError(f"{name} must be finite (N, 3) points, got shape {a.shape}")
     return a
-
-
-def rotation_from_quaternion(q: np.ndarray) -> np.ndarray:
-    """R (3, 3) of a unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-        ]
-    )
 
 
 def horn_matrix(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
@@ -60,8 +49,8 @@ def horn_matrix(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
 
 
 def absolute_orientation(x1, x2, about_centroid: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """R (3, 3), c (3,) minimising sum_i ||x2_i - R x1_i - c||^2 (eq. 6); c = 0 when
-    ``about_centroid`` is False (the rotation about the frame's origin, eq. 9)."""
+    """R (3, 3), c (3,) minimising sum_i ||x2_i - R x1_i - c||^2 [001 eq. 6]; c = 0 when
+    ``about_centroid`` is False (the rotation about the frame's origin, [001 eq. 9])."""
     x1, x2 = _points("x1", x1), _points("x2", x2)
     if x1.shape != x2.shape or len(x1) < 3:
         raise ConfigError(
@@ -71,7 +60,7 @@ def absolute_orientation(x1, x2, about_centroid: bool = True) -> tuple[np.ndarra
     m1 = x1.mean(axis=0) if about_centroid else np.zeros(3)
     m2 = x2.mean(axis=0) if about_centroid else np.zeros(3)
     values, vectors = np.linalg.eigh(horn_matrix(x1 - m1, x2 - m2))
-    R = rotation_from_quaternion(vectors[:, np.argmax(values)])
+    R = Rotation.from_quat(vectors[:, np.argmax(values)], scalar_first=True).as_matrix()
     return R, (m2 - R @ m1) if about_centroid else np.zeros(3)
 
 
@@ -95,17 +84,18 @@ def hinge_angle(x1, x2, axis) -> float:
 
 
 def _project(X: np.ndarray, cam: CameraModel, T_cam_world: np.ndarray):
-    """Pixels (N, 2) and the projection's Jacobians (N, 2, 3) w.r.t. world points X (N, 3)."""
+    """Pixels (N, 2), the projection's Jacobians (N, 2, 3) w.r.t. world points X (N, 3) and
+    the mask in_front (N,) (CameraModel.project_masked)."""
     R, t = T_cam_world[:3, :3], T_cam_world[:3, 3]
     P = X @ R.T + t
-    x, y, z = P[:, 0], P[:, 1], P[:, 2]
-    uv = np.column_stack([cam.fx * x / z + cam.cx, cam.fy * y / z + cam.cy])
+    x, y, z = P[:, 0], P[:, 1], np.maximum(P[:, 2], 1e-6)
+    uv, in_front = cam.project_masked(P)
     J_cam = np.zeros((len(X), 2, 3))
     J_cam[:, 0, 0] = cam.fx / z
     J_cam[:, 0, 2] = -cam.fx * x / z**2
     J_cam[:, 1, 1] = cam.fy / z
     J_cam[:, 1, 2] = -cam.fy * y / z**2
-    return uv, J_cam @ R
+    return uv, J_cam @ R, in_front
 
 
 def scene_flow(
@@ -134,16 +124,18 @@ def scene_flow(
     ok = np.ones((V, N), dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
     ok = ok & np.all(np.isfinite(F), axis=2)
     T_cw = [np.linalg.inv(np.asarray(T, float)) for T in T_world_cams]
+    targets = []
+    for v, (cam, T) in enumerate(zip(cameras, T_cw, strict=True)):
+        uv, _, in_front = _project(X, cam, T)
+        ok[v] &= in_front  # a point behind a camera has no flow there
+        targets.append(uv + np.where(ok[v, :, None], F[v], 0.0))
     F = np.where(ok[..., None], F, 0.0)  # unmeasured flows (NaN) must not reach the sums
-    targets = [
-        _project(X, cam, T)[0] + F[v] for v, (cam, T) in enumerate(zip(cameras, T_cw, strict=True))
-    ]
     d = np.zeros((N, 3))
     for _ in range(iterations):
         A = np.zeros((N, 3, 3))
         b = np.zeros((N, 3))
         for v, (cam, T) in enumerate(zip(cameras, T_cw, strict=True)):
-            uv, J = _project(X + d, cam, T)
+            uv, J, _ = _project(X + d, cam, T)
             r = (targets[v] - uv) * ok[v, :, None]
             Jm = J * ok[v, :, None, None]
             A += np.einsum("nki,nkj->nij", Jm, Jm)
@@ -199,8 +191,8 @@ def articulation_point(motions_a, motions_b=None) -> tuple[np.ndarray, float]:
 def articulation_axis(motions_a, motions_b=None) -> tuple[np.ndarray, np.ndarray, float]:
     """A hinge's axis from the motions of its two parts (arguments as articulation_point):
     the point of the axis nearest the origin (3,), the unit direction (3,) — the right
-    singular vector of eq. 9's matrix with the smallest singular value — and the rms
-    residual of eq. 9 [m]."""
+    singular vector of [000 eq. 9]'s matrix with the smallest singular value — and the rms
+    residual of [000 eq. 9] [m]."""
     A, b = _articulation_system(motions_a, motions_b)
     _, s, Vt = np.linalg.svd(A, full_matrices=False)
     if s[1] < 1e-3 * s[0]:

@@ -1,4 +1,4 @@
-"""Silhouettes by background subtraction (paper 001 §4).
+"""Silhouettes by background subtraction [001 §4].
 
 Per-pixel colour statistics of the empty scene: the mean and standard
 deviation of each channel over a few background frames. A pixel is

@@ -1,15 +1,15 @@
-"""Constraint-based upper-body tracking on 3-D points (paper 002 §4–7).
+"""Constraint-based upper-body tracking on 3-D points [002 §4–7].
 
-Per frame, from the previous pose (§7): (1) every limb's rigid motion by an
+Per frame, from the previous pose [002 §7]: (1) every limb's rigid motion by an
 ICP step against the observed points, with its covariance (servo.human.
-limb_icp); (2) the articulated motion closest to it, Δ̂ = P Δ (eq. 9, Φ, V
+limb_icp); (2) the articulated motion closest to it, Δ̂ = P Δ ([002 eq. 9], Φ, V
 and P from the previous pose's joints, servo.human.constrained.articulated_projection),
 with a weak prior that the joints stay as they were (joint_rotation_prior:
 what the points leave free, a capsule's spin, follows the parent limb);
 (3) for tracker T2, the valid-pose constraint: the articulated coordinates
-δ* nearest δ in the metric Vᵀ Σ⁻¹ V (eq. 11) with f(pose(δ*)) ≥ 0, f the
-valid-pose SVM's decision (eq. 10), by Rosen's gradient projection in
-eq. 11's metric (see ``_valid``): the directions the points leave free — a
+δ* nearest δ in the metric Vᵀ Σ⁻¹ V [002 eq. 11] with f(pose(δ*)) ≥ 0, f the
+valid-pose SVM's decision [002 eq. 10], by Rosen's gradient projection in
+[002 eq. 11]'s metric (see ``_valid``): the directions the points leave free — a
 limb's spin, which the articulated model's spherical joints do not tie to
 anything, a limb hidden from the camera — are cheap in that metric, so the
 SVM sets them and the measured ones stay. The steps repeat ``iterations``
@@ -64,13 +64,13 @@ class ConstrainedConfig:
     max_step, max_change: the largest gradient-projection step and the largest change of δ the SVM
     step may make (δ in rad and m, the nullspace basis being orthonormal); prediction: the
     ICP starts from the last pose moved on by this share of the last frame's limb motions
-    (0: from the last pose, as paper 002); joint_prior: the weight of the weak prior that
+    (0: from the last pose, as [002]); joint_prior: the weight of the weak prior that
     a joint stays as it was (articulated_projection.joint_rotation_prior: the directions
-    the points leave free follow the parent limb; 0: eq. 9 alone); svm_gate: the largest
-    eq. 11 criterion (δ* − δ)ᵀ H (δ* − δ) the SVM step may cost in a round: the valid pose
-    must lie within the points' uncertainty (25: the 75th percentile of χ² with the 21
+    the points leave free follow the parent limb; 0: [002 eq. 9] alone); svm_gate: the
+    largest [002 eq. 11] criterion (δ* − δ)ᵀ H (δ* − δ) the SVM step may cost in a round: the
+    valid pose must lie within the points' uncertainty (25: the 75th percentile of χ² with the 21
     articulated dimensions); a dearer one contradicts them — the library does not cover
-    the activity (a dance no training clip shows) — and δ stays (inf: eq. 11 alone)."""
+    the activity (a dance no training clip shows) — and δ stays (inf: [002 eq. 11] alone)."""
 
     iterations: int = 8
     gate_m: float = 0.06
@@ -131,7 +131,7 @@ class ConstrainedBodyTracker:
         return rotation_features(rot, self.rest)
 
     def decision(self, R: np.ndarray) -> float:
-        """f(pose) of eq. 10 for limb rotations R (N, 3, 3) (NaN without an SVM)."""
+        """f(pose) of [002 eq. 10] for limb rotations R (N, 3, 3) (NaN without an SVM)."""
         return float(self.svm.decision(self.features(R))[0]) if self.svm else float("nan")
 
     # ---------------------------------------------------------------- tracking
@@ -197,18 +197,18 @@ class ConstrainedBodyTracker:
         return R, close_joints(self.body, R, p)
 
     def _valid(self, R, p, V, Sigma, delta, prior=None) -> tuple[np.ndarray, int, float]:
-        """δ* nearest δ in eq. 11's metric H = Vᵀ Σ⁻¹ V (+ the joint prior's information)
-        with f(pose(δ*)) >= margin: Rosen's gradient projection in the metric H.
+        """δ* nearest δ in the metric of [002 eq. 11], H = Vᵀ Σ⁻¹ V (+ the joint prior's
+        information), with f(pose(δ*)) >= margin: Rosen's gradient projection in the metric H.
 
         Each step linearises f at the iterate x — n = ∇_δ f = Jᵀ ∇f, ∇f the SVM's analytic
         gradient in feature space, J = ∂features/∂δ by finite differences (taken again once
         x has moved ``jacobian_radius`` from where it was taken) — and goes to the minimiser
-        of eq. 11 on the linearised boundary f(x) + n·(y − x) = margin:
+        of [002 eq. 11] on the linearised boundary f(x) + n·(y − x) = margin:
         y = δ + H⁻¹n (margin − f(x) − n·(δ − x)) / (nᵀH⁻¹n), the restoration onto the
-        boundary and the descent along it in one move (for eq. 11's quadratic criterion the
-        projected-gradient step in the metric H lands there). In this metric a direction the
-        points leave free (a limb's spin, a limb without points) is cheap, so the SVM
-        decides it; a well-measured one is dear and stays. Steps are capped at max_step and
+        boundary and the descent along it in one move (for the quadratic criterion of
+        [002 eq. 11] the projected-gradient step in the metric H lands there). In this metric
+        a direction the points leave free (a limb's spin, a limb without points) is cheap, so
+        the SVM decides it; a well-measured one is dear and stays. Steps are capped at max_step and
         the change of δ at max_change. Returns the feasible iterate of least cost (else the
         one of largest f), the steps taken and its cost (δ* − δ)ᵀ H (δ* − δ)."""
         c = self.config

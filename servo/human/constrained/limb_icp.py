@@ -1,4 +1,4 @@
-"""Paper 002's upper-body model and the rigid motion of each limb by ICP (§4.1).
+"""The upper-body model of [002] and the rigid motion of each limb by ICP [002 §4.1].
 
 :class:`UpperBody`: six rigid limbs — torso (with the hips), head, upper
 arms, forearms (with the hands) — made of the body model's capsules, each in
@@ -53,7 +53,7 @@ MIN_LIMB_POINTS = 15  # fewer matched points than this: the limb counts as unsee
 
 @dataclass(frozen=True)
 class UpperBody:
-    """Limbs, capsules and joints of paper 002's model, fixed in the limbs' frames.
+    """Limbs, capsules and joints of [002]'s model, fixed in the limbs' frames.
 
     Attributes:
         limb_names: (N,); capsule_limb (C,); capsule_ends_limb (C, 2, 3) [m] and

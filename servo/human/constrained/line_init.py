@@ -1,4 +1,4 @@
-"""Initial upper-body pose by fitting three lines to the 3-D points (paper 002 §7).
+"""Initial upper-body pose by fitting three lines to the 3-D points [002 §7].
 
 The person stands in a canonical configuration — upright, arms stretched
 sideways (the body model's rest pose) — somewhere in the scene, facing the
@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from servo.errors import ConfigError
+from servo.geometry.se3 import so3_exp
 from servo.human.constrained.limb_icp import UpperBody
 
 
@@ -34,14 +35,13 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation (3, 3) taking unit vector a onto unit vector b."""
     a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
     v, c = np.cross(a, b), float(a @ b)
-    if np.linalg.norm(v) < 1e-12:
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
         if c > 0:
             return np.eye(3)
         axis = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-        axis /= np.linalg.norm(axis)
-        return 2 * np.outer(axis, axis) - np.eye(3)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
+        return so3_exp(np.pi * axis / np.linalg.norm(axis))
+    return so3_exp(np.arctan2(s, c) * v / s)
 
 
 def fit_lines(
@@ -139,8 +139,7 @@ def initial_pose(
     right = (right[0] + radius["lupperarm"] * back, right[1])
     target = sign * across
     yaw = np.arctan2(np.cross(lateral_rest, target) @ z, lateral_rest @ target)
-    c, s_ = np.cos(yaw), np.sin(yaw)
-    R_yaw = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    R_yaw = so3_exp(yaw * z)
     R_g = _rotation_between(z, d_t) @ R_yaw
     # each shoulder where its arm's line comes within the model's half shoulder width of
     # the torso's line; the shoulders' midpoint on the torso line at their mean height

@@ -1,7 +1,7 @@
-"""A learned classifier of valid human poses (paper 002 §6.1-6.2).
+"""A learned classifier of valid human poses [002 §6.1–6.2].
 
-Features (§6.2): the orientation of the torso with respect to the world and
-the relative orientations of connected limbs, for paper 002's upper-body
+Features [002 §6.2]: the orientation of the torso with respect to the world and
+the relative orientations of connected limbs, for [002]'s upper-body
 model — torso, head, upper arms, forearms. Each is a rotation vector [rad]
 measured from the model's zero pose (all hinges at their reference), the
 torso's with its heading about the vertical removed (turning on the spot
@@ -9,7 +9,7 @@ does not make a pose valid or invalid): 6 x 3 = 18 numbers.
 
 The classifier is a support vector machine with a Gaussian kernel
 k(x, x_i) = exp(-||x - x_i||^2 / (2 sigma^2)) (scikit-learn's SVC with
-gamma = 1 / (2 sigma^2)); its decision function f (eq. 10) is positive on
+gamma = 1 / (2 sigma^2)); its decision function f [002 eq. 10] is positive on
 valid poses. Positives come from motion capture, negatives from random
 joint angles (:func:`random_poses`).
 """
@@ -67,11 +67,8 @@ def rotation_features(
         if p is None:  # the torso in the world, its heading removed
             R = rot[c] @ rest[c].T
             heading = np.arctan2(R[:, 1, 0], R[:, 0, 0])
-            ch, sh = np.cos(heading), np.sin(heading)
-            unturn = np.zeros((B, 3, 3))  # the turn by -heading about the vertical
-            unturn[:, 0, 0], unturn[:, 0, 1], unturn[:, 1, 0], unturn[:, 1, 1] = ch, sh, -sh, ch
-            unturn[:, 2, 2] = 1.0
-            rel = unturn @ R
+            unturn = Rotation.from_rotvec(-heading[:, None] * [0.0, 0.0, 1.0]).as_matrix()
+            rel = unturn @ R  # the torso turned back by its heading about the vertical
         else:
             rel = (rot[p].transpose(0, 2, 1) @ rot[c]) @ (rest[p].T @ rest[c]).T
         rels[:, k] = rel
@@ -129,7 +126,7 @@ def random_poses(
     model: BodyModel, hinge_ranges: np.ndarray, n: int, rng: np.random.Generator
 ) -> np.ndarray:
     """(n, nq) poses with every hinge uniform in its range (J, 2) [rad] and the root turned
-    uniformly at random (paper 002 §6.2's negatives)."""
+    uniformly at random ([002 §6.2]'s negatives)."""
     ranges = np.asarray(hinge_ranges, dtype=float)
     if ranges.shape != (len(model.joint_names), 2) or np.any(ranges[:, 1] < ranges[:, 0]):
         raise ConfigError(
@@ -149,7 +146,7 @@ NEGATIVE_HINGES = ("joint-ranges", "full-turn")
 def negative_ranges(joint_ranges: np.ndarray, hinges: str) -> np.ndarray:
     """(J, 2) ranges [rad] to draw the random negatives' hinges from: ``"joint-ranges"`` —
     the model's joint ranges (J, 2), so a negative is a pose a body can take; ``"full-turn"``
-    — every hinge over [−π, π] (paper 002 §6.2: "randomly generated angles for each joint"),
+    — every hinge over [−π, π] ([002 §6.2]: "randomly generated angles for each joint"),
     so the negatives lie mostly beyond what a body can do and the valid region reaches
     past the library's poses."""
     ranges = np.asarray(joint_ranges, dtype=float)
@@ -164,7 +161,7 @@ def negative_ranges(joint_ranges: np.ndarray, hinges: str) -> np.ndarray:
 
 @dataclass
 class ValidPoseSvm:
-    """Gaussian-kernel SVM on pose features: f(x) > 0 for a valid pose (eq. 10).
+    """Gaussian-kernel SVM on pose features: f(x) > 0 for a valid pose [002 eq. 10].
 
     Attributes:
         C: the error cost; sigma: the kernel width [rad, in feature units].
@@ -185,7 +182,7 @@ class ValidPoseSvm:
         X = np.vstack([valid, invalid])
         y = np.r_[np.ones(len(valid)), -np.ones(len(invalid))]
         self._svm = SVC(C=self.C, kernel="rbf", gamma=1.0 / (2.0 * self.sigma**2)).fit(X, y)
-        # eq. 10 evaluated here, not through scikit-learn's input checks (the T2 tracker asks
+        # [002 eq. 10] evaluated here, not through scikit-learn's input checks (the T2 tracker asks
         # for f some 20 times a frame): f(x) = Σ αᵢ yᵢ k(x, xᵢ) + b over the support vectors
         self._sv = self._svm.support_vectors_
         self._sv_sq = np.einsum("ij,ij->i", self._sv, self._sv)
@@ -200,11 +197,11 @@ class ValidPoseSvm:
         return int(self._svm.n_support_.sum())
 
     def decision(self, features: np.ndarray) -> np.ndarray:
-        """(N,) f(x) of eq. 10: the signed distance-like score, > 0 valid."""
+        """(N,) f(x) of [002 eq. 10]: the signed distance-like score, > 0 valid."""
         return self._weights(features, "decision")[1].sum(axis=1) + self._b
 
     def decision_gradient(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """f(x) (N,) of eq. 10 and its gradient ∂f/∂x (N, F): for the Gaussian kernel
+        """f(x) (N,) of [002 eq. 10] and its gradient ∂f/∂x (N, F): for the Gaussian kernel
         ∇f(x) = −2γ Σ αᵢ yᵢ k(x, xᵢ) (x − xᵢ), γ = 1 / (2σ²)."""
         X, w = self._weights(features, "decision_gradient")
         grad = -2.0 * self._gamma * (w.sum(axis=1)[:, None] * X - w @ self._sv)

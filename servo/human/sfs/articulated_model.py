@@ -1,4 +1,4 @@
-"""The 9-part, 22-DOF articulated human model of paper 000 §4.1, assembled from acquisitions.
+"""The 9-part, 22-DOF articulated human model of [000 §4.1], assembled from acquisitions.
 
 Nine rigid parts — the torso (the base, head included) and the upper and
 lower arms and legs — joined by eight joints: shoulders and hips with
@@ -7,7 +7,7 @@ lower arms and legs — joined by eight joints: shoulders and hips with
 frame (time t0, the pose the joints were acquired in), each labelled with
 its part, the eight joint centres and the four hinge axes at t0.
 
-A pose is the 22-vector ``x`` (paper 000 §4.2: the rotations R_i of the
+A pose is the 22-vector ``x`` ([000 §4.2]: the rotations R_i of the
 parts at their joints and the torso's translation, identity and zero at
 t0), in this order:
 
@@ -22,9 +22,9 @@ t0), in this order:
 A point X of the left upper arm at t0 is at
 R_t (J + R_s (X - J) - c) + c + T_t at the pose (J the shoulder, c the
 torso's centre), its forearm's points turn first by the elbow's angle
-about the hinge axis through the elbow: paper 000 §4.2's transformed
+about the hinge axis through the elbow: [000 §4.2]'s transformed
 model CSP. :func:`assemble_model` labels a reference frame's CSPs from
-the acquisitions of the joints one at a time (paper 000 §3.4: the whole
+the acquisitions of the joints one at a time ([000 §3.4]: the whole
 limb, then its distal part); :func:`model_from_body` does it from a known
 body model's geometry instead (to separate tracking from acquisition errors).
 """
@@ -84,7 +84,7 @@ def _about(R: np.ndarray, point: np.ndarray) -> np.ndarray:
 
 @dataclass
 class ArticulatedModel:
-    """Model data set of paper 000 §4.2.
+    """Model data set of [000 §4.2].
 
     Attributes:
         csp: the reference frame's CSPs (N points, colours, the views that saw them).
@@ -181,7 +181,7 @@ class ArticulatedModel:
 
 @dataclass(frozen=True)
 class Acquisition:
-    """One joint's acquisition (paper 000 §3.4): frame 0's CSP positions (N, 3) with their
+    """One joint's acquisition [000 §3.4]: frame 0's CSP positions (N, 3) with their
     articulated-SFS labels (N,) (1: the moving part, 0: the rest, -1: neither), the joint
     (3,) and, for a hinge, its unit axis (3,) and the moving part's final rotation vector
     relative to the rest (3,) (which way it bent)."""
@@ -219,7 +219,7 @@ def assemble_model(
     the rest in all four whole-limb acquisitions. A CSP claimed by two limbs or left
     unlabelled (a "neither" somewhere) takes the majority part of its ``fill_k`` nearest
     labelled CSPs within ``fill_radius_m`` when at least 3 are (the spatial coherency of
-    paper 000 §3.2), else stays UNASSIGNED.
+    [000 §3.2]), else stays UNASSIGNED.
     """
     missing = [j for j in JOINTS if j not in acquisitions]
     if missing:
@@ -281,7 +281,7 @@ HINGE_JOINT = {"lelbow": "lradiusrx", "relbow": "rradiusrx", "lknee": "ltibiarx"
 def model_from_body(reference: SurfacePoints, body, q0: np.ndarray) -> ArticulatedModel:
     """The articulated model with the kinematics of a known BodyModel at pose q0: the joint
     centres are its bodies' origins, the hinge axes its elbow and knee hinges', each CSP
-    labelled by the part of its nearest capsule (paper 000's model with the joints known)."""
+    labelled by the part of its nearest capsule ([000]'s model with the joints known)."""
     from servo.human.common.body import closest_on_capsules
 
     pos, rot = body.forward(np.asarray(q0, float))

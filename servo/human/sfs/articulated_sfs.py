@@ -1,19 +1,19 @@
-"""Shape from silhouette for articulated objects (paper 000 §3) and joint estimation.
+"""Shape from silhouette for articulated objects [000 §3] and joint estimation.
 
 A one-joint object of two rigid parts — A, the part that moves (a limb),
 and B, the dominant part (the rest of the body) — is seen over F frames;
 each frame has its coloured surface points (servo.human.sfs.csp). The parts
 are first treated as independent rigid objects and the algorithm
-alternates (an EM scheme, §3.1.3):
+alternates (an EM scheme, [000 §3.1.3]):
 
-1. alignment with known segmentation (§3.1.1): each part's motion from
+1. alignment with known segmentation [000 §3.1.1]: each part's motion from
    frame 0 to frame k by temporal SFS (servo.human.sfs.temporal_sfs.align_rigid)
    on that part's CSPs of the two frames, started from the previous estimate
    (in the first round A's start comes from aligning consecutive frames,
    whose small steps lie within the alignment's basin, chained);
-2. segmentation with known alignment (§3.1.2): each CSP of frame k is
+2. segmentation with known alignment [000 §3.1.2]: each CSP of frame k is
    carried by either part's motion to the other frames and its errors e_A,
-   e_B against their colour and silhouette images compared (eq. 7: A when
+   e_B against their colour and silhouette images compared ([000 eq. 7]: A when
    e_A < e_B - delta, B when e_B < e_A - delta, otherwise neither); then the
    spatial-coherency rule (a CSP keeps its label only when its
    ``neighbours`` immediate neighbours on each side along its silhouette
@@ -23,14 +23,14 @@ alternates (an EM scheme, §3.1.3):
    over all earlier and all later frames the errors separate the parts
    where a frame's step is too small to).
 
-Initialisation by the dominant motion (§3.2): B's motion is first taken as
+Initialisation by the dominant motion [000 §3.2]: B's motion is first taken as
 the motion of all CSPs between consecutive frames, chained (trimmed:
 re-estimated from the best-fitting 70 %), and a CSP starts on A when its
 error under that motion, averaged over the other frames, exceeds its error
 in its own frame (its colour spread over the views and its distance to the
 silhouettes, the CSP's own noise) by ``init_threshold``.
 
-The joint (§3.3, eq. 9) solves R_A,k y + t_A,k = R_B,k y + t_B,k over all
+The joint ([000 §3.3], [000 eq. 9]) solves R_A,k y + t_A,k = R_B,k y + t_B,k over all
 frames by SVD least squares (servo.human.common.registration.articulation_point).
 A hinge (elbow, knee: rotations about one axis only) fixes the joint only
 up to its axis; there the joint is the point of the axis nearest the
@@ -59,7 +59,7 @@ class ArticulatedConfig:
     """Parameters of the segmentation/alignment (see the module docstring).
 
     Attributes:
-        margin: eq. 7's thresholding constant delta [grey levels].
+        margin: [000 eq. 7]'s thresholding constant delta [grey levels].
         init_threshold: excess of a CSP's error under the dominant motion over its error in
             its own frame beyond which it starts on A [grey levels].
         neighbours: k of the spatial-coherency rule.
@@ -71,7 +71,7 @@ class ArticulatedConfig:
             from the share ``dominant_keep`` of CSPs that fit it best (trimmed least squares:
             the moving limb's CSPs otherwise pull it by 2-3 degrees).
         align: the temporal-SFS alignment of a part; align_dominant: that of all CSPs
-            (§3.2).
+            [000 §3.2].
     """
 
     margin: float = 8.0
@@ -105,7 +105,7 @@ class ArticulatedResult:
         motions_a, motions_b: per frame T_k_0 (4, 4) of each part (identity at frame 0).
         joint: (3,) the articulation point in frame 0 [m]; axis: (3,) unit hinge axis, or
             None when the motions fix the point.
-        residual_m: rms residual of eq. 9 [m]; history: counts per EM round.
+        residual_m: rms residual of [000 eq. 9] [m]; history: counts per EM round.
     """
 
     labels: list[np.ndarray]
@@ -195,7 +195,7 @@ def articulated_sfs(
     def errors(k: int, m: int, T_k: np.ndarray, T_m: np.ndarray) -> np.ndarray:
         return motion_errors(csps[k], views[m], cameras, T_world_cams, _relative(T_m, T_k), w)
 
-    # the dominant motion: all CSPs as one rigid body (§3.2)
+    # the dominant motion: all CSPs as one rigid body [000 §3.2]
     T_b = [np.eye(4)]
     for k in range(1, F):  # consecutive frames (small steps), trimmed, chained
         keep0 = np.ones(len(csps[k - 1].points), bool)

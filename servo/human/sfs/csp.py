@@ -1,4 +1,4 @@
-"""Bounding edges and coloured surface points (paper 000 §2.1-2.2).
+"""Bounding edges and coloured surface points [000 §2.1–2.2].
 
 A point on the boundary of one view's silhouette defines a ray through that
 camera's centre; its **bounding edge** is the part of the ray whose
@@ -27,6 +27,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
+from servo.human.common.model_render import project
 
 
 @dataclass(frozen=True)
@@ -77,13 +78,9 @@ class SurfacePoints:
 
 def project_pixels(P: np.ndarray, cam: CameraModel, T_world_cam: np.ndarray):
     """Rounded pixels (u, v) int, depth z and in-image mask of world points P (..., 3)."""
-    R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    Pc = (P - c) @ R
-    z = Pc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.rint(cam.fx * Pc[..., 0] / z + cam.cx)
-        v = np.rint(cam.fy * Pc[..., 1] / z + cam.cy)
-    inside = (z > 0) & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
+    uv, z, in_front = project(P, cam, T_world_cam, near=1e-9)
+    u, v = np.rint(uv[..., 0]), np.rint(uv[..., 1])
+    inside = in_front & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
     return np.where(inside, u, 0).astype(np.intp), np.where(inside, v, 0).astype(np.intp), z, inside
 
 
@@ -138,9 +135,7 @@ def colored_surface_points(
         px = boundary_pixels(sils[i], c.boundary_step_px)
         if len(px) == 0:
             continue
-        d = np.column_stack(
-            [(px[:, 0] - cam.cx) / cam.fx, (px[:, 1] - cam.cy) / cam.fy, np.ones(len(px))]
-        )
+        d = cam.back_project(px, 1.0)  # the pixels' rays at unit depth, camera frame
         d = d / np.linalg.norm(d, axis=1, keepdims=True) @ T[:3, :3].T  # world directions
         X = T[:3, 3] + ts[None, :, None] * d[:, None, :]  # (M, S, 3) samples
         on_edge = np.ones(X.shape[:2], dtype=bool)

@@ -1,17 +1,17 @@
-"""Hierarchical articulated tracking with the acquired 9-part model (paper 000 §4.2).
+"""Hierarchical articulated tracking with the acquired 9-part model [000 §4.2].
 
 The 22-DOF pose of :class:`~servo.human.sfs.articulated_model.ArticulatedModel`
 is fitted to each run-time frame's colour and silhouette images in two
-steps, as paper 000 §4.2 does to avoid the local minima of fitting all 22
+steps, as [000 §4.2] does to avoid the local minima of fitting all 22
 DOF at once:
 
-1. the torso's 6-DOF motion from t0, by temporal SFS (paper 000 §2.3) on
+1. the torso's 6-DOF motion from t0, by temporal SFS [000 §2.3] on
    the torso's model CSPs alone;
 2. with the shoulders and hips then fixed where the torso puts them, each
    limb's two joints together — the 3-DOF shoulder or hip and the elbow or
    knee hinge, 4 DOF — on that limb's model CSPs.
 
-The error is paper 000's eqs. 1-3 one way (§4.2: only the model CSPs
+The error is [000 eqs. 1–3] one way ([000 §4.2]: only the model CSPs
 projected onto the run-time images): a model CSP moved to the pose and
 projected into a view that sees it costs its colour difference from the
 image where it falls inside the view's silhouette, ``distance_weight`` times
@@ -24,7 +24,7 @@ the body's front there is not seen). Every frame is fitted from the model
 data set at t0 directly (no accumulated drift), started from a damped
 constant-velocity prediction of the last pose.
 
-Beyond the paper (see HierarchicalConfig, each measured): views that cut the
+Beyond the paper (see HierarchicalConfig): views that cut the
 person off are left out, a frame's fit is held within a person's speed of
 the prediction, and the hinges within their anatomical range.
 
@@ -61,7 +61,7 @@ from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 @dataclass(frozen=True)
 class HierarchicalConfig:
-    """distance_weight: grey levels per pixel outside a silhouette (eq. 2); loss_scale:
+    """distance_weight: grey levels per pixel outside a silhouette [000 eq. 2]; loss_scale:
     grey levels where the soft-L1 loss turns linear; max_evaluations: per fitting stage;
     prediction: factor on the last frame's change for the next start (0: the last pose);
     hull_voxel_m / hull_margin_m: the run-time visual hull for visibility, carved in a box
@@ -77,12 +77,10 @@ class HierarchicalConfig:
     of the fits (see :func:`whole_views`) unless fewer than this many remain;
     hinge_range_rad: the elbows' and knees' angles from the reference pose are held in
     this range — the model is acquired with the limbs straight and bent the positive way
-    (paper 000 §3.4), so below 0 is hyperextension; without it a walking knee, once off,
-    bent backwards by 1.5 rad and the other forwards by 3.6 rad; smoothness: weight of a
-    prior on the change from the prediction — each DOF's step in units of 1 cm / 0.02 rad
-    costs as much as this many grey levels on every seen model CSP (0: none; on the
-    gestures with the known joints the mean joint error fell from 191 to about 50 mm with 1:
-    a limb whose CSPs all lie inside some silhouette is otherwise free to drift)."""
+    [000 §3.4], so below 0 is hyperextension; smoothness: weight of a prior on the change
+    from the prediction — each DOF's step in units of 1 cm / 0.02 rad costs as much as this
+    many grey levels on every seen model CSP (0: none; without it a limb whose CSPs all lie
+    inside some silhouette is free to drift)."""
 
     distance_weight: float = 10.0
     loss_scale: float = 20.0
@@ -128,23 +126,21 @@ _LIMB_SCALE = np.array([0.02, 0.02, 0.02, 0.02])
 
 def whole_views(silhouettes: list[np.ndarray]) -> np.ndarray:
     """(V,) whether each silhouette (H, W) stays clear of its image's border: a view that
-    does not see the whole person has the image's edge for an outline there, and eq. 2's
-    distance term would pull the model inside the image (measured on the walk, the person
-    within 1.2 m of two cameras: the torso fit turned 80 degrees away with those views,
-    stayed within 3.5 cm without them)."""
+    does not see the whole person has the image's edge for an outline there, and the
+    distance term of [000 eq. 2] would pull the model inside the image."""
     return np.array([not (s[0].any() or s[-1].any() or s[:, 0].any() or s[:, -1].any())
                      for s in silhouettes])  # fmt: skip
 
 
 class HierarchicalSfsTracker:
-    """HumanTracker: paper 000 §4.2's two-step fit of the 9-part model.
+    """HumanTracker: [000 §4.2]'s two-step fit of the 9-part model.
 
     Args:
         model: the articulated model (model data set at t0 with parts and joints).
         backgrounds: camera name -> BackgroundModel of that camera's empty scene (for
             :meth:`update`; :meth:`update_silhouettes` takes silhouettes directly).
         x_start: the pose (22,) of the first run-time frame's start (zeros: the person
-            starts in the model's reference pose, as paper 000's sequences do).
+            starts in the model's reference pose, as [000]'s sequences do).
         config: fitting parameters.
     """
 

@@ -1,13 +1,13 @@
-"""Shape from silhouette across time for a rigid body (paper 000 §2.3, eqs. 1-4).
+"""Shape from silhouette across time for a rigid body ([000 §2.3], [000 eqs. 1–4]).
 
 The 6-DOF motion (R, t) of a rigid object between two frames is found by
 aligning each frame's coloured surface points with the other frame's
 silhouette and colour images: a CSP moved by the motion and projected into
 a view that saw it costs its colour difference there when it falls inside
-that view's silhouette (eq. 1), and ``distance_weight`` times its distance
-to the silhouette [px] when it falls outside (eq. 2); the errors are
-summed over the views (eq. 3) and over both directions — frame 0's CSPs
-into frame 1 by (R, t), frame 1's into frame 0 by its inverse (eq. 4) — and
+that view's silhouette [000 eq. 1], and ``distance_weight`` times its distance
+to the silhouette [px] when it falls outside [000 eq. 2]; the errors are
+summed over the views [000 eq. 3] and over both directions — frame 0's CSPs
+into frame 1 by (R, t), frame 1's into frame 0 by its inverse [000 eq. 4] — and
 minimised by Levenberg-Marquardt (scipy's least squares, a soft-L1 loss
 against the occasional CSP seen at a grazing angle). Images and distance
 maps are sampled bilinearly so that the residuals change smoothly with the
@@ -35,7 +35,7 @@ from servo.human.sfs.csp import SurfacePoints
 
 @dataclass(frozen=True)
 class AlignConfig:
-    """distance_weight: grey levels per pixel of distance outside a silhouette (eq. 2's
+    """distance_weight: grey levels per pixel of distance outside a silhouette ([000 eq. 2]'s
     weighing constant); loss_scale: grey levels where the soft-L1 loss turns linear;
     silhouettes_first: fit the silhouette term alone first (its basin is wide), then
     both terms from there."""
@@ -90,25 +90,24 @@ class FrameViews:
             self._dist_rows = np.stack(self.dist).reshape(-1)
             self._R = np.array([T[:3, :3] for T in self.T_cam_world])
             self._t = np.array([T[:3, 3] for T in self.T_cam_world])
-            self._K = np.array([[c.fx, c.fy, c.cx, c.cy] for c in cameras], float)
 
     def sample(self, j: int, P: np.ndarray):
         """Distance to view j's silhouette [px] (N,) and colour (N, 3) at points P (N, 3)."""
         cam, T = self.cameras[j], self.T_cam_world[j]
-        Pc = P @ T[:3, :3].T + T[:3, 3]
-        z = np.maximum(Pc[:, 2], 1e-3)
-        u = cam.fx * Pc[:, 0] / z + cam.cx
-        v = cam.fy * Pc[:, 1] / z + cam.cy
+        uv, _ = cam.project_masked(P @ T[:3, :3].T + T[:3, 3], near=1e-3)
+        u, v = uv[:, 0], uv[:, 1]  # behind the camera: the pixel at depth 1 mm
         return _bilinear(self.dist[j], u, v), _bilinear(self.images[j], u, v)
 
     def _sample_pairs(self, view: np.ndarray, P: np.ndarray):
         """Distance [px] (M,) and colour (M, 3) of points P (M, 3), each in its view (M,)."""
         Pc = np.einsum("mij,mj->mi", self._R[view], P) + self._t[view]
-        K = self._K[view]
-        z = np.maximum(Pc[:, 2], 1e-3)
+        uv = np.empty((len(P), 2))
+        for j in np.unique(view):  # behind the camera: the pixel at depth 1 mm
+            sel = view == j
+            uv[sel] = self.cameras[j].project_masked(Pc[sel], near=1e-3)[0]
         H, W = self._shape
-        u = np.clip(K[:, 0] * Pc[:, 0] / z + K[:, 2], 0, W - 1.001)
-        v = np.clip(K[:, 1] * Pc[:, 1] / z + K[:, 3], 0, H - 1.001)
+        u = np.clip(uv[:, 0], 0, W - 1.001)
+        v = np.clip(uv[:, 1], 0, H - 1.001)
         u0, v0 = u.astype(np.intp), v.astype(np.intp)  # floor: u, v >= 0
         a, b = u - u0, v - v0
         i00 = (view * H + v0) * W + u0
@@ -121,8 +120,9 @@ class FrameViews:
     def residuals(
         self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float, wc: float = 1.0
     ):
-        """The residuals of eqs. 1-2 of points P (N, 3) with colours (N, 3) in the views that
-        see them (N, V): colour differences inside a silhouette, w x distance [px] outside."""
+        """The residuals of [000 eqs. 1–2] of points P (N, 3) with colours (N, 3) in the
+        views that see them (N, V): colour differences inside a silhouette, w x distance
+        [px] outside."""
         if self._stacked:
             view, n = np.nonzero(seen.T)  # view-major: the colour terms, then the distances
             d, colour = self._sample_pairs(view, P[n])
@@ -140,7 +140,7 @@ class FrameViews:
         return np.concatenate(out) if out else np.zeros(0)
 
     def point_errors(self, P: np.ndarray, colours: np.ndarray, seen: np.ndarray, w: float):
-        """(N,) each point's error averaged over the views that saw it (eqs. 1-3): the RMS
+        """(N,) each point's error averaged over the views that saw it [000 eqs. 1–3]: the RMS
         colour difference inside a silhouette, w x the distance [px] outside; NaN if unseen."""
         total = np.zeros(len(P))
         count = seen.sum(axis=1)
@@ -223,7 +223,7 @@ def motion_errors(
     distance_weight: float = AlignConfig.distance_weight,
 ) -> np.ndarray:
     """(N,) the error of each CSP moved by T (4, 4) against another frame's (images,
-    silhouettes) or FrameViews, averaged over the views that saw it (paper 000 eq. 7's e_A, e_B)."""
+    silhouettes) or FrameViews, averaged over the views that saw it ([000 eq. 7]'s e_A, e_B)."""
     f = frame if isinstance(frame, FrameViews) else FrameViews(*frame, cameras, T_world_cams)
     T = np.asarray(T, float)
     return f.point_errors(

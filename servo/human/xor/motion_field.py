@@ -1,4 +1,4 @@
-"""The corrective motion field (paper 001 §8-9): texture refines the silhouette pose.
+"""The corrective motion field [001 §8–9]: texture refines the silhouette pose.
 
 After silhouette fitting gives P'_sil,t+1, the model standing in that pose
 and textured with the images of time t (at pose P_t) is rendered into every
@@ -13,10 +13,10 @@ by least squares over them (servo.human.common.registration.scene_flow); flows t
 disagree with it by more than ``max_residual_px`` are dropped.
 
 The goal positions (vertex + scene flow) then move the model level by level
-(§9.1), each joint group from the vertices of its own segment (the bodies
+[001 §9.1], each joint group from the vertices of its own segment (the bodies
 that move rigidly with it): the root by Horn's absolute orientation with
-translation (eqs. 6-8), the 3-DOF and 2-DOF joints by Horn's rotation about
-the joint centre (eqs. 9-10) converted to the group's hinge angles, the
+translation [001 eqs. 6–8], the 3-DOF and 2-DOF joints by Horn's rotation about
+the joint centre [001 eqs. 9–10] converted to the group's hinge angles, the
 1-DOF joints (elbows, knees) by Horn's method on the points projected onto
 the plane normal to the hinge. After a level is updated the next level's
 vertices are recomputed by forward kinematics (their goals stay fixed).
@@ -134,7 +134,7 @@ def _gray_u8(image: np.ndarray) -> np.ndarray:
 
 
 class CorrectiveMotionField:
-    """Correct a silhouette-fitted pose with the motion field of paper 001 §9.
+    """Correct a silhouette-fitted pose with the motion field of [001 §9].
 
     Args:
         model: the body model; cameras, T_world_cams: the calibrated views.
@@ -220,8 +220,8 @@ class CorrectiveMotionField:
         for j, (cam, T) in enumerate(zip(self.cameras, self.poses, strict=True)):
             ok = okc[j] & solved
             if ok.any():
-                uv0, _ = project(Xc[ok], cam, T)
-                uv1, _ = project(Xc[ok] + d[ok], cam, T)
+                uv0 = project(Xc[ok], cam, T)[0]
+                uv1 = project(Xc[ok] + d[ok], cam, T)[0]
                 bad = np.linalg.norm(uv1 - uv0 - Fc[j, ok], axis=1) > c.max_residual_px
                 okc[j, np.flatnonzero(ok)[bad]] = False
         d, used = scene_flow(Xc, Fc, self.cameras, self.poses, valid=okc)

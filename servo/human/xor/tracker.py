@@ -1,22 +1,21 @@
-"""A multi-view human tracker by silhouette XOR fitting (paper 001 §4, §6).
+"""A multi-view human tracker by silhouette XOR fitting ([001 §4], [001 §6]).
 
 Per frame: silhouettes by background subtraction in every view (one
 BackgroundModel per camera), then the body model's pose fitted to them
 (servo.human.xor.xor_fit) from a prediction: the previous pose moved on by
 ``prediction`` times the last frame's change of the root position and the
 joint angles (a damped constant velocity; at 20 fps a walking leg moves
-several centimetres a frame — measured on the walk clip, the prediction
-halves the mean joint error, 47 -> 26 mm). Implements the HumanTracker
+several centimetres a frame). Implements the HumanTracker
 protocol of servo.interfaces: joint angles (the model's hinges) and 3-D
 joint positions out, with a status — LOST when the fitted silhouettes
 still disagree with the input on more than ``lost_share`` of it.
 
 With ``motion_field`` set, the fitted pose is then corrected by the motion
-field of paper 001 §9 (servo.human.xor.motion_field): the model textured with
+field of [001 §9] (servo.human.xor.motion_field): the model textured with
 the previous frame's images is rendered at the fitted pose, its optical
 flow to this frame's segmented images gives 3-D goals for the model's
 vertices, and the pose follows them level by level (the predictor-corrector
-scheme of paper 001 §3).
+scheme of [001 §3]).
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ class SilhouetteXorTracker:
     Args:
         model: the person's body model (geometry and kinematics).
         backgrounds: camera name -> BackgroundModel of that camera's empty scene.
-        q_start: the initial pose (nq,) (paper 001: the actor starts in a known pose).
+        q_start: the initial pose (nq,) ([001]: the actor starts in a known pose).
         config: fitting budget.
         lost_share: XOR pixels over input silhouette pixels beyond which a frame is LOST.
         prediction: factor on the last frame's change for the next start (0: none).

@@ -1,4 +1,4 @@
-"""Silhouette XOR fitting (paper 001 §6): the body model's pose from multi-view silhouettes.
+"""Silhouette XOR fitting [001 §6]: the body model's pose from multi-view silhouettes.
 
 The error of a pose is the number of pixels where the model's projected
 silhouette and the input silhouette disagree (their XOR), summed over all
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
@@ -73,22 +74,10 @@ class XorFitConfig:
 
 def turned_quaternion(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """The quaternion q (w, x, y, z) turned by the rotation vector w (world frame)."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-12:
+    if float(np.linalg.norm(w)) < 1e-12:
         return q
-    axis = w / angle
-    dq = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
-    a0, a1, a2, a3 = dq
-    b0, b1, b2, b3 = q
-    out = np.array(
-        [
-            a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-        ]
-    )
-    return out / np.linalg.norm(out)
+    turned = Rotation.from_rotvec(w) * Rotation.from_quat(q, scalar_first=True)
+    return turned.as_quat(scalar_first=True)
 
 
 class XorFitter:

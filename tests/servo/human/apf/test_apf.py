@@ -1,4 +1,4 @@
-"""Annealed particle filtering on labelled hulls (paper 003 §IV-C–D) and the hull tracker."""
+"""Annealed particle filtering on labelled hulls [003 §IV-C–D] and the hull tracker."""
 
 from __future__ import annotations
 
@@ -100,11 +100,11 @@ def test_the_fill_term_tells_an_arm_hidden_in_the_trunk_from_one_in_place(body):
     else:
         pytest.fail("no place in the chest holds the upright forearm and hand")
     plain = motion_diff(R, p, samples, target)
-    assert np.nanmax(plain) == 0.0  # both inside the hull throughout: eq. 4 cannot tell
+    assert np.nanmax(plain) == 0.0  # both inside the hull throughout: [003 eq. 4] cannot tell
     f = AnnealedParticleFilter(skeleton, ApfConfig(fill_weight=1.0))
     _, empty = motion_diff(R, p, samples, target, target.coarsened(f.config.fill_cell_voxels))
     assert empty[1] > empty[0] + 0.01
-    chi = np.zeros((1, 42))  # no fill grid given: the filter's fitness is eq. 4 alone
+    chi = np.zeros((1, 42))  # no fill grid given: the filter's fitness is [003 eq. 4] alone
     eq4 = motion_diff(*skeleton.transforms(chi), samples, target)
     assert np.array_equal(f.fitness(chi, samples, target), eq4, equal_nan=True)
 

@@ -1,4 +1,4 @@
-"""The segmented template of paper 003 §IV-A: mesh, geodesic segmentation, labelled voxels."""
+"""The segmented template of [003 §IV-A]: mesh, geodesic segmentation, labelled voxels."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Laplacian surface refinement to the silhouettes (paper 003 §V, eq. 8)."""
+"""Laplacian surface refinement to the silhouettes ([003 §V], [003 eq. 8])."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The 42-DOF twist model of paper 003 §IV-B."""
+"""The 42-DOF twist model of [003 §IV-B]."""
 
 from __future__ import annotations
 

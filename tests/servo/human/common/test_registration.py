@@ -9,7 +9,7 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import so3_exp, so3_log
+from servo.geometry.se3 import fit_rigid, so3_exp, so3_log
 from servo.human.common.registration import (
     absolute_orientation,
     articulation_point,
@@ -41,6 +41,20 @@ def test_horn_about_the_origin_and_under_noise(rng):
     assert np.linalg.norm(so3_log(R_noisy.T @ R)) < 0.01  # least squares averages noise out
     with pytest.raises(ConfigError, match=">= 3 corresponding points"):
         absolute_orientation(x1[:2], x1[:2])
+
+
+def test_horn_agrees_with_the_svd_fit_on_noisy_points(rng):
+    """Horn's quaternion method [001 eq. 8] and the SVD (Kabsch) fit minimise the same
+    sum of squares [001 eq. 6]: on noisy, badly spread points they give one rotation and
+    one translation (to rounding), and neither is ever a reflection."""
+    for _ in range(20):
+        x1 = rng.normal(size=(12, 3)) * [1.0, 0.3, 0.05]  # nearly planar
+        R = so3_exp(rng.normal(size=3) * 2.0)
+        x2 = x1 @ R.T + rng.normal(size=3) + rng.normal(0, 0.05, x1.shape)
+        R_horn, c_horn = absolute_orientation(x1, x2)
+        R_svd, c_svd = fit_rigid(x1, x2)
+        assert np.allclose(R_horn, R_svd, atol=1e-9) and np.allclose(c_horn, c_svd, atol=1e-9)
+        assert np.isclose(np.linalg.det(R_horn), 1.0)
 
 
 def test_hinge_angle_reads_the_rotation_about_its_axis(rng):

@@ -1,4 +1,4 @@
-"""Background subtraction with shadow suppression (paper 001 §4) on synthetic images."""
+"""Background subtraction with shadow suppression [001 §4] on synthetic images."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Articulated constraints by projection (paper 002 §5, eqs. 3-9)."""
+"""Articulated constraints by projection ([002 §5], [002 eqs. 3–9])."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from servo.human.constrained.articulated_projection import (
     projection_matrix,
 )
 
-# paper 002's upper body: torso 0, head 1, upper arms 2/4, forearms 3/5
+# [002]'s upper body: torso 0, head 1, upper arms 2/4, forearms 3/5
 PAIRS = np.array([(0, 1), (0, 2), (2, 3), (0, 4), (4, 5)])
 JOINTS = np.array([[0, 0, 1.45], [0.18, 0, 1.4], [0.45, 0, 1.4], [-0.18, 0, 1.4], [-0.45, 0, 1.4]])
 
@@ -93,7 +93,7 @@ def test_a_well_measured_limb_keeps_its_motion(system):
 
 def test_the_joint_prior_makes_a_free_spin_follow_the_parent():
     """The head (a sphere on the neck) gives no information on its turn about the vertical:
-    eq. 9 keeps it still in the world while the torso turns (the neck twists); with the
+    [002 eq. 9] keeps it still in the world while the torso turns (the neck twists); with the
     joint prior it turns with the torso, and the measured motions hardly change."""
     V = nullspace_basis(joint_constraint_matrix(JOINTS, PAIRS, 6))
     info = np.tile(np.r_[1e4, 1e4, 1e4, 1e6, 1e6, 1e6], 6)  # [rad⁻², m⁻²]
@@ -105,7 +105,7 @@ def test_the_joint_prior_makes_a_free_spin_follow_the_parent():
     plain = V @ articulated_coordinates(V, Sigma, Delta)
     prior = joint_rotation_prior(PAIRS, 6, Sigma, weight=1e-2)
     with_prior = V @ articulated_coordinates(V, Sigma, Delta, prior)
-    assert abs(plain[6 + 2]) < 1e-3  # eq. 9 alone: the head stays, the neck twists
+    assert abs(plain[6 + 2]) < 1e-3  # [002 eq. 9] alone: the head stays, the neck twists
     assert abs(with_prior[6 + 2] - 0.05) < 1e-3  # with the prior it follows the torso
     measured = np.ones(36, dtype=bool)
     measured[6 + 2] = False

@@ -1,4 +1,4 @@
-"""Constraint-based upper-body tracking (paper 002 §4-7) and depth points."""
+"""Constraint-based upper-body tracking [002 §4–7] and depth points."""
 
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ def test_t2_keeps_the_pose_valid_where_t1_follows_the_data(humanoid, elbow_svm, 
     # T2 held near the valid boundary (the bounded steps do not enforce f >= 0 strictly)
     assert f2 > -1.0 and f2 > f1 + 1.5
     assert t2.last_stats["svm_steps"] > 0
-    # the gate: a valid pose dearer than svm_gate in eq. 11's criterion is refused (the
+    # the gate: a valid pose dearer than svm_gate in [002 eq. 11]'s criterion is refused (the
     # library does not cover what the points show) and T2 follows the data as T1 does
     t2_gated = ConstrainedBodyTracker(
         model, q, svm=elbow_svm, config=ConstrainedConfig(svm_gate=0.0)
@@ -119,7 +119,7 @@ def test_the_svm_step_moves_what_the_points_leave_free(humanoid, elbow_svm):
     turn = np.linalg.norm(motion[:, :3], axis=1)
     assert turn[free] > 0.3  # the forearm turned back towards the learnt 0-1 rad
     assert np.delete(turn, free).max() < 1e-3 * turn[free]
-    # eq. 11's criterion at δ*: the free limb's motion costs next to nothing
+    # [002 eq. 11]'s criterion at δ*: the free limb's motion costs next to nothing
     assert np.isclose(
         cost, float(motion.reshape(-1) @ np.linalg.solve(Sigma, V @ delta)), rtol=1e-6
     )

@@ -1,4 +1,4 @@
-"""Paper 002's upper body and per-limb ICP (§4.1)."""
+"""The upper body of [002] and per-limb ICP [002 §4.1]."""
 
 from __future__ import annotations
 

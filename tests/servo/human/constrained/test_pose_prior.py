@@ -1,4 +1,4 @@
-"""Valid-pose features and SVM (paper 002 §6) on a small synthetic body (no simulator)."""
+"""Valid-pose features and SVM [002 §6] on a small synthetic body (no simulator)."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def test_random_poses_stay_in_their_ranges_and_the_svm_learns_a_valid_region(tex
     assert np.mean(svm.decision(fv[300:]) > 0) > 0.9
     assert np.mean(svm.decision(fn[400:]) < 0) > 0.9
     assert 0 < svm.n_support < 700
-    # eq. 10 from the support vectors equals scikit-learn's own decision function
+    # [002 eq. 10] from the support vectors equals scikit-learn's own decision function
     X = np.vstack([fv[300:], fn[400:]])
     assert np.allclose(svm.decision(X), svm._svm.decision_function(X), atol=1e-9)
     # its gradient (what T2's gradient projection follows) against central differences

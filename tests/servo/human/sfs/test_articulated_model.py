@@ -1,4 +1,4 @@
-"""The 9-part, 22-DOF articulated model (paper 000 §4.1): kinematics, assembly, storage."""
+"""The 9-part, 22-DOF articulated model [000 §4.1]: kinematics, assembly, storage."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Articulated SFS (paper 000 §3) on a small synthetic body: one limb moves, the rest stays."""
+"""Articulated SFS [000 §3] on a small synthetic body: one limb moves, the rest stays."""
 
 from __future__ import annotations
 

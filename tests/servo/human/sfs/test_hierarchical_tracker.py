@@ -1,4 +1,4 @@
-"""Hierarchical tracking with the 9-part model (paper 000 §4.2) on ray-cast textured views."""
+"""Hierarchical tracking with the 9-part model [000 §4.2] on ray-cast textured views."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Temporal SFS (paper 000 §2.3): a textured sphere's rigid motion from its CSPs."""
+"""Temporal SFS [000 §2.3]: a textured sphere's rigid motion from its CSPs."""
 
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def test_bad_input_is_named(camera_ring):
 
 def test_the_stacked_views_sample_as_each_view_does(camera_ring, rng):
     """All (point, view) pairs sampled at once give each view's own bilinear samples:
-    eqs. 1-2's residuals in the per-view order, colour inside and distance outside."""
+    [000 eqs. 1–2]'s residuals in the per-view order, colour inside and distance outside."""
     cam = CameraModel.from_fovy(math.radians(45), 320, 240)
     poses = camera_ring(3, 3.0, 1.0, (0.0, 0.0, 0.0))
     images = [rng.integers(0, 256, (240, 320, 3)).astype(np.uint8) for _ in poses]

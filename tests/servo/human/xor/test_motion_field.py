@@ -1,5 +1,5 @@
-"""Ray-cast model rendering, multi-view texturing and the corrective motion field (paper 001
-§7-9) on a small synthetic articulated body (no simulator)."""
+"""Ray-cast model rendering, multi-view texturing and the corrective motion field
+[001 §7–9] on a small synthetic articulated body (no simulator)."""
 
 from __future__ import annotations
 
