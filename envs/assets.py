@@ -1,10 +1,12 @@
-"""Where the shipped models live (``models_mjcf`` package data)."""
+"""Where the shipped models live (``models_mjcf`` package data), and loading them."""
 
 from __future__ import annotations
 
 import json
 from functools import cache
 from pathlib import Path
+
+from dm_control import mjcf
 
 import models_mjcf
 from servo.errors import ModelError
@@ -24,3 +26,11 @@ def model_path(relative: str) -> Path:
 def prop_catalog() -> dict[str, dict]:
     """The generated prop catalogue (models_mjcf/props/catalog.json)."""
     return json.loads(model_path("props/catalog.json").read_text())
+
+
+def load_mjcf(path) -> mjcf.RootElement:
+    """Parse an MJCF file, turning parse errors into a ModelError that names it."""
+    try:
+        return mjcf.from_path(str(path))
+    except Exception as exc:  # dm_control raises several types for bad XML
+        raise ModelError(f"malformed MJCF '{path}': {exc}") from exc

@@ -2,7 +2,7 @@
 
 MuJoCo cameras look along their -z axis with y up; OpenCV cameras look along
 +z with y down. :func:`opencv_from_mujoco_rotation` is the one place where
-the axes are converted (DESIGN.md); everything else uses OpenCV frames.
+the axes are converted (docs/design.md); everything else uses OpenCV frames.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Frozen, validated scene configuration.
 
 An invalid value raises ``ConfigError`` naming the field, the value and what
-is valid (DESIGN.md). Units: metres, radians, seconds.
+is valid (docs/design.md). Units: metres, radians, seconds.
 """
 
 from __future__ import annotations
@@ -117,6 +117,16 @@ DEFAULT_PROPS = (
 )
 
 
+# The valid range of each Randomization field.
+RANDOMIZATION_RANGES = {
+    "prop_xy": (0.0, 0.3),
+    "prop_yaw": (0.0, math.pi),
+    "light": (0.0, 0.9),
+    "texture_hue": (0.0, 180.0),
+    "camera_noise": (0.0, 50.0),
+}
+
+
 @dataclass(frozen=True)
 class Randomization:
     """What a reset(seed) randomises, and by how much (0 disables each).
@@ -136,11 +146,8 @@ class Randomization:
     camera_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        _in_range("Randomization.prop_xy", self.prop_xy, 0.0, 0.3)
-        _in_range("Randomization.prop_yaw", self.prop_yaw, 0.0, math.pi)
-        _in_range("Randomization.light", self.light, 0.0, 0.9)
-        _in_range("Randomization.texture_hue", self.texture_hue, 0.0, 180.0)
-        _in_range("Randomization.camera_noise", self.camera_noise, 0.0, 50.0)
+        for name, (lo, hi) in RANDOMIZATION_RANGES.items():
+            _in_range(f"Randomization.{name}", getattr(self, name), lo, hi)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """The robot: Kinova Jaco arm (dm_control's model and meshes) with the
 parallel-jaw gripper and hand camera, on a holonomic mobile base or a fixed
-pedestal; and its Cartesian velocity interface.
+pedestal, as an entity that owns its MJCF subtree (:class:`Robot`); its
+Cartesian velocity interface is envs.arm_control.
 
 Arm actuation: velocity servos (kv = 500, the Jaco's torque limits, as
 dm_control's JacoArm), gravity-compensated links, rotor armatures of 0.5 and
@@ -19,12 +20,14 @@ import numpy as np
 from dm_control import mjcf
 from dm_control.entities.manipulators.kinova import assets_path
 
+from envs.arm_control import ARM_MAX_VELOCITY, ArmVelocityController
 from envs.assets import model_path
-from envs.cameras import camera_pose_world
-from servo.geometry.se3 import se3_log, transform
+from envs.cameras import camera_id
+from servo.errors import ConfigError
+from servo.geometry.se3 import transform, yaw_rotation
+from servo.interfaces import Command, TwistFrame
 
 ARM_JOINTS = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
-ARM_MAX_VELOCITY = np.deg2rad([36.0, 36.0, 36.0, 48.0, 48.0, 48.0])  # [rad/s]
 ARM_MAX_TORQUE = np.array([30.5, 30.5, 30.5, 6.8, 6.8, 6.8])  # [N m]
 ARM_VELOCITY_GAIN = 500.0
 ARM_ARMATURE = (0.5, 0.2)  # [kg m^2] large (1-3) and small (4-6) joints
@@ -32,7 +35,7 @@ GRIPPER_MAX_CLOSURE = 0.12  # [m] finger travel summed over both fingers
 GRIPPER_MAX_FORCE = 100.0  # [N]
 GRIPPER_DEFAULT_FORCE = 40.0  # [N]
 
-# Joint angles [rad] of named arm postures, found once with solve_posture below
+# Joint angles [rad] of named arm postures, found once with envs.arm_control.solve_posture
 # as the best-conditioned solution (largest smallest singular value of the
 # tool Jacobian) among random restarts with joint_3 in (1.2, 5.1) rad.
 # "carry": tool centre point 0.7 m ahead of the base centre at 1.15 m height,
@@ -129,143 +132,114 @@ class RobotNames:
         )
 
 
-class ArmVelocityController:
-    """Cartesian velocity interface: a 6-D twist -> arm joint velocities.
+def planar_transform(x: float, y: float, yaw: float) -> np.ndarray:
+    """Pose (4, 4) at (x, y) [m] on the floor, turned by ``yaw`` [rad] about z."""
+    return transform(yaw_rotation(yaw), np.array([x, y, 0.0]))
 
-    Damped least squares on the Jacobian of the commanded frame (hand camera or
-    tool centre point) with respect to the arm joints, then (1) uniform scaling
-    so that no joint exceeds its velocity limit (the direction of motion is
-    kept) and (2) clamping so that no limited joint passes its position limit
-    within the next control period. The controller integrates a joint reference
-    from the commanded velocities and servos the velocity actuators to it, so
-    the arm holds its pose under gravity and load when commanded zero.
 
-    Args:
-        model, data: the compiled scene.
-        joint_names: arm joints, base to wrist.
-        actuator_names: their velocity actuators, in the same order.
-        damping: largest DLS damping lambda_max, applied at a singularity.
-        singular_threshold: smallest singular value of J below which damping starts.
-        hold_gain: proportional gain of the reference servo [1/s].
-        limit_margin: stay this far inside each position limit [rad].
+class Robot:
+    """The robot as an entity owning its MJCF subtree, the dm_control way.
+
+    ``Robot(mobile)`` builds the model: the holonomic base carrying the arm
+    (``mobile``), or the arm alone for the pedestal. ``attach(arena)`` puts it
+    into a scene's arena, after which ``names`` holds its parts' full MJCF
+    names. Once the scene is compiled, ``bind(model, data)`` resolves its
+    joints, actuators, site, camera and bodies, and the methods read and drive
+    them; ``arm`` is then its Cartesian velocity controller.
     """
 
-    def __init__(
-        self,
-        model: mujoco.MjModel,
-        data: mujoco.MjData,
-        joint_names,
-        actuator_names,
-        damping: float = 0.05,
-        singular_threshold: float = 0.03,
-        hold_gain: float = 20.0,
-        limit_margin: float = 0.02,
-    ) -> None:
+    def __init__(self, mobile: bool) -> None:
+        self.mobile = bool(mobile)
+        if self.mobile:
+            self.mjcf_model, self.arm_mjcf = build_mobile_manipulator()
+        else:
+            self.arm_mjcf = build_arm()
+            self.mjcf_model = self.arm_mjcf
+        self.names: RobotNames | None = None
+
+    def attach(self, arena: mjcf.RootElement) -> None:
+        """Attach to the arena: the base to the world, or the arm to the pedestal's
+        ``arm_mount`` site; the arm's base never collides with what carries it."""
+        arm_base = self.arm_mjcf.find("body", "b_base")
+        if self.mobile:
+            arena.worldbody.attach(self.mjcf_model)
+            base = self.mjcf_model.find("body", "base")
+            self.names = RobotNames.find(self.arm_mjcf, self.mjcf_model, base.full_identifier)
+            arena.contact.add("exclude", body1=base, body2=arm_base)
+        else:
+            arena.find("site", "arm_mount").attach(self.arm_mjcf)
+            self.names = RobotNames.find(self.arm_mjcf, None, "pedestal")
+            arena.contact.add("exclude", body1=arena.find("body", "pedestal"), body2=arm_base)
+
+    # ------------------------------------------------------ bound to a model
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Resolve the parts in the compiled ``model``; drive them in ``data``."""
+        n, m = self.names, model
         self.model, self.data = model, data
-        jids = [model.joint(n).id for n in joint_names]
-        self.qpos_adr = np.array([model.jnt_qposadr[j] for j in jids])
-        self.dof_adr = np.array([model.jnt_dofadr[j] for j in jids])
-        self.act_ids = np.array([model.actuator(n).id for n in actuator_names])
-        limited = np.array([bool(model.jnt_limited[j]) for j in jids])
-        rng = np.array([model.jnt_range[j] for j in jids])
-        self.q_min = np.where(limited, rng[:, 0] + limit_margin, -np.inf)
-        self.q_max = np.where(limited, rng[:, 1] - limit_margin, np.inf)
-        self.qd_max = ARM_MAX_VELOCITY.copy()
-        self.damping = damping
-        self.singular_threshold = singular_threshold
-        self.hold_gain = hold_gain
-        self.q_ref = self.q.copy()
-        self._jacp = np.zeros((3, model.nv))
-        self._jacr = np.zeros((3, model.nv))
-        self._kin = mujoco.MjData(model)
+        self.arm = ArmVelocityController(m, data, n.arm_joints, n.arm_actuators)
+        self.base_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in n.base_joints], int)
+        self.base_act = np.array([m.actuator(a).id for a in n.base_actuators], int)
+        self.finger_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in n.finger_joints])
+        self.grip_act = m.actuator(n.gripper_actuator).id
+        self.tcp_site = m.site(n.tcp_site).id
+        self.base_body = m.body(n.base_body).id
+        self.hand_camera = camera_id(m, n.hand_camera)
+
+    def reset(self, start: tuple[float, float, float]) -> None:
+        """The base at ``start`` (x, y, yaw) [m, m, rad] (mobile only), the arm in its
+        posture, the gripper open with its default force limit."""
+        d = self.data
+        if self.mobile:
+            d.qpos[self.base_qadr] = start
+        d.qpos[self.arm.qpos_adr] = POSTURES["carry" if self.mobile else "pedestal_ready"]
+        d.ctrl[self.grip_act] = 0.0
+        self.model.actuator_forcerange[self.grip_act] = (
+            -GRIPPER_DEFAULT_FORCE,
+            GRIPPER_DEFAULT_FORCE,
+        )
+
+    def apply(self, command: Command) -> None:
+        """Set base and gripper controls from a Command (the arm is servoed per substep)."""
+        if not isinstance(command, Command):
+            raise ConfigError(f"step() needs a servo.interfaces.Command, got {type(command)}")
+        m, d = self.model, self.data
+        if self.mobile:
+            vx, vy, wz = command.base_twist
+            R = yaw_rotation(d.qpos[self.base_qadr[2]])  # base -> world, element-wise below
+            d.ctrl[self.base_act] = (R[0, 0] * vx + R[0, 1] * vy, R[1, 0] * vx + R[1, 1] * vy, wz)
+        elif np.any(command.base_twist):
+            raise ConfigError("Command.base_twist must be zero on the pedestal scene")
+        if command.gripper_closure is not None:
+            d.ctrl[self.grip_act] = command.gripper_closure * GRIPPER_MAX_CLOSURE
+        if command.grip_force is not None:
+            f = min(command.grip_force, GRIPPER_MAX_FORCE)
+            m.actuator_forcerange[self.grip_act] = (-f, f)
+
+    def arm_joint_velocities(self, command: Command, dt: float) -> np.ndarray:
+        """Joint velocities (6,) [rad/s] realising the command's arm twist over dt [s]."""
+        frame = (
+            ("camera", self.hand_camera)
+            if command.arm_frame is TwistFrame.CAMERA
+            else ("site", self.tcp_site)
+        )
+        return self.arm.joint_velocities(command.arm_twist, frame, dt)
 
     @property
-    def q(self) -> np.ndarray:
-        return self.data.qpos[self.qpos_adr].copy()
+    def gripper_opening(self) -> float:
+        """Distance between the fingers [m]."""
+        return float(GRIPPER_MAX_CLOSURE - self.data.qpos[self.finger_qadr].sum())
 
-    def reset(self) -> None:
-        self.q_ref = self.q.copy()
+    @property
+    def gripper_force(self) -> float:
+        """The gripper actuator's force now [N]."""
+        return float(self.data.actuator_force[self.grip_act])
 
-    def frame_jacobian(
-        self, point_world: np.ndarray, body_id: int, data: mujoco.MjData | None = None
-    ) -> np.ndarray:
-        """(6, n_arm) world-frame Jacobian [v; w] of a point fixed to ``body_id``."""
-        mujoco.mj_jac(self.model, data or self.data, self._jacp, self._jacr, point_world, body_id)
-        return np.vstack([self._jacp[:, self.dof_adr], self._jacr[:, self.dof_adr]])
+    def T_world_base(self) -> np.ndarray:
+        """Pose (4, 4) of the robot's base frame in the world."""
+        b = self.base_body
+        return transform(self.data.xmat[b].reshape(3, 3), self.data.xpos[b])
 
-    def _reference_kinematics(self) -> mujoco.MjData:
-        """Scratch data holding the robot at its joint reference (kinematics only)."""
-        kin = self._kin
-        kin.qpos[:] = self.data.qpos
-        kin.qpos[self.qpos_adr] = self.q_ref
-        mujoco.mj_kinematics(self.model, kin)
-        mujoco.mj_comPos(self.model, kin)
-        mujoco.mj_camlight(self.model, kin)
-        return kin
-
-    def joint_velocities(self, twist: np.ndarray, frame: tuple[str, int], dt: float) -> np.ndarray:
-        """Limited joint velocities (n_arm,) [rad/s] realising ``twist`` (6,).
-
-        ``frame`` is ("camera", camera id) or ("site", site id); twist = (v, w)
-        of that frame relative to the base, expressed in it. Kinematics are
-        evaluated at the joint reference, so integrating a constant twist
-        follows its screw motion however the servos lag.
-        """
-        kin = self._reference_kinematics()
-        kind, idx = frame
-        if kind == "camera":
-            R = camera_pose_world(kin, idx)[:3, :3]
-            point, body = kin.cam_xpos[idx], self.model.cam_bodyid[idx]
-        else:
-            R = kin.site_xmat[idx].reshape(3, 3)
-            point, body = kin.site_xpos[idx], self.model.site_bodyid[idx]
-        twist_world = np.concatenate([R @ twist[:3], R @ twist[3:]])
-        J = self.frame_jacobian(point, body, kin)
-        # Damped least squares with damping only near singularities
-        # (Maciejewski & Klein): lambda^2 = lambda_max^2 (1 - (s_min/eps)^2).
-        U, sv, Vt = np.linalg.svd(J)
-        s_min = sv[-1]
-        lam2 = (
-            self.damping**2 * (1.0 - (s_min / self.singular_threshold) ** 2)
-            if s_min < self.singular_threshold
-            else 0.0
-        )
-        qd = Vt.T @ ((sv / (sv**2 + lam2)) * (U.T @ twist_world))
-        ratio = np.max(np.abs(qd) / self.qd_max)
-        if ratio > 1.0:
-            qd = qd / ratio
-        q = self.q_ref
-        return np.clip(qd, (self.q_min - q) / dt, (self.q_max - q) / dt)
-
-    def apply(self, qd: np.ndarray, dt: float) -> None:
-        """Integrate the reference by qd (n_arm,) over dt [s] and set the actuators."""
-        self.q_ref = np.clip(self.q_ref + qd * dt, self.q_min, self.q_max)
-        ctrl = qd + self.hold_gain * (self.q_ref - self.q)
-        self.data.ctrl[self.act_ids] = np.clip(ctrl, -self.qd_max, self.qd_max)
-
-
-def solve_posture(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    controller: ArmVelocityController,
-    site_id: int,
-    T_world_target: np.ndarray,
-    iterations: int = 300,
-) -> np.ndarray:
-    """Arm angles (n_arm,) placing site ``site_id`` at T_world_target (kinematics only).
-
-    Development helper used to find :data:`POSTURES`; leaves data modified.
-    """
-    for _ in range(iterations):
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        T = transform(data.site_xmat[site_id].reshape(3, 3), data.site_xpos[site_id])
-        err_site = se3_log(np.linalg.inv(T) @ T_world_target)
-        R = T[:3, :3]
-        J = controller.frame_jacobian(data.site_xpos[site_id], model.site_bodyid[site_id], data)
-        err_world = np.concatenate([R @ err_site[:3], R @ err_site[3:]])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err_world)
-        data.qpos[controller.qpos_adr] = np.clip(
-            data.qpos[controller.qpos_adr] + 0.5 * dq, controller.q_min, controller.q_max
-        )
-    return data.qpos[controller.qpos_adr].copy()
+    def T_world_tcp(self) -> np.ndarray:
+        """Pose (4, 4) of the tool centre point in the world."""
+        s = self.tcp_site
+        return transform(self.data.site_xmat[s].reshape(3, 3), self.data.site_xpos[s])

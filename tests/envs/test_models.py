@@ -4,10 +4,11 @@ import shutil
 
 import pytest
 
-from envs import scene as scene_mod
-from envs.assets import MODELS_ROOT
+from envs import props as props_mod
+from envs.assets import MODELS_ROOT, load_mjcf
 from envs.config import PropPlacement, SceneConfig
-from envs.scene import build_scene, load_mjcf, load_prop
+from envs.props import load_prop
+from envs.scene import build_scene
 from servo.errors import ModelError
 
 
@@ -16,7 +17,7 @@ def test_scenes_compile_with_robot_and_props(scene):
     s = build_scene(SceneConfig(scene=scene))
     m = s.physics.model
     names = {m.camera(i).name for i in range(m.ncam)}
-    assert {"standalone", "external", s.robot.hand_camera} <= names
+    assert {"standalone", "external", s.robot.names.hand_camera} <= names
     assert len(s.props) == 8
     # Arm: 6 joints; mobile base adds x, y, yaw; two finger joints; 8 free props.
     assert m.njnt == 6 + (3 if scene == "living_room" else 0) + 2 + 8
@@ -48,13 +49,13 @@ def test_malformed_mjcf_is_named(tmp_path):
 
 
 def test_scene_that_does_not_compile_is_a_model_error(monkeypatch):
-    real = scene_mod.load_prop
+    real = props_mod.load_prop
 
     def broken(name):
         root = real(name)
         root.find("geom", "collision").size = [-1.0, 0.1, 0.1]  # negative size
         return root
 
-    monkeypatch.setattr(scene_mod, "load_prop", broken)
+    monkeypatch.setattr(props_mod, "load_prop", broken)
     with pytest.raises(ModelError, match="does not compile"):
         build_scene(SceneConfig(props=(PropPlacement("rice_package"),)))

@@ -81,7 +81,7 @@ def test_servos_gripper_boxes_cover_the_simulated_gripper(sim):
     sim.reset(0)
     for opening in (0.02, 0.055, 0.1):
         q = (0.12 - opening) / 2
-        d.qpos[sim._finger_qadr] = q
+        d.qpos[sim.robot.finger_qadr] = q
         mujoco.mj_forward(m, d)
         T_world_ee = sim.T_world_tcp()
         boxes = gripper_boxes(sim.observe(()).gripper_opening, margin_m=0.0)

@@ -33,7 +33,7 @@ def test_constant_twist_moves_the_frame_by_its_integral(sims, scene, frame, rng)
         cam = sim.camera_ids["hand"]
         point, body = d.cam_xpos[cam], m.cam_bodyid[cam]
     else:
-        site = sim._tcp_site
+        site = sim.robot.tcp_site
         point, body = d.site_xpos[site], m.site_bodyid[site]
     for trial in range(3):
         sim.reset(trial)
@@ -90,7 +90,7 @@ def test_commanding_into_a_joint_limit_never_exceeds_it(joint, direction):
 
     sim = Simulation(SceneConfig(scene="pedestal", props=()), observe_cameras=())
     m, d = sim.model, sim.data
-    jid = m.joint(sim.scene.robot.arm_joints[joint]).id
+    jid = m.joint(sim.scene.robot.names.arm_joints[joint]).id
     lo, hi = m.jnt_range[jid]
     # Start 0.3 rad short of the limit, clear of any contact.
     d.qpos[sim.arm.qpos_adr[joint]] = (hi - 0.3) if direction > 0 else (lo + 0.3)
