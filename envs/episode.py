@@ -8,14 +8,13 @@ fully determined by (task config, seed, perception spec).
 from __future__ import annotations
 
 import functools
-import math
 import time
-import traceback
 from dataclasses import asdict
 
 import numpy as np
 
 from envs import oracles
+from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
 from servo.errors import ConfigError
@@ -44,7 +43,7 @@ VISION = {
     # Eigenspace models are trained on rendered views on first use, then cached
     # on disk (envs.training; `servo train eigenspace` trains them ahead).
     # The pose is the best of several eigenspace hypotheses, each refined on the
-    # image's edges (paper 004 Fig. 11).
+    # image's edges [004 Fig. 11].
     "pose_init": lambda: EigenspaceInitializer(loader=_quiet_eigenspace, verifier=edge_verifier()),
     "model_tracker": lambda: EdgeModelTracker(
         EdgeTrackerConfig(
@@ -57,6 +56,13 @@ VISION = {
     ),
 }
 SOURCES = ("oracle", "vision")
+# The oracle of each module, seeded per episode (its random state in MODULES order).
+ORACLES = {
+    "detector": oracles.OracleDetector,
+    "tracker": oracles.OracleTracker2D,
+    "pose_init": oracles.OraclePoseInitializer,
+    "model_tracker": oracles.OracleModelTracker,
+}
 
 
 @functools.cache
@@ -113,28 +119,10 @@ def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
             f"no vision implementation yet for: {', '.join(missing)}; "
             "use the oracle for these modules"
         )
-    rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(4)
+    rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(len(MODULES))
     return {
-        "detector": (
-            VISION["detector"]()
-            if spec["detector"] == "vision"
-            else oracles.OracleDetector(sim, rng=rngs[0])
-        ),
-        "tracker": (
-            VISION["tracker"]()
-            if spec["tracker"] == "vision"
-            else oracles.OracleTracker2D(sim, rng=rngs[1])
-        ),
-        "pose_init": (
-            VISION["pose_init"]()
-            if spec["pose_init"] == "vision"
-            else oracles.OraclePoseInitializer(sim, rng=rngs[2])
-        ),
-        "model_tracker": (
-            VISION["model_tracker"]()
-            if spec["model_tracker"] == "vision"
-            else oracles.OracleModelTracker(sim, rng=rngs[3])
-        ),
+        module: VISION[module]() if spec[module] == "vision" else ORACLES[module](sim, rng=rng)
+        for module, rng in zip(MODULES, rngs, strict=True)
     }
 
 
@@ -258,28 +246,10 @@ def run_episode_safe(
     task: FetchTaskConfig, seed: int, perception: str = "oracle", servo: str = "pbvs"
 ) -> dict:
     """run_episode, but an exception becomes a failed record with its traceback."""
-    t0 = time.perf_counter()
-    try:
-        return run_episode(task, seed, perception, servo=servo)
-    except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
-        config = {"target": task.target, "perception": perception, "servo": servo}
-        return exception_record("fetch", seed, exc, config, t0)
-
-
-def exception_record(task: str, seed: int, exc: Exception, config: dict, t0: float) -> dict:
-    """The failed record of a run that raised ``exc`` (call inside the except block)."""
-    return {
-        "seed": seed,
-        "task": task,
-        "success": False,
-        "failure": "exception",
-        "failure_phase": None,
-        "error": f"{type(exc).__name__}: {exc}",
-        "traceback": traceback.format_exc(),
-        "config": config,
-        "wall_time_s": round(time.perf_counter() - t0, 3),
-        "sim_time_s": math.nan,
-    }
+    config = {"target": task.target, "perception": perception, "servo": servo}
+    return run_recorded(
+        "fetch", seed, config, lambda: run_episode(task, seed, perception, servo=servo)
+    )
 
 
 def _video_frame(sim: Simulation, obs, mission: FetchMission) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from envs.sim import Simulation
 from servo.errors import ConfigError
-from servo.geometry.se3 import invert, se3_exp, so3_log
+from servo.geometry.se3 import invert, se3_exp, so3_log, transform_points
 from servo.interfaces import (
     CameraFrame,
     Detection,
@@ -25,6 +25,8 @@ from servo.interfaces import (
     TrackStatus,
 )
 from servo.objects import object_model
+
+MIN_DEPTH_M = 0.02  # an object with a point nearer than this is not seen [m]
 
 
 @dataclass(frozen=True)
@@ -91,10 +93,11 @@ class _Oracle:
         """Bounding box of the projected object (no occlusion); None when behind the camera."""
         cam = self.sim.camera_model(self.camera)
         T = self._T_cam_obj(label)
-        pts = object_model(label).outline_points(16) @ T[:3, :3].T + T[:3, 3]
-        if np.any(pts[:, 2] <= 0.02):
+        uv, in_front = cam.project_masked(
+            transform_points(T, object_model(label).outline_points(16)), near=MIN_DEPTH_M
+        )
+        if not np.all(in_front):
             return None
-        uv = cam.project(pts)
         lo, hi = uv.min(axis=0), uv.max(axis=0)
         centre_in = cam.in_image(((lo + hi) / 2)[None])[0]
         return (float(lo[0]), float(lo[1]), float(hi[0] - lo[0]), float(hi[1] - lo[1])), bool(

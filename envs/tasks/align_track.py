@@ -29,6 +29,7 @@ import numpy as np
 
 from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
+from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
@@ -258,11 +259,7 @@ def run_align_track(
 
 def run_align_track_safe(task: AlignTrackTask, seed: int, perception: str = "oracle") -> dict:
     """run_align_track, but an exception becomes a failed record with its traceback."""
-    from envs.episode import exception_record
-
-    t0 = time.perf_counter()
-    try:
-        return run_align_track(task, seed, perception)
-    except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
-        config = {"task": asdict(task), "perception": perception}
-        return exception_record("align_track", seed, exc, config, t0)
+    config = {"task": asdict(task), "perception": perception}
+    return run_recorded(
+        "align_track", seed, config, lambda: run_align_track(task, seed, perception)
+    )

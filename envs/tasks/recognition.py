@@ -36,7 +36,7 @@ from envs.sim import Simulation
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, so3_exp
+from servo.geometry.se3 import invert, so3_exp, transform_points
 from servo.objects import object_model
 
 ROOM_X_M, ROOM_Y_M = (-2.2, 4.2), (-2.7, 2.7)  # where the camera may stand (inside the walls)
@@ -82,10 +82,10 @@ def _placements(
 
 def _silhouette_area(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> tuple:
     """(box (4,) cut to the image, pixel area of the whole projected convex hull) or None."""
-    pts = object_model(prop).outline_points(24) @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
-    if np.any(pts[:, 2] < 0.05):
+    pts = transform_points(T_cam_obj, object_model(prop).outline_points(24))
+    uv, in_front = camera.project_masked(pts, near=0.05)
+    if not np.all(in_front):
         return None
-    uv = camera.project(pts)
     area = float(cv2.contourArea(cv2.convexHull(uv.astype(np.float32))))
     lo = np.clip(uv.min(axis=0), 0, [camera.width, camera.height])
     hi = np.clip(uv.max(axis=0), 0, [camera.width, camera.height])

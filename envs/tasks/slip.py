@@ -45,6 +45,7 @@ import numpy as np
 
 from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
+from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.align_track import pedestal_modules
 from envs.tasks.model_tracking import look_at
@@ -380,11 +381,5 @@ def _record(
 
 def run_slip_safe(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
     """run_slip, but an exception becomes a failed record with its traceback."""
-    from envs.episode import exception_record
-
-    t0 = time.perf_counter()
-    try:
-        return run_slip(task, seed, perception)
-    except Exception as exc:  # noqa: BLE001 - the evaluation records it and goes on
-        config = {"task": asdict(task), "perception": perception}
-        return exception_record("slip", seed, exc, config, t0)
+    config = {"task": asdict(task), "perception": perception}
+    return run_recorded("slip", seed, config, lambda: run_slip(task, seed, perception))

@@ -20,11 +20,12 @@ import numpy as np
 
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, transform_points
 from servo.interfaces import Command
 from servo.objects import object_model
 
 CONFIGURATIONS = ("static_sensor", "moving_sensor", "moving_both")
+MIN_DEPTH_M = 0.05  # nearer than this the target counts as behind the camera [m]
 TARGET, DISTRACTOR, OCCLUDER = "rice_package", "pasta_box", "cleaner_bottle"
 
 
@@ -94,18 +95,19 @@ def render_sequence(configuration: str, seed: int, n_frames: int = 150) -> Seque
             base[2] = 0.25 * speed * math.sin(2 * math.pi * 2 * t) + 1.95 * pulse
         obs = sim.step(Command(base_twist=base))
         T_cam_obj = invert(sim.T_world_camera("hand")) @ sim.T_world_prop(TARGET)
-        p = T_cam_obj[:3, 3]
-        uv = cam.project(p[None])[0] if p[2] > 0.05 else np.array([np.nan, np.nan])
-        pts = target_model.outline_points() @ T_cam_obj[:3, :3].T + p
-        if np.all(pts[:, 2] > 0.05):
-            puv = cam.project(pts)
+        (uv,), (in_front,) = cam.project_masked(T_cam_obj[:3, 3][None], near=MIN_DEPTH_M)
+        uv = uv if in_front else np.array([np.nan, np.nan])
+        puv, pts_in_front = cam.project_masked(
+            transform_points(T_cam_obj, target_model.outline_points()), near=MIN_DEPTH_M
+        )
+        if np.all(pts_in_front):
             lo, hi = puv.min(axis=0), puv.max(axis=0)
             boxes.append([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
         else:
             boxes.append([np.nan] * 4)
         frames.append(obs.frames["hand"].image)
         centre.append(uv)
-        visible.append(bool(p[2] > 0.05 and cam.in_image(uv[None], margin=3)[0]))
+        visible.append(bool(in_front and cam.in_image(uv[None], margin=3)[0]))
     sim.close()
     return Sequence(
         configuration, seed, np.array(frames), np.array(centre), np.array(visible), np.array(boxes)

@@ -24,7 +24,7 @@ from envs.sim import Simulation
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, so3_exp
+from servo.geometry.se3 import invert, so3_exp, transform_points
 from servo.objects import object_model
 
 ELEVATION_DEG = (20.0, 60.0)  # range of the camera's elevation above the table
@@ -57,8 +57,7 @@ class Views:
 
 def _window(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> np.ndarray:
     """Bounding box (u0, v0, w, h) [px] of the projected object (the detector's window)."""
-    pts = object_model(prop).outline_points(16) @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
-    uv = camera.project(pts)
+    uv = camera.project(transform_points(T_cam_obj, object_model(prop).outline_points(16)))
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     return np.array([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
 

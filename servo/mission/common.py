@@ -13,6 +13,7 @@ import enum
 
 import numpy as np
 
+from servo.geometry.se3 import transform_points
 from servo.grasp.grasps import predefined_grasps
 from servo.interfaces import (
     CameraFrame,
@@ -96,10 +97,9 @@ def projected_window(
 ) -> tuple[float, float, float, float] | None:
     """(u, v, w, h) [px] the box of the object's points (M, 3) [m, object frame] seen at
     T_cam_obj (4, 4), cut to the image; None when it is behind the camera or outside."""
-    P = points_obj @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
-    if np.any(P[:, 2] <= 0.02):
+    uv, in_front = camera.project_masked(transform_points(T_cam_obj, points_obj), near=0.02)
+    if not np.all(in_front):
         return None
-    uv = camera.project(P)
     u0, v0 = np.maximum(uv.min(axis=0), 0.0)
     u1, v1 = np.minimum(uv.max(axis=0), [camera.width, camera.height])
     if u1 - u0 < 2 or v1 - v0 < 2:

@@ -24,7 +24,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import adjoint, invert, so3_log
+from servo.geometry.se3 import adjoint, invert, so3_log, transform
 from servo.interfaces import CameraFrame, ModelTrack, TrackStatus
 from servo.objects import object_model
 from servo.pose.contrast import ContrastMemory
@@ -118,8 +118,7 @@ class EdgeModelTracker:
         share, nodes = self._print_alignment(intensities, frame, given.T_cam_obj)
         best = (given, T)
         for R in turns:
-            S = np.eye(4)
-            S[:3, :3] = R
+            S = transform(R, np.zeros(3))
             m = self.measure(frame, T @ S, c.start_passes, coarse_levels=levels)
             if not m.ok:
                 continue
