@@ -3,7 +3,12 @@
 servo scenes
 servo render --scene living_room --camera hand --seed 0 --out hand.png
 servo demo --seed 0 --out demo.mp4
+servo eval fetch --episodes 20 --out runs/fetch [--baseline runs/base/summary.json]
 servo train recognition|eigenspace [--object rice_package] [--grid mission|dense|baseline]
+
+A bad input is one line naming it and what was expected, exit status 2, before
+anything is built: the options are checked by their argparse types and by
+:func:`check_args` (envs/cli_args.py holds the types).
 """
 
 from __future__ import annotations
@@ -17,6 +22,21 @@ from pathlib import Path
 
 from envs import _gl  # noqa: F401  (chooses the GL backend before mujoco loads)
 from envs.assets import prop_catalog
+from envs.cli_args import (
+    COUNT,
+    HEIGHT,
+    IMAGE_SUFFIXES,
+    MAX_IMAGE_SIZE,
+    SEED,
+    WIDTH,
+    Parser,
+    baseline_summary,
+    image_path,
+    robot_start,
+    run_folder,
+    target_prop,
+    video_path,
+)
 from envs.config import SCENES, Randomization, SceneConfig
 from servo.errors import ServoError
 
@@ -24,6 +44,39 @@ CAMERAS = ("hand", "standalone", "external")
 RENDER_RANDOMIZATION = Randomization(
     prop_xy=0.03, prop_yaw=0.3, light=0.2, texture_hue=0.0, camera_noise=0.0
 )
+INTERRUPTED = 130  # the shell's status of a process ended by SIGINT (128 + 2)
+
+
+def check_args(args: argparse.Namespace) -> str | None:
+    """What is wrong with a combination of options (one line), or None.
+
+    Options that do not apply to the chosen mission or backend are errors, not
+    ignored (their defaults are None, so that a given option can be told apart).
+    """
+    if getattr(args, "scene", None) is not None and args.scene not in SCENES:
+        return f"argument --scene: unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}"
+    if args.command != "eval":
+        return None
+    from envs.evaluate import MISSIONS, read_baseline
+
+    if args.mission not in MISSIONS:
+        return (
+            f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}"
+        )
+    if args.servo is not None and args.mission != "fetch":
+        return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
+    if args.scenario is not None and args.mission != "slip":
+        return f"argument --scenario: applies to slip, not to {args.mission}"
+    if args.ray_address is not None and args.backend != "ray":
+        return "argument --ray-address: applies to --backend ray only"
+    if args.baseline is not None:
+        base = read_baseline(args.baseline)
+        if base.get("mission", args.mission) != args.mission:
+            return (
+                f"argument --baseline: '{args.baseline}' is a {base['mission']} run; "
+                f"expected a {args.mission} one"
+            )
+    return None
 
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
@@ -54,20 +107,14 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     if args.camera not in CAMERAS:
         raise ServoError(f"unknown camera '{args.camera}'; cameras: {', '.join(CAMERAS)}")
-    extra = {}
-    if args.robot_start is not None:
-        try:
-            extra["robot_start"] = tuple(float(v) for v in args.robot_start.split(","))
-        except ValueError as exc:
-            raise ServoError(
-                f"--robot-start must be 'x,y,yaw' in metres and radians, got '{args.robot_start}'"
-            ) from exc
+    extra = {} if args.robot_start is None else {"robot_start": args.robot_start}
     sim = Simulation(_make_config(args, **extra), observe_cameras=())
     sim.reset(args.seed)
     img = sim.render(args.camera, args.width, args.height)
-    out = Path(args.out)
+    out = args.out
     out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(out), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    if not cv2.imwrite(str(out), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+        raise ServoError(f"could not write the image '{out}'")
     print(
         f"wrote {out} ({img.shape[1]}x{img.shape[0]}, camera {args.camera}, "
         f"scene {args.scene}, seed {args.seed})"
@@ -85,7 +132,7 @@ def _task(args: argparse.Namespace):
     if getattr(args, "mission", "fetch") == "slip":
         from envs.tasks.slip import SlipTask
 
-        return SlipTask(prop=args.target, scenario=args.scenario)
+        return SlipTask(prop=args.target, scenario=args.scenario or "stable")
     return FetchTaskConfig(target=args.target)
 
 
@@ -93,34 +140,54 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from envs.episode import run_episode
 
     t0 = time.perf_counter()
-    record = run_episode(_task(args), args.seed, args.perception, video=args.out, servo=args.servo)
-    record["video"] = args.out
+    record = run_episode(
+        _task(args), args.seed, args.perception, video=str(args.out), servo=args.servo
+    )
+    record["video"] = str(args.out)
     record["wall_time_s"] = round(time.perf_counter() - t0, 2)
     print(json.dumps(record, indent=2))
     return 0 if record["success"] else 1
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from envs.evaluate import MISSIONS, baseline_gate, evaluate, format_summary
+    from envs.evaluate import (
+        RECORDS,
+        SUMMARY,
+        Interrupted,
+        baseline_gate,
+        evaluate,
+        format_summary,
+        read_records,
+    )
 
-    if args.mission not in MISSIONS:
-        raise ServoError(f"unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}")
-    summary = evaluate(
-        args.out,
-        args.episodes,
-        args.seed_start,
-        args.workers,
-        args.backend,
-        args.perception,
-        _task(args),
-        args.ray_address,
-        progress=not args.no_progress,
-        servo=args.servo,
-    )
+    try:
+        summary = evaluate(
+            args.out,
+            args.episodes,
+            args.seed_start,
+            args.workers,
+            args.backend,
+            args.perception,
+            _task(args),
+            args.ray_address,
+            progress=not args.no_progress,
+            servo=args.servo or "pbvs",
+            report=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+    except KeyboardInterrupt as stop:  # also before the first episode (while starting)
+        if isinstance(stop, Interrupted):
+            saved = stop.saved
+        else:
+            seeds = range(args.seed_start, args.seed_start + args.episodes)
+            saved = sum(1 for r in read_records(args.out / RECORDS) if r["seed"] in seeds)
+        print(
+            f"servo eval: interrupted; {saved} of {args.episodes} episodes are saved in "
+            f"{args.out / RECORDS}; rerun the same command to resume",
+            file=sys.stderr,
+        )
+        return INTERRUPTED
     print(format_summary(summary))
-    print(
-        f"records: {Path(args.out) / 'episodes.jsonl'}; summary: {Path(args.out) / 'summary.json'}"
-    )
+    print(f"records: {args.out / RECORDS}; summary: {args.out / SUMMARY}")
     if args.baseline:
         passed, message = baseline_gate(summary, args.baseline)
         print(message)
@@ -166,14 +233,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="servo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("scenes", help="list scenes, cameras and props").set_defaults(func=_cmd_scenes)
+    sc = sub.add_parser("scenes", help="list scenes, cameras and props")
+    sc.set_defaults(func=_cmd_scenes, parser=sc)
 
     def scene_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=SEED, default=0, help="an integer >= 0")
         p.add_argument("--shadows", action="store_true", help="lights cast shadows (slow)")
         p.add_argument(
             "--randomize",
@@ -181,23 +249,33 @@ def build_parser() -> argparse.ArgumentParser:
             help="randomise prop poses and lighting from the seed",
         )
 
-    r = sub.add_parser("render", help="write one camera's image as a PNG")
+    r = sub.add_parser("render", help="write one camera's image (PNG, JPEG, ...)")
     r.add_argument("--scene", default="living_room")
     r.add_argument("--camera", default="hand")
-    r.add_argument("--out", required=True)
-    r.add_argument("--width", type=int, default=None)
-    r.add_argument("--height", type=int, default=None)
+    r.add_argument(
+        "--out", required=True, type=image_path, help=f"image file: {', '.join(IMAGE_SUFFIXES)}"
+    )
+    w, h = MAX_IMAGE_SIZE
+    r.add_argument("--width", type=WIDTH, default=None, help=f"pixels, 1 to {w}")
+    r.add_argument("--height", type=HEIGHT, default=None, help=f"pixels, 1 to {h}")
     r.add_argument(
         "--robot-start",
+        type=robot_start,
         default=None,
         metavar="X,Y,YAW",
         help="mobile base pose in the living room [m, m, rad]",
     )
     scene_args(r)
-    r.set_defaults(func=_cmd_render)
+    r.set_defaults(func=_cmd_render, parser=r)
 
-    def mission_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--target", default="rice_package", help="prop to fetch")
+    def mission_args(p: argparse.ArgumentParser, servo_default: str | None) -> None:
+        p.add_argument(
+            "--target",
+            type=target_prop,
+            default="rice_package",
+            help="the prop to fetch or track: a target prop (servo scenes lists them; the "
+            "distractor is refused)",
+        )
         p.add_argument(
             "--perception",
             default="oracle",
@@ -206,17 +284,17 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--servo",
-            default="pbvs",
+            default=servo_default,
             choices=("pbvs", "ibvs"),
-            help="alignment law: position-based (004 §5.4.1) or image-based on model points "
-            "(§5.4.2)",
+            help="fetch only: the alignment law, position-based [004 §5.4.1] (default) or "
+            "image-based on model points [004 §5.4.2]",
         )
 
     d = sub.add_parser("demo", help="one fetch episode with video (hand camera | external view)")
-    d.add_argument("--out", default="demo.mp4")
-    d.add_argument("--seed", type=int, default=0, help="the seed servo eval ran")
-    mission_args(d)
-    d.set_defaults(func=_cmd_demo)
+    d.add_argument("--out", type=video_path, default=Path("demo.mp4"), help="an .mp4 file (H.264)")
+    d.add_argument("--seed", type=SEED, default=0, help="the seed servo eval ran (>= 0)")
+    mission_args(d, "pbvs")
+    d.set_defaults(func=_cmd_demo, parser=d)
 
     e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
     e.add_argument(
@@ -225,27 +303,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--scenario",
-        default="stable",
+        default=None,
         choices=("stable", "pull", "heavy"),
-        help="slip only: a firm grasp, a person pulling the object out, or a heavy object "
-        "held too weakly",
+        help="slip only: a firm grasp (default), a person pulling the object out, or a heavy "
+        "object held too weakly",
     )
-    e.add_argument("--episodes", type=int, default=20)
-    e.add_argument("--seed-start", type=int, default=0)
-    e.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 1)))
+    e.add_argument("--episodes", type=COUNT, default=20, help="an integer >= 1")
+    e.add_argument("--seed-start", type=SEED, default=0, help="the first seed, >= 0")
+    e.add_argument(
+        "--workers", type=COUNT, default=max(1, (os.cpu_count() or 1)), help="processes, >= 1"
+    )
     e.add_argument("--backend", choices=("local", "ray"), default="local")
-    e.add_argument("--ray-address", default=None, help="an existing Ray cluster")
-    e.add_argument("--out", required=True, help="run folder (resumable)")
-    e.add_argument("--baseline", default=None, help="earlier summary.json: fail if worse")
+    e.add_argument(
+        "--ray-address", default=None, help="an existing Ray cluster (with --backend ray)"
+    )
+    e.add_argument(
+        "--out",
+        type=run_folder,
+        required=True,
+        help="run folder; rerunning the same command resumes it (Ctrl-C keeps what finished)",
+    )
+    e.add_argument(
+        "--baseline",
+        type=baseline_summary,
+        default=None,
+        help="an earlier run's summary.json (of the same mission): fail if significantly worse",
+    )
     e.add_argument("--no-progress", action="store_true")
-    mission_args(e)
-    e.set_defaults(func=_cmd_eval)
+    mission_args(e, None)
+    e.set_defaults(func=_cmd_eval, parser=e)
 
     t = sub.add_parser("train", help="render training views and train (cached on disk)")
     t.add_argument(
         "model",
         choices=("recognition", "eigenspace"),
-        help="recognition: SVM detectors (004 §3.1); eigenspace: initial pose (004 §5.2)",
+        help="recognition: SVM detectors [004 §3.1]; eigenspace: initial pose [004 §5.2]",
     )
     t.add_argument(
         "--object",
@@ -260,25 +352,32 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--rebuild", action="store_true", help="ignore the cache")
     t.add_argument(
         "--workers",
-        type=int,
+        type=COUNT,
         default=None,
         help="processes for recognition training (default: one per core, at most 8; "
         "the models are the same for any number)",
     )
-    t.set_defaults(func=_cmd_train)
+    t.set_defaults(func=_cmd_train, parser=t)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "scene", None) is not None and args.scene not in SCENES:
-        parser.error(f"unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}")
+    try:
+        problem = check_args(args)
+    except ServoError as exc:
+        problem = str(exc)
+    if problem is not None:
+        args.parser.error(problem)
     try:
         return int(args.func(args) or 0)
     except ServoError as exc:
         print(f"servo: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"servo {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@ Records: ``DIR/episodes.jsonl``, one JSON object per finished episode, written
 with a single append and fsync as each episode finishes, so killing the run
 at any moment loses no finished episode; a torn last line (a kill during the
 write) is dropped on resume. Re-running with the same DIR skips the seeds it
-holds. ``DIR/summary.json`` (and a printed table, and ``DIR/outcomes.png``)
-summarise the run. ``--baseline`` compares with an earlier summary and fails
+holds, and says how many it found; Ctrl-C raises :class:`Interrupted` with
+the number saved. ``DIR/summary.json`` (and a printed table, and
+``DIR/outcomes.png``) summarise the run. ``--baseline`` compares with an earlier summary and fails
 when the success rate is significantly lower (one-sided two-proportion z-test).
 """
 
@@ -14,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
@@ -29,6 +31,15 @@ from servo.mission.fetch import SERVO_LAWS
 MISSIONS = ("fetch", "align_track", "slip")
 RECORDS = "episodes.jsonl"
 SUMMARY = "summary.json"
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`evaluate`: ``saved`` episodes of the run are in ``records``."""
+
+    def __init__(self, saved: int, records: Path) -> None:
+        super().__init__(f"{saved} episodes saved in {records}")
+        self.saved = saved
+        self.records = records
 
 
 # ------------------------------------------------------------------ records
@@ -183,6 +194,9 @@ def plot_outcomes(records: list[dict], path: Path) -> None:
 def _worker_init(threads: int) -> None:
     # Mesa's llvmpipe rasteriser threads: size them so workers share the cores.
     os.environ["LP_NUM_THREADS"] = str(threads)
+    # Ctrl-C reaches the whole process group: the parent alone handles it (and
+    # terminates the pool), so the workers print no tracebacks.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run(args: tuple) -> dict:
@@ -247,8 +261,13 @@ def evaluate(
     progress: bool = True,
     on_record: Callable[[dict], None] | None = None,
     servo: str = "pbvs",
+    report: Callable[[str], None] | None = None,
 ) -> dict:
-    """Run or resume the episodes seed_start .. seed_start + episodes - 1; return the summary."""
+    """Run or resume the episodes seed_start .. seed_start + episodes - 1; return the summary.
+
+    ``report`` receives one line when the run resumes (how many episodes it found).
+    Ctrl-C raises :class:`Interrupted`; the finished episodes stay in ``DIR/episodes.jsonl``.
+    """
     from envs.episode import parse_perception
 
     parse_perception(perception)  # fail early on a bad spec
@@ -258,6 +277,8 @@ def evaluate(
         raise ConfigError(f"unknown backend '{backend}'; backends: local, ray")
     if episodes < 1 or workers < 1:
         raise ConfigError(f"episodes and workers must be >= 1, got {episodes}, {workers}")
+    if isinstance(seed_start, bool) or not isinstance(seed_start, int) or seed_start < 0:
+        raise ConfigError(f"seed_start must be an integer >= 0, got {seed_start!r}")
     task = task or FetchTaskConfig()
     from envs.tasks.align_track import AlignTrackTask, check_perception
     from envs.tasks.slip import SlipTask
@@ -275,7 +296,13 @@ def evaluate(
     out.mkdir(parents=True, exist_ok=True)
     records_path = out / RECORDS
     done = {r["seed"]: r for r in read_records(records_path)}
-    seeds = [s for s in range(seed_start, seed_start + episodes) if s not in done]
+    wanted = range(seed_start, seed_start + episodes)
+    seeds = [s for s in wanted if s not in done]
+    if report is not None and len(seeds) < episodes:
+        report(
+            f"resuming {records_path}: found {episodes - len(seeds)} of the {episodes} "
+            f"episodes, running the other {len(seeds)}"
+        )
     jobs = [(task, s, perception, servo) for s in seeds]
     t0 = time.perf_counter()
     results = (
@@ -288,22 +315,28 @@ def evaluate(
         from tqdm import tqdm
 
         bar = tqdm(total=len(jobs), desc="episodes", unit="ep")
-    for record in results:
-        record["task_config"] = {
-            k: (list(v) if isinstance(v, tuple) else v)
-            for k, v in asdict(task).items()
-            if k != "randomization"
-        }
-        append_record(records_path, record)
-        done[record["seed"]] = record
-        if on_record is not None:
-            on_record(record)
+    try:
+        for record in results:
+            record["task_config"] = {
+                k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in asdict(task).items()
+                if k != "randomization"
+            }
+            append_record(records_path, record)
+            done[record["seed"]] = record
+            if on_record is not None:
+                on_record(record)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(success=sum(r["success"] for r in done.values()))
+    except KeyboardInterrupt:
+        results.close()  # stops the workers before the count is reported
+        saved = sum(1 for r in read_records(records_path) if r["seed"] in wanted)  # the truth
+        raise Interrupted(saved, records_path) from None
+    finally:
         if bar is not None:
-            bar.update(1)
-            bar.set_postfix(success=sum(r["success"] for r in done.values()))
-    if bar is not None:
-        bar.close()
-    selected = [done[s] for s in range(seed_start, seed_start + episodes) if s in done]
+            bar.close()
+    selected = [done[s] for s in wanted if s in done]
     summary = summarise(selected)
     summary.update(
         {
@@ -320,15 +353,36 @@ def evaluate(
     return summary
 
 
-def baseline_gate(summary: dict, baseline_path: str | Path) -> tuple[bool, str]:
-    """(passed, message): fails when the success rate is significantly below the baseline's."""
+def read_baseline(baseline_path: str | Path) -> dict:
+    """An earlier run's summary, checked: a JSON object with integer episodes >= 1 and
+    successes in [0, episodes]. Raises ConfigError naming the file and what is wrong."""
     path = Path(baseline_path)
+    expected = "expected a summary.json that servo eval wrote"
     if not path.is_file():
-        raise ConfigError(f"baseline summary '{path}' not found")
-    base = json.loads(path.read_text())
+        raise ConfigError(f"baseline summary '{path}' not found; {expected}")
+    try:
+        base = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"baseline summary '{path}' is not JSON ({exc}); {expected}") from None
+    if not isinstance(base, dict):
+        raise ConfigError(f"baseline summary '{path}' is not a JSON object; {expected}")
     for key in ("episodes", "successes"):
         if key not in base:
-            raise ConfigError(f"baseline summary '{path}' has no '{key}'")
+            raise ConfigError(f"baseline summary '{path}' has no '{key}'; {expected}")
+    n, k = base["episodes"], base["successes"]
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (n, k)) or not (
+        0 <= k <= n and n >= 1
+    ):
+        raise ConfigError(
+            f"baseline summary '{path}': episodes {n!r}, successes {k!r}; expected integers "
+            "with 0 <= successes <= episodes and episodes >= 1"
+        )
+    return base
+
+
+def baseline_gate(summary: dict, baseline_path: str | Path) -> tuple[bool, str]:
+    """(passed, message): fails when the success rate is significantly below the baseline's."""
+    base = read_baseline(baseline_path)
     worse, p = worse_than_baseline(
         summary["successes"], summary["episodes"], base["successes"], base["episodes"]
     )

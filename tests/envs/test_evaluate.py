@@ -1,4 +1,4 @@
-"""servo eval: records, resume, kills, errors, Ray, the baseline gate."""
+"""servo eval: records, resume, kills, Ctrl-C, errors, Ray, the baseline gate."""
 
 import json
 import os
@@ -148,3 +148,107 @@ def test_unknown_servo_law_is_named(tmp_path):
 
     with pytest.raises(ConfigError, match="unknown servo law 'vs'; laws: pbvs, ibvs"):
         ev.evaluate(tmp_path, episodes=1, servo="vs", progress=False)
+
+
+def fast_run(args):
+    """An episode that succeeds at once."""
+    return {
+        "seed": args[1],
+        "success": True,
+        "failure": None,
+        "failure_phase": None,
+        "wall_time_s": 0.01,
+        "sim_time_s": 1.0,
+    }
+
+
+def test_ctrl_c_says_what_is_saved_exits_130_and_the_rerun_resumes(tmp_path, monkeypatch, capsys):
+    from envs.cli import main
+
+    def interrupted_at_3(args):
+        if args[1] == 3:
+            raise KeyboardInterrupt
+        return fast_run(args)
+
+    command = ["eval", "fetch", "--episodes", "6", "--workers", "1", "--no-progress"]
+    command += ["--out", str(tmp_path)]
+    monkeypatch.setattr(ev, "_run", interrupted_at_3)
+    assert main(command) == 130
+    err = capsys.readouterr().err
+    assert "interrupted; 3 of 6 episodes are saved in" in err
+    assert "rerun the same command to resume" in err and "Traceback" not in err
+    assert [r["seed"] for r in ev.read_records(tmp_path / ev.RECORDS)] == [0, 1, 2]
+
+    calls = []
+    monkeypatch.setattr(ev, "_run", lambda a: calls.append(a[1]) or fast_run(a))
+    assert main(command) == 0
+    assert "found 3 of the 6 episodes, running the other 3" in capsys.readouterr().err
+    assert calls == [3, 4, 5]
+    assert sorted(r["seed"] for r in ev.read_records(tmp_path / ev.RECORDS)) == list(range(6))
+
+
+SIGINT_SCRIPT = textwrap.dedent("""
+    import signal, sys, time
+    from envs import evaluate as ev
+    from envs.cli import main
+
+    # Python's own Ctrl-C handler, even where the test runner was started with SIGINT ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    def slow(args):
+        time.sleep(0.2)
+        return {"seed": args[1], "success": True, "failure": None, "failure_phase": None,
+                "wall_time_s": 0.2, "sim_time_s": 1.0}
+
+    ev._run = slow
+    sys.exit(main(["eval", "fetch", "--episodes", "40", "--workers", "1", "--out", sys.argv[1]]))
+""")
+
+
+def test_sigint_in_servo_eval_prints_no_traceback(tmp_path):
+    out = tmp_path / "run"
+    script = tmp_path / "interrupt_me.py"
+    script.write_text(SIGINT_SCRIPT)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(out)], stderr=subprocess.PIPE, text=True
+    )
+    records = out / ev.RECORDS
+    deadline = time.time() + 60
+    while time.time() < deadline and (
+        not records.exists() or records.read_bytes().count(b"\n") < 3
+    ):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    saved = len(ev.read_records(records))
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert f"interrupted; {saved} of 40 episodes are saved in {records}" in err, err
+
+
+def test_a_negative_seed_start_is_refused_before_any_episode(tmp_path, monkeypatch):
+    from servo.errors import ConfigError
+
+    monkeypatch.setattr(ev, "_run", lambda a: pytest.fail("an episode ran"))
+    with pytest.raises(ConfigError, match="seed_start must be an integer >= 0, got -1"):
+        ev.evaluate(tmp_path, episodes=2, seed_start=-1, progress=False)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "not found"),
+        ("{", "is not JSON"),
+        ('{"episodes": 10}', "has no 'successes'"),
+        ('{"episodes": 0, "successes": 0}', "episodes >= 1"),
+        ('{"episodes": 10, "successes": true}', "expected integers"),
+    ],
+)
+def test_a_missing_or_malformed_baseline_is_named(tmp_path, content, message):
+    from servo.errors import ConfigError
+
+    path = tmp_path / "summary.json"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(ConfigError, match=message):
+        ev.baseline_gate({"episodes": 10, "successes": 10}, path)
