@@ -7,7 +7,7 @@ It is posed kinematically from motion clips (envs/motion.py): no dynamics
 run, the joint positions are set and the kinematics computed. ``n_cameras``
 static cameras stand at equal angles on a circle around the capture area,
 all at the same height and distance and looking at its centre, at 320×240
-by default (paper 001 §4); the background is a textured floor and walls.
+by default [001 §4]; the background is a textured floor and walls.
 Lights cast no shadows (rendering is the floor of the testbed's speed).
 
 Ground truth for evaluation only: silhouettes from segmentation renders,
@@ -345,7 +345,7 @@ class CaptureStudio:
         """The person's kinematic tree and capsules for a tracker (servo.human.BodyModel).
 
         The model's geometry, as a tracker adapted to the actor would have
-        it (paper 001 §5), never the simulation's state. Spheres become
+        it [001 §5], never the simulation's state. Spheres become
         capsules of zero length; an ellipsoid (the flat hands) a capsule
         along its longest semi-axis, its radius the geometric mean of the
         other two.

@@ -153,7 +153,7 @@ def run_episode(
 ) -> dict:
     """Run one fetch episode; return its record (JSON-serialisable).
 
-    ``servo``: the alignment law, ``pbvs`` (paper 004 §5.4.1) or ``ibvs`` (§5.4.2).
+    ``servo``: the alignment law, ``pbvs`` [004 §5.4.1] or ``ibvs`` [004 §5.4.2].
     """
     t_wall = time.perf_counter()
     spec = parse_perception(perception)

@@ -1,4 +1,4 @@
-"""Align and track a moving object ([004 §5.4.1], [004 Figs. 13–14]) over seeded runs.
+"""Align and track a moving object [004 §5.4.1], [004 Figs. 13–14] over seeded runs.
 
     python -m experiments.align_track --out runs/align_track [--seeds 30] [--workers 2]
 

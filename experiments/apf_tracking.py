@@ -20,7 +20,7 @@ template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker)
 * ``no motion``: the previous frame's labelled model left where it was — the
   paper's first comparison, the mismatch between consecutive hulls;
 * ``apf``: Deutscher and Reid's annealed particle filter, M = 10, N = 300;
-* ``apf + local memorisation``: the paper's variant ([003 §IV-D]);
+* ``apf + local memorisation``: the paper's variant [003 §IV-D];
 * ``apf + local memorisation + fill term``: the same with the fill term beyond
   [003 eqs. 4–6] (servo.human.apf, ApfConfig.fill_weight = ``--fill-weight``): the
   share of the hull's 4 cm cells the samples leave empty, added to every
@@ -31,7 +31,7 @@ template: its hull's mesh segmented into 15 parts, servo.human.VolumeApfTracker)
 
 The three former filters take their sample model from the previous frame's hull,
 labelled by the surface moved by the estimate and refined to the
-silhouettes ([003 §V], [003 eq. 8]), as the paper does.
+silhouettes [003 §V], [003 eq. 8], as the paper does.
 
 Per frame: the mismatch of every segment, Diff(X_χ(i), Z) of [003 eq. 4] over all
 the model's labelled voxels moved by the estimate against the new hull; its
@@ -362,7 +362,7 @@ def write_outputs(rows: list[dict], out: Path, setting: str) -> None:
     summary = summarise(rows)
     header, table = per_segment_table(rows)
     lines = [
-        "# APF and APF with local memorisation on visual hulls (paper 003)",
+        "# APF and APF with local memorisation on visual hulls [003]",
         "",
         setting,
         "",

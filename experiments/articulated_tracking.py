@@ -1,11 +1,11 @@
-"""Hierarchical articulated tracking with the acquired 9-part model ([000 §4.2], [000 Fig. 8]).
+"""Hierarchical articulated tracking with the acquired 9-part model [000 §4.2], [000 Fig. 8].
 
     python -m experiments.articulated_tracking --out runs/articulated_tracking
         [--model runs/kinematics/model.npz] [--clips 35_01,14_24] [--frames 60]
         [--transition 30] [--fps 20] [--radius 3.0] [--mocap DIR]
 
 The capture studio (8 views, 320x240) plays each clip on the simulated
-person. As in paper 000, the person starts in the pose the model was
+person. As in [000], the person starts in the pose the model was
 acquired in (the rest pose, time t0), then moves into the clip's first pose
 over ``--transition`` frames (a smooth blend) and plays the clip.
 servo.human.HierarchicalSfsTracker follows every frame from t0 on

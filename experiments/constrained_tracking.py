@@ -11,7 +11,7 @@ analogue): T1 (articulated constraints) against T2 (articulated + valid-pose SVM
     python -m experiments.constrained_tracking --merge runs/a,runs/b --out runs/c [settings]
 
 The capture studio plays each sequence at ``--fps`` frames a second (20;
-paper 002 tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a
+[002] tracked at 6–10 Hz) — a clip, or with ``clip@k`` the stretch of a
 clip from its frame k (counted at 20 fps, whatever --fps) — for up to
 ``--frames`` frames; one stereo head (camera ``--views``; depth noise of a
 0.12 m baseline with 0.1 px disparity noise) gives the person's points by
@@ -26,9 +26,9 @@ poses (hinges uniform in their joint ranges, or over a full turn). Two
 libraries, neither holding a tracked pose: "T2 (clip left out)" — the other
 clips only; "T2 (stretch left out)" — also the tracked clip's frames more
 than 2 s before or after the stretch (the activity is known, the tracked
-motion is not; paper 002 trained on 150 000 poses of 200 sequences).
+motion is not; [002] trained on 150 000 poses of 200 sequences).
 
-Sets, as paper 002's S1 and S2 (a person in front of a stereo camera): easy —
+Sets, as [002]'s S1 and S2 (a person in front of a stereo camera): easy —
 slow motions, few self-occlusions; hard — fast motions and self-occlusions.
 By default they are measured: every stretch of ``--frames`` of each
 candidate clip (all but the whole-body ones) is played once (seed 0's
@@ -37,7 +37,7 @@ the share of its frames in which a limb is hidden (at the true pose fewer
 than the ICP's 15 points within 6 cm of it: behind another limb, turned
 away, out of view) — SETS_RULE with --slow and --occluded; the stretches
 that are slow with self-occlusions, or fast without, are the set "other".
---easy and --hard give the sets instead. One more set, beyond paper 002's
+--easy and --hard give the sets instead. One more set, beyond [002]'s
 setting: whole-body turns and flips (pirouette, backflip: the torso spins
 about its axis or turns over, out of one stereo head's upper-body view). A
 frame is tracked correctly when all 8 upper-body landmarks (thorax, head,
@@ -140,7 +140,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--mirror", action="store_true", help="mirrored poses in the library too")
     ap.add_argument("--svm-rounds", type=int, default=8, help="T2's SVM step on the last N rounds")
     ap.add_argument("--rosen-steps", type=int, default=5, help="gradient-projection steps a round")
-    ap.add_argument("--svm-gate", type=float, default=25.0, help="largest eq. 11 cost (inf: none)")
+    ap.add_argument(
+        "--svm-gate", type=float, default=25.0, help="largest [002 eq. 11] cost (inf: none)"
+    )
     ap.add_argument("--fps", type=float, default=20.0, help="tracked frames a second")
     ap.add_argument(
         "--negative-hinges", choices=NEGATIVE_HINGES, default="joint-ranges",
@@ -316,7 +318,7 @@ def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
         return f"{share(sel):.1f} % ({per})"
 
     lines = [
-        "# Constraint-based upper-body tracking (paper 002): T1 against T2",
+        "# Constraint-based upper-body tracking [002]: T1 against T2",
         "",
         f"Stereo view(s) {args.views}, {args.fps:g} fps, up to {args.frames} frames a clip; "
         f"SVM C = {args.C:g}, σ = {args.sigma:g}, mirrored poses {'in' if args.mirror else 'out'}, "
@@ -364,7 +366,7 @@ def write_summary(rows, measures, sets, args, measured: bool = False) -> None:
                 f"| {set_name} | {clip} | {m['speed']:.2f} | {m['hidden']:.0f} | "
                 f"{m['frames']:.0f} | " + " | ".join(cells) + " |"
             )
-    paper = [r for r in rows if r["set"] in ("easy", "hard")]  # paper 002's S1 and S2
+    paper = [r for r in rows if r["set"] in ("easy", "hard")]  # [002]'s S1 and S2
     lines += ["", "Frames by self-occlusion (a limb hidden at the true pose, each seed's "
               "noise; the easy and hard sets', then each set's but the whole-body one):",
               "", "| frames | share | " + " | ".join(TRACKERS) + " |",

@@ -12,7 +12,7 @@ input its paper uses:
 
 - 000 hierarchical SFS: colour views (background subtraction, CSPs); the
   model is the rest pose's CSPs jointed by the body model ("known joints",
-  envs.human_library.known_joints_model) and, as in paper 000, the person
+  envs.human_library.known_joints_model) and, as in [000], the person
   starts in that pose and moves into the clip's first pose over 30 frames
   (tracked, not scored);
 - 001 silhouette XOR + motion field: colour views, from the clip's first pose;
@@ -48,7 +48,7 @@ COMMON = ("lhumerus", "lradius", "rhumerus", "rradius")  # shoulders and elbows
 TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2",
             "003 APF + local memorisation",
             "003 APF + local memorisation + fill term")  # fmt: skip
-LEAD_IN = 30  # paper 000's frames from the model's pose into the clip
+LEAD_IN = 30  # [000]'s frames from the model's pose into the clip
 
 
 def build(name: str, studio, model, q0, views: dict, svm, args):
@@ -98,7 +98,7 @@ def run_clip(clip: str, args, svm, write) -> None:
     lead = transition(studio.model.qpos0.copy(), q[0], LEAD_IN)
     trackers = {n: build(n, studio, model, q[0], views, svm, args) for n in args.trackers}
     ids = {n: [model.body(b) for b in bodies] for n, (_, bodies) in trackers.items()}
-    for k in range(len(lead) if TRACKERS[0] in trackers else 0):  # paper 000's lead-in
+    for k in range(len(lead) if TRACKERS[0] in trackers else 0):  # [000]'s lead-in
         studio.set_pose(lead[k])
         trackers[TRACKERS[0]][0].update(studio.frames(t=k / args.fps))
     for k in range(len(q)):

@@ -1,4 +1,4 @@
-"""Multi-view human tracking by silhouette XOR fitting ([001 §6]) on real motion clips.
+"""Multi-view human tracking by silhouette XOR fitting [001 §6] on real motion clips.
 
     python -m experiments.human_tracking --out runs/human_tracking
         [--clips 35_01,14_24] [--frames 60] [--fps 20] [--mocap DIR]
@@ -6,7 +6,7 @@
 
 The capture studio (envs/capture.py, 8 views, 320x240) plays each clip on
 the simulated person; servo.human.SilhouetteXorTracker follows it from the
-clip's first frame (the known initial pose of paper 001), on silhouettes
+clip's first frame (the known initial pose of [001]), on silhouettes
 from background subtraction ("subtracted") and, to separate the silhouettes'
 share of the error from the fitting's, on the renderer's exact silhouettes
 ("exact"); on the subtracted silhouettes also with the corrective motion

@@ -5,7 +5,7 @@
 
 The studio's person stands in the canonical pose (its rest pose: upright,
 arms stretched) at a random place within 0.5 m of the centre, turned to
-face the stereo head within ±60° (paper 002: the user faces the cameras),
+face the stereo head within ±60° ([002]: the user faces the cameras),
 each shoulder raised or lowered by up to 15°. servo.human.initial_pose
 fits the torso and arm lines to the depth-background-subtracted points and
 poses the upper-body model; the error of its 8 landmarks against the
@@ -74,7 +74,7 @@ def main() -> None:
     mean = np.array([r["mean_mm"] for r in rows])
     worst = np.array([r["max_mm"] for r in rows])
     text = (
-        f"# Three-line initialisation ([002 §7]), {len(rows)} trials, views {args.views}\n\n"
+        f"# Three-line initialisation [002 §7], {len(rows)} trials, views {args.views}\n\n"
         f"landmark error: median of the trial means {np.median(mean):.0f} mm, "
         f"worst trial mean {mean.max():.0f} mm; worst landmark {worst.max():.0f} mm; "
         f"trials with every landmark within 10 cm: {np.mean(worst <= 100):.0%}\n"

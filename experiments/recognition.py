@@ -1,4 +1,4 @@
-"""View-based SVM recognition ([004 §3.1]) on held-out rendered scenes.
+"""View-based SVM recognition [004 §3.1] on held-out rendered scenes.
 
     python -m experiments.recognition --out runs/recognition [--scenes 150] [--quick]
 
@@ -25,7 +25,7 @@ the true box by IoU >= 0.5. Writes to --out:
   without rendering, recognition per image for one prop and for all);
 - calibration.png: empirical share of right windows against confidence,
   and the confidence histograms of right and wrong windows;
-- example.png: detections with their confidences on a few scenes ([004 Fig. 2]);
+- example.png: detections with their confidences on a few scenes [004 Fig. 2];
 - and, in summary.md, whether the fetch target is found in the first
   hand-camera frame of --fetch-starts fetch seeds (1.6-3.3 m away).
 """
@@ -147,7 +147,7 @@ def plot(rows: list[dict], out: Path, threshold: float) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     axes[0].plot(centres, share, "o-")
     axes[0].axvline(threshold, color="grey", ls=":", label=f"threshold {threshold}")
-    axes[0].axvline(1.0, color="k", ls="--", lw=0.8, label="margin (Fig. 2: > 1 positive)")
+    axes[0].axvline(1.0, color="k", ls="--", lw=0.8, label="margin ([004 Fig. 2]: > 1 positive)")
     axes[0].set_xlabel("confidence (SVM decision / margin)")
     axes[0].set_ylabel("share of windows that are the prop")
     axes[0].set_ylim(-0.02, 1.02)

@@ -1,4 +1,4 @@
-"""PBVS against IBVS on a large motion ([004 §5.4], [004 Fig. 15]), on a kinematic camera.
+"""PBVS against IBVS on a large motion [004 §5.4], [004 Fig. 15], on a kinematic camera.
 
     python -m experiments.servo_laws --out runs/servo_laws [--rotation-deg 90]
 

@@ -1,4 +1,4 @@
-"""Slippage detection by vision while carrying and placing ([004 §6.2], [004 Figs. 17–19]).
+"""Slippage detection by vision while carrying and placing [004 §6.2], [004 Figs. 17–19].
 
     python -m experiments.slip --out runs/slip [--seeds 30] [--workers 2]
                                [--perception model_tracker=vision] [--no-gripper-mask]

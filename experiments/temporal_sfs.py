@@ -1,4 +1,4 @@
-"""Temporal SFS on a person standing on a turntable ([000 §2.3], [000 Figs. 2–3]).
+"""Temporal SFS on a person standing on a turntable [000 §2.3], [000 Figs. 2–3].
 
     python -m experiments.temporal_sfs --out runs/temporal_sfs [--frames 12] [--step-deg 10]
 

@@ -1,7 +1,7 @@
 """Perception and control of the visual-servoing testbed (robot-agnostic).
 
 Never imports the simulator: it sees images, calibration, joint states and
-object models, as it would on a real robot (DESIGN.md).
+object models, as it would on a real robot (docs/design.md).
 """
 
 from servo.errors import ConfigError, ModelError, RenderError, ServoError

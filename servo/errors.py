@@ -1,6 +1,6 @@
 """The testbed's exceptions: one root, a few families.
 
-A lost track is never an exception: it is ``TrackStatus.LOST`` (DESIGN.md).
+A lost track is never an exception: it is ``TrackStatus.LOST`` (docs/design.md).
 """
 
 from __future__ import annotations

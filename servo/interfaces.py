@@ -160,7 +160,7 @@ class Detection:
     Attributes:
         label: prop name.
         window: (u0, v0, width, height) [px], the window of attention.
-        confidence: > 1 positive, < 1 uncertain (SVM distance over margin, Fig. 2).
+        confidence: > 1 positive, < 1 uncertain (SVM distance over margin, [004 Fig. 2]).
     """
 
     label: str

@@ -1,4 +1,4 @@
-"""Task "align_track" (paper 004 §5.4.1, Figs. 13-14): keep a pose relative to a moving object.
+"""Task "align_track" [004 §5.4.1], [004 Figs. 13–14]: keep a pose relative to a moving object.
 
 The arm on its pedestal, the stand-alone camera on its tripod (eye-to-hand,
 calibrated) 0.7 m in front of the object's start, 21° above it. A prop

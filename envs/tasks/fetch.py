@@ -1,4 +1,4 @@
-"""Task "fetch" (paper 004 §6.1): bring the target from the dinner table.
+"""Task "fetch" [004 §6.1]: bring the target from the dinner table.
 
 The robot starts 1.5-3 m from the table, roughly facing it; the target stands
 on the near half of the table among 2-4 distractors at random positions and

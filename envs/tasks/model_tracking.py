@@ -1,4 +1,4 @@
-"""Rendered 6-DOF model-tracking sequences with ground truth (paper 004 §5).
+"""Rendered 6-DOF model-tracking sequences with ground truth [004 §5].
 
 One prop on the living-room table, seen by the stand-alone camera (60°
 field of view, 320 x 240) that moves on a scripted path: it approaches from

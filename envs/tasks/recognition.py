@@ -1,4 +1,4 @@
-"""Rendered recognition scenes with ground-truth boxes (paper 004 §3.1, Fig. 2).
+"""Rendered recognition scenes with ground-truth boxes [004 §3.1], [004 Fig. 2].
 
 Every scene puts a random subset of the props (each present with probability
 ``present``, at least one) at random positions and yaws on the living-room

@@ -1,4 +1,4 @@
-"""Task "slip" (paper 004 §6.2, Figs. 17-19): carry and place, a slip detected by vision.
+"""Task "slip" [004 §6.2], [004 Figs. 17–19]: carry and place, a slip detected by vision.
 
 The arm on its pedestal and the stand-alone camera (calibrated, eye-to-hand)
 about 0.6 m from the work area, seeing it from the front and the side (two
@@ -10,7 +10,7 @@ model tracker, which is told where the gripper is (``mask_gripper``).
 Scenarios:
 
 * ``stable``: nothing disturbs the grasp; any slip report is a false alarm.
-* ``pull``: a person takes the object out of the gripper (Fig. 17): once it
+* ``pull``: a person takes the object out of the gripper [004 Fig. 17]: once it
   is lifted 2 cm, after a random delay in ``pull_delay_s``, their hand grabs
   it and draws it away along the pads, sideways and up to ``pull_tilt_deg``
   downwards, at a random speed in ``pull_speed_m_s`` for a random distance
@@ -31,7 +31,7 @@ A slip run succeeds when the object truly slipped and the slip was reported
 no earlier than the disturbance began (else ``missed``, ``false_alarm`` or
 ``no_true_slip``); a stable run when the object is placed within 2 cm of its
 place with no alarm. After a reaction (stop or release) the run goes on
-``after_slip_s`` with the object still tracked (Fig. 19's sequence). The
+``after_slip_s`` with the object still tracked ([004 Fig. 19]'s sequence). The
 record format is that of ``servo eval``.
 """
 
@@ -285,7 +285,7 @@ def run_slip(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
                     if s.T_ee_obj is None:
                         series["est_mm"].append(None)
                         series["est_deg"].append(None)
-                    else:  # the estimate against the first grasp's (Figs. 18-19)
+                    else:  # the estimate against the first grasp's [004 Figs. 18–19]
                         est_mm, est_deg = _change_mm_deg(mission.T_ee_obj_grasp, s.T_ee_obj)
                         series["est_mm"].append([round(float(v), 2) for v in est_mm])
                         series["est_deg"].append(round(est_deg, 3))

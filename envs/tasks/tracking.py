@@ -1,4 +1,4 @@
-"""Rendered 2-D tracking sequences with ground truth (paper 004 §4.5).
+"""Rendered 2-D tracking sequences with ground truth [004 §4.5].
 
 Three sensor/object configurations in the living room, seen by the hand
 camera: ``static_sensor`` (the robot still, the target pushed around the

@@ -1,4 +1,4 @@
-"""Rendered views of a prop at known poses, for appearance-based training (paper 004 §5.2).
+"""Rendered views of a prop at known poses, for appearance-based training [004 §5.2].
 
 The prop stands on the living-room table; the stand-alone camera (60° fovy,
 320 x 240, like the hand camera) looks at its centre from an azimuth,

@@ -1,4 +1,4 @@
-"""Servo laws on numpy arrays (paper 004 §5.4): no simulator, unit-testable."""
+"""Servo laws on numpy arrays [004 §5.4]: no simulator, unit-testable."""
 
 from servo.control.coarse import TransportGains, transport_command
 from servo.control.law import Convergence, saturate_twist

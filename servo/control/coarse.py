@@ -1,4 +1,4 @@
-"""Coarse image-based servoing for transport (paper 004 §2, §4).
+"""Coarse image-based servoing for transport [004 §2], [004 §4].
 
 While the base drives up to the table, the tracked object is kept in view:
 the base turns towards it, the hand camera tilts to keep it vertically

@@ -1,4 +1,4 @@
-"""Image-based visual servoing on model points, paper 004 §5.4.2, eqs. (38)-(39).
+"""Image-based visual servoing on model points, [004 §5.4.2], [004 eqs. 38–39].
 
 The features are image points of the tracked object model (its vertices or
 rim points) placed by the model tracker's pose: they exist even where the
@@ -86,7 +86,7 @@ def ibvs_twist(
     desired_depths: np.ndarray,
     gains: IbvsGains = IbvsGains(),
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The camera twist (6,) = (v [m/s], w [rad/s]) in the camera frame, eq. (39), and
+    """The camera twist (6,) = (v [m/s], w [rad/s]) in the camera frame, [004 eq. 39], and
     the feature error e = f - f* (2N,) [normalised image units].
 
     The twist is saturated (direction kept) to the gains' limits.

@@ -1,4 +1,4 @@
-"""Position-based visual servoing, paper 004 §5.4.1, eqs. (30)-(37).
+"""Position-based visual servoing, [004 §5.4.1], [004 eqs. 30–37].
 
 Frames (the paper's notation in brackets): ``base`` [R, robot], ``ee``
 [G, gripper], ``cam`` [C], ``obj`` [O]. The model tracker estimates T_cam_obj
@@ -46,12 +46,12 @@ class PbvsGains:
 def desired_ee_pose(
     T_base_cam: np.ndarray, T_cam_obj: np.ndarray, T_obj_ee_desired: np.ndarray
 ) -> np.ndarray:
-    """T_base_ee* (4, 4), eq. (31)."""
+    """T_base_ee* (4, 4), [004 eq. 31]."""
     return T_base_cam @ T_cam_obj @ T_obj_ee_desired
 
 
 def pbvs_error(T_base_ee: np.ndarray, T_base_ee_desired: np.ndarray) -> np.ndarray:
-    """e (6,) = (translation [m], theta u [rad]) in the base frame, eqs. (30), (35)."""
+    """e (6,) = (translation [m], theta u [rad]) in the base frame, [004 eqs. 30, 35]."""
     e_t = T_base_ee[:3, 3] - T_base_ee_desired[:3, 3]
     e_r = so3_log(T_base_ee[:3, :3] @ T_base_ee_desired[:3, :3].T)
     return np.concatenate([e_t, e_r])

@@ -1,4 +1,4 @@
-"""Grasps (predefined per object) and slip monitoring by vision (paper 004 §6.2)."""
+"""Grasps (predefined per object) and slip monitoring by vision [004 §6.2]."""
 
 from servo.grasp.grasps import Grasp, choose_grasp, predefined_grasps
 from servo.grasp.slip import SlipMonitorConfig, VisualSlipMonitor

@@ -1,4 +1,4 @@
-"""Predefined grasps per object and the choice of a feasible one (paper 004 §6.1).
+"""Predefined grasps per object and the choice of a feasible one [004 §6.1].
 
 The gripper frame (``ee``): z = approach, x = closing direction, origin at the
 tool centre point between the pads. A grasp is the pose T_obj_ee of that frame

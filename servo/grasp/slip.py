@@ -1,4 +1,4 @@
-"""Slippage detection by vision (paper 004 §6.2, Figs. 17-19).
+"""Slippage detection by vision [004 §6.2], [004 Figs. 17–19].
 
 While the robot carries a grasped object, the model tracker gives T_cam_obj
 and the arm's kinematics T_base_ee, hence the hand-object transform

@@ -1,4 +1,4 @@
-"""2-D tracking by cue integration (paper 004 §4): cues, voting, weighting, fusion,
+"""2-D tracking by cue integration [004 §4]: cues, voting, weighting, fusion,
 alpha-beta filter, the tracker loop with loss and recovery."""
 
 from servo.tracking.filter import AlphaBetaFilter, steady_state_gains

@@ -1,4 +1,4 @@
-"""Visual cues of the voting tracker, paper 004 §4.2 and §4.4.2.
+"""Visual cues of the voting tracker, [004 §4.2] and [004 §4.4.2].
 
 Each cue maps the window of attention to a response in [0, 255] per pixel
 (the action space of response fusion) and to a position estimate (the first
@@ -13,14 +13,14 @@ import numpy as np
 
 from servo.tracking.window import Window
 
-MOTION_THRESHOLD_G = 10  # eq. (8): grey-level change that counts as motion
-SSD_SIGMA_PX = 5.0  # eq. (16): s
-TEMPLATE_UPDATE_FRAMES = 25  # §4.2: the SSD template is renewed on a 25-frame cycle ...
+MOTION_THRESHOLD_G = 10  # [004 eq. 8]: grey-level change that counts as motion
+SSD_SIGMA_PX = 5.0  # [004 eq. 16]: s
+TEMPLATE_UPDATE_FRAMES = 25  # [004 §4.2]: the SSD template is renewed on a 25-frame cycle ...
 TEMPLATE_MIN_NCC = 0.65  # ... when the new patch still correlates this well with the old one
 # (the most permissive threshold that keeps response fusion as reliable as without renewal
 # on experiments/tracking_cues.py --runs 30: 0.5 / 0.55 / 0.6 / 0.65 / 0.7 give 25 / 26 /
 # 27 / 28 / 28 of 30, renewing at about 70 / 60 / 45 / 27 / 11 % of the cycles' ends)
-VARIATION_BLOCK_RATIO = 0.2  # §4.4.2: m = 0.2 x window size
+VARIATION_BLOCK_RATIO = 0.2  # [004 §4.4.2]: m = 0.2 x window size
 TEXTURED_STD = 8.0  # mean sub-region standard deviation above which a target is textured
 LUT_BINS = 128  # chromaticity quantisation of the colour cue's look-up table
 
@@ -36,7 +36,7 @@ _CELL = cell_table(LUT_BINS)
 
 
 def chromaticity(rgb: np.ndarray) -> np.ndarray:
-    """(..., 2) chromatic coordinates (r, g) = (R, G) / (R + G + B) of RGB pixels (§4.2)."""
+    """(..., 2) chromatic coordinates (r, g) = (R, G) / (R + G + B) of RGB pixels [004 §4.2]."""
     rgb = rgb.astype(np.float32)
     s = rgb.sum(axis=-1, keepdims=True) + 1.0
     return rgb[..., :2] / s
@@ -59,7 +59,7 @@ def first_moment(response: np.ndarray, window: Window, min_mass: float = 255.0 *
 
 
 class ColourCue:
-    """Colour clusters in chromatic space trained on the target's region (eq. 14).
+    """Colour clusters in chromatic space trained on the target's region [004 eq. 14].
 
     Up to two clusters (k-means on (r, g)) that each hold a quarter of the
     target's pixels; a pixel's response falls from 255 at a cluster centre to
@@ -172,7 +172,7 @@ def fill_gaps(mask: np.ndarray, size_px, fraction: float) -> np.ndarray:
 
 
 class MotionCue:
-    """Temporal differencing with a fixed threshold G = 10, eqs. (8), (9), (15)."""
+    """Temporal differencing with a fixed threshold G = 10, [004 eqs. 8, 9, 15]."""
 
     name = "motion"
 
@@ -190,10 +190,10 @@ class MotionCue:
 
 
 class SsdCue:
-    """Correlation: SSD against a grey template (eq. 7), Gaussian response (eq. 16).
+    """Correlation: SSD against a grey template [004 eq. 7], Gaussian response [004 eq. 16].
 
     The search area around the prediction grows with the estimated velocity.
-    The template is renewed on a TEMPLATE_UPDATE_FRAMES cycle (§4.2) from the
+    The template is renewed on a TEMPLATE_UPDATE_FRAMES cycle [004 §4.2] from the
     patch at the SSD peak, unless the drift guards refuse it (:meth:`renew`);
     a refused renewal waits for the next cycle.
     """
@@ -281,7 +281,7 @@ class SsdCue:
 
 def block_variances(gray: np.ndarray, m: int) -> np.ndarray:
     """(ceil(h / m), ceil(w / m)) float64 variance of each m x m block of ``gray`` (h, w)
-    (eq. 10), the last row and column of blocks padded by repeating the edge pixels."""
+    [004 eq. 10], the last row and column of blocks padded by repeating the edge pixels."""
     h, w = gray.shape
     H, W = -(-h // m) * m, -(-w // m) * m
     # edge padding (as numpy's "edge" mode; OpenCV's is ~10x faster on these small windows)
@@ -303,12 +303,12 @@ def expand_blocks(blocks: np.ndarray, m: int, shape: tuple[int, int]) -> np.ndar
 
 
 def block_variance(gray: np.ndarray, m: int) -> np.ndarray:
-    """Per-pixel variance of the m x m block each pixel falls in (eq. 10)."""
+    """Per-pixel variance of the m x m block each pixel falls in [004 eq. 10]."""
     return expand_blocks(block_variances(gray, m), m, gray.shape)
 
 
 class VariationCue:
-    """Intensity variation of m x m sub-regions (eqs. 10, 17), m = 0.2 x window size.
+    """Intensity variation of m x m sub-regions [004 eqs. 10, 17], m = 0.2 x window size.
 
     A textured target expects large variation (response grows with the
     variance); a uniform one expects little (response 255 minus it). The

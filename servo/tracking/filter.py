@@ -1,6 +1,6 @@
 """Steady-state alpha-beta filter on a piecewise-constant white-acceleration model.
 
-Paper 004 §4, eqs. (1)-(3): state x = [x, y, x', y'] (image position [px] and
+[004 §4], [004 eqs. 1–3]: state x = [x, y, x', y'] (image position [px] and
 velocity [px/frame]), x_{k+1} = F x_k + G v_k with acceleration noise v_k of
 standard deviation ``sigma_a`` [px/frame^2] constant over a frame, and
 measurements z_k = H x_k + w_k of standard deviation ``sigma_z`` [px]. The

@@ -1,4 +1,4 @@
-"""The detect-match-update-predict loop of paper 004 §4 (Fig. 3), with recovery.
+"""The detect-match-update-predict loop of [004 §4] [004 Fig. 3], with recovery.
 
 :class:`CueTracker` implements ``servo.interfaces.Tracker2D``. Per frame: the
 alpha-beta filter predicts the target's image position; the window of
@@ -7,7 +7,7 @@ responds inside it; the weighting scheme weighs them; response fusion (RF),
 action fusion (AF) or a single cue gives the measurement; the filter
 updates. The target's size follows the spread of its colour response.
 
-Loss and recovery (§4.4.1): when the target's colour all but vanishes from
+Loss and recovery [004 §4.4.1]: when the target's colour all but vanishes from
 the window for a few frames (it left the field of view, or is occluded), or
 what is there no longer has the target's colour mix (a same-coloured object
 in front of it or left behind when it moved away), the track is LOST and the
@@ -90,7 +90,7 @@ class CueTracker:
             paper's 8 directions and 20 speeds of 0.5 px).
         colour_fill: response fusion only: close the gaps in the colour cue's approval
             shorter than this fraction of the target's size (:func:`fill_gaps`: a label
-            between two coloured bands; default 0.5); 0 leaves the approval as eq. 14
+            between two coloured bands; default 0.5); 0 leaves the approval as [004 eq. 14]
             gives it.
     """
 
@@ -231,7 +231,7 @@ class CueTracker:
             self.prev_gray = gray
 
     def _renew_template(self, rgb: np.ndarray, gray: np.ndarray, weak: bool) -> None:
-        """The SSD template's 25-frame cycle (§4.2): at its end, renew it at this frame's
+        """The SSD template's 25-frame cycle [004 §4.2]: at its end, renew it at this frame's
         SSD peak while the track is OK (this frame not weak) and the target's colour
         fills the new patch as it did the first (not occluded), and if the SSD cue's own
         check (:meth:`SsdCue.renew`) passes; else keep it for another cycle."""
@@ -383,7 +383,7 @@ class CueTracker:
             return False
         self.filter.reset(best)
         self._weak_frames = 0
-        self.ssd.reset()  # "after the target is located a template is initialized" (§4.4.2)
+        self.ssd.reset()  # "after the target is located a template is initialized" [004 §4.4.2]
         self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.attention = Window.around(
             best, self.size * ATTENTION_MARGIN, gray8.shape[1], gray8.shape[0]

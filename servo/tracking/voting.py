@@ -1,10 +1,10 @@
-"""Weighted plurality approval voting and the two fusions, paper 004 §4.1, §4.4.
+"""Weighted plurality approval voting and the two fusions, [004 §4.1], [004 §4.4].
 
-Response fusion (eqs. 18-19): the votes d(x) = sum_i w_i O_i(x) over the
+Response fusion [004 eqs. 18–19]: the votes d(x) = sum_i w_i O_i(x) over the
 window of attention; the pixels with the maximal vote are kept and the
 measurement is their first moment.
 
-Action fusion (eqs. 20-25): each cue votes for a direction (8 bins) and a
+Action fusion [004 eqs. 20–25]: each cue votes for a direction (8 bins) and a
 speed (20 bins of 0.5 px) of the target's motion from its predicted position,
 with neighbourhood voting (half a vote to each adjacent bin); the measurement
 is the prediction moved by the winning direction at the winning speed.
@@ -19,14 +19,14 @@ import numpy as np
 from servo.errors import ConfigError
 from servo.tracking.window import Window
 
-N_DIRECTIONS = 8  # R, RU, U, LU, L, LD, D, RD (eq. 20)
+N_DIRECTIONS = 8  # R, RU, U, LU, L, LD, D, RD [004 eq. 20]
 N_SPEEDS = 20
 SPEED_BIN_PX = 0.5
 NEIGHBOUR_VOTE = 0.5
 
 
 def weighted_plurality(responses: list[np.ndarray], weights) -> np.ndarray:
-    """Votes d(x) = sum_i w_i O_i(x) (eq. 5 / 18) for responses of equal shape."""
+    """Votes d(x) = sum_i w_i O_i(x) [004 eqs. 5, 18] for responses of equal shape."""
     votes = np.zeros_like(responses[0], dtype=np.float64)
     for w, r in zip(weights, responses, strict=True):
         if w != 0.0:
@@ -35,14 +35,14 @@ def weighted_plurality(responses: list[np.ndarray], weights) -> np.ndarray:
 
 
 def plurality_winners(votes: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
-    """Boolean mask of the actions with the maximal vote (eq. 6); ties all win."""
+    """Boolean mask of the actions with the maximal vote [004 eq. 6]; ties all win."""
     top = votes.max()
     return votes >= top - tolerance * max(1.0, abs(top))
 
 
 def response_fusion(responses: list[np.ndarray], weights, window: Window):
     """(measurement (u, v) [px], winners): the first moment of the maximally voted pixels
-    (eq. 19) and their boolean mask over the window; (None, None) when nothing is voted."""
+    [004 eq. 19] and their boolean mask over the window; (None, None) when nothing is voted."""
     votes = weighted_plurality(responses, weights)
     if votes.max() <= 0.0:
         return None, None
@@ -64,7 +64,7 @@ def response_fusion(responses: list[np.ndarray], weights, window: Window):
 class ActionBins:
     """The bins of action fusion's vote: ``directions`` sectors of the image plane and
     ``speeds`` bins of ``speed_bin_px`` [px per frame]; a larger motion falls in the last
-    speed bin. Default: the paper's 8 directions and 20 bins of 0.5 px (§4.4.2)."""
+    speed bin. Default: the paper's 8 directions and 20 bins of 0.5 px [004 §4.4.2]."""
 
     directions: int = N_DIRECTIONS
     speeds: int = N_SPEEDS
@@ -89,7 +89,7 @@ def direction_bin(action: np.ndarray, directions: int = N_DIRECTIONS) -> int:
 
 
 def direction_vector(bin_index: int, directions: int = N_DIRECTIONS) -> np.ndarray:
-    """Unit image displacement (du, dv) of a direction bin (the S of eq. 25)."""
+    """Unit image displacement (du, dv) of a direction bin (the S of [004 eq. 25])."""
     angle = bin_index * 2 * np.pi / directions
     return np.array([np.cos(angle), -np.sin(angle)])
 
@@ -109,7 +109,7 @@ def action_fusion(
     predicted: np.ndarray,
     bins: ActionBins = PAPER_BINS,
 ):
-    """Measurement (u, v): the prediction moved by the voted direction and speed (eq. 25).
+    """Measurement (u, v): the prediction moved by the voted direction and speed [004 eq. 25].
 
     Returns (measurement or None, direction histogram (directions,), speed histogram
     (speeds,)).

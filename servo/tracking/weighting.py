@@ -1,4 +1,4 @@
-"""Cue weighting schemes, paper 004 §4.3.
+"""Cue weighting schemes, [004 §4.3].
 
 Every scheme returns weights (n,) summing to 1 over the cues, given each
 cue's position estimate z_i (None when a cue found nothing) and the
@@ -11,7 +11,7 @@ from collections import deque
 
 import numpy as np
 
-# Texture-based presets (§4.3, scheme 2), by cue name.
+# Texture-based presets ([004 §4.3], scheme 2), by cue name.
 TEXTURED_WEIGHTS = {"colour": 0.25, "motion": 0.3, "ssd": 0.25, "variation": 0.2}
 UNIFORM_REGION_WEIGHTS = {"colour": 0.45, "motion": 0.2, "ssd": 0.15, "variation": 0.2}
 
@@ -46,7 +46,7 @@ class TextureWeighting:
 
 
 class OneStepDistanceWeighting:
-    """Scheme 3, eqs. (11)-(12): w_i inversely proportional to e_i = d_i / sum_j d_j,
+    """Scheme 3, [004 eqs. 11–12]: w_i inversely proportional to e_i = d_i / sum_j d_j,
     d_i = ||z_i - z_{k|k-1}||. A cue without an estimate gets no weight."""
 
     name = "one_step"
@@ -65,12 +65,12 @@ class OneStepDistanceWeighting:
         finite = np.isfinite(d)
         if not finite.any():
             return np.full(len(names), 1.0 / len(names))
-        e = np.where(finite, d / d[finite].sum(), np.inf)  # eq. (12)
+        e = np.where(finite, d / d[finite].sum(), np.inf)  # [004 eq. 12]
         return _normalised(np.where(finite, 1.0 / e, 0.0))
 
 
 class HistoryWeighting:
-    """Scheme 4, eq. (13): how often a cue agreed with the others over N cycles.
+    """Scheme 4, [004 eq. 13]: how often a cue agreed with the others over N cycles.
 
     a_ij = 1 when ||z_i - z_j|| < d_T; s_i = sum_j a_ij per cycle;
     S_i = sum of s_i over the last N cycles; w_i = S_i / sum_j S_j.

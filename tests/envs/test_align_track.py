@@ -1,4 +1,4 @@
-"""Align and track (paper 004 §5.4.1): the task's motion and the closed loop on exact poses."""
+"""Align and track [004 §5.4.1]: the task's motion and the closed loop on exact poses."""
 
 from __future__ import annotations
 

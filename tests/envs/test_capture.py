@@ -215,7 +215,7 @@ def test_the_body_model_matches_the_simulated_person(studio, rng):
 @pytest.mark.render
 def test_xor_tracking_follows_a_raised_arm_and_a_step(studio):
     """Background subtraction + XOR fitting on 8 views, against the studio's joints; the
-    corrective motion field (paper 001 §9) on the same frames brings the pose closer."""
+    corrective motion field [001 §9] on the same frames brings the pose closer."""
     from servo.human.common import BackgroundModel
     from servo.human.xor import MotionFieldConfig, SilhouetteXorTracker
 

@@ -1,4 +1,4 @@
-"""The slip task (paper 004 §6.2): disturbances, the gripper model servo uses, and runs."""
+"""The slip task [004 §6.2]: disturbances, the gripper model servo uses, and runs."""
 
 from __future__ import annotations
 

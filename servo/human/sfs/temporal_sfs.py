@@ -1,4 +1,4 @@
-"""Shape from silhouette across time for a rigid body ([000 §2.3], [000 eqs. 1–4]).
+"""Shape from silhouette across time for a rigid body [000 §2.3], [000 eqs. 1–4].
 
 The 6-DOF motion (R, t) of a rigid object between two frames is found by
 aligning each frame's coloured surface points with the other frame's
@@ -15,7 +15,7 @@ motion.
 
 :func:`refined_hull` then carves one hull from the silhouettes of all
 frames, each view moved by the inverse of its frame's motion (the object's
-frame): more views of a rigid body, a tighter hull (Figs. 2-3).
+frame): more views of a rigid body, a tighter hull [000 Figs. 2–3].
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Image-based visual servoing (paper 004 eqs. 38-39): the interaction matrix against
+"""Image-based visual servoing [004 eqs. 38–39]: the interaction matrix against
 finite differences of the projection, and the closed loop on a kinematic camera."""
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def test_error_decreases_exponentially_and_the_pose_converges(depth):
 
 @pytest.mark.parametrize("depth", ["current", "desired", "mean"])
 def test_large_rotation_about_the_optical_axis_converges(depth):
-    # Fig. 15-like: 90° about the optical axis plus an approach
+    # [004 Fig. 15]-like: 90° about the optical axis plus an approach
     goal = _pose([0.0, 0.0, 0.45], [0.0, 0.0, 0.0])
     start = _pose([0.02, 0.01, 0.8], [0.0, 0.0, np.pi / 2])
     errors, path, final = _servo(start, goal, IbvsGains(gain=1.0, depth=depth), seconds=20.0)

@@ -1,4 +1,4 @@
-"""PBVS (paper 004 eqs. 30-37) on a kinematic eye-in-hand camera, no simulator."""
+"""PBVS [004 eqs. 30–37] on a kinematic eye-in-hand camera, no simulator."""
 
 import numpy as np
 import pytest

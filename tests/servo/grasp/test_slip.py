@@ -1,4 +1,4 @@
-"""Slip monitor on estimated hand-object poses (paper 004 §6.2): noise and single-frame
+"""Slip monitor on estimated hand-object poses [004 §6.2]: noise and single-frame
 outliers are no slip; a real slip is reported soon after it passes 1 cm."""
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ def test_ssd_finds_a_known_shift_within_a_pixel(scene):
         c1 = c0 + shift
         peak, _ = cue.locate(gray(compose(bg, p, c1)), c0, np.zeros(2))
         assert np.linalg.norm(peak - c1) <= 1.0, (shift, peak)
-    # Its response is the Gaussian of eq. (16): 255 at the peak, s = 5 px.
+    # Its response is the Gaussian of [004 eq. 16]: 255 at the peak, s = 5 px.
     win = Window.around(c0, (60, 60), W, H)
     r = cue.response(None, gray(compose(bg, p, c0 + [4, 0])), None, win, c0, np.zeros(2))
     v, u = np.unravel_index(np.argmax(r), r.shape)
@@ -118,7 +118,7 @@ def test_the_integer_cell_tables_equal_the_float_chromaticity_cells():
 
 
 def test_ssd_template_is_renewed_on_its_cycle_only_from_a_like_patch(scene):
-    """The 25-frame cycle of §4.2; the renewal takes the patch at the SSD peak when it
+    """The 25-frame cycle of [004 §4.2]; the renewal takes the patch at the SSD peak when it
     still correlates with the template, and refuses an unlike one or one at the border."""
     bg, p = scene
     c0 = np.array([150.0, 120.0])

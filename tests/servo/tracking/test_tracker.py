@@ -92,7 +92,7 @@ def test_the_ssd_template_is_not_renewed_from_an_occluded_target(scene):
 
 
 def test_a_reacquired_target_gets_its_first_template_back(scene):
-    """§4.4.2: once the target is located a template is initialised; the recovery
+    """[004 §4.4.2]: once the target is located a template is initialised; the recovery
     verified it against the first appearance, so the SSD cue starts from that again."""
     bg, p = scene
     c0 = np.array([120.0, 120.0])
