@@ -55,6 +55,10 @@ def check_args(args: argparse.Namespace) -> str | None:
     """
     if getattr(args, "scene", None) is not None and args.scene not in SCENES:
         return f"argument --scene: unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}"
+    if args.command in ("demo", "eval"):
+        problem = _check_perception(args)
+        if problem is not None:
+            return problem
     if args.command != "eval":
         return None
     from envs.evaluate import MISSIONS, read_baseline
@@ -76,6 +80,28 @@ def check_args(args: argparse.Namespace) -> str | None:
                 f"argument --baseline: '{args.baseline}' is a {base['mission']} run; "
                 f"expected a {args.mission} one"
             )
+    return None
+
+
+def _check_perception(args: argparse.Namespace) -> str | None:
+    """What is wrong with --perception for the mission (one line), or None; each plug-in
+    factory is imported and called once, and what it returns checked against its
+    module's Protocol."""
+    from envs.episode import parse_perception
+    from envs.tasks.align_track import check_perception
+    from servo.perception import is_factory_reference, plugin_module
+
+    mission = getattr(args, "mission", "fetch")
+    try:
+        if mission in ("align_track", "slip"):
+            spec = check_perception(args.perception)
+        else:
+            spec = parse_perception(args.perception)
+        for module, source in spec.items():
+            if is_factory_reference(source):
+                plugin_module(module, source)
+    except ServoError as exc:
+        return f"argument --perception: {exc}"
     return None
 
 
@@ -137,14 +163,28 @@ def _task(args: argparse.Namespace):
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from envs.episode import run_episode
+    from envs.episode import parse_perception, run_episode
+    from envs.training import cache_dir, prepare_vision
 
+    task = _task(args)
+    vision = [m for m, s in parse_perception(args.perception).items() if s == "vision"]
+    training_s = 0.0
+    if {"detector", "pose_init"} & set(vision):
+        print(
+            f"vision models: loading from {cache_dir()} (trained once when missing)",
+            file=sys.stderr,
+        )
+        training_s = prepare_vision(task.target, vision, log=lambda m: print(m, file=sys.stderr))
+    print(
+        f"servo demo: running seed {args.seed} ({args.perception}) -> {args.out}", file=sys.stderr
+    )
     t0 = time.perf_counter()
     record = run_episode(
-        _task(args), args.seed, args.perception, video=str(args.out), servo=args.servo
+        task, args.seed, args.perception, video=str(args.out), servo=args.servo, progress=True
     )
     record["video"] = str(args.out)
     record["wall_time_s"] = round(time.perf_counter() - t0, 2)
+    record["training_wall_time_s"] = round(training_s, 2)
     print(json.dumps(record, indent=2))
     return 0 if record["success"] else 1
 
@@ -278,9 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--perception",
-            default="oracle",
-            help="oracle, vision, or e.g. tracker=vision,pose_init=oracle over "
-            "detector, tracker, pose_init, model_tracker",
+            default="vision",
+            help="vision (default: the project's modules on rendered pixels), oracle (ground "
+            "truth), or MODULE=SOURCE items over detector, tracker, pose_init, model_tracker, "
+            "a source being vision, oracle or your factory 'package.module:function' / "
+            "'file.py:function'; a bare vision or oracle item sets the unnamed modules "
+            "(default oracle), e.g. vision,tracker=examples/csrt_tracker.py:make_tracker",
         )
         p.add_argument(
             "--servo",

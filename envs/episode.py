@@ -12,51 +12,29 @@ import time
 from dataclasses import asdict
 
 import numpy as np
+from tqdm import tqdm
 
 from envs import oracles
 from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
-from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchConfig, FetchMission, Phase
-from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
-from servo.pose.initializer import EigenspaceInitializer, edge_verifier
-from servo.recognition import SvmDetector
-from servo.tracking import CueTracker
+from servo.perception import (
+    MODULES,
+    ModelLoaders,
+    Perception,
+    parse_perception,
+    plugin_module,
+    vision_module,
+)
 
-# The perception modules a mission takes from --perception. The slip monitor is not
-# one: the carry mission's is always the visual one (servo.grasp.VisualSlipMonitor)
-# on the model tracker's estimates, oracle or vision.
-MODULES = ("detector", "tracker", "pose_init", "model_tracker")
-# Vision implementations available so far, by module.
-VISION = {
-    # One SVM per prop, trained on rendered scenes on first use and cached
-    # (`servo train recognition` trains them ahead); every known prop's
-    # classifier competes for each window.
-    "detector": lambda: SvmDetector(loader=_recognition_template),
-    "tracker": lambda: CueTracker("RF", "texture"),
-    # The props rest on the table while the hand camera moves: the filter runs
-    # in the base frame (the arm's motion is known), with a small acceleration
-    # and a velocity that decays to rest.
-    # Eigenspace models are trained on rendered views on first use, then cached
-    # on disk (envs.training; `servo train eigenspace` trains them ahead).
-    # The pose is the best of several eigenspace hypotheses, each refined on the
-    # image's edges [004 Fig. 11].
-    "pose_init": lambda: EigenspaceInitializer(loader=_quiet_eigenspace, verifier=edge_verifier()),
-    "model_tracker": lambda: EdgeModelTracker(
-        EdgeTrackerConfig(
-            filter=PoseFilterConfig(
-                acceleration_m_s2=0.3,
-                angular_acceleration_rad_s2=1.5,
-                velocity_time_constant_s=0.25,
-            )
-        )
-    ),
-}
-SOURCES = ("oracle", "vision")
+# The demo's progress bar: simulated seconds and the mission's phase.
+BAR = "{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}{postfix}]"
 # The oracle of each module, seeded per episode (its random state in MODULES order).
+# The slip monitor is not a perception module: the carry mission's is always the
+# visual one (servo.grasp.VisualSlipMonitor) on the model tracker's estimates.
 ORACLES = {
     "detector": oracles.OracleDetector,
     "tracker": oracles.OracleTracker2D,
@@ -83,47 +61,30 @@ def _quiet_eigenspace(label: str):
     return load_or_train_eigenspace(label, "mission", log=lambda message: None)
 
 
-def parse_perception(spec: str) -> dict[str, str]:
-    """``oracle``, ``vision`` or e.g. ``tracker=vision,pose_init=oracle`` -> module -> source.
-
-    Modules not named in a comma list are oracles.
-    """
-    spec = spec.strip()
-    if spec in SOURCES:
-        return dict.fromkeys(MODULES, spec)
-    out = dict.fromkeys(MODULES, "oracle")
-    for item in spec.split(","):
-        if "=" not in item:
-            raise ConfigError(
-                f"perception spec item '{item}' must be MODULE=SOURCE; modules: "
-                f"{', '.join(MODULES)}; sources: {', '.join(SOURCES)}"
-            )
-        module, source = (s.strip() for s in item.split("=", 1))
-        if module not in MODULES:
-            raise ConfigError(
-                f"unknown perception module '{module}'; modules: {', '.join(MODULES)}"
-            )
-        if source not in SOURCES:
-            raise ConfigError(
-                f"unknown perception source '{source}' for {module}; sources: {', '.join(SOURCES)}"
-            )
-        out[module] = source
-    return out
+# The trained models of the vision modules, from envs.training's cache (trained on
+# first use; `servo train` or envs.training.prepare_vision trains them ahead).
+LOADERS = ModelLoaders(recognition=_recognition_template, eigenspace=_quiet_eigenspace)
 
 
-def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> dict:
+def module_from(module: str, source: str, sim: Simulation, rng: np.random.Generator):
+    """One perception module from its source: the oracle (seeded by ``rng``), the
+    project's vision implementation, or a plug-in factory."""
+    if source == "oracle":
+        return ORACLES[module](sim, rng=rng)
+    if source == "vision":
+        return vision_module(module, LOADERS)
+    return plugin_module(module, source)
+
+
+def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> Perception:
     """The perception modules of an episode (oracles seeded from the episode seed)."""
-    missing = [m for m, s in spec.items() if s == "vision" and m not in VISION]
-    if missing:
-        raise ConfigError(
-            f"no vision implementation yet for: {', '.join(missing)}; "
-            "use the oracle for these modules"
-        )
     rngs = np.random.default_rng([seed, 0x0AC1E]).spawn(len(MODULES))
-    return {
-        module: VISION[module]() if spec[module] == "vision" else ORACLES[module](sim, rng=rng)
-        for module, rng in zip(MODULES, rngs, strict=True)
-    }
+    return Perception(
+        **{
+            module: module_from(module, spec[module], sim, rng)
+            for module, rng in zip(MODULES, rngs, strict=True)
+        }
+    )
 
 
 def _object_pose_error(sim: Simulation, mission: FetchMission) -> tuple[float, float]:
@@ -150,10 +111,12 @@ def run_episode(
     perception: str = "oracle",
     video: str | None = None,
     servo: str = "pbvs",
+    progress: bool = False,
 ) -> dict:
     """Run one fetch episode; return its record (JSON-serialisable).
 
-    ``servo``: the alignment law, ``pbvs`` [004 §5.4.1] or ``ibvs`` [004 §5.4.2].
+    ``servo``: the alignment law, ``pbvs`` [004 §5.4.1] or ``ibvs`` [004 §5.4.2];
+    ``progress``: a bar of the simulated time and the mission's phase (stderr).
     """
     t_wall = time.perf_counter()
     spec = parse_perception(perception)
@@ -163,10 +126,10 @@ def run_episode(
     modules = build_perception(sim, spec, seed)
     mission = FetchMission(
         task.target,
-        modules["detector"],
-        modules["tracker"],
-        modules["pose_init"],
-        modules["model_tracker"],
+        modules.detector,
+        modules.tracker,
+        modules.pose_init,
+        modules.model_tracker,
         FetchConfig(servo=servo),
     )
     judge = FetchJudge(sim, task)
@@ -175,9 +138,12 @@ def run_episode(
         from envs.video import Mp4Writer
 
         writer = Mp4Writer(video, fps=1.0 / scene.control_period)
+    bar = tqdm(total=task.time_limit, unit="sim s", disable=not progress, bar_format=BAR)
     try:
         object_error = None
         while sim.time < task.time_limit and not mission.finished:
+            bar.update(sim.time - bar.n)
+            bar.set_postfix_str(mission.phase.name, refresh=False)
             command = mission.step(obs)
             if mission.phase is Phase.ALIGN and mission.T_cam_obj is not None:
                 object_error = _object_pose_error(sim, mission)  # estimate vs truth, same time
@@ -192,6 +158,7 @@ def run_episode(
             obs = sim.step(mission.step(obs))
             judge.update()
     finally:
+        bar.close()
         if writer is not None:
             writer.close()
     success = judge.success()

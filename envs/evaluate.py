@@ -249,6 +249,22 @@ def _ray_results(jobs: list[tuple], address: str | None, workers: int) -> Iterab
             ray.shutdown()
 
 
+def _prepare_models(
+    target: str, perception: str, progress: bool, report: Callable[[str], None] | None
+) -> float:
+    """Load or train the vision modules' models before the first episode (so that no
+    episode counts training); the wall time [s], 0 when no module needs a model."""
+    from envs.episode import parse_perception
+    from envs.training import cache_dir, prepare_vision
+
+    vision = [m for m, source in parse_perception(perception).items() if source == "vision"]
+    if not {"detector", "pose_init"} & set(vision):
+        return 0.0
+    say = report or (lambda line: None)
+    say(f"vision models: loading from {cache_dir()} (trained once when missing, then cached)")
+    return prepare_vision(target, vision, log=say, progress=progress)
+
+
 def evaluate(
     out_dir: str | Path,
     episodes: int,
@@ -304,6 +320,9 @@ def evaluate(
             f"episodes, running the other {len(seeds)}"
         )
     jobs = [(task, s, perception, servo) for s in seeds]
+    training_s = 0.0
+    if mission == "fetch" and seeds:
+        training_s = _prepare_models(task.target, perception, progress, report)
     t0 = time.perf_counter()
     results = (
         _ray_results(jobs, ray_address, workers)
@@ -346,6 +365,7 @@ def evaluate(
             "backend": backend,
             "workers": workers,
             "run_wall_time_s": round(time.perf_counter() - t0, 2),
+            "training_wall_time_s": round(training_s, 2),
         }
     )
     (out / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n")

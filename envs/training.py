@@ -91,6 +91,7 @@ def load_or_train_eigenspace(
     config: EigenspaceConfig | None = None,
     rebuild: bool = False,
     log: Callable[[str], None] = print,
+    progress: bool = False,
 ) -> EigenspacePoseModel:
     """The eigenspace pose model of ``prop`` from the cache, trained when needed."""
     from envs.tasks.views import grid_spec, grid_views
@@ -111,7 +112,7 @@ def load_or_train_eigenspace(
             log(f"removing stale eigenspace cache {old.name}")
             old.unlink(missing_ok=True)
     t0 = time.perf_counter()
-    views = grid_views(prop, grid)
+    views = grid_views(prop, grid, progress=progress)
     t_render = time.perf_counter() - t0
     model = EigenspacePoseModel(config).fit(
         views.images, views.T_cam_obj, views.windows, views.camera
@@ -161,6 +162,7 @@ def load_or_train_recognition(
     rebuild: bool = False,
     log: Callable[[str], None] = print,
     workers: int = 1,
+    progress: bool = False,
 ) -> dict:
     """Each prop's recognition template (servo.recognition) from the cache, the
     missing ones trained together on one set of rendered scenes (``workers``
@@ -200,7 +202,7 @@ def load_or_train_recognition(
     from servo.recognition import train_templates
 
     t0 = time.perf_counter()
-    scenes = render_recognition_scenes(data.scenes, data.seed, data.distance_m)
+    scenes = render_recognition_scenes(data.scenes, data.seed, data.distance_m, progress=progress)
     t_render = time.perf_counter() - t0
     trained = train_templates(
         scenes.images,
@@ -221,3 +223,23 @@ def load_or_train_recognition(
         )
     out.update(trained)
     return out
+
+
+def prepare_vision(
+    target: str,
+    modules,
+    log: Callable[[str], None] = print,
+    progress: bool = True,
+    workers: int | None = None,
+) -> float:
+    """Load, or train once and cache, the models the vision ``modules`` will ask for in
+    a mission on ``target`` (the recognition templates for ``detector``, the mission
+    grid's eigenspace model for ``pose_init``), ahead of the episodes, so that no
+    episode's wall time includes training. Returns the wall time spent [s]."""
+    t0 = time.perf_counter()
+    modules = set(modules)
+    if "detector" in modules:
+        load_or_train_recognition(log=log, progress=progress, workers=workers or default_workers())
+    if "pose_init" in modules:
+        load_or_train_eigenspace(target, "mission", log=log, progress=progress)
+    return time.perf_counter() - t0

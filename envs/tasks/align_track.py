@@ -35,6 +35,7 @@ from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert
 from servo.mission.align_track import AlignPhase, AlignTrackMission, pose_error_m_deg
+from servo.perception import is_factory_reference, plugin_module
 
 WITHIN_M, WITHIN_DEG = 0.01, 3.0
 CONVERGE_S, HOLD_SHARE = 5.0, 0.9  # success: converged within 5 s, held 90 % of the moving time
@@ -124,16 +125,19 @@ def tracking_filter():
 
 
 def check_perception(perception: str) -> dict:
-    """The perception spec (module -> source); only the model tracker may be vision here."""
+    """The perception spec (module -> source) of a pedestal task: only the model tracker
+    is not an oracle there (the object is found while it rests), so ``vision`` means
+    the model tracker in vision; a factory reference may stand for it too."""
     from envs.episode import parse_perception
 
-    spec = parse_perception(perception)
-    if any(spec[m] == "vision" for m in spec if m != "model_tracker"):
+    spec = parse_perception(
+        "model_tracker=vision" if perception.strip() == "vision" else perception
+    )
+    if any(spec[m] != "oracle" for m in spec if m != "model_tracker"):
         raise ConfigError(
-            "the pedestal tasks (align_track, slip) run the model tracker as vision or oracle; "
-            "the detector and the pose initialiser are oracles there (the object is found "
-            "while it rests), e.g. "
-            "--perception model_tracker=vision"
+            "the pedestal tasks (align_track, slip) run the model tracker as vision, oracle "
+            "or a plug-in; the detector, 2-D tracker and pose initialiser are oracles there "
+            "(the object is found while it rests), e.g. --perception model_tracker=vision"
         )
     return spec
 
@@ -147,7 +151,9 @@ def pedestal_modules(
 
     spec = check_perception(perception)
     rngs = np.random.default_rng(rng_seed).spawn(3)
-    if spec["model_tracker"] == "vision":
+    if is_factory_reference(spec["model_tracker"]):
+        tracker = plugin_module("model_tracker", spec["model_tracker"])
+    elif spec["model_tracker"] == "vision":
         from servo.pose import EdgeModelTracker, EdgeTrackerConfig
 
         # The initial pose is exact here (oracle initialiser): no coarse

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from envs.assets import prop_catalog
 from envs.config import (
@@ -103,6 +104,7 @@ def render_recognition_scenes(
     light: tuple[float, float] = (0.45, 1.3),
     empty_aim: float = 0.15,
     keep_segmentation: bool = False,
+    progress: bool = False,
 ) -> RecognitionScenes:
     """``n`` seeded scenes; ``distance_m`` from the camera to the prop it aims at.
 
@@ -111,6 +113,7 @@ def render_recognition_scenes(
         light: range of the factor on the lights' intensity.
         empty_aim: share of scenes aimed at a random point of the table top.
         keep_segmentation: also return the segmentation images (for checks).
+        progress: show a progress bar (stderr).
     """
     names = tuple(props or prop_catalog())
     for p in names:
@@ -126,7 +129,7 @@ def render_recognition_scenes(
     sim.reset(seed)
     table = np.array([*sim.T_world_prop(names[0])[:2, 3], sim.table_top_z])
     images, boxes, visible, dist, segs = [], [], [], [], []
-    for _ in range(n):
+    for _ in tqdm(range(n), desc="rendering recognition scenes", disable=not progress):
         on_table = [p for p in names if rng.random() < present] or [names[rng.integers(len(names))]]
         poses = _placements(rng, on_table)
         for p in names:

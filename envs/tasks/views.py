@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
@@ -62,13 +63,13 @@ def _window(camera: CameraModel, prop: str, T_cam_obj: np.ndarray) -> np.ndarray
     return np.array([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
 
 
-def render_views(prop: str, spec: list, seed: int = 0) -> Views:
+def render_views(prop: str, spec: list, seed: int = 0, progress: bool = False) -> Views:
     """Render ``spec``, per view (azimuth [rad], elevation [rad], distance [m], aim (2,) [m]
     [, roll [rad]]).
 
     The aim offset moves the point the camera looks at sideways and up
     (camera x, y at the object), so the object appears off-centre; the roll
-    turns the camera about its optical axis.
+    turns the camera about its optical axis. ``progress``: a progress bar (stderr).
     """
     object_model(prop)  # names an unknown prop
     sim = Simulation(
@@ -78,7 +79,7 @@ def render_views(prop: str, spec: list, seed: int = 0) -> Views:
     T_world_obj = sim.T_world_prop(prop)
     centre = T_world_obj[:3, 3]
     images, poses, windows, cams = [], [], [], []
-    for view in spec:
+    for view in tqdm(spec, desc=f"rendering {prop} views", disable=not progress):
         az, el, dist, aim = view[:4]
         roll = view[4] if len(view) > 4 else 0.0
         eye = centre + dist * np.array(
@@ -106,7 +107,7 @@ def grid_spec(grid: str) -> tuple:
     return GRIDS[grid]
 
 
-def grid_views(prop: str, grid: str = "baseline") -> Views:
+def grid_views(prop: str, grid: str = "baseline", progress: bool = False) -> Views:
     """The training grid ``baseline`` (96 views), ``dense`` (576) or ``mission`` (1008)."""
     n_az, elevations, distances = grid_spec(grid)
     spec = [
@@ -115,7 +116,7 @@ def grid_views(prop: str, grid: str = "baseline") -> Views:
         for el in elevations
         for i in range(n_az)
     ]
-    return render_views(prop, spec)
+    return render_views(prop, spec, progress=progress)
 
 
 def random_views(

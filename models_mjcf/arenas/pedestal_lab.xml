@@ -1,4 +1,4 @@
-<!-- Align-and-track work cell (paper 004 §5.4.1): a table, a pedestal for the
+<!-- Align-and-track work cell [004 §5.4.1]: a table, a pedestal for the
      arm at its near side (site "arm_mount", z up, 0.9 m high), and a
      stand-alone camera "standalone" on a tripod looking at the table top
      (eye-to-hand). Sites: "table_top" (centre of the top surface). -->

@@ -1,4 +1,4 @@
-"""Generate the textured household props of paper 004 Fig. 9 (and distractors).
+"""Generate the textured household props of [004 Fig. 9] (and distractors).
 
 Run ``python models_mjcf/props/generate_props.py`` from the repository root to
 rewrite, deterministically, for every prop in :data:`PROPS`:
@@ -102,7 +102,7 @@ PROPS: dict[str, dict] = {
         subtitle="IN SYRUP",
         seed=7,
     ),
-    # Same dominant colour as the rice package: the distractor of paper 004 §4.5.
+    # Same dominant colour as the rice package: the distractor of [004 §4.5].
     "pasta_box": dict(
         shape="box",
         size=(0.10, 0.045, 0.20),

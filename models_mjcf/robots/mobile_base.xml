@@ -1,5 +1,5 @@
 <!-- Holonomic mobile base: footprint and height of a service platform like the
-     XR4000 of paper 004 §6.1 (diameter 0.6 m, deck at 0.76 m). Planar x, y and
+     XR4000 of [004 §6.1] (diameter 0.6 m, deck at 0.76 m). Planar x, y and
      yaw joints in the world frame, each velocity-controlled; the arm attaches at
      site "arm_mount" (front of the deck, z up). -->
 <mujoco model="mobile_base">

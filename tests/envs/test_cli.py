@@ -96,6 +96,22 @@ BAD_INPUTS = [
     ("eval align_track --out {d}/run --servo pbvs", "--servo", "align_track takes none"),
     ("eval fetch --out {d}/run --scenario pull", "--scenario", "applies to slip"),
     ("eval fetch --out {d}/run --ray-address auto", "--ray-address", "--backend ray only"),
+    # --perception: an unknown module or source, a factory that is missing or returns
+    # something without the module's Protocol, a vision source the pedestal tasks lack
+    ("eval fetch --out {d}/run --perception eyes=vision", "--perception", "unknown perception"),
+    ("demo --out {d}/x.mp4 --perception tracker=truth", "--perception", "sources: oracle"),
+    ("eval fetch --out {d}/run --perception tracker={d}/none.py:make", "--perception", "no file"),
+    (
+        "eval fetch --out {d}/run --perception tracker={d}/plugin.py:wrong",
+        "--perception",
+        "(int) is not a Tracker2D: it lacks start(frame, detection), update(frame)",
+    ),
+    (
+        "eval fetch --out {d}/run --perception detector={d}/plugin.py:make",
+        "--perception",
+        "(T) is not a ObjectDetector: it lacks detect(frame, label)",
+    ),
+    ("eval slip --out {d}/run --perception tracker=vision", "--perception", "are oracles there"),
     # names
     ("eval walk --out {d}/run", "mission", "missions: fetch, align_track, slip"),
     ("render --out {d}/x.png --robot-start 1,2", "--robot-start", "'x,y,yaw'"),
@@ -111,6 +127,10 @@ def inputs(tmp_path, monkeypatch):
     (tmp_path / "nokey.json").write_text(json.dumps({"episodes": 20}))
     (tmp_path / "more.json").write_text(json.dumps({"episodes": 20, "successes": 21}))
     slip = {"episodes": 20, "successes": 19, "mission": "slip"}
+    (tmp_path / "plugin.py").write_text(
+        "class T:\n    def start(self, frame, detection): ...\n    def update(self, frame): ...\n"
+        "def make():\n    return T()\ndef wrong():\n    return 42\n"
+    )
     (tmp_path / "slip.json").write_text(json.dumps(slip))
 
     def no_work(args):

@@ -171,6 +171,7 @@ def test_ctrl_c_says_what_is_saved_exits_130_and_the_rerun_resumes(tmp_path, mon
         return fast_run(args)
 
     command = ["eval", "fetch", "--episodes", "6", "--workers", "1", "--no-progress"]
+    command += ["--perception", "oracle"]
     command += ["--out", str(tmp_path)]
     monkeypatch.setattr(ev, "_run", interrupted_at_3)
     assert main(command) == 130
@@ -201,7 +202,8 @@ SIGINT_SCRIPT = textwrap.dedent("""
                 "wall_time_s": 0.2, "sim_time_s": 1.0}
 
     ev._run = slow
-    sys.exit(main(["eval", "fetch", "--episodes", "40", "--workers", "1", "--out", sys.argv[1]]))
+    sys.exit(main(["eval", "fetch", "--episodes", "40", "--workers", "1", "--perception", "oracle",
+                   "--out", sys.argv[1]]))
 """)
 
 

@@ -26,19 +26,22 @@ def test_perception_specs():
     assert spec["tracker"] == "vision" and spec["detector"] == "oracle"
     with pytest.raises(ConfigError, match="unknown perception module 'eyes'"):
         parse_perception("eyes=vision")
-    with pytest.raises(ConfigError, match="MODULE=SOURCE"):
+    with pytest.raises(ConfigError, match="at most one bare"):
         parse_perception("oracle,vision")
 
 
 def test_every_module_in_vision_builds():
     """``--perception vision`` names the four modules, each of which has a vision
     implementation (the slip monitor is not a perception module)."""
-    from envs.episode import VISION, build_perception
+    from envs.episode import build_perception
+    from servo.perception import PROTOCOLS
 
     spec = parse_perception("vision")
     assert spec == dict.fromkeys(("detector", "tracker", "pose_init", "model_tracker"), "vision")
     modules = build_perception(None, spec, 0)  # vision modules need no simulator
-    assert set(modules) == set(spec) == set(VISION)
+    for module, protocol in PROTOCOLS.items():
+        assert isinstance(getattr(modules, module), protocol)
+        assert type(getattr(modules, module)).__module__.startswith("servo.")
     with pytest.raises(ConfigError, match="unknown perception module 'slip'"):
         parse_perception("slip=vision")
 
@@ -74,7 +77,7 @@ def test_demo_replays_the_episode_eval_ran(records, tmp_path, capsys):
     from envs.cli import main
 
     video = tmp_path / "demo.mp4"
-    assert main(["demo", "--seed", "100", "--out", str(video)]) == 0
+    assert main(["demo", "--seed", "100", "--perception", "oracle", "--out", str(video)]) == 0
     shown = json.loads(capsys.readouterr().out)
     evaluated = records(100)
     for key in ("success", "phase_durations_s", "sim_time_s", "hold_time_s", "grasp", "config"):
