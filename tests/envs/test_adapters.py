@@ -9,18 +9,6 @@ from envs.gym_env import ServoGymEnv
 pytestmark = pytest.mark.render
 
 
-def test_gymnasium_env_checker_passes():
-    from gymnasium.utils.env_checker import check_env
-
-    env = ServoGymEnv(time_limit=1.0)
-    check_env(env, skip_render_check=True)
-    obs, info = env.reset(seed=3)
-    assert env.observation_space.contains(obs)
-    obs2, *_ = env.step(env.action_space.sample())
-    assert env.observation_space.contains(obs2)
-    env.close()
-
-
 def test_gym_reset_seed_reproduces_the_episode():
     env = ServoGymEnv()
     a, info_a = env.reset(seed=11)
@@ -44,3 +32,63 @@ def test_dm_env_timesteps_follow_their_specs():
         steps += 1
     assert steps == 5 and ts.discount == 1.0  # truncation at the time limit
     assert env.step(act_spec.generate_value()).first()  # an episode ended: auto reset
+
+
+@pytest.mark.parametrize("env_id", ["servo/Scene-v0", "servo/Fetch-v0", "servo/AlignTrack-v0"])
+def test_registered_ids_make_and_pass_the_env_checker_without_warnings(env_id):
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import envs  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    assert env.spec.id == env_id and env.unwrapped.render_mode == "rgb_array"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any checker warning fails the test
+        check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.low.min() == -1.0 and env.action_space.high.max() == 1.0
+    for key in ("arm_q", "arm_qd", "gripper_opening", "base_pose"):
+        box = env.observation_space[key]
+        assert np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high)), key
+    obs, _ = env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 5
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
+def test_fetch_reward_and_termination_come_from_the_judge():
+    from envs.gym_env import FetchEnv
+
+    env = FetchEnv(reward="shaped")
+    obs, _ = env.reset(seed=5)
+    sim, target = env.sim, env.task.target
+    forward = np.zeros(10, np.float32)
+    forward[0] = 0.5  # drive the base forward, towards the table it faces
+    before = np.linalg.norm(sim.T_world_tcp()[:3, 3] - sim.T_world_prop(target)[:3, 3])
+    rewards = [env.step(forward)[1] for _ in range(25)]
+    after = np.linalg.norm(sim.T_world_tcp()[:3, 3] - sim.T_world_prop(target)[:3, 3])
+    assert after < before - 0.1
+    # the shaped rewards add up to the potential's change: the distance covered
+    assert sum(rewards) == pytest.approx(before - after, abs=1e-6)
+    other = next(n for n in sim.prop_names if n != target)
+    T = sim.T_world_prop(other)
+    T[2, 3] = 0.1  # on the floor: knocked off the table
+    sim.place_prop(other, T)
+    _, reward, terminated, truncated, info = env.step(np.zeros(10, np.float32))
+    assert terminated and not info["success"] and not truncated
+    env.close()
+
+
+def test_a_normalised_action_maps_onto_the_twist_limits():
+    from envs.dm_env_adapter import ARM_TWIST_LIMIT, BASE_TWIST_LIMIT
+    from envs.gym_env import command_from_normalised
+
+    c = command_from_normalised(np.array([1, -1, 0.5, 1, 0, 0, 0, 0, -1, -1.0]))
+    assert np.allclose(c.base_twist, [BASE_TWIST_LIMIT[0], -BASE_TWIST_LIMIT[1],
+                                      0.5 * BASE_TWIST_LIMIT[2]])  # fmt: skip
+    assert np.allclose(c.arm_twist[[0, 5]], [ARM_TWIST_LIMIT[0], -ARM_TWIST_LIMIT[5]])
+    assert c.gripper_closure == 0.0
+    assert command_from_normalised(np.full(10, 7.0)).gripper_closure == 1.0  # clipped
