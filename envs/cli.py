@@ -31,13 +31,15 @@ from envs.cli_args import (
     WIDTH,
     Parser,
     baseline_summary,
+    check_args,
     image_path,
     robot_start,
     run_folder,
     target_prop,
     video_path,
 )
-from envs.config import SCENES, Randomization, SceneConfig
+from envs.config import Randomization, SceneConfig
+from envs.scorecard import SCORECARD_SEED_START
 from servo.errors import ServoError
 
 CAMERAS = ("hand", "standalone", "external")
@@ -45,64 +47,6 @@ RENDER_RANDOMIZATION = Randomization(
     prop_xy=0.03, prop_yaw=0.3, light=0.2, texture_hue=0.0, camera_noise=0.0
 )
 INTERRUPTED = 130  # the shell's status of a process ended by SIGINT (128 + 2)
-
-
-def check_args(args: argparse.Namespace) -> str | None:
-    """What is wrong with a combination of options (one line), or None.
-
-    Options that do not apply to the chosen mission or backend are errors, not
-    ignored (their defaults are None, so that a given option can be told apart).
-    """
-    if getattr(args, "scene", None) is not None and args.scene not in SCENES:
-        return f"argument --scene: unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}"
-    if args.command in ("demo", "eval"):
-        problem = _check_perception(args)
-        if problem is not None:
-            return problem
-    if args.command != "eval":
-        return None
-    from envs.evaluate import MISSIONS, read_baseline
-
-    if args.mission not in MISSIONS:
-        return (
-            f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}"
-        )
-    if args.servo is not None and args.mission != "fetch":
-        return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
-    if args.scenario is not None and args.mission != "slip":
-        return f"argument --scenario: applies to slip, not to {args.mission}"
-    if args.ray_address is not None and args.backend != "ray":
-        return "argument --ray-address: applies to --backend ray only"
-    if args.baseline is not None:
-        base = read_baseline(args.baseline)
-        if base.get("mission", args.mission) != args.mission:
-            return (
-                f"argument --baseline: '{args.baseline}' is a {base['mission']} run; "
-                f"expected a {args.mission} one"
-            )
-    return None
-
-
-def _check_perception(args: argparse.Namespace) -> str | None:
-    """What is wrong with --perception for the mission (one line), or None; each plug-in
-    factory is imported and called once, and what it returns checked against its
-    module's Protocol."""
-    from envs.episode import parse_perception
-    from envs.tasks.align_track import check_perception
-    from servo.perception import is_factory_reference, plugin_module
-
-    mission = getattr(args, "mission", "fetch")
-    try:
-        if mission in ("align_track", "slip"):
-            spec = check_perception(args.perception)
-        else:
-            spec = parse_perception(args.perception)
-        for module, source in spec.items():
-            if is_factory_reference(source):
-                plugin_module(module, source)
-    except ServoError as exc:
-        return f"argument --perception: {exc}"
-    return None
 
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
@@ -232,6 +176,33 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         passed, message = baseline_gate(summary, args.baseline)
         print(message)
         return 0 if passed else 1
+    return 0
+
+
+def _cmd_scorecard(args: argparse.Namespace) -> int:
+    from envs.evaluate import Interrupted
+    from envs.scorecard import scorecard
+
+    try:
+        scorecard(
+            args.out,
+            args.episodes,
+            args.seed_start,
+            args.workers,
+            args.backend,
+            args.ray_address,
+            progress=not args.no_progress,
+            report=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+    except Interrupted as stop:
+        print(
+            f"servo scorecard: interrupted; {stop.saved} episodes of the current row are saved "
+            f"in {stop.records}; rerun the same command to resume",
+            file=sys.stderr,
+        )
+        return INTERRUPTED
+    print((args.out / "scorecard.md").read_text())
+    print(f"wrote {args.out / 'scorecard.md'} and {args.out / 'scorecard.png'}")
     return 0
 
 
@@ -375,6 +346,35 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true")
     mission_args(e, None)
     e.set_defaults(func=_cmd_eval, parser=e)
+
+    c = sub.add_parser(
+        "scorecard",
+        help="fetch success for all-oracle, all-vision and each module alone in vision, "
+        "and each module's figures",
+    )
+    c.add_argument("--episodes", type=COUNT, default=100, help="per row, an integer >= 1")
+    c.add_argument(
+        "--seed-start",
+        type=SEED,
+        default=SCORECARD_SEED_START,
+        help=f"the first seed, >= 0 (default {SCORECARD_SEED_START}: seeds no setting was "
+        "chosen on)",
+    )
+    c.add_argument(
+        "--workers", type=COUNT, default=max(1, (os.cpu_count() or 1)), help="processes, >= 1"
+    )
+    c.add_argument("--backend", choices=("local", "ray"), default="local")
+    c.add_argument(
+        "--ray-address", default=None, help="an existing Ray cluster (with --backend ray)"
+    )
+    c.add_argument(
+        "--out",
+        type=run_folder,
+        required=True,
+        help="folder of the rows' runs and the scorecard; rerunning resumes",
+    )
+    c.add_argument("--no-progress", action="store_true")
+    c.set_defaults(func=_cmd_scorecard, parser=c)
 
     t = sub.add_parser("train", help="render training views and train (cached on disk)")
     t.add_argument(

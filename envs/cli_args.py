@@ -2,7 +2,9 @@
 
 An argparse type raises ``argparse.ArgumentTypeError`` with what was expected;
 argparse then names the option, and :class:`Parser` prints it as one line and
-exits with status 2, before anything is built.
+exits with status 2, before anything is built. :func:`check_args` then checks the
+combinations of options (an option that does not apply to the mission or backend
+is an error, not ignored) and ``--perception`` (plug-in factories included).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from envs.assets import prop_catalog
+from envs.config import SCENES
 from servo.errors import ServoError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # cv2.imwrite's
@@ -130,3 +133,63 @@ def robot_start(text: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected 'x,y,yaw' in metres and radians, got '{text}'")
     return values
+
+
+def check_args(args: argparse.Namespace) -> str | None:
+    """What is wrong with a combination of options (one line), or None.
+
+    Options that do not apply to the chosen mission or backend are errors, not
+    ignored (their defaults are None, so that a given option can be told apart).
+    """
+    if getattr(args, "scene", None) is not None and args.scene not in SCENES:
+        return f"argument --scene: unknown scene '{args.scene}'; valid scenes: {', '.join(SCENES)}"
+    if args.command in ("demo", "eval"):
+        problem = check_perception_option(args)
+        if problem is not None:
+            return problem
+    if args.command == "scorecard" and args.ray_address is not None and args.backend != "ray":
+        return "argument --ray-address: applies to --backend ray only"
+    if args.command != "eval":
+        return None
+    from envs.evaluate import MISSIONS, read_baseline
+
+    if args.mission not in MISSIONS:
+        return (
+            f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}"
+        )
+    if args.servo is not None and args.mission != "fetch":
+        return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
+    if args.scenario is not None and args.mission != "slip":
+        return f"argument --scenario: applies to slip, not to {args.mission}"
+    if args.ray_address is not None and args.backend != "ray":
+        return "argument --ray-address: applies to --backend ray only"
+    if args.baseline is not None:
+        base = read_baseline(args.baseline)
+        if base.get("mission", args.mission) != args.mission:
+            return (
+                f"argument --baseline: '{args.baseline}' is a {base['mission']} run; "
+                f"expected a {args.mission} one"
+            )
+    return None
+
+
+def check_perception_option(args: argparse.Namespace) -> str | None:
+    """What is wrong with --perception for the mission (one line), or None; each plug-in
+    factory is imported and called once, and what it returns checked against its
+    module's Protocol."""
+    from envs.episode import parse_perception
+    from envs.tasks.align_track import check_perception
+    from servo.perception import is_factory_reference, plugin_module
+
+    mission = getattr(args, "mission", "fetch")
+    try:
+        if mission in ("align_track", "slip"):
+            spec = check_perception(args.perception)
+        else:
+            spec = parse_perception(args.perception)
+        for module, source in spec.items():
+            if is_factory_reference(source):
+                plugin_module(module, source)
+    except ServoError as exc:
+        return f"argument --perception: {exc}"
+    return None

@@ -112,6 +112,11 @@ BAD_INPUTS = [
         "(T) is not a ObjectDetector: it lacks detect(frame, label)",
     ),
     ("eval slip --out {d}/run --perception tracker=vision", "--perception", "are oracles there"),
+    # the scorecard's options
+    ("scorecard --out {d}/sc --episodes 0", "--episodes", "an integer >= 1"),
+    ("scorecard --out {d}/sc --seed-start -4", "--seed-start", "an integer >= 0"),
+    ("scorecard --out {f}", "--out", "expected a run folder"),
+    ("scorecard --out {d}/sc --ray-address auto", "--ray-address", "--backend ray only"),
     # names
     ("eval walk --out {d}/run", "mission", "missions: fetch, align_track, slip"),
     ("render --out {d}/x.png --robot-start 1,2", "--robot-start", "'x,y,yaw'"),
@@ -136,7 +141,7 @@ def inputs(tmp_path, monkeypatch):
     def no_work(args):
         raise AssertionError(f"servo {args.command} started its work on a bad input")
 
-    for name in ("_cmd_render", "_cmd_demo", "_cmd_eval", "_cmd_train"):
+    for name in ("_cmd_render", "_cmd_demo", "_cmd_eval", "_cmd_scorecard", "_cmd_train"):
         monkeypatch.setattr(cli, name, no_work)
     return {"d": str(tmp_path), "f": str(tmp_path / "file.txt")}
 
