@@ -33,6 +33,7 @@ from envs.cli_args import (
     baseline_summary,
     check_args,
     image_path,
+    rerun_path,
     robot_start,
     run_folder,
     target_prop,
@@ -124,8 +125,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     record = run_episode(
-        task, args.seed, args.perception, video=str(args.out), servo=args.servo, progress=True
+        task,
+        args.seed,
+        args.perception,
+        video=str(args.out),
+        servo=args.servo,
+        progress=True,
+        rerun=None if args.rerun is None else str(args.rerun),
     )
+    if args.rerun is not None:
+        record["rerun"] = str(args.rerun)
     record["video"] = str(args.out)
     record["wall_time_s"] = round(time.perf_counter() - t0, 2)
     record["training_wall_time_s"] = round(training_s, 2)
@@ -307,6 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="one fetch episode with video (hand camera | external view)")
     d.add_argument("--out", type=video_path, default=Path("demo.mp4"), help="an .mp4 file (H.264)")
     d.add_argument("--seed", type=SEED, default=0, help="the seed servo eval ran (>= 0)")
+    d.add_argument(
+        "--rerun",
+        type=rerun_path,
+        default=None,
+        help="also record the episode for the Rerun viewer into this .rrd file (images, "
+        "windows, detections, true and estimated poses, gripper path, phase)",
+    )
     mission_args(d, "pbvs")
     d.set_defaults(func=_cmd_demo, parser=d)
 

@@ -86,6 +86,17 @@ def video_path(text: str) -> Path:
     return path
 
 
+def rerun_path(text: str) -> Path:
+    """An argparse type: a Rerun recording (.rrd) to write."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"'{text}' is a folder; expected an .rrd file path")
+    if path.suffix.lower() != ".rrd":
+        raise argparse.ArgumentTypeError(f"'{text}': expected an .rrd file path")
+    _no_file_above(path, text)
+    return path
+
+
 def run_folder(text: str) -> Path:
     """An argparse type: a folder of an eval run (made if missing, resumed if there)."""
     path = Path(text)

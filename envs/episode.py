@@ -112,11 +112,13 @@ def run_episode(
     video: str | None = None,
     servo: str = "pbvs",
     progress: bool = False,
+    rerun: str | None = None,
 ) -> dict:
     """Run one fetch episode; return its record (JSON-serialisable).
 
     ``servo``: the alignment law, ``pbvs`` [004 §5.4.1] or ``ibvs`` [004 §5.4.2];
-    ``progress``: a bar of the simulated time and the mission's phase (stderr).
+    ``progress``: a bar of the simulated time and the mission's phase (stderr);
+    ``rerun``: an .rrd file to record the episode into (envs.rerun_log).
     """
     t_wall = time.perf_counter()
     spec = parse_perception(perception)
@@ -138,6 +140,11 @@ def run_episode(
         from envs.video import Mp4Writer
 
         writer = Mp4Writer(video, fps=1.0 / scene.control_period)
+    recorder = None
+    if rerun is not None:
+        from envs.rerun_log import RerunRecorder
+
+        recorder = RerunRecorder(rerun, task.target)
     bar = tqdm(total=task.time_limit, unit="sim s", disable=not progress, bar_format=BAR)
     try:
         object_error = None
@@ -145,6 +152,8 @@ def run_episode(
             bar.update(sim.time - bar.n)
             bar.set_postfix_str(mission.phase.name, refresh=False)
             command = mission.step(obs)
+            if recorder is not None:
+                recorder.log(sim, obs, mission)
             if mission.phase is Phase.ALIGN and mission.T_cam_obj is not None:
                 object_error = _object_pose_error(sim, mission)  # estimate vs truth, same time
             obs = sim.step(command)
@@ -161,6 +170,8 @@ def run_episode(
         bar.close()
         if writer is not None:
             writer.close()
+        if recorder is not None:
+            recorder.close()
     success = judge.success()
     status = mission.status()
     failure = (
