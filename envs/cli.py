@@ -164,7 +164,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             _task(args),
             args.ray_address,
             progress=not args.no_progress,
-            servo=args.servo or "pbvs",
+            servo=args.servo,
             report=lambda line: print(line, file=sys.stderr, flush=True),
         )
     except KeyboardInterrupt as stop:  # also before the first episode (while starting)

@@ -162,11 +162,14 @@ def check_args(args: argparse.Namespace) -> str | None:
         return "argument --ray-address: applies to --backend ray only"
     if args.command != "eval":
         return None
-    from envs.evaluate import MISSIONS, read_baseline
+    from envs.evaluate import read_baseline
+    from envs.tasks.base import tasks
 
-    if args.mission not in MISSIONS:
+    missions = tuple(tasks())
+
+    if args.mission not in missions:
         return (
-            f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(MISSIONS)}"
+            f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(missions)}"
         )
     if args.servo is not None and args.mission != "fetch":
         return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
@@ -188,16 +191,14 @@ def check_perception_option(args: argparse.Namespace) -> str | None:
     """What is wrong with --perception for the mission (one line), or None; each plug-in
     factory is imported and called once, and what it returns checked against its
     module's Protocol."""
-    from envs.episode import parse_perception
-    from envs.tasks.align_track import check_perception
+    from envs.tasks.base import tasks
     from servo.perception import is_factory_reference, plugin_module
 
-    mission = getattr(args, "mission", "fetch")
+    task = tasks().get(getattr(args, "mission", "fetch"))
+    if task is None:
+        return None  # the mission's own check names it
     try:
-        if mission in ("align_track", "slip"):
-            spec = check_perception(args.perception)
-        else:
-            spec = parse_perception(args.perception)
+        spec = task().check_perception(args.perception)
         for module, source in spec.items():
             if is_factory_reference(source):
                 plugin_module(module, source)

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from envs.tasks.base import Task
 from envs.tasks.fetch import FetchTaskConfig
 from servo.errors import ConfigError
 from servo.mission.fetch import SERVO_LAWS
 
-MISSIONS = ("fetch", "align_track", "slip")
 RECORDS = "episodes.jsonl"
 SUMMARY = "summary.json"
 
@@ -200,16 +200,8 @@ def _worker_init(threads: int) -> None:
 
 
 def _run(args: tuple) -> dict:
-    from envs.episode import run_episode_safe
-    from envs.tasks.align_track import AlignTrackTask, run_align_track_safe
-    from envs.tasks.slip import SlipTask, run_slip_safe
-
     task, seed, perception, servo = args
-    if isinstance(task, AlignTrackTask):
-        return run_align_track_safe(task, seed, perception)
-    if isinstance(task, SlipTask):
-        return run_slip_safe(task, seed, perception)
-    return run_episode_safe(task, seed, perception, servo)
+    return task.run(seed, perception, servo)
 
 
 def _local_results(jobs: list[tuple], workers: int) -> Iterable[dict]:
@@ -249,22 +241,6 @@ def _ray_results(jobs: list[tuple], address: str | None, workers: int) -> Iterab
             ray.shutdown()
 
 
-def _prepare_models(
-    target: str, perception: str, progress: bool, report: Callable[[str], None] | None
-) -> float:
-    """Load or train the vision modules' models before the first episode (so that no
-    episode counts training); the wall time [s], 0 when no module needs a model."""
-    from envs.episode import parse_perception
-    from envs.training import cache_dir, prepare_vision
-
-    vision = [m for m, source in parse_perception(perception).items() if source == "vision"]
-    if not {"detector", "pose_init"} & set(vision):
-        return 0.0
-    say = report or (lambda line: None)
-    say(f"vision models: loading from {cache_dir()} (trained once when missing, then cached)")
-    return prepare_vision(target, vision, log=say, progress=progress)
-
-
 def evaluate(
     out_dir: str | Path,
     episodes: int,
@@ -276,18 +252,17 @@ def evaluate(
     ray_address: str | None = None,
     progress: bool = True,
     on_record: Callable[[dict], None] | None = None,
-    servo: str = "pbvs",
+    servo: str | None = None,
     report: Callable[[str], None] | None = None,
 ) -> dict:
     """Run or resume the episodes seed_start .. seed_start + episodes - 1; return the summary.
 
-    ``report`` receives one line when the run resumes (how many episodes it found).
+    ``servo``: the alignment law of a task that has one (fetch: pbvs by default, or
+    ibvs); ``report`` receives one line when the run resumes (how many episodes it found)
+    and the vision models' loading.
     Ctrl-C raises :class:`Interrupted`; the finished episodes stay in ``DIR/episodes.jsonl``.
     """
-    from envs.episode import parse_perception
-
-    parse_perception(perception)  # fail early on a bad spec
-    if servo not in SERVO_LAWS:
+    if servo is not None and servo not in SERVO_LAWS:
         raise ConfigError(f"unknown servo law '{servo}'; laws: {', '.join(SERVO_LAWS)}")
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend '{backend}'; backends: local, ray")
@@ -296,18 +271,10 @@ def evaluate(
     if isinstance(seed_start, bool) or not isinstance(seed_start, int) or seed_start < 0:
         raise ConfigError(f"seed_start must be an integer >= 0, got {seed_start!r}")
     task = task or FetchTaskConfig()
-    from envs.tasks.align_track import AlignTrackTask, check_perception
-    from envs.tasks.slip import SlipTask
-
-    mission = (
-        "align_track"
-        if isinstance(task, AlignTrackTask)
-        else "slip"
-        if isinstance(task, SlipTask)
-        else "fetch"
-    )
-    if mission != "fetch":
-        check_perception(perception)
+    if not isinstance(task, Task):
+        raise ConfigError(f"evaluate: {task!r} is not a task (envs.tasks.base.Task)")
+    mission = task.mission
+    task.check_perception(perception)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records_path = out / RECORDS
@@ -321,8 +288,8 @@ def evaluate(
         )
     jobs = [(task, s, perception, servo) for s in seeds]
     training_s = 0.0
-    if mission == "fetch" and seeds:
-        training_s = _prepare_models(task.target, perception, progress, report)
+    if seeds:
+        training_s = task.prepare(perception, progress, report)
     t0 = time.perf_counter()
     results = (
         _ray_results(jobs, ray_address, workers)

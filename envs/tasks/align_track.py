@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -46,6 +47,7 @@ CAMERA_OFFSET_M = np.array([0.0, -0.65, 0.25])  # tripod from the object's start
 class AlignTrackTask:
     """What an align-and-track run may look like (see the module docstring)."""
 
+    mission: ClassVar[str] = "align_track"
     prop: str = "rice_package"
     still_s: float = 5.0
     move_s: float = 12.0
@@ -65,6 +67,20 @@ class AlignTrackTask:
             raise ConfigError(
                 f"AlignTrackTask: speeds must be in [0, 0.2] m/s and [0, 1] rad/s, got {self}"
             )
+
+    def check_perception(self, perception: str) -> dict[str, str]:
+        """Only the model tracker may be vision or a plug-in on the pedestal."""
+        return check_perception(perception)
+
+    def prepare(self, perception: str, progress: bool = True, report=None) -> float:
+        """Nothing to train: the pedestal's model tracker needs no learnt model."""
+        return 0.0
+
+    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
+        """One run's record; the pedestal task has no alignment law to choose."""
+        if servo is not None:
+            raise ConfigError(f"align_track: no alignment law to choose (servo={servo!r})")
+        return run_align_track_safe(self, seed, perception)
 
 
 @dataclass(frozen=True)

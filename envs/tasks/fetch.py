@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -59,6 +60,7 @@ class FetchTaskConfig:
     lift_height: float = 0.10
     hold_time: float = 2.0
     drive_distance: float = 0.5
+    mission: ClassVar[str] = "fetch"
 
     def __post_init__(self) -> None:
         names = list(prop_catalog())
@@ -78,6 +80,30 @@ class FetchTaskConfig:
                 f"FetchTaskConfig.start_distance must lie in [0.8, 3.5] m, got "
                 f"{self.start_distance}"
             )
+
+    def check_perception(self, perception: str) -> dict[str, str]:
+        """Every module may be vision, oracle or a plug-in here."""
+        from servo.perception import parse_perception
+
+        return parse_perception(perception)
+
+    def prepare(self, perception: str, progress: bool = True, report=None) -> float:
+        """Load or train the vision detector's and pose initialiser's models [s]."""
+        from envs.training import cache_dir, prepare_vision
+
+        spec = self.check_perception(perception)
+        vision = [m for m, source in spec.items() if source == "vision"]
+        if not {"detector", "pose_init"} & set(vision):
+            return 0.0
+        say = report or (lambda line: None)
+        say(f"vision models: loading from {cache_dir()} (trained once when missing, then cached)")
+        return prepare_vision(self.target, vision, log=say, progress=progress)
+
+    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
+        """One fetch episode's record (``servo``: pbvs, the default, or ibvs)."""
+        from envs.episode import run_episode_safe
+
+        return run_episode_safe(self, seed, perception, servo or "pbvs")
 
 
 def fetch_scene(task: FetchTaskConfig, seed: int) -> SceneConfig:

@@ -51,8 +51,10 @@ def test_feed_forward_keeps_the_pose_a_proportional_law_lags():
 def test_servo_eval_runs_align_track_with_the_fetch_record_format(tmp_path):
     from envs.evaluate import evaluate
 
-    with pytest.raises(ConfigError, match="only|model tracker"):
-        evaluate(tmp_path / "bad", 1, task=AlignTrackTask(), perception="vision", progress=False)
+    with pytest.raises(ConfigError, match="are oracles there"):  # found while it rests
+        evaluate(
+            tmp_path / "bad", 1, task=AlignTrackTask(), perception="detector=vision", progress=False
+        )
     summary = evaluate(
         tmp_path / "run", 1, seed_start=7, task=AlignTrackTask(move_s=4.0), progress=False
     )

@@ -29,7 +29,9 @@ def fake_run(args):
 @pytest.fixture
 def no_simulator(monkeypatch):
     monkeypatch.setattr(ev, "_run", fake_run)
-    monkeypatch.setattr(ev, "_prepare_models", lambda *a: 0.0)
+    from envs.tasks.fetch import FetchTaskConfig
+
+    monkeypatch.setattr(FetchTaskConfig, "prepare", lambda self, *a: 0.0)
 
 
 def test_every_row_runs_on_the_same_seeds_and_the_tables_follow_the_records(tmp_path, no_simulator):
