@@ -288,6 +288,21 @@ def build_parser() -> argparse.ArgumentParser:
     scene_args(r)
     r.set_defaults(func=_cmd_render, parser=r)
 
+    def run_args(
+        p: argparse.ArgumentParser, episodes: int, seed_start: int, seed_help: str, out_help: str
+    ) -> None:
+        """The options of a resumable run of many episodes (eval, scorecard)."""
+        p.add_argument("--episodes", type=COUNT, default=episodes, help="an integer >= 1")
+        p.add_argument("--seed-start", type=SEED, default=seed_start, help=seed_help)
+        p.add_argument(
+            "--workers", type=COUNT, default=max(1, (os.cpu_count() or 1)), help="processes, >= 1"
+        )
+        p.add_argument("--backend", choices=("local", "ray"), default="local")
+        p.add_argument(
+            "--ray-address", default=None, help="an existing Ray cluster (with --backend ray)"
+        )
+        p.add_argument("--out", type=run_folder, required=True, help=out_help)
+
     def mission_args(p: argparse.ArgumentParser, servo_default: str | None) -> None:
         p.add_argument(
             "--target",
@@ -338,21 +353,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="slip only: a firm grasp (default), a person pulling the object out, or a heavy "
         "object held too weakly",
     )
-    e.add_argument("--episodes", type=COUNT, default=20, help="an integer >= 1")
-    e.add_argument("--seed-start", type=SEED, default=0, help="the first seed, >= 0")
-    e.add_argument(
-        "--workers", type=COUNT, default=max(1, (os.cpu_count() or 1)), help="processes, >= 1"
-    )
-    e.add_argument("--backend", choices=("local", "ray"), default="local")
-    e.add_argument(
-        "--ray-address", default=None, help="an existing Ray cluster (with --backend ray)"
-    )
-    e.add_argument(
-        "--out",
-        type=run_folder,
-        required=True,
-        help="run folder; rerunning the same command resumes it (Ctrl-C keeps what finished)",
-    )
+    resumes = "run folder; rerunning the same command resumes it (Ctrl-C keeps what finished)"
+    run_args(e, 20, 0, "the first seed, >= 0", resumes)
     e.add_argument(
         "--baseline",
         type=baseline_summary,
@@ -368,27 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="fetch success for all-oracle, all-vision and each module alone in vision, "
         "and each module's figures",
     )
-    c.add_argument("--episodes", type=COUNT, default=100, help="per row, an integer >= 1")
-    c.add_argument(
-        "--seed-start",
-        type=SEED,
-        default=SCORECARD_SEED_START,
-        help=f"the first seed, >= 0 (default {SCORECARD_SEED_START}: seeds no setting was "
-        "chosen on)",
-    )
-    c.add_argument(
-        "--workers", type=COUNT, default=max(1, (os.cpu_count() or 1)), help="processes, >= 1"
-    )
-    c.add_argument("--backend", choices=("local", "ray"), default="local")
-    c.add_argument(
-        "--ray-address", default=None, help="an existing Ray cluster (with --backend ray)"
-    )
-    c.add_argument(
-        "--out",
-        type=run_folder,
-        required=True,
-        help="folder of the rows' runs and the scorecard; rerunning resumes",
-    )
+    unseen = f"the first seed, >= 0 (default {SCORECARD_SEED_START}: no setting was chosen on it)"
+    run_args(c, 100, SCORECARD_SEED_START, unseen, "folder of the rows' runs; rerunning resumes")
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_cmd_scorecard, parser=c)
 

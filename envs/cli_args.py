@@ -75,26 +75,23 @@ def image_path(text: str) -> Path:
     return path
 
 
-def video_path(text: str) -> Path:
-    """An argparse type: an MP4 file to write."""
-    path = Path(text)
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"'{text}' is a folder; expected an .mp4 file path")
-    if path.suffix.lower() != ".mp4":
-        raise argparse.ArgumentTypeError(f"'{text}': expected an .mp4 file path")
-    _no_file_above(path, text)
-    return path
+def _file_of_type(suffix: str, what: str) -> Callable[[str], Path]:
+    """An argparse type: a ``suffix`` file (``what``) to write."""
+
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"'{text}' is a folder; expected {what} file path")
+        if path.suffix.lower() != suffix:
+            raise argparse.ArgumentTypeError(f"'{text}': expected {what} file path")
+        _no_file_above(path, text)
+        return path
+
+    return parse
 
 
-def rerun_path(text: str) -> Path:
-    """An argparse type: a Rerun recording (.rrd) to write."""
-    path = Path(text)
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"'{text}' is a folder; expected an .rrd file path")
-    if path.suffix.lower() != ".rrd":
-        raise argparse.ArgumentTypeError(f"'{text}': expected an .rrd file path")
-    _no_file_above(path, text)
-    return path
+video_path = _file_of_type(".mp4", "an .mp4")  # the demo's video
+rerun_path = _file_of_type(".rrd", "an .rrd")  # a Rerun recording
 
 
 def run_folder(text: str) -> Path:

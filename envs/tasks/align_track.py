@@ -43,8 +43,28 @@ CONVERGE_S, HOLD_SHARE = 5.0, 0.9  # success: converged within 5 s, held 90 % of
 CAMERA_OFFSET_M = np.array([0.0, -0.65, 0.25])  # tripod from the object's start (world)
 
 
+class PedestalTask:
+    """The Task methods the pedestal tasks share (align_track, slip): the object is found
+    while it rests, so only the model tracker is not an oracle, and it needs no trained
+    model; there is no alignment law to choose. A subclass gives ``_run(seed, spec)``."""
+
+    def check_perception(self, perception: str) -> dict[str, str]:
+        """Only the model tracker may be vision or a plug-in on the pedestal."""
+        return check_perception(perception)
+
+    def prepare(self, perception: str, progress: bool = True, report=None) -> float:
+        """Nothing to train: the pedestal's model tracker needs no learnt model."""
+        return 0.0
+
+    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
+        """One run's record."""
+        if servo is not None:
+            raise ConfigError(f"{self.mission}: no alignment law to choose (servo={servo!r})")
+        return self._run(seed, perception)
+
+
 @dataclass(frozen=True)
-class AlignTrackTask:
+class AlignTrackTask(PedestalTask):
     """What an align-and-track run may look like (see the module docstring)."""
 
     mission: ClassVar[str] = "align_track"
@@ -68,18 +88,7 @@ class AlignTrackTask:
                 f"AlignTrackTask: speeds must be in [0, 0.2] m/s and [0, 1] rad/s, got {self}"
             )
 
-    def check_perception(self, perception: str) -> dict[str, str]:
-        """Only the model tracker may be vision or a plug-in on the pedestal."""
-        return check_perception(perception)
-
-    def prepare(self, perception: str, progress: bool = True, report=None) -> float:
-        """Nothing to train: the pedestal's model tracker needs no learnt model."""
-        return 0.0
-
-    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
-        """One run's record; the pedestal task has no alignment law to choose."""
-        if servo is not None:
-            raise ConfigError(f"align_track: no alignment law to choose (servo={servo!r})")
+    def _run(self, seed: int, perception: str) -> dict:
         return run_align_track_safe(self, seed, perception)
 
 

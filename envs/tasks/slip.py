@@ -48,7 +48,7 @@ from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
 from envs.records import run_recorded
 from envs.sim import Simulation
-from envs.tasks.align_track import check_perception, pedestal_modules
+from envs.tasks.align_track import PedestalTask, pedestal_modules
 from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, so3_log
@@ -64,7 +64,7 @@ CAMERA_OFFSET_M = np.array([0.35, -0.45, 0.25])  # tripod from the work area's c
 
 
 @dataclass(frozen=True)
-class SlipTask:
+class SlipTask(PedestalTask):
     """What a carry-and-place run may look like (see the module docstring)."""
 
     mission: ClassVar[str] = "slip"
@@ -115,18 +115,7 @@ class SlipTask:
                 f"[0, 90] deg, got {self}"
             )
 
-    def check_perception(self, perception: str) -> dict[str, str]:
-        """Only the model tracker may be vision or a plug-in on the pedestal."""
-        return check_perception(perception)
-
-    def prepare(self, perception: str, progress: bool = True, report=None) -> float:
-        """Nothing to train: the pedestal's model tracker needs no learnt model."""
-        return 0.0
-
-    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
-        """One run's record; the pedestal task has no alignment law to choose."""
-        if servo is not None:
-            raise ConfigError(f"slip: no alignment law to choose (servo={servo!r})")
+    def _run(self, seed: int, perception: str) -> dict:
         return run_slip_safe(self, seed, perception)
 
 
