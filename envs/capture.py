@@ -25,9 +25,9 @@ import numpy as np
 
 from envs import rendering
 from envs.cameras import camera_model, camera_pose_world, mujoco_from_opencv_rotation
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import look_at
 from servo.human.common.body import JOINT_BODIES, BodyModel, quat_to_matrix
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 

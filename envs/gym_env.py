@@ -245,7 +245,7 @@ class AlignTrackEnv(_ServoEnv):
 
     def _start(self, seed: int) -> None:
         from envs.tasks.align_track import CAMERA_OFFSET_M
-        from envs.tasks.model_tracking import look_at
+        from servo.geometry.se3 import look_at
         from servo.grasp import choose_grasp, predefined_grasps
         from servo.objects import object_model
 

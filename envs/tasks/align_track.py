@@ -32,9 +32,8 @@ from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
 from envs.records import run_recorded
 from envs.sim import Simulation
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, look_at
 from servo.mission.align_track import AlignPhase, AlignTrackMission, pose_error_m_deg
 from servo.perception import is_factory_reference, plugin_module
 

@@ -20,7 +20,7 @@ import numpy as np
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert
+from servo.geometry.se3 import invert, look_at
 from servo.objects import object_model
 
 OCCLUDERS = {"default": "cleaner_bottle", "cleaner_bottle": "rice_package"}
@@ -50,17 +50,6 @@ def hidden_outline_share(seen: np.ndarray, alone: np.ndarray) -> float:
     boundary = alone & ~cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)
     n = int(boundary.sum())
     return float((boundary & ~seen).sum()) / n if n else 0.0
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """T_world_cam (4, 4) of an OpenCV camera at ``eye`` [m] looking at ``target`` (z up)."""
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    T[:3, 3] = eye
-    return T
 
 
 def render_model_sequence(

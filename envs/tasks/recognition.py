@@ -34,10 +34,9 @@ from envs.config import (
     footprints_clear,
 )
 from envs.sim import Simulation
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, so3_exp, transform_points
+from servo.geometry.se3 import invert, look_at, so3_exp, transform_points
 from servo.objects import object_model
 
 ROOM_X_M, ROOM_Y_M = (-2.2, 4.2), (-2.7, 2.7)  # where the camera may stand (inside the walls)

@@ -49,9 +49,8 @@ from envs.config import PropPlacement, SceneConfig
 from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.align_track import PedestalTask, pedestal_modules
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
-from servo.geometry.se3 import invert, so3_log
+from servo.geometry.se3 import invert, look_at, so3_log
 from servo.mission.carry import AFTER_SLIP, CarryConfig, CarryMission, CarryPhase
 
 SCENARIOS = ("stable", "pull", "heavy")

@@ -22,10 +22,9 @@ from tqdm import tqdm
 
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, so3_exp, transform_points
+from servo.geometry.se3 import invert, look_at, so3_exp, transform_points
 from servo.objects import object_model
 
 ELEVATION_DEG = (20.0, 60.0)  # range of the camera's elevation above the table

@@ -190,3 +190,16 @@ def fit_rigid(points_from: np.ndarray, points_to: np.ndarray) -> tuple[np.ndarra
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])  # no reflection
     R = Vt.T @ D @ U.T
     return R, cy - R @ cx
+
+
+def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """T_world_cam (4, 4) of an OpenCV camera (x right, y down, z forward) at ``eye`` (3,)
+    [m] looking at ``target`` (3,) [m], its x axis level in a z-up world (undefined when
+    looking straight up or down)."""
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:3, 3] = eye
+    return T

@@ -7,9 +7,8 @@ import pytest
 
 from envs.config import PropPlacement, SceneConfig
 from envs.sim import Simulation
-from envs.tasks.model_tracking import look_at
 from servo.errors import ConfigError
-from servo.geometry.se3 import so3_exp
+from servo.geometry.se3 import look_at, so3_exp
 
 pytestmark = pytest.mark.render
 

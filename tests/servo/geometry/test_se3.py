@@ -116,3 +116,19 @@ def test_yaw_rotation_and_quaternion_are_so3_exp_about_z(rng):
         np.testing.assert_allclose(R, so3_exp(np.array([0.0, 0.0, yaw])), atol=1e-12)
         q = yaw_quaternion(yaw)  # (w, x, y, z)
         np.testing.assert_allclose(Rotation.from_quat(q[[1, 2, 3, 0]]).as_matrix(), R, atol=1e-12)
+
+
+def test_look_at_points_the_optical_axis_at_the_target_with_x_level(rng):
+    from servo.geometry.se3 import look_at
+
+    for _ in range(20):
+        eye, target = rng.normal(size=3), rng.normal(size=3)
+        T = look_at(eye, target)
+        R = T[:3, :3]
+        assert np.allclose(R.T @ R, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+        assert np.allclose(T[:3, 3], eye)
+        # the target lies on the camera's +z axis, in front of it
+        p_cam = R.T @ (target - eye)
+        assert np.allclose(p_cam[:2], 0.0, atol=1e-12) and p_cam[2] > 0
+        assert abs(R[2, 0]) < 1e-12  # x (image right) is level: no roll
+        assert R[2, 1] < 0 or np.isclose(R[2, 1], 0.0)  # y (image down) points down

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from servo.geometry.se3 import look_at
 from servo.human.common.body import BodyModel
 from servo.human.common.model_render import cast_views
 
@@ -20,13 +21,7 @@ def camera_ring():
         for k in range(n):
             a = 2 * np.pi * k / n + phase
             eye = np.array([radius * np.cos(a), radius * np.sin(a), height])
-            z = (target - eye) / np.linalg.norm(target - eye)
-            x = np.cross(z, [0.0, 0.0, 1.0])
-            x /= np.linalg.norm(x)
-            T = np.eye(4)
-            T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-            T[:3, 3] = eye
-            poses.append(T)
+            poses.append(look_at(eye, target))
         return poses
 
     return ring

@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 
-from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, se3_exp, so3_log, transform_points
+from servo.geometry.se3 import invert, look_at, se3_exp, so3_log, transform_points
 from servo.objects import object_model
 from servo.pose.estimator import (
     _residuals,

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from envs.tasks.model_tracking import look_at, render_model_sequence
+from envs.tasks.model_tracking import render_model_sequence
 from servo.errors import ConfigError, ModelError
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, so3_log
+from servo.geometry.se3 import invert, look_at, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig

@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from envs.tasks.model_tracking import look_at
 from servo.geometry.camera import CameraModel
-from servo.geometry.se3 import invert, transform_points
+from servo.geometry.se3 import invert, look_at, transform_points
 from servo.objects import object_model
 from servo.pose.wireframe import box_wireframe, wireframe_for
 
