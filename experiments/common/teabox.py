@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from servo.geometry.camera import CameraModel
+from servo.datasets import pose_from_points, read_init_points, read_video, read_visp_camera
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig, load_cao
 from servo.pose.nodes import project_nodes
@@ -27,22 +27,13 @@ def load_teabox(data: Path):
     """The tea box in the folder ``data``: (images (N, 480, 640, 3) RGB, camera, wire-frame,
     T_cam_obj of frame 0 from PnP)."""
     model = load_cao(data / "teabox.cao")
-    init_obj = np.loadtxt(data / "teabox.init", skiprows=1, usecols=(0, 1, 2), max_rows=4)
-    init_px = np.loadtxt(TEABOX_INIT_PX)
-    cap = cv2.VideoCapture(str(data / "teabox.mp4"))
-    images = []
-    while True:
-        ok, bgr = cap.read()
-        if not ok:
-            break
-        images.append(np.ascontiguousarray(bgr[..., ::-1]))
-    h, w = images[0].shape[:2]
-    K = np.array([[839.21470, 0, 325.66776], [0, 839.44555, 243.69727], [0, 0, 1.0]])  # teabox.xml
-    ok, rvec, tvec = cv2.solvePnP(init_obj, init_px, K, None, flags=cv2.SOLVEPNP_SQPNP)
-    T0 = np.eye(4)
-    T0[:3, :3] = cv2.Rodrigues(rvec)[0]
-    T0[:3, 3] = tvec.ravel()
-    return np.array(images), CameraModel(K, w, h), model, T0
+    images = read_video(data / "teabox.mp4")
+    h, w = images.shape[1:3]
+    camera = read_visp_camera(data / "teabox.xml", w, h)
+    T0 = pose_from_points(
+        read_init_points(data / "teabox.init"), np.loadtxt(TEABOX_INIT_PX), camera
+    )
+    return images, camera, model, T0
 
 
 def teabox(out: Path, data: Path | None) -> str:

@@ -1,0 +1,25 @@
+"""CI's regression of the whole system: a few all-vision fetch episodes against the
+committed baseline (the scorecard's all-vision row), through ``servo eval`` as a user
+runs it. Six episodes catch a collapse (the gate fails at <= 2 of 6 against a ~90 %
+baseline), not a few points: the scorecard measures those."""
+
+from pathlib import Path
+
+import pytest
+
+from envs.cli import main
+
+BASELINE = Path(__file__).resolve().parents[1] / "baselines" / "fetch_vision.json"
+REGRESSION_SEEDS = 20_000  # never used to choose a setting
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_all_vision_fetch_holds_its_baseline(tmp_path, capsys):
+    command = ["eval", "fetch", "--episodes", "6", "--seed-start", str(REGRESSION_SEEDS)]
+    command += ["--workers", "2", "--no-progress", "--out", str(tmp_path / "run")]
+    command += ["--baseline", str(BASELINE)]  # vision is the default perception
+    status = main(command)
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert "ok: success" in out

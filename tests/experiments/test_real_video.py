@@ -1,0 +1,55 @@
+"""The real-video experiment: its harness scores a tracker that holds as holding, and
+one that loses the target as lost, on the shared OTB data."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiments.real_video import ok_truthful, run_method
+from servo.datasets import DataNotFoundError, data_path, load_otb, otb_scores
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def deer(frames=40):
+    try:
+        return load_otb(data_path("otb", "deer"), width=320, max_frames=frames)
+    except DataNotFoundError as exc:
+        pytest.skip(f"real data: {exc}")
+
+
+def test_a_status_that_says_ok_off_target_counts_against_it():
+    centres = np.array([[5.0, 5.0], [5.0, 5.0], [50.0, 50.0]])
+    boxes = np.array([[0, 0, 10, 10], [0, 0, 10, 10], [0, 0, 10, 10.0]])
+    assert ok_truthful(boxes, np.array([True, True, True]), centres) == pytest.approx(2 / 3)
+    assert ok_truthful(boxes, np.array([True, True, False]), centres) == 1.0
+
+
+def test_csrt_holds_the_deer_and_the_scores_say_so():
+    seq = deer()
+    run = run_method("CSRT", seq.frames, seq.boxes[0])
+    s = otb_scores(run["boxes"], seq.boxes)
+    assert s["success"] > 0.9 and s["precision"] > 0.9
+    # a tracker frozen on the first box loses the running deer
+    frozen = otb_scores(np.repeat(seq.boxes[:1], len(seq.boxes), axis=0), seq.boxes)
+    assert frozen["success"] < 0.3
+
+
+@pytest.mark.slow
+def test_quick_run_writes_the_table_curves_and_overlays(tmp_path):
+    deer()
+    subprocess.run(
+        [sys.executable, "-m", "experiments.real_video", "--quick", "--out", str(tmp_path)],
+        check=True, timeout=600, cwd=ROOT,
+    )  # fmt: skip
+    rows = list(csv.DictReader((tmp_path / "rows.csv").open()))
+    assert {r["method"] for r in rows} == {"RF", "AF", "CSRT", "KCF", "MIL"}
+    assert all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    for name in ("success.png", "precision.png", "overlay_deer.png", "summary.md"):
+        assert (tmp_path / name).stat().st_size > 500, name
