@@ -18,6 +18,7 @@ from envs import oracles
 from envs.records import run_recorded
 from envs.sim import Simulation
 from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
+from envs.timing import Stopwatch, TimedModule
 from servo.geometry.se3 import invert, so3_log
 from servo.interfaces import TrackStatus
 from servo.mission.fetch import FetchConfig, FetchMission, Phase
@@ -105,6 +106,15 @@ def _pose_errors(mission: FetchMission, object_error: tuple[float, float] | None
     return out
 
 
+def _timed_step(mission: FetchMission, obs, watch: Stopwatch):
+    """mission.step(obs), its own time (less its perception modules') as ``controller``."""
+    t0, before = time.perf_counter(), sum(watch.seconds[m] for m in MODULES)
+    command = mission.step(obs)
+    perception = sum(watch.seconds[m] for m in MODULES) - before
+    watch.seconds["controller"] += time.perf_counter() - t0 - perception
+    return command
+
+
 def run_episode(
     task: FetchTaskConfig,
     seed: int,
@@ -126,12 +136,14 @@ def run_episode(
     sim = Simulation(scene, observe_cameras=("hand",))
     obs = sim.reset(seed)
     modules = build_perception(sim, spec, seed)
+    watch = sim.timing = Stopwatch()
+    timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
     mission = FetchMission(
         task.target,
-        modules.detector,
-        modules.tracker,
-        modules.pose_init,
-        modules.model_tracker,
+        timed["detector"],
+        timed["tracker"],
+        timed["pose_init"],
+        timed["model_tracker"],
         FetchConfig(servo=servo),
     )
     judge = FetchJudge(sim, task)
@@ -151,7 +163,7 @@ def run_episode(
         while sim.time < task.time_limit and not mission.finished:
             bar.update(sim.time - bar.n)
             bar.set_postfix_str(mission.phase.name, refresh=False)
-            command = mission.step(obs)
+            command = _timed_step(mission, obs, watch)
             if recorder is not None:
                 recorder.log(sim, obs, mission)
             if mission.phase is Phase.ALIGN and mission.T_cam_obj is not None:
@@ -164,7 +176,7 @@ def run_episode(
         for _ in range(int(round(0.5 / scene.control_period))):
             if judge.success() or mission.phase is Phase.FAILED:
                 break
-            obs = sim.step(mission.step(obs))
+            obs = sim.step(_timed_step(mission, obs, watch))
             judge.update()
     finally:
         bar.close()
@@ -213,7 +225,8 @@ def run_episode(
         "drive_distance_m": round(judge.best_drive, 3),
         "knocked_off": judge.knocked_off(),
         "sim_time_s": round(sim.time, 3),
-        "wall_time_s": round(time.perf_counter() - t_wall, 3),
+        "wall_time_s": round(wall_s := time.perf_counter() - t_wall, 3),
+        "wall_time_by_part_s": watch.record(wall_s),
     }
     record.update({k: round(v, 5) for k, v in _pose_errors(mission, object_error).items()})
     sim.close()

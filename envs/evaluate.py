@@ -109,6 +109,11 @@ def summarise(records: list[dict]) -> dict:
     sim = np.array([r.get("sim_time_s", np.nan) for r in records], float)
     low, high = wilson_interval(successes, n)
     extra = {}
+    parts = [r["wall_time_by_part_s"] for r in records if r.get("wall_time_by_part_s")]
+    if parts:  # fetch: the median wall time [s] per part of an episode
+        extra["wall_time_by_part_s"] = {
+            k: round(float(np.median([p.get(k, 0.0) for p in parts])), 4) for k in parts[0]
+        }
     latencies = [r["latency_s"] for r in records if r.get("latency_s") is not None]
     if latencies:  # slip runs: detection latency after the true 1 cm [s]
         extra["latency_s"] = {
@@ -152,6 +157,11 @@ def format_summary(summary: dict) -> str:
             else "-",
         ),
     ]
+    if "wall_time_by_part_s" in summary:
+        by_part = summary["wall_time_by_part_s"]
+        rows.append(
+            ("  of which (median)", ", ".join(f"{k} {v:.2f} s" for k, v in by_part.items()))
+        )
     if "latency_s" in summary:
         lat = summary["latency_s"]
         rows.append(

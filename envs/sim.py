@@ -11,6 +11,7 @@ each reset's randomisation with envs.randomize.SceneRandomizer from the seed.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -82,6 +83,8 @@ class Simulation:
         self._scratch = mujoco.MjData(m)
         self._noise_rng = np.random.default_rng(0)
         self._T_world_odom = np.eye(4)
+        # an envs.timing.Stopwatch that the renders and physics steps add to, or None
+        self.timing = None
         # A scripted disturbance run before every physics step (e.g. a person
         # pulling a prop with apply_prop_force); None: nothing. reset clears it.
         self.substep_hook: Callable[[Simulation], None] | None = None
@@ -158,12 +161,15 @@ class Simulation:
         m, d = self.model, self.data
         h = m.opt.timestep
         zero = not np.any(command.arm_twist)
+        t0 = time.perf_counter()
         for _ in range(self.config.n_substeps):
             qd = np.zeros(6) if zero else self.robot.arm_joint_velocities(command, h)
             self.arm.apply(qd, h)
             if self.substep_hook is not None:
                 self.substep_hook(self)
             mujoco.mj_step(m, d)
+        if self.timing is not None:
+            self.timing.seconds["physics"] += time.perf_counter() - t0
         return self.observe()
 
     def apply(self, command: Command) -> None:
@@ -191,7 +197,10 @@ class Simulation:
         """(H, W, 3) uint8 RGB image of camera ``name``; pixel noise if configured."""
         self._check_camera(name)
         w, h = self._image_size(name, width, height)
+        t0 = time.perf_counter()
         img = self._renderers.render(self.data, self.camera_ids[name], w, h)
+        if self.timing is not None:
+            self.timing.seconds["render"] += time.perf_counter() - t0
         std = self.config.randomization.camera_noise
         if noise and std > 0:
             img = np.clip(img + self._noise_rng.normal(0.0, std, img.shape), 0, 255)
