@@ -39,6 +39,7 @@ from envs.cli_args import (
     target_prop,
     video_path,
 )
+from envs.conditions import CONDITIONS
 from envs.config import Randomization, SceneConfig
 from envs.scorecard import SCORECARD_SEED_START
 from servo.errors import ServoError
@@ -68,7 +69,10 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 def _make_config(args: argparse.Namespace, **extra) -> SceneConfig:
     rnd = RENDER_RANDOMIZATION if getattr(args, "randomize", False) else Randomization()
-    return SceneConfig(scene=args.scene, shadows=args.shadows, randomization=rnd, **extra)
+    look = CONDITIONS[args.conditions or "clean"]
+    return SceneConfig(
+        scene=args.scene, shadows=args.shadows, randomization=rnd, conditions=look, **extra
+    )
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
@@ -104,7 +108,7 @@ def _task(args: argparse.Namespace):
         from envs.tasks.slip import SlipTask
 
         return SlipTask(prop=args.target, scenario=args.scenario or "stable")
-    return FetchTaskConfig(target=args.target)
+    return FetchTaskConfig(target=args.target, conditions=args.conditions or "clean")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -260,9 +264,20 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser("scenes", help="list scenes, cameras and props")
     sc.set_defaults(func=_cmd_scenes, parser=sc)
 
+    def conditions_arg(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--conditions",
+            default=None,
+            choices=tuple(CONDITIONS),
+            help="appearance conditions drawn from the seed: clean (default: as rendered), "
+            "paper (shadows, sensor noise, exposure and white-balance drift, motion blur, a "
+            "light dimming) or hard; fetch and render only",
+        )
+
     def scene_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--seed", type=SEED, default=0, help="an integer >= 0")
         p.add_argument("--shadows", action="store_true", help="lights cast shadows (slow)")
+        conditions_arg(p)
         p.add_argument(
             "--randomize",
             action="store_true",
@@ -304,6 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=run_folder, required=True, help=out_help)
 
     def mission_args(p: argparse.ArgumentParser, servo_default: str | None) -> None:
+        conditions_arg(p)
         p.add_argument(
             "--target",
             type=target_prop,

@@ -170,6 +170,8 @@ def check_args(args: argparse.Namespace) -> str | None:
         )
     if args.servo is not None and args.mission != "fetch":
         return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
+    if getattr(args, "conditions", None) is not None and args.mission != "fetch":
+        return f"argument --conditions: applies to fetch, not to {args.mission}"
     if args.scenario is not None and args.mission != "slip":
         return f"argument --scenario: applies to slip, not to {args.mission}"
     if args.ray_address is not None and args.backend != "ray":

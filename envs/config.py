@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from envs.assets import prop_catalog
+from envs.conditions import Conditions
 from servo.errors import ConfigError
 
 SCENES = ("living_room", "pedestal")
@@ -164,6 +165,8 @@ class SceneConfig:
         light_scale: multiplies every light's diffuse intensity.
         robot_start: (x, y, yaw) of the mobile base in the world [m, m, rad].
         randomization: what reset(seed) randomises.
+        conditions: the appearance conditions (envs.conditions; drawn per reset from the
+            seed, on a random stream of their own).
         control_period: one step(command) [s]; physics_timestep: [s].
     """
 
@@ -177,6 +180,7 @@ class SceneConfig:
     light_scale: float = 1.0
     robot_start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     randomization: Randomization = field(default_factory=Randomization)
+    conditions: Conditions = field(default_factory=Conditions)
     control_period: float = 0.04
     physics_timestep: float = 0.002
 

@@ -55,7 +55,7 @@ def build_scene(config: SceneConfig) -> Scene:
     arena.option.noslip_iterations = 5  # removes the creep of soft contacts in grasps
     arena.option.integrator = "implicitfast"
     for light in arena.find_all("light"):
-        light.castshadow = bool(config.shadows)
+        light.castshadow = bool(config.shadows or config.conditions.shadows)
         light.diffuse = (
             np.asarray(light.diffuse if light.diffuse is not None else (0.7, 0.7, 0.7))
             * config.light_scale

@@ -20,6 +20,7 @@ import numpy as np
 
 from envs import rendering
 from envs.cameras import camera_id, camera_model, camera_pose_world, mujoco_from_opencv_rotation
+from envs.conditions import ConditionsState
 from envs.config import SceneConfig
 from envs.props import Prop
 from envs.randomize import SceneRandomizer, hue_shifted
@@ -30,6 +31,7 @@ from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert
 from servo.interfaces import CameraFrame, Command, Observation
 
+CONDITIONS_STREAM = 0xC0D1  # the appearance conditions' random stream, beside the seed's
 SETTLE_TIME_S = 0.2  # physics run after placing the props, before t = 0
 
 
@@ -75,7 +77,12 @@ class Simulation:
             prop.bind(m, self.data)
         self._tex_original = {n: p.texture_view().copy() for n, p in self.props.items()}
         self.randomizer = SceneRandomizer(self.config, m.nlight)
+        self.appearance = ConditionsState(self.config.conditions, np.random.default_rng(0))
+        self._light_factor = 1.0
         self._light_diffuse = m.light_diffuse.copy()
+        self._light_drawn = m.light_diffuse.copy()  # this episode's lights, before any event
+        self._ambient_drawn, self._specular_drawn = m.light_ambient.copy(), m.light_specular.copy()
+        self._headlight_drawn = (m.vis.headlight.ambient.copy(), m.vis.headlight.diffuse.copy())
         self._body_mass, self._body_inertia = m.body_mass.copy(), m.body_inertia.copy()
         self._table_top_z = float(self.physics.named.data.site_xpos["table_top"][2])
         self._table_xy = self.physics.named.data.site_xpos["table_top"][:2].copy()
@@ -115,6 +122,14 @@ class Simulation:
         for name, original in self._tex_original.items():
             self.set_prop_texture(name, hue_shifted(original[..., :3], draw.texture_hue_deg[name]))
         self._noise_rng = np.random.default_rng(draw.noise_seed)
+        # the appearance conditions on a stream of their own: the scene's draw is unchanged
+        self._light_drawn = m.light_diffuse.copy()
+        self.appearance = ConditionsState(
+            self.config.conditions, np.random.default_rng([seed, CONDITIONS_STREAM])
+        )
+        self._light_factor = 1.0  # an event of the last episode ends with it
+        m.light_ambient[:], m.light_specular[:] = self._ambient_drawn, self._specular_drawn
+        m.vis.headlight.ambient[:], m.vis.headlight.diffuse[:] = self._headlight_drawn
         mujoco.mj_forward(m, d)
         self.arm.reset()
         # Let the props settle on the table, then start the clock.
@@ -170,6 +185,15 @@ class Simulation:
             mujoco.mj_step(m, d)
         if self.timing is not None:
             self.timing.seconds["physics"] += time.perf_counter() - t0
+        factor = self.appearance.light_factor(self.time)
+        if factor != self._light_factor:  # a light event starts or ends
+            self._light_factor = factor
+            m.light_diffuse[:] = self._light_drawn * factor
+            m.light_ambient[:] = self._ambient_drawn * factor
+            m.light_specular[:] = self._specular_drawn * factor
+            # the headlight stands for the room's fill light: it dims with the lamps
+            m.vis.headlight.ambient[:] = self._headlight_drawn[0] * factor
+            m.vis.headlight.diffuse[:] = self._headlight_drawn[1] * factor
         return self.observe()
 
     def apply(self, command: Command) -> None:
@@ -201,11 +225,24 @@ class Simulation:
         img = self._renderers.render(self.data, self.camera_ids[name], w, h)
         if self.timing is not None:
             self.timing.seconds["render"] += time.perf_counter() - t0
+        if noise and self.appearance.conditions.touches_images:
+            focal = camera_model(self.model, self.camera_ids[name], w, h).K[0, 0]
+            img = self.appearance.apply(img, self.time, focal, self._camera_velocity(name))
         std = self.config.randomization.camera_noise
         if noise and std > 0:
             img = np.clip(img + self._noise_rng.normal(0.0, std, img.shape), 0, 255)
             img = img.astype(np.uint8)
         return img
+
+    def _camera_velocity(self, name: str) -> np.ndarray:
+        """(6,) (ω, v) of camera ``name`` in its OpenCV frame [rad/s, m/s] (ground truth:
+        the image formation's, for the motion blur)."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_ids[name], vel, 1
+        )
+        flip = np.array([1.0, -1.0, -1.0])  # MuJoCo's camera looks along -z with y up
+        return np.concatenate([vel[:3] * flip, vel[3:] * flip])
 
     def observe(self, cameras: tuple[str, ...] | None = None) -> Observation:
         """The robot's sensing now: images of ``cameras`` (default observe_cameras)."""
@@ -328,6 +365,7 @@ class Simulation:
         if not (factor >= 0 and math.isfinite(factor)):
             raise ConfigError(f"scale_lights: factor must be >= 0, got {factor}")
         self.model.light_diffuse[:] = self._light_diffuse * factor
+        self._light_drawn = self.model.light_diffuse.copy()
 
     @property
     def table_top_z(self) -> float:

@@ -18,6 +18,7 @@ from typing import ClassVar
 import numpy as np
 
 from envs.assets import prop_catalog
+from envs.conditions import conditions
 from envs.config import (
     TABLE_HALF_X_M,
     TABLE_HALF_Y_M,
@@ -45,6 +46,7 @@ class FetchTaskConfig:
         randomization: lighting, texture hue and camera noise (prop poses are drawn here).
         time_limit: of simulated time [s].
         lift_height, hold_time, drive_distance: success thresholds [m, s, m].
+        conditions: the appearance conditions' preset (envs.conditions: clean, paper, hard).
     """
 
     target: str = "rice_package"
@@ -60,9 +62,11 @@ class FetchTaskConfig:
     lift_height: float = 0.10
     hold_time: float = 2.0
     drive_distance: float = 0.5
+    conditions: str = "clean"
     mission: ClassVar[str] = "fetch"
 
     def __post_init__(self) -> None:
+        conditions(self.conditions)  # names an unknown preset
         names = list(prop_catalog())
         if self.target not in names:
             raise ConfigError(
@@ -151,6 +155,7 @@ def fetch_scene(task: FetchTaskConfig, seed: int) -> SceneConfig:
         props=tuple(placed),
         robot_start=(x0, y0, yaw),
         randomization=task.randomization,
+        conditions=conditions(task.conditions),
     )
 
 

@@ -95,6 +95,8 @@ BAD_INPUTS = [
     ("eval slip --out {d}/run --servo ibvs", "--servo", "slip takes none"),
     ("eval align_track --out {d}/run --servo pbvs", "--servo", "align_track takes none"),
     ("eval fetch --out {d}/run --scenario pull", "--scenario", "applies to slip"),
+    ("eval slip --out {d}/run --conditions paper", "--conditions", "applies to fetch"),
+    ("eval fetch --out {d}/run --conditions foggy", "--conditions", "invalid choice: 'foggy'"),
     ("eval fetch --out {d}/run --ray-address auto", "--ray-address", "--backend ray only"),
     # --perception: an unknown module or source, a factory that is missing or returns
     # something without the module's Protocol, a vision source the pedestal tasks lack
