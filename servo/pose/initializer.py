@@ -63,6 +63,26 @@ def fit_box(
     return T
 
 
+def tilt_deg(T_cam_obj: np.ndarray, R_base_cam: np.ndarray) -> float:
+    """The angle [deg] between the object's z axis and the base's vertical."""
+    z_base = R_base_cam @ T_cam_obj[:3, 2]
+    return float(np.degrees(np.arccos(np.clip(z_base[2], -1.0, 1.0))))
+
+
+def levelled(T_cam_obj: np.ndarray, R_base_cam: np.ndarray) -> np.ndarray:
+    """T_cam_obj with the object's z axis turned onto the base's vertical by the smallest
+    rotation about its centre (an upright object keeps its yaw)."""
+    z_base = R_base_cam @ T_cam_obj[:3, 2]
+    axis = np.cross(z_base, [0.0, 0.0, 1.0])
+    angle = np.arctan2(np.linalg.norm(axis), z_base[2])
+    if np.linalg.norm(axis) < 1e-12:
+        return T_cam_obj.copy()
+    turn_base = so3_exp(axis / np.linalg.norm(axis) * angle)
+    T = T_cam_obj.copy()
+    T[:3, :3] = R_base_cam.T @ turn_base @ R_base_cam @ T_cam_obj[:3, :3]
+    return T
+
+
 class EigenspaceInitializer:
     """PoseInitializer from per-object eigenspace models [004 §5.2].
 
@@ -79,6 +99,10 @@ class EigenspaceInitializer:
             nearest training poses are each verified and the best refined
             one returned (see :func:`edge_verifier`: the paper's local
             refinement [004 Fig. 11], applied to several candidates).
+        upright_deg: the objects stand upright on a level support (the fetch task's
+            table): each candidate is also tried levelled (its z axis turned onto the
+            base's vertical, its yaw kept), and a verified pose tilted more than this
+            from the vertical [deg] loses to any that is not. None: no such prior.
     """
 
     def __init__(
@@ -88,12 +112,14 @@ class EigenspaceInitializer:
         canonical_roll: bool = True,
         verifier: Callable | None = None,
         hypotheses: int = 5,
+        upright_deg: float | None = None,
     ) -> None:
         self.models = dict(models or {})
         self.loader = loader
         self.canonical_roll = canonical_roll
         self.verifier = verifier
         self.hypotheses = hypotheses
+        self.upright_deg = upright_deg
         self.last_distance = np.nan
 
     def model(self, label: str) -> EigenspacePoseModel:
@@ -132,11 +158,20 @@ class EigenspaceInitializer:
         # Several hypotheses (the interpolated pose and the nearest training
         # poses), each refined against the image's edges: the best supported wins.
         poses, _ = model.hypotheses(crop, window_size(window), self.hypotheses)
-        best, best_score = T_init, -np.inf
-        for T in [T_init, *(placed(P) for P in poses)]:
+        candidates = [T_init, *(placed(P) for P in poses)]
+        R_base_cam = frame.T_base_cam[:3, :3]
+        if self.upright_deg is not None:
+            candidates += [levelled(T, R_base_cam) for T in candidates]
+        best, best_key = T_init, (False, -np.inf)
+        for T in candidates:
             verified = self.verifier(frame, detection.label, T)
-            if verified is not None and verified[1] > best_score:
-                best, best_score = verified
+            if verified is None:
+                continue
+            upright = (
+                self.upright_deg is None or tilt_deg(verified[0], R_base_cam) <= self.upright_deg
+            )
+            if (upright, verified[1]) > best_key:
+                best, best_key = verified[0], (upright, verified[1])
         return best
 
 

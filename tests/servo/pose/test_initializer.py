@@ -53,3 +53,46 @@ def test_verified_hypotheses_refine_onto_the_edges(trained):
         rot = np.degrees(np.linalg.norm(so3_log(T_true[:3, :3].T @ T[:3, :3])))
         assert e_ver < 3e-3 and rot < 1.0
         assert e_ver <= max(e_plain, 1e-3)  # never worse than the unverified pose
+
+
+def test_levelled_turns_the_object_upright_and_keeps_its_yaw():
+    from servo.geometry.se3 import so3_exp
+    from servo.pose.initializer import levelled, tilt_deg
+
+    R_base_cam = so3_exp(np.array([-2.0, 0.3, 0.1]))  # a camera looking down at the table
+    R_base_obj = so3_exp(np.array([0.0, 0.0, 0.6])) @ so3_exp(np.array([0.35, 0.0, 0.0]))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R_base_cam.T @ R_base_obj, [0.05, -0.02, 0.6]
+    assert tilt_deg(T, R_base_cam) == pytest.approx(np.degrees(0.35), abs=1e-6)
+    L = levelled(T, R_base_cam)
+    assert tilt_deg(L, R_base_cam) < 1e-6 and np.allclose(L[:3, 3], T[:3, 3])
+    x_before, x_after = R_base_obj[:, 0], R_base_cam @ L[:3, 0]
+    yaw = np.arctan2(x_after[1], x_after[0])
+    assert yaw == pytest.approx(np.arctan2(x_before[1], x_before[0]), abs=0.05)  # kept
+
+
+@pytest.mark.render
+def test_the_upright_prior_prefers_a_level_pose_to_a_better_scored_tilted_one(trained):
+    from servo.geometry.se3 import so3_exp
+    from servo.pose.initializer import tilt_deg
+
+    _, model, shifted = trained
+    frame = CameraFrame("s", shifted.images[1], shifted.camera, shifted.T_world_cam[1], 0.0)
+    det = Detection("rice_package", tuple(shifted.windows[1]), 2.0)
+    R_base_cam = frame.T_base_cam[:3, :3]
+
+    def tilting_verifier(frame, label, T):
+        """Refines every candidate but the levelled ones onto a pose tipped 30° over, and
+        scores that above them (an edge fit fooled by the print)."""
+        if tilt_deg(T, R_base_cam) < 1e-6:  # a levelled candidate
+            return T, 0.5
+        tipped = T.copy()
+        tipped[:3, :3] = R_base_cam.T @ so3_exp(np.array([0.52, 0, 0])) @ R_base_cam @ T[:3, :3]
+        return tipped, 0.9
+
+    free = EigenspaceInitializer({"rice_package": model}, verifier=tilting_verifier)
+    prior = EigenspaceInitializer(
+        {"rice_package": model}, verifier=tilting_verifier, upright_deg=10.0
+    )
+    assert tilt_deg(free.initialize(frame, det), R_base_cam) > 10.0
+    assert tilt_deg(prior.initialize(frame, det), R_base_cam) < 1e-6
