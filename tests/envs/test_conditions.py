@@ -103,16 +103,28 @@ def test_in_the_simulation_a_seed_gives_the_same_images_under_every_condition(na
         assert np.abs(a[0].astype(int) - clean).mean() > 1.0  # the conditions show
 
 
-@pytest.mark.render
-def test_a_light_event_dims_the_rendered_room_and_ends():
+def _dimming_sim(duration_s: float):
+    """A living room whose lights dim to 20 % from t = 0.1 s for ``duration_s``, reset to
+    seed 0; (simulation, mean of the first hand image)."""
     from envs.config import SceneConfig
     from envs.sim import Simulation
+
+    dim = Conditions(
+        name="dim",
+        light_events=1,
+        light_event_scale=0.2,
+        light_event_s=(duration_s, duration_s),
+        light_event_window_s=(0.1, 0.1),
+    )
+    sim = Simulation(SceneConfig(conditions=dim), observe_cameras=("hand",))
+    return sim, sim.reset(0).frames["hand"].image.mean()
+
+
+@pytest.mark.render
+def test_a_light_event_dims_the_rendered_room_and_ends():
     from servo.interfaces import Command
 
-    dim = Conditions(name="dim", light_events=1, light_event_scale=0.2,
-                     light_event_s=(0.2, 0.2), light_event_window_s=(0.1, 0.1))  # fmt: skip
-    sim = Simulation(SceneConfig(conditions=dim), observe_cameras=("hand",))
-    before = sim.reset(0).frames["hand"].image.mean()
+    sim, before = _dimming_sim(0.2)
     means = [sim.step(Command()).frames["hand"].image.mean() for _ in range(12)]  # 0.48 s
     sim.close()
     assert min(means) < 0.7 * before  # dimmed during 0.1-0.3 s
@@ -121,14 +133,9 @@ def test_a_light_event_dims_the_rendered_room_and_ends():
 
 @pytest.mark.render
 def test_a_reset_in_the_middle_of_a_light_event_restores_the_lights():
-    from envs.config import SceneConfig
-    from envs.sim import Simulation
     from servo.interfaces import Command
 
-    dim = Conditions(name="dim", light_events=1, light_event_scale=0.2,
-                     light_event_s=(5.0, 5.0), light_event_window_s=(0.1, 0.1))  # fmt: skip
-    sim = Simulation(SceneConfig(conditions=dim), observe_cameras=("hand",))
-    before = sim.reset(0).frames["hand"].image.mean()
+    sim, before = _dimming_sim(5.0)
     for _ in range(5):
         dimmed = sim.step(Command()).frames["hand"].image.mean()
     assert dimmed < 0.5 * before
