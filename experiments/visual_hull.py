@@ -53,7 +53,9 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 def _poses(studio, clip_path: Path | None, n_frames: int) -> list[np.ndarray]:
     from envs.motion import load_clip
 
-    if clip_path is not None and clip_path.is_file():
+    if clip_path is not None:
+        if not clip_path.is_file():
+            raise SystemExit(f"no clip '{clip_path}' (an .amc file)")
         clip = load_clip(clip_path, studio.physics, fps=20).centred()
         # the frames with the person inside the capture volume (within 0.5 m of its centre)
         near = np.flatnonzero(np.linalg.norm(clip.qpos[:, :2], axis=1) < 0.5)
@@ -236,6 +238,8 @@ def main() -> None:
     ap.add_argument("--clip", type=Path, default=None, help="default: cmu_mocap/35_01.amc")
     ap.add_argument("--real", type=Path, default=None, help="default: multiview_uu")
     args = ap.parse_args()
+    if args.clip is not None and not args.clip.is_file():
+        ap.error(f"argument --clip: no clip '{args.clip}' (an .amc file)")
     args.out.mkdir(parents=True, exist_ok=True)
     clip = optional_data(args.clip, "cmu_mocap", "35_01.amc")
     real = None if args.quick else optional_data(args.real, "multiview_uu")

@@ -206,3 +206,20 @@ def test_runs_of_different_seeds_merge_into_one_summary(tmp_path):
     ct.write_sequences(tmp_path / "s0" / "sequences.csv", other, {"easy": ["b"]}, measured=True)
     with pytest.raises(SystemExit, match=r"\['a'\] are not in"):
         ct.merge([tmp_path / "s0", tmp_path / "s1"], args)
+
+
+def test_an_unknown_clip_is_an_error_not_a_rest_pose(tmp_path):
+    """visual_hull used to fall back to a turning rest pose without a word."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run(
+        [sys.executable, "-m", "experiments.visual_hull", "--clip", str(tmp_path / "no.amc"),
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, cwd=root,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert f"no clip '{tmp_path / 'no.amc'}'" in done.stderr
+    assert not (tmp_path / "out" / "studio.csv").exists()
