@@ -112,18 +112,12 @@ def _task(args: argparse.Namespace):
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from envs.episode import parse_perception, run_episode
-    from envs.training import cache_dir, prepare_vision
+    from envs.episode import run_episode
 
     task = _task(args)
-    vision = [m for m, s in parse_perception(args.perception).items() if s == "vision"]
-    training_s = 0.0
-    if {"detector", "pose_init"} & set(vision):
-        print(
-            f"vision models: loading from {cache_dir()} (trained once when missing)",
-            file=sys.stderr,
-        )
-        training_s = prepare_vision(task.target, vision, log=lambda m: print(m, file=sys.stderr))
+    training_s = task.prepare(
+        args.perception, progress=True, report=lambda line: print(line, file=sys.stderr)
+    )
     print(
         f"servo demo: running seed {args.seed} ({args.perception}) -> {args.out}", file=sys.stderr
     )

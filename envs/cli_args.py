@@ -163,12 +163,11 @@ def check_args(args: argparse.Namespace) -> str | None:
     from envs.tasks.base import tasks
 
     missions = tuple(tasks())
-
     if args.mission not in missions:
         return (
             f"argument mission: unknown mission '{args.mission}'; missions: {', '.join(missions)}"
         )
-    if args.servo is not None and args.mission != "fetch":
+    if args.servo is not None and not tasks()[args.mission].servo_laws:
         return f"argument --servo: the alignment law is fetch's; {args.mission} takes none"
     if getattr(args, "conditions", None) is not None and args.mission != "fetch":
         return f"argument --conditions: applies to fetch, not to {args.mission}"

@@ -27,7 +27,6 @@ import numpy as np
 from envs.tasks.base import Task
 from envs.tasks.fetch import FetchTaskConfig
 from servo.errors import ConfigError
-from servo.mission.fetch import SERVO_LAWS
 
 RECORDS = "episodes.jsonl"
 SUMMARY = "summary.json"
@@ -272,8 +271,6 @@ def evaluate(
     and the vision models' loading.
     Ctrl-C raises :class:`Interrupted`; the finished episodes stay in ``DIR/episodes.jsonl``.
     """
-    if servo is not None and servo not in SERVO_LAWS:
-        raise ConfigError(f"unknown servo law '{servo}'; laws: {', '.join(SERVO_LAWS)}")
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend '{backend}'; backends: local, ray")
     if episodes < 1 or workers < 1:
@@ -285,6 +282,13 @@ def evaluate(
         raise ConfigError(f"evaluate: {task!r} is not a task (envs.tasks.base.Task)")
     mission = task.mission
     task.check_perception(perception)
+    if servo is not None and servo not in task.servo_laws:
+        laws = ", ".join(task.servo_laws)
+        raise ConfigError(
+            f"unknown servo law '{servo}'; laws: {laws}"
+            if laws
+            else f"{mission}: no alignment law to choose (servo={servo!r})"
+        )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     records_path = out / RECORDS

@@ -37,7 +37,7 @@ from envs.dm_env_adapter import ARM_TWIST_LIMIT, BASE_TWIST_LIMIT, flat_observat
 from envs.robot import ARM_MAX_VELOCITY, GRIPPER_MAX_CLOSURE
 from envs.sim import Simulation
 from servo.errors import ConfigError
-from servo.geometry.se3 import invert, so3_log
+from servo.geometry.se3 import invert
 from servo.interfaces import Command, TwistFrame
 
 REWARDS = ("sparse", "shaped")
@@ -74,7 +74,7 @@ class _ServoEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ConfigError(f"unknown render_mode '{render_mode}'; modes: rgb_array or None")
         self.reward_kind, self.render_mode = reward, render_mode
-        self.sim = self._simulation(0)
+        self.sim = Simulation(self._scene(0), observe_cameras=(self.camera,))
         self.sim.reset(0)
         self.observation_space = self._observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, (10 if self.mobile else 7,), np.float32)
@@ -97,9 +97,6 @@ class _ServoEnv(gym.Env):
     time_limit_s = 30.0
 
     # -- the environment -----------------------------------------------------------------
-    def _simulation(self, seed: int) -> Simulation:
-        return Simulation(self._scene(seed), observe_cameras=(self.camera,))
-
     def _observation_space(self) -> spaces.Dict:
         m = self.sim.physics.named.model
         q_range = np.array([m.jnt_range[j] for j in self.sim.robot.names.arm_joints])
@@ -121,7 +118,7 @@ class _ServoEnv(gym.Env):
                     np.array([room, room, math.pi]),
                     (3,),
                     np.float64,
-                ),  # fmt: skip
+                ),
             }
         )
 
@@ -244,15 +241,11 @@ class AlignTrackEnv(_ServoEnv):
         return scene
 
     def _start(self, seed: int) -> None:
-        from envs.tasks.align_track import CAMERA_OFFSET_M
-        from servo.geometry.se3 import look_at
+        from envs.tasks.align_track import place_tripod
         from servo.grasp import choose_grasp, predefined_grasps
         from servo.objects import object_model
 
-        centre = self.sim.T_world_prop(self.task.prop)[:3, 3]
-        self.sim.place_camera(
-            "standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0
-        )
+        place_tripod(self.sim, self.task.prop)
         T_world_base = self.sim.T_world_base()
         T_base_obj = invert(T_world_base) @ self.sim.T_world_prop(self.task.prop)
         T_base_ee = invert(T_world_base) @ self.sim.T_world_tcp()
@@ -266,16 +259,15 @@ class AlignTrackEnv(_ServoEnv):
 
     def _judge(self) -> tuple[bool, bool, float]:
         from envs.tasks.align_track import WITHIN_DEG, WITHIN_M
+        from servo.mission.align_track import pose_error_m_deg
 
         T_obj_ee = getattr(self, "T_obj_ee", None)
         if T_obj_ee is None:
             return False, False, 0.0
         desired = self.sim.T_world_prop(self.task.prop) @ T_obj_ee
-        dT = invert(desired) @ self.sim.T_world_tcp()
-        error_m = float(np.linalg.norm(dT[:3, 3]))
-        error_rad = float(np.linalg.norm(so3_log(dT[:3, :3])))
-        success = error_m < WITHIN_M and math.degrees(error_rad) < WITHIN_DEG
-        return success, False, -(error_m + ROTATION_WEIGHT_M_RAD * error_rad)
+        error_m, error_deg = pose_error_m_deg(desired, self.sim.T_world_tcp())
+        success = error_m < WITHIN_M and error_deg < WITHIN_DEG
+        return success, False, -(error_m + ROTATION_WEIGHT_M_RAD * math.radians(error_deg))
 
     def step(self, action):
         obs, reward, _, truncated, info = super().step(action)

@@ -59,6 +59,7 @@ class RerunRecorder:
         self.half_sizes = _box_half_sizes(target)
         self.path_m: list[np.ndarray] = []
         self.phase = None
+        self._pinhole_logged = False
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _pose(self, entity: str, T: np.ndarray) -> None:
@@ -84,15 +85,18 @@ class RerunRecorder:
         cam = frame.camera
         cam_entity = "world/hand_camera"
         self._pose(cam_entity, sim.T_world_camera(self.camera))
-        rec.log(
-            cam_entity,
-            rr.Pinhole(
-                image_from_camera=cam.K,
-                width=cam.width,
-                height=cam.height,
-                camera_xyz=rr.ViewCoordinates.RDF,  # OpenCV: x right, y down, z forward
-            ),
-        )
+        if not self._pinhole_logged:  # the intrinsics do not change: logged once
+            rec.log(
+                cam_entity,
+                rr.Pinhole(
+                    image_from_camera=cam.K,
+                    width=cam.width,
+                    height=cam.height,
+                    camera_xyz=rr.ViewCoordinates.RDF,  # OpenCV: x right, y down, z forward
+                ),
+                static=True,
+            )
+            self._pinhole_logged = True
         rec.log(f"{cam_entity}/image", rr.Image(frame.image).compress(jpeg_quality=JPEG_QUALITY))
         track = mission.track
         if track is not None and track.status is not TrackStatus.LOST:

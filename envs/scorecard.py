@@ -13,7 +13,6 @@ holds its table) beside its paper's.
 
 from __future__ import annotations
 
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -58,9 +57,9 @@ def _pose_error(records: list[dict]) -> str:
     return f"{1000 * np.median(m):.1f} mm / {np.median(d):.2f}°"
 
 
-def _failures(records: list[dict]) -> str:
-    counts = Counter(r["failure"] for r in records if not r["success"])
-    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"
+def _failures(summary: dict) -> str:
+    """The summary's failure counts by reason, as one cell."""
+    return ", ".join(f"{k} {v}" for k, v in summary["failures"].items()) or "none"
 
 
 def scorecard(
@@ -109,7 +108,7 @@ def scorecard_markdown(summaries: dict, episodes: int, seed_start: int) -> str:
         lo, hi = s["ci95"]
         lines.append(
             f"| {row} (`{s['perception']}`) | {s['successes']} of {s['episodes']} | "
-            f"{100 * lo:.1f}–{100 * hi:.1f} % | {_failures(records)} | "
+            f"{100 * lo:.1f}–{100 * hi:.1f} % | {_failures(s)} | "
             f"{s['wall_time_s']['median']:.1f} s | {_pose_error(records)} |"
         )
     lines += [

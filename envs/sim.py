@@ -127,9 +127,7 @@ class Simulation:
         self.appearance = ConditionsState(
             self.config.conditions, np.random.default_rng([seed, CONDITIONS_STREAM])
         )
-        self._light_factor = 1.0  # an event of the last episode ends with it
-        m.light_ambient[:], m.light_specular[:] = self._ambient_drawn, self._specular_drawn
-        m.vis.headlight.ambient[:], m.vis.headlight.diffuse[:] = self._headlight_drawn
+        self._dim_lights(1.0)  # an event of the last episode ends with it
         mujoco.mj_forward(m, d)
         self.arm.reset()
         # Let the props settle on the table, then start the clock.
@@ -187,13 +185,7 @@ class Simulation:
             self.timing.seconds["physics"] += time.perf_counter() - t0
         factor = self.appearance.light_factor(self.time)
         if factor != self._light_factor:  # a light event starts or ends
-            self._light_factor = factor
-            m.light_diffuse[:] = self._light_drawn * factor
-            m.light_ambient[:] = self._ambient_drawn * factor
-            m.light_specular[:] = self._specular_drawn * factor
-            # the headlight stands for the room's fill light: it dims with the lamps
-            m.vis.headlight.ambient[:] = self._headlight_drawn[0] * factor
-            m.vis.headlight.diffuse[:] = self._headlight_drawn[1] * factor
+            self._dim_lights(factor)
         return self.observe()
 
     def apply(self, command: Command) -> None:
@@ -359,6 +351,17 @@ class Simulation:
                 f"unknown prop '{name}' in this scene; props: {', '.join(self.props)}"
             )
         return self.props[name]
+
+    def _dim_lights(self, factor: float) -> None:
+        """Every lamp (diffuse, ambient, specular) and the headlight, which stands for the
+        room's fill light, at ``factor`` times this episode's drawn intensity."""
+        m = self.model
+        self._light_factor = factor
+        m.light_diffuse[:] = self._light_drawn * factor
+        m.light_ambient[:] = self._ambient_drawn * factor
+        m.light_specular[:] = self._specular_drawn * factor
+        m.vis.headlight.ambient[:] = self._headlight_drawn[0] * factor
+        m.vis.headlight.diffuse[:] = self._headlight_drawn[1] * factor
 
     def scale_lights(self, factor: float) -> None:
         """Scale every light's diffuse intensity from the scene's own (1 = as built)."""

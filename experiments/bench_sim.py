@@ -1,6 +1,6 @@
 """Simulation speed in the living room, printed as JSON.
 
-    python -m experiments.bench_sim [--seconds 3] [--shadows]
+    python -m experiments.bench_sim [--seconds 3] [--shadows] [--conditions clean|paper|hard]
 
 Figures: physics steps/s (2 ms steps, robot and 8 props), hand-camera
 renders/s at the configured resolution, env steps/s (one 40 ms control step
@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 import envs
+from envs.conditions import CONDITIONS
 from experiments.common import experiment_parser, report
 from servo.interfaces import Command, TwistFrame
 
@@ -39,12 +40,21 @@ def main() -> None:
     )
     ap.add_argument("--seconds", type=float, default=3.0, help="wall time per figure")
     ap.add_argument("--shadows", action="store_true")
+    ap.add_argument(
+        "--conditions", choices=tuple(CONDITIONS), default="clean",
+        help="appearance conditions (envs.conditions): paper and hard cast shadows",
+    )  # fmt: skip
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     args = ap.parse_args()
     if args.quick:
         args.seconds = 0.2
-    cfg = envs.SceneConfig(shadows=args.shadows, camera_width=args.width, camera_height=args.height)
+    cfg = envs.SceneConfig(
+        shadows=args.shadows,
+        camera_width=args.width,
+        camera_height=args.height,
+        conditions=CONDITIONS[args.conditions],
+    )
     sim = envs.Simulation(cfg)
     sim.reset(args.seed)
     m, d = sim.model, sim.data
@@ -64,6 +74,7 @@ def main() -> None:
             "scene": "living_room",
             "resolution": f"{args.width}x{args.height}",
             "shadows": args.shadows,
+            "conditions": args.conditions,
             "mujoco_gl": os.environ.get("MUJOCO_GL"),
             "mujoco": mujoco.__version__,
             "cpu": platform.processor() or platform.machine(),

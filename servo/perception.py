@@ -20,6 +20,7 @@ training views and caches what it trains).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import inspect
@@ -104,8 +105,10 @@ def is_factory_reference(source: str) -> bool:
     return ":" in source
 
 
+@functools.cache
 def load_factory(reference: str) -> Callable[[], object]:
-    """The callable named by ``package.module:function`` or ``path/to/file.py:function``."""
+    """The callable named by ``package.module:function`` or ``path/to/file.py:function``
+    (imported once per process; each episode calls it for a new module)."""
     target, _, name = reference.rpartition(":")
     if not target or not name.isidentifier():
         raise ConfigError(

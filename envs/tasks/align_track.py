@@ -47,6 +47,8 @@ class PedestalTask:
     while it rests, so only the model tracker is not an oracle, and it needs no trained
     model; there is no alignment law to choose. A subclass gives ``_run(seed, spec)``."""
 
+    servo_laws: ClassVar[tuple[str, ...]] = ()
+
     def check_perception(self, perception: str) -> dict[str, str]:
         """Only the model tracker may be vision or a plug-in on the pedestal."""
         return check_perception(perception)
@@ -116,6 +118,13 @@ class ObjectMotion:
         """Peak speed [m/s] and turn rate [rad/s]."""
         w = 2 * math.pi / self.period_s
         return float(np.hypot(*self.amplitude_m) * w), abs(self.amplitude_rad) * w
+
+
+def place_tripod(sim: Simulation, prop: str) -> None:
+    """The stand-alone camera on its tripod in front of the work area, 0.7 m from the
+    object's start, looking at it."""
+    centre = sim.T_world_prop(prop)[:3, 3]
+    sim.place_camera("standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0)
 
 
 def align_track_setup(task: AlignTrackTask, seed: int) -> tuple[SceneConfig, ObjectMotion]:
@@ -203,9 +212,7 @@ def run_align_track(
     scene, motion = align_track_setup(task, seed)
     sim = Simulation(scene, observe_cameras=("standalone",))
     sim.reset(seed)
-    # the tripod stands in front of the work area, 0.7 m from the object's start
-    centre = sim.T_world_prop(task.prop)[:3, 3]
-    sim.place_camera("standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0)
+    place_tripod(sim, task.prop)
     obs = sim.observe()
     modules = pedestal_modules(sim, perception, [seed, 0xA12])
     mission = AlignTrackMission(

@@ -16,6 +16,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 @runtime_checkable
 class Task(Protocol):
     mission: ClassVar[str]  # the name in records, summaries and on the command line
+    servo_laws: ClassVar[tuple[str, ...]]  # the alignment laws ``run`` may be given
 
     def check_perception(self, perception: str) -> dict[str, str]:
         """The spec's module -> source for this task; a ConfigError when it cannot run it."""

@@ -29,6 +29,7 @@ from envs.config import (
     footprints_clear,
 )
 from servo.errors import ConfigError
+from servo.mission.fetch_config import SERVO_LAWS
 
 TABLE_CENTRE_XY = (2.6, 0.0)  # living_room.xml: dinner_table
 
@@ -64,6 +65,7 @@ class FetchTaskConfig:
     drive_distance: float = 0.5
     conditions: str = "clean"
     mission: ClassVar[str] = "fetch"
+    servo_laws: ClassVar[tuple[str, ...]] = SERVO_LAWS
 
     def __post_init__(self) -> None:
         conditions(self.conditions)  # names an unknown preset

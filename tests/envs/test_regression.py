@@ -1,7 +1,7 @@
 """CI's regression of the whole system: a few all-vision fetch episodes against the
 committed baseline (the scorecard's all-vision row), through ``servo eval`` as a user
-runs it. Six episodes catch a collapse (the gate fails at <= 2 of 6 against a ~90 %
-baseline), not a few points: the scorecard measures those."""
+runs it. Six episodes catch a collapse (against the baseline's 84 of 100 the gate fails
+at 3 of 6 or fewer), not a few points: the scorecard measures those."""
 
 from pathlib import Path
 

@@ -43,6 +43,7 @@ def test_evaluate_runs_any_task_through_the_interface_alone(tmp_path, monkeypatc
     @dataclass(frozen=True)
     class CoinTask:
         mission: ClassVar[str] = "coin"
+        servo_laws: ClassVar[tuple[str, ...]] = ()
 
         def check_perception(self, perception):
             return {"detector": perception}
@@ -59,5 +60,7 @@ def test_evaluate_runs_any_task_through_the_interface_alone(tmp_path, monkeypatc
     summary = ev.evaluate(tmp_path, 6, 0, 1, perception="oracle", task=CoinTask(), progress=False)
     assert summary["mission"] == "coin" and summary["successes"] == 4
     assert summary["failures"] == {"tails": 2}
+    with pytest.raises(ConfigError, match="coin: no alignment law to choose"):
+        ev.evaluate(tmp_path, 1, task=CoinTask(), servo="pbvs", progress=False)
     with pytest.raises(ConfigError, match="is not a task"):
         ev.evaluate(tmp_path, 1, task=object(), progress=False)

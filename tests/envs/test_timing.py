@@ -25,10 +25,14 @@ def test_a_timed_module_keeps_its_protocol_and_books_its_calls():
     watch = Stopwatch()
     tracker = TimedModule(SlowTracker(), "tracker", watch)
     assert isinstance(tracker, Tracker2D) and tracker.colour == "red"
+    t0 = time.perf_counter()
     tracker.start(None, None)
     for _ in range(3):
         assert tracker.update(None).status is TrackStatus.OK
-    assert 0.05 <= watch.seconds["tracker"] < 0.5
+    around = time.perf_counter() - t0
+    # the calls' sleeps (0.05 s) are booked, and nothing beyond the time around the calls
+    assert 0.05 <= watch.seconds["tracker"] <= around
+    assert set(watch.seconds) == {"tracker"}
     record = watch.record(wall_s=1.0)
     assert set(record) == {*PARTS, "other"}
     assert record["other"] == pytest.approx(1.0 - watch.seconds["tracker"], abs=1e-3)

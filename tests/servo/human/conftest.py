@@ -60,30 +60,39 @@ def textured_sphere():
     return _render_sphere, _sphere_colour
 
 
-def _arm_model() -> BodyModel:
-    """A torso (root), an upper arm on a 2-DOF shoulder (y then z) and a forearm on an elbow (z)."""
+def _arm_model(
+    shoulder: dict | None = None,
+    radii: tuple[float, float, float] = (0.12, 0.06, 0.05),
+    arm_start_m: float = 0.04,
+) -> BodyModel:
+    """A torso (root), an upper arm on a shoulder of one hinge per ``shoulder`` entry
+    (name -> axis; default y then z) and a forearm on an elbow (z); the capsules'
+    ``radii`` [m] and the arm capsules starting ``arm_start_m`` from their joints."""
+    shoulder = shoulder or {"shoulder_y": (0, 1.0, 0), "shoulder_z": (0, 0, 1.0)}
+    n = len(shoulder) + 1
     eye = np.eye(3)
+    arm = [[arm_start_m, 0, 0], [0.27, 0, 0]]
     return BodyModel(
         body_names=("root", "upper", "lower"),
         parent=np.array([-1, 0, 1]),
         offset_pos=np.array([[0, 0, 0], [0.2, 0, 0.25], [0.3, 0, 0]], float),
         offset_rot=np.array([eye, eye, eye]),
-        joint_names=("shoulder_y", "shoulder_z", "elbow"),
-        joint_body=np.array([1, 1, 2]),
-        joint_axis=np.array([[0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0]]),
-        joint_qadr=np.array([7, 8, 9]),
-        joint_ref=np.zeros(3),
+        joint_names=(*shoulder, "elbow"),
+        joint_body=np.array([1] * len(shoulder) + [2]),
+        joint_axis=np.array([*shoulder.values(), (0, 0, 1.0)], float),
+        joint_qadr=np.arange(7, 7 + n),
+        joint_ref=np.zeros(n),
         capsule_body=np.array([0, 1, 2]),
-        capsule_ends=np.array(
-            [
-                [[0, 0, -0.3], [0, 0, 0.3]],
-                [[0.04, 0, 0], [0.27, 0, 0]],
-                [[0.04, 0, 0], [0.27, 0, 0]],
-            ]
-        ),
-        capsule_radius=np.array([0.12, 0.06, 0.05]),
-        nq=10,
+        capsule_ends=np.array([[[0, 0, -0.3], [0, 0, 0.3]], arm, arm], float),
+        capsule_radius=np.array(radii),
+        nq=7 + n,
     )
+
+
+@pytest.fixture(scope="session")
+def arm_model():
+    """The builder of a small articulated arm (:func:`_arm_model`)."""
+    return _arm_model
 
 
 def _texture(body: np.ndarray, local: np.ndarray) -> np.ndarray:

@@ -9,36 +9,15 @@ import pytest
 
 from servo.errors import ConfigError
 from servo.geometry.camera import CameraModel
-from servo.human.common.body import BodyModel, rasterise_views
+from servo.human.common.body import rasterise_views
 from servo.human.xor.xor_fit import XorFitter
 
 CAM = CameraModel.from_fovy(math.radians(45), 320, 240)
 
 
-def _arm_model() -> BodyModel:
-    """A torso (root) with an upper and a lower arm: hinges about y (shoulder) and x (elbow)."""
-    eye = np.eye(3)
-    return BodyModel(
-        body_names=("root", "upper", "lower"),
-        parent=np.array([-1, 0, 1]),
-        offset_pos=np.array([[0, 0, 0], [0.2, 0, 0.25], [0.3, 0, 0]], float),
-        offset_rot=np.array([eye, eye, eye]),
-        joint_names=("shoulder", "elbow"),
-        joint_body=np.array([1, 2]),
-        joint_axis=np.array([[0, 1.0, 0], [0, 0, 1.0]]),
-        joint_qadr=np.array([7, 8]),
-        joint_ref=np.zeros(2),
-        capsule_body=np.array([0, 1, 2]),
-        capsule_ends=np.array(
-            [
-                [[0, 0, -0.3], [0, 0, 0.3]],
-                [[0.03, 0, 0], [0.27, 0, 0]],
-                [[0.03, 0, 0], [0.27, 0, 0]],
-            ]
-        ),
-        capsule_radius=np.array([0.12, 0.05, 0.04]),
-        nq=9,
-    )
+def _xor_arm(arm_model):
+    """A torso with an upper and a lower arm: hinges about y (shoulder) and z (elbow)."""
+    return arm_model({"shoulder": (0, 1.0, 0)}, radii=(0.12, 0.05, 0.04), arm_start_m=0.03)
 
 
 def _fitter(model, poses):
@@ -52,8 +31,8 @@ def _joints(model, q):
     return np.vstack([pos, hand])
 
 
-def test_the_fit_recovers_a_perturbed_pose_from_exact_silhouettes(camera_ring):
-    model, poses = _arm_model(), camera_ring(6, 3.0, 1.6, (0, 0, 1.0), 0.2)
+def test_the_fit_recovers_a_perturbed_pose_from_exact_silhouettes(camera_ring, arm_model):
+    model, poses = _xor_arm(arm_model), camera_ring(6, 3.0, 1.6, (0, 0, 1.0), 0.2)
     q_true = np.array([0.05, -0.03, 1.0, 1, 0, 0, 0, -0.6, 0.9])
     ends, radius = model.capsules_world(q_true)
     sils = rasterise_views(ends, radius, [CAM] * 6, poses)
@@ -68,8 +47,8 @@ def test_the_fit_recovers_a_perturbed_pose_from_exact_silhouettes(camera_ring):
     assert err.max() < 0.03 and err.mean() < 0.4 * start.mean()
 
 
-def test_the_xor_error_is_zero_at_the_true_pose_and_counts_disagreement(camera_ring):
-    model, poses = _arm_model(), camera_ring(3, 3.0, 1.6, (0, 0, 1.0), 0.2)
+def test_the_xor_error_is_zero_at_the_true_pose_and_counts_disagreement(camera_ring, arm_model):
+    model, poses = _xor_arm(arm_model), camera_ring(3, 3.0, 1.6, (0, 0, 1.0), 0.2)
     q = np.array([0.0, 0.0, 1.0, 1, 0, 0, 0, 0.3, 0.4])
     ends, radius = model.capsules_world(q)
     sils = rasterise_views(ends, radius, [CAM] * 3, poses)
