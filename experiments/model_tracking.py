@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.common import experiment_parser, optional_data, pyplot, write_table
-from experiments.common.teabox import teabox
+from experiments.common.visp_tracking import teabox
 from servo.geometry.se3 import se3_exp, so3_log
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.objects import object_model, object_models

@@ -1,7 +1,8 @@
-"""The 2-D trackers on real video: OTB's success and precision, and whether OK is true.
+"""The trackers on real video: the 2-D trackers on OTB sequences (success, precision,
+whether OK is true) and the edge model tracker on ViSP's model-tracking videos.
 
     python -m experiments.real_video --out runs/real_video [--sequences otb/deer,otb/tiger1]
-        [--width 320] [--methods RF,AF,CSRT,KCF,MIL] [--quick]
+        [--width 320] [--methods RF,AF,CSRT,KCF,MIL] [--visp visp_cube,...] [--quick]
 
 Runs the project's cue trackers (response fusion RF and action fusion AF [004 §4],
 texture-based weights) and OpenCV's CSRT, KCF and MIL on every OTB-format folder named
@@ -14,6 +15,14 @@ the window it reports. OpenCV's KCF runs with ``detect_thresh`` 0.5 (OpenCV's de
 below it KCF reports a failure. Writes ``summary.md`` (the table and its means),
 ``rows.csv``, the curves ``success.png`` and ``precision.png`` (over all frames of all
 sequences) and ``overlay_<sequence>.png`` (every method's box on four frames).
+
+``--visp`` (default: the shared tea box, cube and Lego square; ``none`` to skip) names
+ViSP-format folders (``NAME.cao``, ``.init``, ``.xml``, ``.mp4``, the init points' image
+positions in ``tests/data/<folder>_init_px.txt``): the edge tracker [004 §5] runs from
+the PnP pose of frame 0 to the end, and ``model_tracking.md`` gives per video the frames
+reported OK, the first LOST, the share of model nodes matched, the matched nodes' mean
+distance to their image edge, the projection error and ms per frame (the videos have no
+true poses: ``visp_<name>.png`` overlays the model on four frames, green OK, red LOST).
 """
 
 from __future__ import annotations
@@ -24,7 +33,21 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from experiments.common import experiment_parser, pyplot, report, save_figure, write_csv
+from experiments.common import (
+    experiment_parser,
+    markdown_table,
+    pyplot,
+    report,
+    save_figure,
+    write_csv,
+)
+from experiments.common.visp_tracking import (
+    VISP_SEQUENCES,
+    load_visp,
+    overlay_visp,
+    track_visp,
+    visp_summary,
+)
 from servo.datasets import data_path, load_otb, otb_scores
 from servo.datasets.otb import ERROR_THRESHOLDS_PX, OVERLAP_THRESHOLDS
 from servo.datasets.paths import DataNotFoundError
@@ -158,6 +181,8 @@ def main() -> None:
                     help="OTB folders, in the data folder or as paths")  # fmt: skip
     ap.add_argument("--width", type=int, default=320, help="frames resized to this width [px]")
     ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--visp", default=",".join(VISP_SEQUENCES),
+                    help="ViSP model-tracking folders (data or paths); none: skip")  # fmt: skip
     args = ap.parse_args()
     names = args.sequences.split(",")
     max_frames = None
@@ -168,14 +193,19 @@ def main() -> None:
     if unknown:
         ap.error(f"unknown methods {unknown}; methods: {', '.join(METHODS)}")
     rows, all_runs = [], {m: [] for m in methods}
-    for name in names:
+
+    def folder_of(name: str) -> Path:
         folder = Path(name)
         if not folder.is_dir():
             try:
                 folder = data_path(*name.split("/"))
             except DataNotFoundError as exc:
                 ap.error(f"sequence '{name}': {exc}")
-        seq = load_otb(folder, width=args.width, max_frames=max_frames)
+        return folder
+
+    visp = [folder_of(n) for n in args.visp.split(",") if n and args.visp != "none"]
+    for name in names:
+        seq = load_otb(folder_of(name), width=args.width, max_frames=max_frames)
         args.out.mkdir(parents=True, exist_ok=True)
         seq_rows, runs = evaluate_sequence(seq, methods)
         rows += seq_rows
@@ -185,6 +215,22 @@ def main() -> None:
     write_csv(args.out / "rows.csv", rows)
     plot_curves(all_runs, args.out)
     report(args.out, "summary.md", summary(rows, args.width, methods))
+    if visp:
+        model_tracking(visp, args.out, max_frames)
+
+
+def model_tracking(folders: list[Path], out: Path, max_frames: int | None) -> None:
+    """The edge tracker on each ViSP folder: model_tracking.md, visp_rows.csv, overlays."""
+    rows, lines = [], []
+    for folder in folders:
+        seq = load_visp(folder, max_frames)
+        seq_rows, poses, times = track_visp(seq)
+        rows += seq_rows
+        lines.append(visp_summary(seq, seq_rows, times))
+        overlay_visp(seq, seq_rows, poses, out / f"visp_{seq.name}.png")
+    write_csv(out / "visp_rows.csv", rows)
+    title = "# The edge model tracker on ViSP's real videos (640 x 480, from frame 0's PnP pose)"
+    report(out, "model_tracking.md", "\n".join([title, "", *markdown_table(lines)]) + "\n")
 
 
 def summary(rows: list[dict], width: int, methods) -> str:

@@ -11,8 +11,8 @@
 * :mod:`~experiments.common.plots`: matplotlib for files (no display);
 * :mod:`~experiments.common.sequences`, :mod:`~experiments.common.valid_pose`: stretches
   of motion clips and the valid-pose SVMs trained on the others ([002 §6.2], [002 §8]);
-* :mod:`~experiments.common.teabox`: ViSP's tea-box video, the real sequence of the
-  model-tracking experiment.
+* :mod:`~experiments.common.visp_tracking`: ViSP's real videos (tea box, cube, Lego
+  square) tracked by the edge tracker.
 """
 
 from experiments.common.cli import experiment_parser, seed_list

@@ -10,12 +10,16 @@
   θux θuy θuz`` [m, rad] (one number per line or on one line) -> T (4, 4);
 * :func:`pose_from_points` — T_cam_obj from the init points and where they are in
   the image (PnP), the way a ViSP tracker is initialised by clicking them;
-* :func:`read_video` — the frames of a video file as RGB arrays (OpenCV).
+* :func:`read_video` — the frames of a video file as RGB arrays (OpenCV);
+* :func:`load_visp_sequence` — a ViSP model-tracking folder (``NAME.cao``,
+  ``NAME.init``, ``NAME.xml``, ``NAME.mp4``) with the image positions of its init
+  points: frames, camera, wire-frame and the first frame's pose.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -135,3 +139,56 @@ def read_video(path: str | Path, max_frames: int | None = None) -> np.ndarray:
     if not frames:
         raise VispFormatError(f"'{path}': no frame could be decoded")
     return np.array(frames)
+
+
+@dataclass(frozen=True)
+class VispSequence:
+    """A ViSP model-tracking sequence.
+
+    Attributes:
+        name: the files' stem (``cube`` for ``cube.cao``, ...).
+        images: (N, H, W, 3) uint8 RGB frames.
+        camera: intrinsics from ``NAME.xml`` at the frames' size.
+        model: the wire-frame of ``NAME.cao`` (a servo.pose.Wireframe).
+        T0_cam_obj: (4, 4) the object's pose in frame 0 by PnP from the init points.
+    """
+
+    name: str
+    images: np.ndarray
+    camera: CameraModel
+    model: object
+    T0_cam_obj: np.ndarray
+
+
+def load_visp_sequence(
+    folder: str | Path,
+    init_px: str | Path,
+    name: str | None = None,
+    parts_dir: str | Path | None = None,
+    max_frames: int | None = None,
+) -> VispSequence:
+    """The ViSP sequence in ``folder`` (files ``NAME.cao``, ``.init``, ``.xml``, ``.mp4``;
+    ``name`` defaults to the stem of the folder's one ``.cao``), started from the init
+    points' image positions in frame 0 (``init_px``: one ``u v`` [px] per line, in the
+    ``.init`` file's order; ViSP's tracker asks for them by clicks). ``parts_dir``: where
+    parts the model ``load()``s are found, when not beside it."""
+    from servo.pose.cao import load_cao
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise VispFormatError(f"no ViSP sequence folder '{folder}'")
+    if name is None:
+        models = sorted(folder.glob("*.cao"))
+        if len(models) != 1:
+            raise VispFormatError(
+                f"{folder}: expected one .cao model to name the sequence, found "
+                f"{[m.name for m in models]}; give name="
+            )
+        name = models[0].stem
+    images = read_video(folder / f"{name}.mp4", max_frames)
+    h, w = images.shape[1:3]
+    camera = read_visp_camera(folder / f"{name}.xml", w, h)
+    model = load_cao(folder / f"{name}.cao", parts_dir)
+    pixels = np.array(_numbers(Path(init_px))).reshape(-1, 2)
+    T0 = pose_from_points(read_init_points(folder / f"{name}.init"), pixels, camera)
+    return VispSequence(name, images, camera, model, T0)

@@ -67,6 +67,8 @@ class Wireframe:
         print_lines: (K, 2, 3) [m] printed straight lines on the faces (start and end
             point each, :mod:`servo.pose.print_lines`), tracked while their face is
             visible; print_faces (K,) the index of the face each lies on.
+        check_outward: raise when a face's normal points towards the vertices' centre
+            (a convex model listed clockwise); False for a model of several parts.
     """
 
     def __init__(
@@ -77,6 +79,7 @@ class Wireframe:
         name: str = "model",
         print_lines: np.ndarray | None = None,
         print_faces: np.ndarray | None = None,
+        check_outward: bool = True,
     ) -> None:
         self.name = name
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
@@ -88,7 +91,7 @@ class Wireframe:
         self.face_normals = np.array([_face_normal(self.vertices[f]) for f in self.faces])
         self.face_points = np.array([self.vertices[f].mean(axis=0) for f in self.faces])
         self.cylinders = tuple(cylinders)
-        if len(self.faces):
+        if len(self.faces) and check_outward:  # about the centre: a convex model's test
             centre = self.vertices.mean(axis=0)
             outward = np.einsum("ij,ij->i", self.face_normals, self.face_points - centre)
             if np.any(outward <= 0):

@@ -53,3 +53,8 @@ def test_quick_run_writes_the_table_curves_and_overlays(tmp_path):
     assert all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
     for name in ("success.png", "precision.png", "overlay_deer.png", "summary.md"):
         assert (tmp_path / name).stat().st_size > 500, name
+    # the edge tracker on ViSP's videos (the first 40 frames, the tea box's 39): held in all
+    visp = list(csv.DictReader((tmp_path / "visp_rows.csv").open()))
+    assert {r["sequence"] for r in visp} == {"teabox", "cube", "lego-square"}
+    assert len(visp) == 39 + 40 + 40 and all(r["status"] == "OK" for r in visp)
+    assert (tmp_path / "visp_cube.png").stat().st_size > 500

@@ -1,6 +1,9 @@
-"""The ViSP .cao reader: the tea-box model, and errors that name the problem."""
+"""The ViSP .cao reader: the tea-box model, parts placed by load(), and errors that name
+the problem."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,3 +36,42 @@ def test_cao_errors_name_the_problem(tmp_path):
     )
     with pytest.raises(ModelError, match="point inwards"):
         load_cao(inward)
+
+
+BRICK = Path(__file__).resolve().parents[2] / "data" / "lego_parts" / "brick-2x4.cao"
+
+
+def test_loaded_parts_are_placed_by_t_and_tu(tmp_path):
+    """load("part", t=[...], tu=[...]) puts the part's vertices at R(tu) p + t; two bricks
+    side by side, the second turned a quarter round z, make one non-convex model."""
+    (tmp_path / "parts").mkdir()
+    (tmp_path / "parts" / "brick.cao").write_text(BRICK.read_text())
+    model = tmp_path / "pair.cao"
+    model.write_text(
+        'V1\nload("parts/brick.cao")\n'
+        'load("parts/brick.cao", t=[0.048; 0.0; 0.0], tu=[0; 0; 90 deg]) # the second\n'
+    )
+    wf = load_cao(model)
+    assert wf.vertices.shape == (16, 3) and len(wf.faces) == 12
+    brick = load_cao(BRICK)
+    np.testing.assert_allclose(wf.vertices[:8], brick.vertices)
+    turned = brick.vertices @ np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]).T + [0.048, 0, 0]
+    np.testing.assert_allclose(wf.vertices[8:], turned, atol=1e-12)
+    np.testing.assert_allclose(wf.vertices.max(axis=0), [0.048, 0.032, 0.0096], atol=1e-12)
+
+
+def test_load_errors_name_the_part_and_the_argument(tmp_path):
+    model = tmp_path / "m.cao"
+    model.write_text('V1\nload("lego_parts/brick-2x4.cao", t=[0; 0; 0])\n')
+    with pytest.raises(ModelError, match="brick-2x4.cao' not found at"):
+        load_cao(model)
+    assert len(load_cao(model, parts_dir=BRICK.parents[1]).faces) == 6  # found in parts_dir
+    model.write_text('V1\nload("lego_parts/brick-2x4.cao", t=[0; 0])\n')
+    with pytest.raises(ModelError, match="needs 3 values"):
+        load_cao(model, parts_dir=BRICK.parents[1])
+    model.write_text('V1\nload("lego_parts/brick-2x4.cao", tu=[0; 0; 90 grad])\n')
+    with pytest.raises(ModelError, match="expected deg or rad"):
+        load_cao(model, parts_dir=BRICK.parents[1])
+    model.write_text('V1\nload("lego_parts/brick-2x4.cao", scale=[1; 1; 1])\n')
+    with pytest.raises(ModelError, match="not supported"):
+        load_cao(model, parts_dir=BRICK.parents[1])

@@ -1,4 +1,4 @@
-"""The real ViSP tea box is tracked through its video from the PnP pose of its init points."""
+"""ViSP's real videos are tracked through from the PnP pose of their init points."""
 
 from __future__ import annotations
 
@@ -6,8 +6,15 @@ import math
 
 import cv2
 import numpy as np
+import pytest
 
-from experiments.common.teabox import TEABOX_CONFIG, TEABOX_INIT_PX, load_teabox
+from experiments.common.visp_tracking import (
+    TEABOX_CONFIG,
+    TEABOX_INIT_PX,
+    load_teabox,
+    load_visp,
+    track_visp,
+)
 from servo.interfaces import CameraFrame, TrackStatus
 from servo.pose import EdgeModelTracker
 
@@ -42,3 +49,32 @@ def test_real_teabox_is_tracked_through_all_39_frames(shared_data):
     inside = camera.in_image(shifted, 2)
     at = lambda p: mag[np.rint(p[:, 1]).astype(int), np.rint(p[:, 0]).astype(int)]  # noqa: E731
     assert np.median(at(on[inside])) > 3 * np.median(at(shifted[inside]))
+
+
+@pytest.mark.parametrize(
+    "folder, frames",
+    [("visp_cube", 261), ("visp_lego_square", 99)],
+)
+def test_real_cube_and_lego_square_are_held_to_the_end(shared_data, folder, frames):
+    """ViSP's hand-moved cube and Lego square, tracked from the committed init points: OK
+    in every frame (a lost track would be LOST, not OK), the matched nodes on the image's
+    edges, the edges' directions agreeing with the image's gradient, and at the end the
+    model's outline where the image's edges are (against the same outline 20 px aside)."""
+    seq = load_visp(
+        shared_data(folder, f"{folder.removeprefix('visp_').replace('_', '-')}.mp4").parent
+    )
+    assert len(seq.images) == frames
+    rows, poses, _ = track_visp(seq)
+    assert [r["frame"] for r in rows if r["status"] != "OK"] == []
+    assert max(r["edge_distance_px"] for r in rows) < 1.5
+    assert np.median([r["projection_error_deg"] for r in rows]) < 20.0
+    grey = cv2.cvtColor(seq.images[-1], cv2.COLOR_RGB2GRAY).astype(np.float32)
+    mag = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
+    mag = cv2.dilate(mag, np.ones((3, 3), np.uint8))
+    from servo.pose.nodes import project_nodes
+
+    on = project_nodes(seq.model, poses[-1], seq.camera, 2.0, math.radians(80)).pixels
+    shifted = on + np.array([20.0, 0.0])
+    inside = seq.camera.in_image(shifted, 2) & seq.camera.in_image(on, 2)
+    at = lambda p: mag[np.rint(p[:, 1]).astype(int), np.rint(p[:, 0]).astype(int)]  # noqa: E731
+    assert np.median(at(on[inside])) > 2 * np.median(at(shifted[inside]))
