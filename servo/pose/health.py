@@ -4,9 +4,11 @@ runs of frames after which a track is lost for good [004 §5] [004 Fig. 10].
 A measurement is refused (the frame is LOST) with too few nodes, too small a share of
 them matched (occlusion, a wrong pose), a large robust residual, a large projection
 error, or a pose inconsistent with the motion model (the filter's innovation gate).
-After ``max_coast_frames`` refused frames, or after a run of ``drift_frames`` accepted
-frames whose edges match but whose projection error stays high (locked onto another
-outline), the track stays LOST and the caller re-initialises.
+A started track is OK only once confirmed: from its first accepted frame whose projection
+error is low (``confirm_projection_error_deg``), and again so after every refused frame.
+After ``max_coast_frames`` refused or unconfirmed frames, or after a run of
+``drift_frames`` accepted frames whose edges match but whose projection error stays
+high (locked onto another outline), the track stays LOST and the caller re-initialises.
 """
 
 from __future__ import annotations
@@ -73,17 +75,28 @@ class TrackHealth:
     """The runs of failed and of drifting frames of one track (reset by start()).
 
     Attributes:
-        failed_frames: consecutive frames without an accepted measurement.
+        failed_frames: consecutive frames without an accepted (and confirmed) measurement.
         drift_frames: consecutive accepted frames above the drift projection error.
+        confirmed: an accepted frame since start() had a low projection error.
     """
 
     def __init__(self, config: EdgeTrackerConfig) -> None:
         self.config = config
         self.failed_frames = 0
         self.drift_frames = 0
+        self.confirmed = config.confirm_projection_error_deg is None
 
     def reset(self) -> None:
         self.failed_frames = self.drift_frames = 0
+        self.confirmed = self.config.confirm_projection_error_deg is None
+
+    def confirm(self, ok: bool, projection_error_deg: float) -> bool:
+        """Whether an accepted frame (ok) may report OK: once the track is confirmed,
+        by this frame or an earlier one since start()."""
+        limit = self.config.confirm_projection_error_deg
+        if ok and not self.confirmed and projection_error_deg <= limit:
+            self.confirmed = True
+        return ok and self.confirmed
 
     @property
     def given_up(self) -> bool:
@@ -105,5 +118,8 @@ class TrackHealth:
         return False
 
     def record(self, ok: bool) -> None:
-        """The frame's outcome: an accepted frame ends the run of failed ones."""
+        """The frame's outcome: an accepted (and confirmed) frame ends the run of failed
+        ones; a failed one leaves the track to be confirmed again."""
         self.failed_frames = 0 if ok else self.failed_frames + 1
+        if not ok and self.config.confirm_projection_error_deg is not None:
+            self.confirmed = False

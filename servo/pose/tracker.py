@@ -163,8 +163,11 @@ class EdgeModelTracker:
             cov = self.config.covariance_scale * Ad @ m.fit.covariance @ Ad.T
             gate = self.config.innovation_gate
             spin_free = self.wireframe.spin_free
-            if self.filter.update(frame.T_base_cam @ m.T_cam_obj, cov, gate, spin_free) is None:
+            T_base_obj = frame.T_base_cam @ m.T_cam_obj
+            if self.filter.update(T_base_obj, cov, gate, spin_free) is None:
                 m = m._replace(ok=False)  # inconsistent with the motion: an outlier frame
+            elif self.health.failed_frames:  # re-acquired: the velocity it coasted on is stale
+                self.filter.reset(T_base_obj)
         if self.health.drifted(m.ok, m.projection_error_deg):  # locked onto another outline
             m = m._replace(ok=False)
         return self._track(m, frame)
@@ -172,9 +175,13 @@ class EdgeModelTracker:
     # ---------------------------------------------------------------- internals
     def _track(self, m: Measurement, frame: CameraFrame) -> ModelTrack:
         self.last = m
-        self.health.record(m.ok)
+        confirmed = self.health.confirm(m.ok, m.projection_error_deg)
+        self.health.record(confirmed)
         if not m.ok:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
+        if not confirmed:  # accepted, followed by the filter, not yet trusted
+            T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
+            return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.LOST)
         if self.config.keep_polarity:
             self._remember_contrast(m)
         # the faces visible where the frame's last pass projected the model (its fit then

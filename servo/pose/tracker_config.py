@@ -76,6 +76,12 @@ class EdgeTrackerConfig:
             model has locked onto another outline (an occluder of the same shape
             passing in front drags it along), whose edges it matches, but not their
             directions.
+        confirm_projection_error_deg: a started track reports OK only from its first
+            accepted frame with a projection error at most this [deg]; until then its
+            accepted frames are LOST (the filter follows them) and count as failed, so a
+            start that is never confirmed is given up after ``max_coast_frames``: a wrong
+            initial pose the refinement cannot pull in matches edges, not their
+            directions. None: no confirmation.
         max_coast_frames: after this many consecutive failed frames (each reported
             LOST, the filter coasting on its prediction) the track stays LOST until
             start() is called again.
@@ -128,8 +134,9 @@ class EdgeTrackerConfig:
     crease_weight: float = 0.1
     rim_crease_weight: float = 1.0
     innovation_gate: float = 40.0
-    drift_projection_error_deg: float = 18.0
-    drift_frames: int = 8
+    drift_projection_error_deg: float = 15.0
+    drift_frames: int = 3
+    confirm_projection_error_deg: float | None = 14.0
     max_coast_frames: int = 5
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0

@@ -142,3 +142,46 @@ def test_faces_seen_at_the_last_accepted_pose_keep_the_lower_width_threshold(box
     assert np.array_equal(thresholds, np.where(seen, 2.5, 4.0))
     with pytest.raises(ConfigError, match="keep_face_width_px"):
         EdgeTrackerConfig(min_face_width_px=4.0, keep_face_width_px=5.0)
+
+
+def test_a_start_beyond_the_basin_never_reports_a_wrong_pose_after_five_frames(box_sequence):
+    """Started 4 cm and 25° off (beyond the refinement's basin, as from a wrong initial
+    pose): from the 6th frame on, every frame the track reports OK is within 1 cm and 5°
+    of the truth (it was confirmed only where its edges' directions match, or is LOST)."""
+    seq = box_sequence
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        v, w = rng.normal(size=3), rng.normal(size=3)
+        xi = np.concatenate([0.04 * v / np.linalg.norm(v), np.radians(25) * w / np.linalg.norm(w)])
+        tracker = EdgeModelTracker()
+        tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0] @ se3_exp(xi))
+        for k in range(1, 14):
+            track = tracker.update(_frame(seq, k))
+            if k >= 5 and track.status is TrackStatus.OK:
+                T = seq.T_cam_obj[k]
+                assert np.linalg.norm(track.T_cam_obj[:3, 3] - T[:3, 3]) < 0.01
+                dR = T[:3, :3].T @ track.T_cam_obj[:3, :3]
+                turned = min(  # the box's half-turn about z, which its edges cannot tell
+                    np.linalg.norm(so3_log(dR @ np.diag(d)))
+                    for d in ((1.0, 1.0, 1.0), (-1.0, -1.0, 1.0))
+                )
+                assert np.degrees(turned) < 5.0
+
+
+def test_an_unconfirmed_start_is_lost_then_given_up(box_sequence):
+    """A track is OK only once a frame's projection error is low enough; its accepted but
+    unconfirmed frames are LOST and count towards giving up (max_coast_frames)."""
+    seq = box_sequence
+    never = EdgeTrackerConfig(confirm_projection_error_deg=-1.0)
+    tracker = EdgeModelTracker(never)
+    assert tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0]).status is (
+        TrackStatus.LOST
+    )
+    assert tracker.last.ok  # the measurement itself was accepted
+    for k in range(1, never.max_coast_frames + 1):
+        assert tracker.update(_frame(seq, k)).status is TrackStatus.LOST
+    assert tracker.health.given_up
+    confirmed = EdgeModelTracker()  # the default threshold: the truth confirms at once
+    assert confirmed.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0]).status is (
+        TrackStatus.OK
+    )
