@@ -39,6 +39,9 @@ PROTOCOLS = {
     "model_tracker": ModelTracker,
 }
 SOURCES = ("oracle", "vision")
+# Where no eigenspace hypothesis verifies, the pose initialiser searches about the
+# interpolated one: turns about the object's z [deg], distance factors along the ray.
+POSE_SEARCH = ((-10.0, 10.0, -20.0, 20.0), (0.85, 1.15))
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,9 @@ def vision_module(module: str, loaders: ModelLoaders) -> object:
 
         # The best of several eigenspace hypotheses, each refined on the image's edges
         # [004 Fig. 11].
-        return EigenspaceInitializer(loader=loaders.eigenspace, verifier=edge_verifier())
+        return EigenspaceInitializer(
+            loader=loaders.eigenspace, verifier=edge_verifier(), search=POSE_SEARCH
+        )
     if module == "model_tracker":
         from servo.pose import EdgeModelTracker, EdgeTrackerConfig, PoseFilterConfig
 

@@ -11,6 +11,7 @@ several hypotheses are each refined by the edge tracker's first-frame refinement
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -99,6 +100,11 @@ class EigenspaceInitializer:
             nearest training poses are each verified and the best refined
             one returned (see :func:`edge_verifier`: the paper's local
             refinement [004 Fig. 11], applied to several candidates).
+        search: where no candidate verifies, the interpolated pose is searched
+            about: (turns about the object's z axis [deg], scales of its distance along
+            the line of sight), and the best verified one kept -- the eigenspace
+            grid's own pose parameters, azimuth and distance, between its samples.
+            None, or without a verifier: no search.
         upright_deg: the objects stand upright on a level support (the fetch task's
             table): each candidate is also tried levelled (its z axis turned onto the
             base's vertical, its yaw kept), and a verified pose tilted more than this
@@ -112,6 +118,7 @@ class EigenspaceInitializer:
         canonical_roll: bool = True,
         verifier: Callable | None = None,
         hypotheses: int = 5,
+        search: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
         upright_deg: float | None = None,
     ) -> None:
         self.models = dict(models or {})
@@ -119,6 +126,7 @@ class EigenspaceInitializer:
         self.canonical_roll = canonical_roll
         self.verifier = verifier
         self.hypotheses = hypotheses
+        self.search = search
         self.upright_deg = upright_deg
         self.last_distance = np.nan
 
@@ -172,7 +180,32 @@ class EigenspaceInitializer:
             )
             if (upright, verified[1]) > best_key:
                 best, best_key = verified[0], (upright, verified[1])
+        if best_key[1] > -np.inf or self.search is None:
+            return best
+        turns_deg, scales = self.search
+        if object_model(detection.label).shape == "cylinder":
+            turns_deg = ()  # the spin about its axis is free
+        for T in searched_poses(T_init, turns_deg, scales):
+            verified = self.verifier(frame, detection.label, T)
+            if verified is not None and verified[1] > best_key[1]:
+                best, best_key = verified[0], (True, verified[1])
         return best
+
+
+def searched_poses(T_cam_obj: np.ndarray, turns_deg, scales) -> list[np.ndarray]:
+    """T_cam_obj (4, 4) turned about the object's z axis by each of ``turns_deg`` [deg] and
+    moved along the line of sight by each distance factor of ``scales`` (and both), in
+    order of the size of the change (turn in units of 10 deg, scale in units of 0.1);
+    T_cam_obj itself is not among them."""
+    steps = [(a, k) for a in (0.0, *turns_deg) for k in (1.0, *scales) if (a, k) != (0.0, 1.0)]
+    steps.sort(key=lambda ak: abs(ak[0]) / 10.0 + abs(ak[1] - 1.0) / 0.1)
+    out = []
+    for a, k in steps:
+        T = np.array(T_cam_obj, dtype=float)
+        T[:3, :3] = T[:3, :3] @ so3_exp(np.array([0.0, 0.0, math.radians(a)]))
+        T[:3, 3] *= k
+        out.append(T)
+    return out
 
 
 def edge_verifier(config=None) -> Callable:

@@ -96,3 +96,46 @@ def test_the_upright_prior_prefers_a_level_pose_to_a_better_scored_tilted_one(tr
     )
     assert tilt_deg(free.initialize(frame, det), R_base_cam) > 10.0
     assert tilt_deg(prior.initialize(frame, det), R_base_cam) < 1e-6
+
+
+def test_searched_poses_turn_about_z_and_scale_the_distance_nearest_first():
+    from servo.geometry.se3 import so3_exp
+    from servo.pose.initializer import searched_poses
+
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = so3_exp(np.array([0.3, -0.2, 0.5])), [0.05, -0.03, 0.4]
+    poses = searched_poses(T, (-10.0, 20.0), (0.85,))
+    assert len(poses) == 5  # 3 turns x 2 distances, less T itself
+    turns, scales = [], []
+    for P in poses:
+        dR = T[:3, :3].T @ P[:3, :3]
+        assert np.allclose(dR[:, 2], [0, 0, 1], atol=1e-9)  # a turn about the object's z
+        turns.append(np.degrees(np.arctan2(dR[1, 0], dR[0, 0])))
+        k = np.linalg.norm(P[:3, 3]) / np.linalg.norm(T[:3, 3])
+        assert np.allclose(P[:3, 3], k * T[:3, 3])  # along the line of sight
+        scales.append(k)
+    np.testing.assert_allclose(turns[:2], [-10.0, 0.0], atol=1e-9)  # the smallest changes
+    np.testing.assert_allclose(scales[:2], [1.0, 0.85])
+    assert (turns[-1], scales[-1]) == pytest.approx((20.0, 0.85))  # the largest last
+
+
+@pytest.mark.render
+def test_the_search_finds_a_pose_only_a_searched_one_verifies(trained):
+    """No hypothesis verifies; a pose 20° round and 15 % nearer than the interpolated one
+    does: the search returns it, and without the search the unverified pose comes back."""
+    from servo.pose.initializer import searched_poses
+
+    _, model, shifted = trained
+    frame = CameraFrame("s", shifted.images[1], shifted.camera, shifted.T_world_cam[1], 0.0)
+    det = Detection("rice_package", tuple(shifted.windows[1]), 2.0)
+    plain = EigenspaceInitializer({"rice_package": model}).initialize(frame, det)
+    wanted = searched_poses(plain, (20.0,), (0.85,))[-1]
+
+    def only_wanted(frame, label, T):
+        return (T, 0.7) if np.allclose(T, wanted, atol=1e-9) else None
+
+    search = ((-10.0, 10.0, -20.0, 20.0), (0.85, 1.15))
+    found = EigenspaceInitializer({"rice_package": model}, verifier=only_wanted, search=search)
+    np.testing.assert_allclose(found.initialize(frame, det), wanted, atol=1e-9)
+    unsearched = EigenspaceInitializer({"rice_package": model}, verifier=only_wanted)
+    np.testing.assert_allclose(unsearched.initialize(frame, det), plain, atol=1e-9)
