@@ -75,11 +75,20 @@ class ModelMission:
         where the refinement failed (object partly out of view); None when the
         initialiser found no pose.
         """
+        return self._start_model_track_status(frame, detection)[0]
+
+    def _start_model_track_status(
+        self, frame: CameraFrame, detection: Detection
+    ) -> tuple[np.ndarray | None, bool]:
+        """:meth:`_start_model_track`, and whether the tracker started OK on the pose (its
+        edges confirm it) rather than LOST (the initialiser's pose kept unconfirmed)."""
         T_cam_obj = self.pose_initializer.initialize(frame, detection)
         if T_cam_obj is None:
-            return None
+            return None, False
         track = self.model_tracker.start(frame, self.target, T_cam_obj)
-        return track.T_cam_obj if track.status is not TrackStatus.LOST else T_cam_obj
+        if track.status is TrackStatus.LOST:
+            return T_cam_obj, False
+        return track.T_cam_obj, True
 
 
 def gripper_settled(t: float, closing_since: float, openings: list[float]) -> bool:

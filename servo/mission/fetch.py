@@ -87,7 +87,8 @@ class FetchMission(ModelMission):
         self.pose_error: np.ndarray | None = None
         self.reinitialisations = 0
         self._lost_since: float | None = None
-        self._T_base_obj_good: np.ndarray | None = None
+        self._T_base_obj_good: np.ndarray | None = None  # the last confirmed estimate
+        self._T_base_obj_guess: np.ndarray | None = None  # the last initial pose
         self.grasp: Grasp | None = None
         self._T_base_obj: np.ndarray | None = None
         self._T_odom_base_lift: np.ndarray | None = None
@@ -98,6 +99,8 @@ class FetchMission(ModelMission):
         self._seen_side = 1.0  # sign of its last bearing in the base frame (+: left)
         self._closing_since: float | None = None
         self._opening_history: list[float] = []
+        self._confirmed = False  # the model track was OK since its last start
+        self._look_again_until: float | None = None  # backing the camera off until [s]
 
     # --------------------------------------------------------------- control
     @property
@@ -218,32 +221,62 @@ class FetchMission(ModelMission):
         )
 
     def _init_pose(self, obs: Observation) -> Command:
+        if self._look_again_until is not None and self._t < self._look_again_until:
+            back = np.zeros(6)
+            back[2] = -self.config.look_again_speed  # along the optical axis, away
+            return Command(arm_twist=back, arm_frame=TwistFrame.CAMERA, gripper_closure=0.0)
+        self._look_again_until = None
         frame = obs.frames[self.camera]
-        # The refined pose, or the initialiser's own where the refinement
-        # failed (object partly out of view); ALIGN bridges until it tracks.
-        T_cam_obj = self._start_model_track(frame, self._init_detection(frame))
-        if T_cam_obj is None:
+        # From each window the object may be in (the detector's, the last track's), the
+        # first pose the image's edges confirm; else the first pose found, unconfirmed
+        # (object partly out of view: ALIGN holds until it tracks, or looks again).
+        kept, started = None, None
+        for detection in self._init_detections(frame):
+            T_cam_obj, confirmed = self._start_model_track_status(frame, detection)
+            if T_cam_obj is None:
+                continue
+            started = T_cam_obj
+            if confirmed or kept is None:
+                kept = (T_cam_obj, confirmed)
+            if confirmed:
+                break
+        if kept is None:
             return Command(gripper_closure=0.0)  # retried until the phase times out
-        self._T_base_obj_good = frame.T_base_cam @ T_cam_obj
+        T_cam_obj, self._confirmed = kept
+        if started is not T_cam_obj:  # the tracker last started on another window's pose
+            self.model_tracker.start(frame, self.target, T_cam_obj)
+        T_base_obj = frame.T_base_cam @ T_cam_obj
+        if self._confirmed:
+            self._T_base_obj_good = T_base_obj
+        self._T_base_obj_guess = T_base_obj
         self.T_cam_obj = T_cam_obj
-        T_base_obj = self._T_base_obj_good
         self.grasp = choose_grasp(self.grasps, T_base_obj, obs.T_base_ee)
         if self.grasp is None:
             return self._fail(FailureReason.NO_FEASIBLE_GRASP)
         self._enter(Phase.ALIGN)
         return Command(gripper_closure=0.0)
 
-    def _init_detection(self, frame) -> Detection:
-        """The window the pose is initialised from: the detector's; where it finds
-        nothing (close up it often does not), the last 2-D track's or, initialising
-        again after the model track was lost, the object's box at its last good
-        estimate, either tightened onto the whole object (FetchConfig.tighten_window_grow;
+    def _init_detections(self, frame) -> list[Detection]:
+        """The windows the pose is initialised from, in order: the detector's (where it
+        finds the object: close up it often does not), then the last 2-D track's or,
+        initialising again after the model track was lost, the object's box at its last
+        good estimate, tightened onto the whole object (FetchConfig.tighten_window_grow;
         the detector's own windows are not: tightened, a box that fits can take in a
-        neighbour of the object's colours)."""
+        neighbour of the object's colours). A detector's window may hold only part of
+        the object; the other is tried where the first gives no confirmed pose."""
         found = self.detector.detect(frame, self.target)
-        if found is not None:
-            return found
+        fallback = self._fallback_detection(frame)
+        if found is None:
+            return [fallback]
+        if fallback is None or np.allclose(found.window, fallback.window, atol=2.0):
+            return [found]
+        return [found, fallback]
+
+    def _fallback_detection(self, frame) -> Detection | None:
+        """The last 2-D track's window, or the last good estimate's box, tightened."""
         seed = self.detection
+        if seed is None:
+            return None
         if self._T_base_obj_good is not None:
             T_cam_obj = invert(frame.T_base_cam) @ self._T_base_obj_good
             window = projected_window(frame.camera, T_cam_obj, self.model.outline_points(8))
@@ -259,24 +292,32 @@ class FetchMission(ModelMission):
         an occlusion) is bridged with the last good estimate in the base
         frame, the object being static on the table; lost for longer than
         ``reinit_after_lost_s`` the pose is initialised again [004 §5],
-        a few times at most.
+        a few times at most. A track never OK since its start (its initial pose
+        not confirmed by the image's edges) is not servoed on: the arm holds, and
+        after ``unconfirmed_reinit_s`` the camera backs off and the pose is
+        initialised again.
         """
         frame = obs.frames[self.camera]
         track = self.model_tracker.update(frame)
         if track.status is TrackStatus.LOST:
             if self._lost_since is None:
                 self._lost_since = self._t
-            if self._t - self._lost_since > self.config.reinit_after_lost_s:
-                self.reinitialisations += 1
-                if self.reinitialisations > self.config.max_reinitialisations:
-                    return self._fail(FailureReason.TRACK_LOST_IN_ALIGN)
-                self._lost_since = None
-                self._enter(Phase.INIT_POSE)
-                return Command(gripper_closure=0.0)
+            lost_s = self._t - self._lost_since
+            if not self._confirmed:  # an initial pose the edges never confirmed: hold
+                self.T_cam_obj = invert(frame.T_base_cam) @ self._T_base_obj_guess
+                if lost_s > self.config.unconfirmed_reinit_s:
+                    return self._reinitialise(look_again=True)
+                return Command(arm_twist=np.zeros(6), arm_frame=TwistFrame.EE, gripper_closure=0.0)
+            if lost_s > self.config.reinit_after_lost_s:
+                return self._reinitialise(look_again=False)
             T_base_obj = self._T_base_obj_good
         else:
             self._lost_since = None
             T_base_obj = self._T_base_obj_good = frame.T_base_cam @ track.T_cam_obj
+            if not self._confirmed:  # confirmed now: the grasp from the confirmed pose
+                self._confirmed = True
+                grasp = choose_grasp(self.grasps, T_base_obj, obs.T_base_ee)
+                self.grasp = grasp or self.grasp
         self.T_cam_obj = invert(frame.T_base_cam) @ T_base_obj
         target = T_base_obj @ self.grasp.T_obj_pregrasp
         if self.config.servo == "ibvs":
@@ -293,6 +334,19 @@ class FetchMission(ModelMission):
             self._T_base_obj = T_base_obj
             self._enter(Phase.GRASP)
         return command
+
+    def _reinitialise(self, look_again: bool) -> Command:
+        """Back to INIT_POSE (failing after max_reinitialisations); look_again: the camera
+        first backs off along its optical axis (FetchConfig.look_again_backoff_m)."""
+        self.reinitialisations += 1
+        if self.reinitialisations > self.config.max_reinitialisations:
+            return self._fail(FailureReason.TRACK_LOST_IN_ALIGN)
+        self._lost_since = None
+        if look_again:
+            c = self.config
+            self._look_again_until = self._t + c.look_again_backoff_m / c.look_again_speed
+        self._enter(Phase.INIT_POSE)
+        return Command(gripper_closure=0.0)
 
     def _ibvs_command(self, obs: Observation, frame, T_base_ee_goal: np.ndarray) -> Command:
         """IBVS [004 eqs. 38–39] on the model's outline points placed by the estimated pose.

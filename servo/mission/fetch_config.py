@@ -71,6 +71,11 @@ class FetchConfig:
             mission back to INIT_POSE before it fails.
         reinit_after_lost_s: a model track lost this long in ALIGN is initialised
             again [s].
+        unconfirmed_reinit_s: a model track that has not been OK since its start
+            (the initial pose unconfirmed by the image's edges) holds the arm still and
+            is initialised again after this long lost [s], the camera first backed off
+            along its optical axis by ``look_again_backoff_m`` at
+            ``look_again_speed`` [m, m/s] to see the object anew.
         tighten_window_grow: where the detector finds nothing close up, the window
             the pose is initialised from is tightened onto the whole object by colour
             segmentation (servo.recognition.segmentation), searching this many times
@@ -106,6 +111,9 @@ class FetchConfig:
     missed_opening: float = 0.005
     max_reinitialisations: int = 3
     reinit_after_lost_s: float = 1.5
+    unconfirmed_reinit_s: float = 0.3
+    look_again_backoff_m: float = 0.06
+    look_again_speed: float = 0.12
     tighten_window_grow: float | None = 3.0
 
     def __post_init__(self) -> None:
@@ -118,6 +126,16 @@ class FetchConfig:
             raise ConfigError(
                 f"FetchConfig.search_backoff_m must be >= 0 [m] and search_backoff_speed > 0 "
                 f"[m/s], got {self.search_backoff_m}, {self.search_backoff_speed}"
+            )
+        if not (
+            self.unconfirmed_reinit_s >= 0
+            and self.look_again_backoff_m >= 0
+            and self.look_again_speed > 0
+        ):
+            raise ConfigError(
+                "FetchConfig: need unconfirmed_reinit_s >= 0 [s], look_again_backoff_m >= 0 "
+                f"[m] and look_again_speed > 0 [m/s], got {self.unconfirmed_reinit_s}, "
+                f"{self.look_again_backoff_m}, {self.look_again_speed}"
             )
         if self.tighten_window_grow is not None and not self.tighten_window_grow >= 1.0:
             raise ConfigError(

@@ -168,7 +168,9 @@ class FixedPose:
 
 
 class LosesModelTrack:
-    """OK at start, then LOST on every update."""
+    """``start_status`` (OK) at start, then LOST on every update."""
+
+    start_status = TrackStatus.OK
 
     def __init__(self):
         self.starts = 0
@@ -177,7 +179,7 @@ class LosesModelTrack:
         from servo.interfaces import ModelTrack
 
         self.starts += 1
-        return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.OK)
+        return ModelTrack(T_cam_obj, np.eye(6), self.start_status)
 
     def update(self, frame):
         from servo.interfaces import ModelTrack
@@ -283,3 +285,88 @@ def test_search_settings_out_of_range_are_named():
         FetchConfig(search_hold_s=float("nan"))
     with pytest.raises(ConfigError, match="tighten_window_grow must be >= 1"):
         FetchConfig(tighten_window_grow=0.5)
+
+
+class NeverConfirms(LosesModelTrack):
+    """LOST at start (the edges do not confirm the initial pose) and on every update."""
+
+    start_status = TrackStatus.LOST
+
+
+def test_an_unconfirmed_initial_pose_is_not_servoed_on_the_camera_backs_off_and_looks_again():
+    """An initial pose the model tracker never confirms: the arm holds still in ALIGN (it
+    does not approach a grasp on a guess), after unconfirmed_reinit_s the camera backs off
+    along its optical axis, the pose is initialised again, and after max_reinitialisations
+    the mission fails with the track lost."""
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.3, 0.5]
+    tracker = NeverConfirms()
+    m = FetchMission("rice_package", FindsOnce(), LosesTrack(), FixedPose(T), tracker)
+    c = m.config
+    m._enter(Phase.INIT_POSE)
+    m.detection = Detection("rice_package", (150, 110, 20, 20), 2.0)
+    t, phases, held, backing = 0.0, [], [], []
+    while not m.finished and t < 30:
+        cmd = m.step(obs(t))
+        phases.append(m.phase)
+        if m.phase is Phase.ALIGN:
+            held.append(cmd.arm_twist)
+        elif m.phase is Phase.INIT_POSE and np.any(cmd.arm_twist):
+            backing.append(cmd.arm_twist)
+        t += 0.04
+    assert m.failure is FailureReason.TRACK_LOST_IN_ALIGN
+    assert tracker.starts == 1 + c.max_reinitialisations
+    np.testing.assert_array_equal(held, 0.0)  # never moved towards the unconfirmed pose
+    per_look = c.look_again_backoff_m / c.look_again_speed / 0.04
+    assert len(backing) == pytest.approx(
+        c.max_reinitialisations * per_look, abs=c.max_reinitialisations
+    )
+    for twist in backing:  # straight back along the camera's optical axis
+        np.testing.assert_allclose(twist, [0, 0, -c.look_again_speed, 0, 0, 0])
+    align_steps = sum(p is Phase.ALIGN for p in phases)
+    expected = (1 + c.max_reinitialisations) * c.unconfirmed_reinit_s / 0.04
+    assert align_steps == pytest.approx(expected, abs=2 * (1 + c.max_reinitialisations))
+
+
+class ConfirmsOneWindow(NeverConfirms):
+    """OK at start only on the pose initialised from the window ``good`` (LOST on the
+    others); the initialiser tags each pose with its window's u in T[0, 3]."""
+
+    def __init__(self, good_u):
+        super().__init__()
+        self.good_u = good_u
+
+    def start(self, frame, label, T_cam_obj):
+        from servo.interfaces import ModelTrack
+
+        self.starts += 1
+        ok = T_cam_obj[0, 3] == self.good_u
+        return ModelTrack(T_cam_obj, np.eye(6), TrackStatus.OK if ok else TrackStatus.LOST)
+
+
+class TagsWindow:
+    def initialize(self, frame, detection):
+        T = np.eye(4)
+        T[:3, 3] = [detection.window[0], 0.3, 0.5]
+        return T
+
+
+class FindsPart:
+    """A detector whose window holds only part of the object."""
+
+    def detect(self, frame, label):
+        return Detection(label, (120.0, 110.0, 30.0, 60.0), 0.8)
+
+
+def test_the_track_window_is_tried_where_the_detectors_gives_no_confirmed_pose():
+    tracker = ConfirmsOneWindow(good_u=100.0)
+    no_tightening = FetchConfig(tighten_window_grow=None)
+    m = FetchMission(
+        "rice_package", FindsPart(), LosesTrack(), TagsWindow(), tracker, config=no_tightening
+    )
+    m._enter(Phase.INIT_POSE)
+    m.detection = Detection("rice_package", (100.0, 90.0, 50.0, 110.0), 1.0)  # the 2-D track
+    m.step(obs(0.0))
+    assert m.phase is Phase.ALIGN and m._confirmed
+    assert m.T_cam_obj[0, 3] == 100.0  # the pose from the track's window, confirmed
+    assert tracker.starts == 2  # the detector's window first, then the track's
