@@ -39,9 +39,12 @@ def transition(q_from: np.ndarray, q_to: np.ndarray, n: int) -> np.ndarray:
     return np.array(out)
 
 
-def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
-    """Clip name -> features (n, k, F) of its poses at 20 fps, for every ``.amc`` clip in
-    the folder ``mocap``: k = 1, or 2 with the pose mirrored left for right when ``mirror``
+def pose_library(
+    mocap: Path, model, studio, mirror: bool = False, clips: list[Path] | None = None
+) -> dict:
+    """Clip name -> features (n, k, F) of its poses at 20 fps, for the ``.amc`` files
+    ``clips`` (default: every one in the folder ``mocap``): k = 1, or 2 with the pose
+    mirrored left for right when ``mirror``
     (``servo.human.constrained.pose_prior.pose_features`` of the body model ``model``)."""
     from envs.motion import load_clip
     from servo.human.constrained.pose_prior import pose_features
@@ -52,7 +55,7 @@ def pose_library(mocap: Path, model, studio, mirror: bool = False) -> dict:
 
     return {
         p.stem: features(load_clip(p, studio.physics, fps=20.0).qpos)
-        for p in sorted(Path(mocap).glob("*.amc"))
+        for p in (sorted(Path(mocap).glob("*.amc")) if clips is None else clips)
     }
 
 

@@ -53,6 +53,18 @@ class MotionClip:
     def duration_s(self) -> float:
         return self.n_frames / self.fps
 
+    def stretch(self, start: int, frames: int) -> MotionClip:
+        """Frames ``start`` .. ``start + frames - 1`` (at ``fps``); ConfigError naming the
+        clip when it is shorter than that (never cut silently)."""
+        if start < 0 or frames < 1:
+            raise ConfigError(f"clip '{self.name}': need start >= 0 and frames >= 1")
+        if start + frames > self.n_frames:
+            raise ConfigError(
+                f"clip '{self.name}' has {self.n_frames} frames at {self.fps:g} fps; frames "
+                f"{start}..{start + frames - 1} were asked for"
+            )
+        return MotionClip(self.name, self.qpos[start : start + frames].copy(), self.fps)
+
     def centred(self) -> MotionClip:
         """The clip moved on the floor so that its root's path is centred on the origin."""
         q = self.qpos.copy()

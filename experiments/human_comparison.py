@@ -1,14 +1,17 @@
 """All human trackers of the project (papers 000-003) on the same sequences.
 
     python -m experiments.human_comparison --out runs/human_comparison
-        [--clips 14_24,charleston1] [--frames 40] [--fps 20] [--seed 0]
+        [--clips 14_24,charleston1,path/to/clip.amc] [--start 0] [--frames 40] [--fps 20]
+        [--svm-clips 02_01,07_01,...] [--seed 0]
         [--trackers "002 T1,003 APF + local memorisation"] [--apf-prediction 0.5]
         [--apf-samples previous|template]
         [--mocap DIR]
 
-The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps; every
-tracker sees the same frames, through the HumanTracker protocol, with the
-input its paper uses:
+The capture studio (8 views 320x240, 3 m ring) plays each clip at --fps, frames
+--start .. --start + --frames (a clip shorter than that is an error), the person moved
+on the floor so that the root's path over that stretch is centred in the studio; a clip
+is a name in --mocap or a path to any CMU-skeleton ``.amc`` file. Every tracker sees the
+same frames, through the HumanTracker protocol, with the input its paper uses:
 
 - 000 hierarchical SFS: colour views (background subtraction, CSPs); the
   model is the rest pose's CSPs jointed by the body model ("known joints",
@@ -16,14 +19,14 @@ input its paper uses:
   starts in that pose and moves into the clip's first pose over 30 frames
   (tracked, not scored);
 - 001 silhouette XOR + motion field: colour views, from the clip's first pose;
-- 002 T1 and T2 (valid-pose SVM of the other clips): one stereo head (cam0's
-  depth), from the clip's first pose;
+- 002 T1 and T2 (valid-pose SVM trained on the --svm-clips, less the clip scored):
+  one stereo head (cam0's depth), from the clip's first pose;
 - 003 APF + local memorisation: the visual hull carved at 1 cm from the
   subtracted silhouettes, its template the first frame's hull; "+ fill term"
   with the fill term beyond [003 eqs. 4–6] (ApfConfig.fill_weight = 2,
   servo.human.apf).
 
-Scored from the clip's second frame on.
+Scored from the stretch's second frame on.
 
 Each tracker reports its own joints; they share the shoulders and elbows,
 on which all are judged (MPJPE over those 4, "lost": a frame with one of
@@ -49,6 +52,9 @@ TRACKERS = ("000 hierarchical SFS", "001 XOR + motion field", "002 T1", "002 T2"
             "003 APF + local memorisation",
             "003 APF + local memorisation + fill term")  # fmt: skip
 LEAD_IN = 30  # [000]'s frames from the model's pose into the clip
+# The valid-pose SVM's training clips (T2), named: the shared clips but the balances
+SVM_CLIPS = ("02_01", "07_01", "08_01", "09_01", "14_24", "16_35", "35_01", "backflip",
+             "charleston1", "lambada", "pirouette")  # fmt: skip
 
 
 def build(name: str, studio, model, q0, views: dict, svm, args):
@@ -86,14 +92,15 @@ def build(name: str, studio, model, q0, views: dict, svm, args):
     return tracker, list(JOINT_BODIES)
 
 
-def run_clip(clip: str, args, svm, write) -> None:
+def run_clip(path, args, svm, write) -> None:
     from envs.capture import CaptureStudio, StudioConfig
     from envs.motion import load_clip
 
     studio = CaptureStudio(StudioConfig(seed=args.seed))
     model = studio.body_model()
-    q = load_clip(args.mocap / f"{clip}.amc", studio.physics, fps=args.fps).centred().qpos
-    q = q[: args.frames + 1]
+    clip = path.stem
+    played = load_clip(path, studio.physics, fps=args.fps)
+    q = played.stretch(args.start, args.frames + 1).centred().qpos
     views = studio.empty_views()
     lead = transition(studio.model.qpos0.copy(), q[0], LEAD_IN)
     trackers = {n: build(n, studio, model, q[0], views, svm, args) for n in args.trackers}
@@ -128,14 +135,15 @@ def run_clip(clip: str, args, svm, write) -> None:
 
 
 def svms_for(clips: list[str], args) -> dict:
-    """Paper 002's T2 SVM for each clip: the other clips' poses and random negatives (the
-    pose library read once for all clips)."""
+    """Paper 002's T2 SVM for each clip: the --svm-clips' poses but the clip's own, and
+    random negatives (the pose library read once for all clips)."""
     from envs.capture import CaptureStudio
 
     studio = CaptureStudio()
     model = studio.body_model()
     ranges = np.array([studio.model.joint(n).range for n in model.joint_names])
-    library = pose_library(args.mocap, model, studio)
+    training = clip_paths(args.mocap, args.svm_clips.split(","))
+    library = pose_library(args.mocap, model, studio, clips=training)
     studio.close()
     svms = train_svms(library, clips, args.frames, model, ranges, 100.0, 2.0, args.seed, False)
     return {clip: clip_left_out for clip, (clip_left_out, _) in svms.items()}
@@ -147,6 +155,9 @@ def main() -> None:
         seed_help="the studio's pixel and depth noise, the SVM's negatives, APF's particles",
     )  # fmt: skip
     add_clip_options(ap, "14_24,charleston1", 40)
+    ap.add_argument("--start", type=int, default=0, help="the stretch's first frame at --fps")
+    ap.add_argument("--svm-clips", default=",".join(SVM_CLIPS),
+                    help="002 T2's SVM's training clips (names or .amc paths)")  # fmt: skip
     ap.add_argument("--trackers", default=",".join(TRACKERS), help="of: " + ", ".join(TRACKERS))
     ap.add_argument(
         "--apf-prediction",
@@ -167,21 +178,29 @@ def main() -> None:
     unknown = [t for t in args.trackers if t not in TRACKERS]
     if unknown:
         raise SystemExit(f"unknown trackers {unknown}; known: {', '.join(TRACKERS)}")
-    clips = args.clips.split(",")
+    if args.start < 0 or args.frames < 1:
+        raise SystemExit(f"--start must be >= 0 and --frames >= 1, got {args.start}, {args.frames}")
     args.mocap = required_data(args.mocap, "cmu_mocap")
-    clip_paths(args.mocap, clips)
+    paths = clip_paths(args.mocap, args.clips.split(","))
+    clips = [p.stem for p in paths]
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)
         svms = svms_for(clips, args) if TRACKERS[3] in args.trackers else {}
-        for clip in clips:
-            run_clip(clip, args, svms.get(clip), log.write)
+        for path in paths:
+            run_clip(path, args, svms.get(path.stem), log.write)
     rows = log.rows
     lines = [
         "# Human trackers of papers 000-003 on the same sequences",
         "",
-        f"8 views 320x240, {args.fps:g} fps, {args.frames} frames a clip, seed {args.seed}, "
-        f"APF prediction {args.apf_prediction:g}, APF samples from the {args.apf_samples} "
+        f"8 views 320x240, {args.fps:g} fps, frames {args.start}..{args.start + args.frames} "
+        f"of each clip (scored from the second), seed {args.seed}, "
+        + (
+            f"002 T2's SVM trained on {args.svm_clips.replace(',', ', ')} (less the clip scored), "
+            if TRACKERS[3] in args.trackers
+            else ""
+        )
+        + f"APF prediction {args.apf_prediction:g}, APF samples from the {args.apf_samples} "
         "frame's hull; "
         "judged on the shoulders and elbows (all trackers report them); lost: one of them "
         "beyond 10 cm; s/frame: update() alone, rendering excluded.",

@@ -35,9 +35,11 @@ def optional_data(given: Path | None, *parts: str) -> Path | None:
 
 
 def clip_paths(mocap: Path, names: list[str]) -> list[Path]:
-    """The ``.amc`` files of the motion clips ``names`` in the folder ``mocap``;
-    SystemExit naming the clips that are not there."""
-    missing = [c for c in names if not (mocap / f"{c}.amc").is_file()]
+    """The ``.amc`` files of the motion clips ``names``: a name is the file ``NAME.amc`` in
+    the folder ``mocap``, a path ending in ``.amc`` any such file (its skeleton's joints
+    the CMU ones); SystemExit naming the clips that are not there."""
+    paths = [Path(c) if c.endswith(".amc") else Path(mocap) / f"{c}.amc" for c in names]
+    missing = [str(p) for p in paths if not p.is_file()]
     if missing:
-        raise SystemExit(f"clips not found in {mocap}: {missing}")
-    return [mocap / f"{c}.amc" for c in names]
+        raise SystemExit(f"clips not found: {missing} (names in {mocap}, or .amc paths)")
+    return paths

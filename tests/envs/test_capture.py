@@ -73,6 +73,13 @@ def test_a_clip_is_resampled_onto_the_humanoid(studio, tmp_path):
     assert np.allclose(xy.min(axis=0) + xy.max(axis=0), 0.0, atol=1e-9)
     with pytest.raises(ConfigError, match="fps"):
         load_clip(path, studio.physics, fps=500)
+    part = clip.stretch(3, 4)  # frames 3..6, never cut short silently
+    np.testing.assert_array_equal(part.qpos, clip.qpos[3:7])
+    with pytest.raises(ConfigError, match=rf"has {clip.n_frames} frames at 20 fps; frames 3\.\."):
+        clip.stretch(3, clip.n_frames)
+    xy = clip.stretch(0, 4).centred().qpos[:, :2]  # the stretch's own path centred
+    assert np.allclose(xy.min(axis=0) + xy.max(axis=0), 0.0, atol=1e-9)
+    assert np.abs(centred.qpos[:4, 0]).max() > np.abs(xy[:, 0]).max() + 0.1  # the clip's: off
 
 
 def test_cameras_stand_on_a_ring_looking_at_the_centre(studio):

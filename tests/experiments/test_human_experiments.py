@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -223,3 +224,33 @@ def test_an_unknown_clip_is_an_error_not_a_rest_pose(tmp_path):
     assert done.returncode == 2, done.stderr
     assert f"no clip '{tmp_path / 'no.amc'}'" in done.stderr
     assert not (tmp_path / "out" / "studio.csv").exists()
+
+
+def test_the_comparison_takes_any_amc_path_and_says_when_a_clip_is_too_short(tmp_path):
+    """--clips takes a path to any .amc file; a stretch the clip does not have is an error
+    naming the clip and its length, before any tracking; a missing clip names itself."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from envs.motion import AMC_SEGMENTS
+    from experiments.common import clip_paths
+
+    root = Path(__file__).resolve().parents[2]
+    amc = tmp_path / "short.amc"
+    lines = [":FULLY-SPECIFIED", ":DEGREES"]
+    for k in range(1, 25):  # 0.2 s at 120 fps: 4 frames at 20 fps
+        lines.append(str(k))
+        lines += [f"{name} " + " ".join(["0"] * n) for name, n in AMC_SEGMENTS]
+    amc.write_text("\n".join(lines) + "\n")
+    assert clip_paths(tmp_path, [str(amc), "short"]) == [amc, amc]  # a path, or a name there
+    with pytest.raises(SystemExit, match="no_such"):
+        clip_paths(tmp_path, ["no_such"])
+    done = subprocess.run(
+        [sys.executable, "-m", "experiments.human_comparison", "--clips", str(amc),
+         "--frames", "40", "--trackers", "002 T1", "--mocap", str(tmp_path),
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=300, cwd=root,
+    )  # fmt: skip
+    assert done.returncode != 0
+    assert re.search(r"clip 'short' has \d frames at 20 fps; frames 0\.\.40 were", done.stderr)
