@@ -266,9 +266,9 @@ class FetchMission(ModelMission):
         the object; the other is tried where the first gives no confirmed pose."""
         found = self.detector.detect(frame, self.target)
         fallback = self._fallback_detection(frame)
-        if found is None:
-            return [fallback]
-        if fallback is None or np.allclose(found.window, fallback.window, atol=2.0):
+        if found is None or fallback is None:
+            return [d for d in (found, fallback) if d is not None]
+        if np.allclose(found.window, fallback.window, atol=2.0):
             return [found]
         return [found, fallback]
 

@@ -370,3 +370,15 @@ def test_the_track_window_is_tried_where_the_detectors_gives_no_confirmed_pose()
     assert m.phase is Phase.ALIGN and m._confirmed
     assert m.T_cam_obj[0, 3] == 100.0  # the pose from the track's window, confirmed
     assert tracker.starts == 2  # the detector's window first, then the track's
+
+
+def test_with_no_window_at_all_the_initialisation_waits_for_one():
+    """Neither the detector nor a 2-D track gives a window: INIT_POSE waits (and times
+    out as not found), it does not initialise from nothing."""
+    init = RecordsWindows(np.eye(4))
+    m = FetchMission("rice_package", NeverFinds(), LosesTrack(), init, LosesModelTrack())
+    m._enter(Phase.INIT_POSE)
+    m.detection = None
+    for k in range(5):
+        m.step(obs(0.04 * k))
+    assert m.phase is Phase.INIT_POSE and init.windows == []
