@@ -77,11 +77,11 @@ class EdgeTrackerConfig:
             passing in front drags it along), whose edges it matches, but not their
             directions.
         confirm_projection_error_deg: a started track reports OK only from its first
-            accepted frame with a projection error at most this [deg]; until then its
-            accepted frames are LOST (the filter follows them) and count as failed, so a
-            start that is never confirmed is given up after ``max_coast_frames``: a wrong
-            initial pose the refinement cannot pull in matches edges, not their
-            directions. None: no confirmation.
+            accepted frame with a projection error at most this [deg], and so again after
+            each refused frame; until then its accepted frames are LOST (the filter
+            follows them) and count as failed, so a start that is never confirmed is given
+            up after ``max_coast_frames``: a wrong initial pose the refinement cannot pull
+            in matches edges, not their directions. None: no confirmation.
         max_coast_frames: after this many consecutive failed frames (each reported
             LOST, the filter coasting on its prediction) the track stays LOST until
             start() is called again.
