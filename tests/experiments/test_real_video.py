@@ -58,3 +58,18 @@ def test_quick_run_writes_the_table_curves_and_overlays(tmp_path):
     assert {r["sequence"] for r in visp} == {"teabox", "cube", "lego-square"}
     assert len(visp) == 39 + 40 + 40 and all(r["status"] == "OK" for r in visp)
     assert (tmp_path / "visp_cube.png").stat().st_size > 500
+
+
+# Response fusion's OTB success today (320 px wide, from the first frame's true box):
+# a change that keeps fewer frames than this less 0.05 on a sequence loses it.
+RF_SUCCESS = {"deer": 0.197, "tiger1": 0.472, "mountainbike": 0.421}
+
+
+@pytest.mark.parametrize("name", sorted(RF_SUCCESS))
+def test_response_fusion_keeps_what_it_keeps_today_on_real_video(name):
+    try:
+        seq = load_otb(data_path("otb", name), width=320)
+    except DataNotFoundError as exc:
+        pytest.skip(f"real data: {exc}")
+    run = run_method("RF", seq.frames, seq.boxes[0])
+    assert otb_scores(run["boxes"], seq.boxes)["success"] >= RF_SUCCESS[name] - 0.05
