@@ -17,6 +17,7 @@ from tqdm import tqdm
 from envs import oracles
 from envs.records import run_recorded
 from envs.sim import Simulation
+from envs.status_audit import ModelTrackAudit
 from envs.tasks.fetch import FetchJudge, FetchTaskConfig, fetch_scene
 from envs.timing import Stopwatch, TimedModule
 from servo.geometry.se3 import invert, so3_log
@@ -88,10 +89,14 @@ def build_perception(sim: Simulation, spec: dict[str, str], seed: int) -> Percep
     )
 
 
+def _true_T_cam_obj(sim: Simulation, target: str) -> np.ndarray:
+    """The target's true pose (4, 4) in the hand camera's frame, now."""
+    return invert(sim.T_world_camera("hand")) @ sim.T_world_prop(target)
+
+
 def _object_pose_error(sim: Simulation, mission: FetchMission) -> tuple[float, float]:
     """Error (m, deg) of the mission's object pose estimate against the truth, now."""
-    T_true = invert(sim.T_world_camera("hand")) @ sim.T_world_prop(mission.target)
-    dT = invert(T_true) @ mission.T_cam_obj
+    dT = invert(_true_T_cam_obj(sim, mission.target)) @ mission.T_cam_obj
     return float(np.linalg.norm(dT[:3, 3])), float(np.rad2deg(np.linalg.norm(so3_log(dT[:3, :3]))))
 
 
@@ -138,12 +143,13 @@ def run_episode(
     modules = build_perception(sim, spec, seed)
     watch = sim.timing = Stopwatch()
     timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
+    audit = ModelTrackAudit(timed["model_tracker"])  # its OK against the truth
     mission = FetchMission(
         task.target,
         timed["detector"],
         timed["tracker"],
         timed["pose_init"],
-        timed["model_tracker"],
+        audit,
         FetchConfig(servo=servo),
     )
     judge = FetchJudge(sim, task)
@@ -164,6 +170,7 @@ def run_episode(
             bar.update(sim.time - bar.n)
             bar.set_postfix_str(mission.phase.name, refresh=False)
             command = _timed_step(mission, obs, watch)
+            audit.judge(_true_T_cam_obj(sim, task.target), task.target)  # obs's time
             if recorder is not None:
                 recorder.log(sim, obs, mission)
             if mission.phase is Phase.ALIGN and mission.T_cam_obj is not None:
@@ -227,6 +234,9 @@ def run_episode(
         "sim_time_s": round(sim.time, 3),
         "wall_time_s": round(wall_s := time.perf_counter() - t_wall, 3),
         "wall_time_by_part_s": watch.record(wall_s),
+        # the model tracker's OK reports, and those beyond 1 cm or 5° of the truth
+        "model_track_ok": audit.ok,
+        "model_track_ok_wrong": audit.wrong,
     }
     record.update({k: round(v, 5) for k, v in _pose_errors(mission, object_error).items()})
     sim.close()

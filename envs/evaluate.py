@@ -113,6 +113,11 @@ def summarise(records: list[dict]) -> dict:
         extra["wall_time_by_part_s"] = {
             k: round(float(np.median([p.get(k, 0.0) for p in parts])), 4) for k in parts[0]
         }
+    oks = [r for r in records if r.get("model_track_ok") is not None]
+    if oks:  # fetch: of the model tracker's OK reports, the share wrong (envs.status_audit)
+        ok = sum(r["model_track_ok"] for r in oks)
+        wrong = sum(r["model_track_ok_wrong"] for r in oks)
+        extra["model_track_ok"] = {"reports": ok, "wrong": wrong, "share_wrong": wrong / max(ok, 1)}
     latencies = [r["latency_s"] for r in records if r.get("latency_s") is not None]
     if latencies:  # slip runs: detection latency after the true 1 cm [s]
         extra["latency_s"] = {
@@ -160,6 +165,15 @@ def format_summary(summary: dict) -> str:
         by_part = summary["wall_time_by_part_s"]
         rows.append(
             ("  of which (median)", ", ".join(f"{k} {v:.2f} s" for k, v in by_part.items()))
+        )
+    if "model_track_ok" in summary:
+        audit = summary["model_track_ok"]
+        rows.append(
+            (
+                "model tracker OK",
+                f"{audit['reports']} reports, {audit['wrong']} beyond 1 cm or 5° of the truth "
+                f"({100 * audit['share_wrong']:.2f} %)",
+            )
         )
     if "latency_s" in summary:
         lat = summary["latency_s"]

@@ -32,15 +32,14 @@ import math
 import cv2
 import numpy as np
 
+from envs.status_audit import WRONG_DEG, WRONG_M, symmetric_pose_error
 from experiments.common import experiment_parser, write_table
-from experiments.model_tracking import frame, pose_errors
-from servo.geometry.se3 import se3_exp, transform
+from experiments.model_tracking import frame
+from servo.geometry.se3 import se3_exp
 from servo.interfaces import TrackStatus
-from servo.objects import object_model, object_models
+from servo.objects import object_models
 from servo.pose import EdgeModelTracker, EdgeTrackerConfig
-from servo.pose.wireframe import wireframe_for
 
-WRONG_M, WRONG_DEG = 0.01, 5.0  # beyond either, an estimate is wrong
 CATCH_FRAMES = 5  # a drift must be reported (or undone) within this many frames
 WATCH_FRAMES = 15  # frames watched after an injection
 JUMP_FRAMES = 8  # frames skipped by the fast motion
@@ -71,7 +70,6 @@ def offset_pose(T: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def run_case(seq, kind: str, k0: int, rng: np.random.Generator, config=None) -> list[dict]:
     """Per frame from k0 on: (status, wrong) of a track with the drift ``kind`` at k0
     (``clean``: none, started from the truth at frame 0)."""
-    symmetric = object_model(seq.prop).shape == "cylinder"
     tracker = EdgeModelTracker(config)
     n = len(seq.frames)
     order = list(range(n))
@@ -80,8 +78,6 @@ def run_case(seq, kind: str, k0: int, rng: np.random.Generator, config=None) -> 
     if kind == "start":
         order = order[k0:]
     blur_angle = rng.uniform(0, math.pi)
-    # a box's half-turn about its z axis: its edges cannot tell, its grasps do not care
-    turns = [R for R in wireframe_for(object_model(seq.prop)).symmetries if R[2, 2] > 0]
     rows = []
     for i, k in enumerate(order):
         image = seq.frames[k]
@@ -93,10 +89,7 @@ def run_case(seq, kind: str, k0: int, rng: np.random.Generator, config=None) -> 
             track = tracker.start(f, seq.prop, T0)
         else:
             track = tracker.update(f)
-        et, er = min(
-            pose_errors(track.T_cam_obj @ transform(R, np.zeros(3)), seq.T_cam_obj[k], symmetric)
-            for R in turns
-        )
+        et, er = symmetric_pose_error(track.T_cam_obj, seq.T_cam_obj[k], seq.prop)
         after = i - order.index(k0) if kind != "clean" else i
         if kind == "jump":
             after -= 1  # the injection is the first frame after the skip
