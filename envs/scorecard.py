@@ -27,7 +27,7 @@ ROWS = {
     "pose initialiser alone in vision": "pose_init=vision",
     "model tracker alone in vision": "model_tracker=vision",
 }
-SCORECARD_SEED_START = 10_000  # settings were chosen on seeds 0-99; these were never used
+SCORECARD_SEED_START = 10_000  # settings were chosen on seeds 0-199; these were never used
 # Each module's figure from its own evaluation, with the command that measures it and
 # the page that holds its table, beside the paper's figure.
 MODULE_FIGURES = (
@@ -41,7 +41,7 @@ MODULE_FIGURES = (
      "[004 §5.2]: a coarse pose for the tracker to refine; no figure",
      "python -m experiments.pose_init --grids dense,mission --held-out mission --views 30 "
      "--out runs/pose_init_mission", "pose_init.md"),
-    ("model tracker (edges, 6-DOF)", "p95 <= 1.03 % of the distance, <= 2.06°; ~12 ms / frame",
+    ("model tracker (edges, 6-DOF)", "p95 <= 1.03 % of the distance, <= 1.25°; ~12 ms / frame",
      "[004 §5.3]: shown on sequences; no error figure",
      "python -m experiments.model_tracking --seeds 6 --frames 100 --out runs/model_tracking",
      "model_tracking.md"),
@@ -97,7 +97,7 @@ def scorecard_markdown(summaries: dict, episodes: int, seed_start: int) -> str:
         f"# Scorecard: fetch, seeds {seed_start}–{last}",
         "",
         f"`servo scorecard --episodes {episodes} --seed-start {seed_start} --out DIR` "
-        "(settings chosen on seeds 0–99).",
+        "(settings chosen on seeds 0–199).",
         "",
         "| perception | successes | 95 % CI | failures | median wall / episode | "
         "object pose error at the alignment (median) |",
