@@ -54,6 +54,7 @@ import numpy as np
 
 from experiments.common import (
     RowLog,
+    clip_paths,
     experiment_parser,
     markdown_grid,
     markdown_table,
@@ -309,9 +310,9 @@ def main() -> None:
     with csv_path.open("w", newline="") as fh:
         log = RowLog(fh)
         rows = log.rows
-        for name in args.clips.split(","):
-            clip, model, q0, grid, hulls, views, truth, motions, carve_s[name] = clip_hulls(
-                mocap / f"{name}.amc", args.frames, args.fps, args.voxel, args.silhouettes
+        for path in clip_paths(mocap, args.clips.split(",")):  # names, or .amc paths
+            clip, model, q0, grid, hulls, views, truth, motions, carve_s[path.stem] = clip_hulls(
+                path, args.frames, args.fps, args.voxel, args.silhouettes
             )
             for method in methods:
 

@@ -41,6 +41,7 @@ import numpy as np
 from envs.human_library import known_joints_model, transition
 from experiments.common import (
     RowLog,
+    clip_paths,
     experiment_parser,
     longest_run,
     pyplot,
@@ -227,6 +228,7 @@ def main() -> None:
     if args.quick:
         args.models, args.clips, args.frames, args.transition = "known joints", "14_24", 3, 2
     args.mocap = required_data(args.mocap, "cmu_mocap")
+    paths = clip_paths(args.mocap, [c for c in args.clips.split(",") if c])
     kinds = [m for m in args.models.split(",") if m]
     bad = [m for m in kinds if m not in ("acquired", "known joints")]
     if bad:
@@ -238,9 +240,9 @@ def main() -> None:
     runs = []
     with (args.out / "frames.csv").open("w", newline="") as fh:
         log = RowLog(fh)  # a killed run keeps every finished frame
-        for name in [c for c in args.clips.split(",") if c]:
+        for path in paths:
             for kind in kinds:
-                runs.append(track(args.mocap / f"{name}.amc", kind, args.model, args, log.write))
+                runs.append(track(path, kind, args.model, args, log.write))
     setting = (
         f"{args.fps:g} fps, camera ring radius {args.radius:g} m; from the rest pose (t0), "
         f"{args.transition} frames of transition, "

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.common import (
+    clip_paths,
     experiment_parser,
     longest_run,
     pyplot,
@@ -242,9 +243,8 @@ def main() -> None:
     variants = [("subtracted", False), ("subtracted", True), ("exact", False)]
     if args.no_motion_field:
         variants = [v for v in variants if not v[1]]
-    for name in [c for c in args.clips.split(",") if c]:
+    for path in clip_paths(args.mocap, [c for c in args.clips.split(",") if c]):
         for source, mf in variants:
-            path = args.mocap / f"{name}.amc"
             runs.append(track_clip(path, args.frames, args.fps, source, mf, args.seed))
     write_csv(args.out / "frames.csv", [r for run in runs for r in run["rows"]])
     setting = (

@@ -60,9 +60,14 @@ def add_clip_options(
     ap: argparse.ArgumentParser, clips: str, frames: int, frames_help: str = "frames a clip"
 ) -> None:
     """The options of a script that plays motion clips in the capture studio: ``--clips``
-    (comma-separated names), ``--frames``, ``--fps`` and ``--mocap`` (the clips' folder;
+    (comma-separated names or ``.amc`` paths, see :func:`experiments.common.data.clip_paths`),
+    ``--frames``, ``--fps`` and ``--mocap`` (the clips' folder;
     resolve it with :func:`experiments.common.data.required_data`)."""
-    ap.add_argument("--clips", default=clips, help="motion clips, comma-separated")
+    ap.add_argument(
+        "--clips",
+        default=clips,
+        help="motion clips, comma-separated: names in --mocap or .amc paths",
+    )
     ap.add_argument("--frames", type=int, default=frames, help=frames_help)
     ap.add_argument("--fps", type=float, default=20.0, help="frames a second the clips play at")
     ap.add_argument(

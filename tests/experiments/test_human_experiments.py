@@ -254,3 +254,22 @@ def test_the_comparison_takes_any_amc_path_and_says_when_a_clip_is_too_short(tmp
     )  # fmt: skip
     assert done.returncode != 0
     assert re.search(r"clip 'short' has \d frames at 20 fps; frames 0\.\.40 were", done.stderr)
+
+
+@pytest.mark.parametrize(
+    "script", ["apf_tracking", "articulated_tracking", "human_tracking", "human_comparison"]
+)
+def test_every_human_script_names_a_missing_clip_given_by_name_or_path(tmp_path, script):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    missing = tmp_path / "elsewhere" / "dance.amc"
+    done = subprocess.run(
+        [sys.executable, "-m", f"experiments.{script}", "--clips", f"no_such,{missing}",
+         "--mocap", str(tmp_path), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, cwd=root,
+    )  # fmt: skip
+    assert done.returncode != 0
+    assert f"clips not found: ['{tmp_path / 'no_such.amc'}', '{missing}']" in done.stderr
