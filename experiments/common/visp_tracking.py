@@ -27,7 +27,6 @@ TEABOX_INIT_PX = TEST_DATA / "visp_teabox_init_px.txt"
 VISP_SEQUENCES = ("visp_teabox", "visp_cube", "visp_lego_square")
 # 640 x 480 videos: nodes every 5 px (ViSP's sample step is 4), search up to 20 px
 VISP_CONFIG = EdgeTrackerConfig(node_spacing_px=5.0, range_px_m=4.0, max_range_px=20)
-TEABOX_CONFIG = VISP_CONFIG
 
 
 def load_visp(folder: Path, max_frames: int | None = None) -> VispSequence:
@@ -36,13 +35,6 @@ def load_visp(folder: Path, max_frames: int | None = None) -> VispSequence:
     return load_visp_sequence(
         folder, TEST_DATA / f"{folder.name}_init_px.txt", parts_dir=TEST_DATA, max_frames=max_frames
     )
-
-
-def load_teabox(data: Path):
-    """The tea box in the folder ``data``: (images (N, 480, 640, 3) RGB, camera, wire-frame,
-    T_cam_obj of frame 0 from PnP)."""
-    seq = load_visp(data)
-    return seq.images, seq.camera, seq.model, seq.T0_cam_obj
 
 
 def track_visp(seq: VispSequence, config: EdgeTrackerConfig = VISP_CONFIG):

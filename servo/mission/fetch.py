@@ -16,6 +16,7 @@ Protocols of servo.interfaces.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -256,21 +257,23 @@ class FetchMission(ModelMission):
         self._enter(Phase.ALIGN)
         return Command(gripper_closure=0.0)
 
-    def _init_detections(self, frame) -> list[Detection]:
+    def _init_detections(self, frame) -> Iterator[Detection]:
         """The windows the pose is initialised from, in order: the detector's (where it
         finds the object: close up it often does not), then the last 2-D track's or,
         initialising again after the model track was lost, the object's box at its last
         good estimate, tightened onto the whole object (FetchConfig.tighten_window_grow;
         the detector's own windows are not: tightened, a box that fits can take in a
         neighbour of the object's colours). A detector's window may hold only part of
-        the object; the other is tried where the first gives no confirmed pose."""
+        the object; the other is made and tried only where the first gives no confirmed
+        pose."""
         found = self.detector.detect(frame, self.target)
-        fallback = self._fallback_detection(frame)
-        if found is None or fallback is None:
-            return [d for d in (found, fallback) if d is not None]
-        if np.allclose(found.window, fallback.window, atol=2.0):
-            return [found]
-        return [found, fallback]
+        if found is not None:
+            yield found
+        fallback = self._fallback_detection(frame)  # only where the first is not confirmed
+        if fallback is not None and (
+            found is None or not np.allclose(found.window, fallback.window, atol=2.0)
+        ):
+            yield fallback
 
     def _fallback_detection(self, frame) -> Detection | None:
         """The last 2-D track's window, or the last good estimate's box, tightened."""

@@ -171,24 +171,29 @@ class EigenspaceInitializer:
         if self.upright_deg is not None:
             candidates += [levelled(T, R_base_cam) for T in candidates]
         best, best_key = T_init, (False, -np.inf)
-        for T in candidates:
-            verified = self.verifier(frame, detection.label, T)
-            if verified is None:
-                continue
-            upright = (
-                self.upright_deg is None or tilt_deg(verified[0], R_base_cam) <= self.upright_deg
-            )
-            if (upright, verified[1]) > best_key:
-                best, best_key = verified[0], (upright, verified[1])
+
+        def verify(poses) -> None:
+            """Keep the best verified of ``poses``: upright first (with the prior), then
+            the verifier's score."""
+            nonlocal best, best_key
+            for T in poses:
+                verified = self.verifier(frame, detection.label, T)
+                if verified is None:
+                    continue
+                upright = (
+                    self.upright_deg is None
+                    or tilt_deg(verified[0], R_base_cam) <= self.upright_deg
+                )
+                if (upright, verified[1]) > best_key:
+                    best, best_key = verified[0], (upright, verified[1])
+
+        verify(candidates)
         if best_key[1] > -np.inf or self.search is None:
             return best
         turns_deg, scales = self.search
         if object_model(detection.label).shape == "cylinder":
             turns_deg = ()  # the spin about its axis is free
-        for T in searched_poses(T_init, turns_deg, scales):
-            verified = self.verifier(frame, detection.label, T)
-            if verified is not None and verified[1] > best_key[1]:
-                best, best_key = verified[0], (True, verified[1])
+        verify(searched_poses(T_init, turns_deg, scales))
         return best
 
 

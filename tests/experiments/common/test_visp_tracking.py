@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from experiments.common.visp_tracking import (
-    TEABOX_CONFIG,
     TEABOX_INIT_PX,
-    load_teabox,
+    VISP_CONFIG,
     load_visp,
     track_visp,
 )
@@ -21,14 +20,15 @@ from servo.pose import EdgeModelTracker
 
 def test_real_teabox_is_tracked_through_all_39_frames(shared_data):
     data = shared_data("visp_teabox", "teabox.mp4").parent
-    images, camera, model, T0 = load_teabox(data)
+    seq = load_visp(data)
+    images, camera, model, T0 = seq.images, seq.camera, seq.model, seq.T0_cam_obj
     assert len(images) == 39
     # the committed init points fit the model: PnP reprojection within 4 px
     init_obj = np.loadtxt(data / "teabox.init", skiprows=1, usecols=(0, 1, 2), max_rows=4)
     init_px = np.loadtxt(TEABOX_INIT_PX)
     reproj = camera.project(init_obj @ T0[:3, :3].T + T0[:3, 3])
     assert np.max(np.linalg.norm(reproj - init_px, axis=1)) < 4.0
-    tracker = EdgeModelTracker(TEABOX_CONFIG, models={"teabox": model})
+    tracker = EdgeModelTracker(VISP_CONFIG, models={"teabox": model})
     for k, img in enumerate(images):
         f = CameraFrame("cam", img, camera, np.eye(4), 0.04 * k)
         track = tracker.start(f, "teabox", T0) if k == 0 else tracker.update(f)
