@@ -107,24 +107,37 @@ def _add(parent: ET.Element, tag: str, **attrs) -> ET.Element:
     return ET.SubElement(parent, tag, {k: text(v) for k, v in attrs.items()})
 
 
+# The clothes' textures (MuJoCo builtin cube textures, 64 x 64): structure for colour
+# matching and optical flow.
+CLOTHING_TEXTURES = {
+    "shirt": dict(builtin="checker", rgb1=(0.15, 0.3, 0.7), rgb2=(0.75, 0.8, 0.9),
+                  mark="random", random=0.03, markrgb=(0.9, 0.2, 0.2)),
+    # denim: a studio dresses its actor to stand out from the floor (grey-brown
+    # trousers on the grey tiles lost up to 13 % of a view's silhouette)
+    "trousers": dict(builtin="flat", rgb1=(0.12, 0.17, 0.38), mark="random", random=0.25,
+                     markrgb=(0.35, 0.42, 0.62)),
+    "skin": dict(builtin="flat", rgb1=(0.85, 0.64, 0.5), mark="random", random=0.08,
+                 markrgb=(0.65, 0.45, 0.35)),
+    "shoes": dict(builtin="flat", rgb1=(0.08, 0.08, 0.08), mark="random", random=0.1,
+                  markrgb=(0.4, 0.4, 0.4)),
+}  # fmt: skip
+
+
+def clothing_of(body_name: str) -> str:
+    """The clothing (a CLOTHING_TEXTURES key) of a humanoid_CMU body."""
+    stems = (body_name, body_name[1:]) if body_name[:1] in ("l", "r") else (body_name,)
+    cloth = next((c for c, parts in CLOTHES.items() if any(s in parts for s in stems)), None)
+    if cloth is None:
+        raise ConfigError(f"humanoid body '{body_name}' has no clothing assigned")
+    return cloth
+
+
 def _dress(root: ET.Element) -> None:
     """Clothing textures and materials on the humanoid's geoms; the studio's floor and walls."""
     a = root.find("asset")
     if a is None:
         a = _add(root, "asset")
-    textures = {
-        "shirt": dict(builtin="checker", rgb1=(0.15, 0.3, 0.7), rgb2=(0.75, 0.8, 0.9),
-                      mark="random", random=0.03, markrgb=(0.9, 0.2, 0.2)),
-        # denim: a studio dresses its actor to stand out from the floor (grey-brown
-        # trousers on the grey tiles lost up to 13 % of a view's silhouette)
-        "trousers": dict(builtin="flat", rgb1=(0.12, 0.17, 0.38), mark="random", random=0.25,
-                         markrgb=(0.35, 0.42, 0.62)),
-        "skin": dict(builtin="flat", rgb1=(0.85, 0.64, 0.5), mark="random", random=0.08,
-                     markrgb=(0.65, 0.45, 0.35)),
-        "shoes": dict(builtin="flat", rgb1=(0.08, 0.08, 0.08), mark="random", random=0.1,
-                      markrgb=(0.4, 0.4, 0.4)),
-    }  # fmt: skip
-    for name, spec in textures.items():
+    for name, spec in CLOTHING_TEXTURES.items():
         _add(a, "texture", name=name, type="cube", width=64, height=64, **spec)
         _add(a, "material", name=name, texture=name, texrepeat=(2, 2), specular=0.1,
              shininess=0.1)  # fmt: skip
@@ -141,11 +154,7 @@ def _dress(root: ET.Element) -> None:
             root.remove(inc)  # the walls hide the sky; its 800x4800 texture costs render time
     wb = root.find("worldbody")
     for body in wb.iter("body"):
-        name = body.get("name")
-        stems = (name, name[1:]) if name[:1] in ("l", "r") else (name,)
-        cloth = next((c for c, parts in CLOTHES.items() if any(s in parts for s in stems)), None)
-        if cloth is None:
-            raise ConfigError(f"humanoid body '{name}' has no clothing assigned")
+        cloth = clothing_of(body.get("name"))
         for geom in body.findall("geom"):
             if geom.get("name") not in ("leye", "reye"):
                 geom.set("material", cloth)

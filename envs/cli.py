@@ -108,6 +108,10 @@ def _task(args: argparse.Namespace):
         from envs.tasks.slip import SlipTask
 
         return SlipTask(prop=args.target, scenario=args.scenario or "stable")
+    if getattr(args, "mission", "fetch") == "handover":
+        from envs.tasks.handover import HandoverTask
+
+        return HandoverTask(target=args.target, conditions=args.conditions or "clean")
     return FetchTaskConfig(target=args.target, conditions=args.conditions or "clean")
 
 
@@ -122,15 +126,24 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         f"servo demo: running seed {args.seed} ({args.perception}) -> {args.out}", file=sys.stderr
     )
     t0 = time.perf_counter()
-    record = run_episode(
-        task,
-        args.seed,
-        args.perception,
-        video=str(args.out),
-        servo=args.servo,
-        progress=True,
-        rerun=None if args.rerun is None else str(args.rerun),
-    )
+    if args.mission == "handover":
+        from envs.handover_episode import run_handover_episode
+
+        if args.rerun is not None:
+            raise ServoError("servo demo --mission handover: --rerun records fetch episodes only")
+        record = run_handover_episode(
+            task, args.seed, args.perception, video=str(args.out), progress=True
+        )
+    else:
+        record = run_episode(
+            task,
+            args.seed,
+            args.perception,
+            video=str(args.out),
+            servo=args.servo,
+            progress=True,
+            rerun=None if args.rerun is None else str(args.rerun),
+        )
     if args.rerun is not None:
         record["rerun"] = str(args.rerun)
     record["video"] = str(args.out)
@@ -348,13 +361,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="also record the episode for the Rerun viewer into this .rrd file (images, "
         "windows, detections, true and estimated poses, gripper path, phase)",
     )
+    d.add_argument(
+        "--mission",
+        choices=("fetch", "handover"),
+        default="fetch",
+        help="fetch (default), or fetch and hand the object to the person in the room "
+        "(the video shows a room view with the tracked joints)",
+    )
     mission_args(d, "pbvs")
     d.set_defaults(func=_cmd_demo, parser=d)
 
     e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
     e.add_argument(
         "mission",
-        help="fetch, align_track (pedestal, moving object) or slip (pedestal, carry and place)",
+        help="fetch, handover (fetch, then give it to the person in the room), align_track "
+        "(pedestal, moving object) or slip (pedestal, carry and place)",
     )
     e.add_argument(
         "--scenario",

@@ -168,6 +168,9 @@ class SceneConfig:
         conditions: the appearance conditions (envs.conditions; drawn per reset from the
             seed, on a random stream of their own).
         control_period: one step(command) [s]; physics_timestep: [s].
+        person: where the living room's person stands and how they move
+            (envs.person.PersonPlacement), with the room cameras that watch them;
+            None: no person.
     """
 
     scene: str = "living_room"
@@ -183,6 +186,7 @@ class SceneConfig:
     conditions: Conditions = field(default_factory=Conditions)
     control_period: float = 0.04
     physics_timestep: float = 0.002
+    person: object | None = None
 
     def __post_init__(self) -> None:
         if self.scene not in SCENES:
@@ -222,6 +226,14 @@ class SceneConfig:
                 f"SceneConfig.control_period ({self.control_period}) must be a whole multiple "
                 f"of physics_timestep ({self.physics_timestep})"
             )
+        if self.person is not None:
+            from envs.person import PersonPlacement
+
+            if not isinstance(self.person, PersonPlacement) or self.scene != "living_room":
+                raise ConfigError(
+                    "SceneConfig.person must be a PersonPlacement, in the living room; got "
+                    f"{self.person!r} in '{self.scene}'"
+                )
         if not isinstance(self.randomization, Randomization):
             raise ConfigError(
                 f"SceneConfig.randomization must be a Randomization, got {self.randomization!r}"

@@ -111,11 +111,12 @@ def _pose_errors(mission: FetchMission, object_error: tuple[float, float] | None
     return out
 
 
-def _timed_step(mission: FetchMission, obs, watch: Stopwatch):
-    """mission.step(obs), its own time (less its perception modules') as ``controller``."""
-    t0, before = time.perf_counter(), sum(watch.seconds[m] for m in MODULES)
+def timed_step(mission: FetchMission, obs, watch: Stopwatch, modules=MODULES):
+    """mission.step(obs), its own time (less its perception ``modules``') as
+    ``controller``."""
+    t0, before = time.perf_counter(), sum(watch.seconds[m] for m in modules)
     command = mission.step(obs)
-    perception = sum(watch.seconds[m] for m in MODULES) - before
+    perception = sum(watch.seconds[m] for m in modules) - before
     watch.seconds["controller"] += time.perf_counter() - t0 - perception
     return command
 
@@ -169,7 +170,7 @@ def run_episode(
         while sim.time < task.time_limit and not mission.finished:
             bar.update(sim.time - bar.n)
             bar.set_postfix_str(mission.phase.name, refresh=False)
-            command = _timed_step(mission, obs, watch)
+            command = timed_step(mission, obs, watch)
             audit.judge(_true_T_cam_obj(sim, task.target), task.target)  # obs's time
             if recorder is not None:
                 recorder.log(sim, obs, mission)
@@ -183,7 +184,7 @@ def run_episode(
         for _ in range(int(round(0.5 / scene.control_period))):
             if judge.success() or mission.phase is Phase.FAILED:
                 break
-            obs = sim.step(_timed_step(mission, obs, watch))
+            obs = sim.step(timed_step(mission, obs, watch))
             judge.update()
     finally:
         bar.close()
@@ -218,16 +219,7 @@ def run_episode(
             "robot_start": list(scene.robot_start),
             "props": [asdict(p) for p in scene.props],
         },
-        "success": bool(success),
-        "failure": failure,
-        "failure_phase": (
-            status.failure_phase.value
-            if status.failure_phase
-            else (None if success else status.phase.value)
-        ),
-        "final_phase": status.phase.value,
-        "phase_durations_s": status.phase_durations,
-        "grasp": status.grasp,
+        **mission_outcome(status, success, failure),
         "hold_time_s": round(judge.best_hold, 3),
         "drive_distance_m": round(judge.best_drive, 3),
         "knocked_off": judge.knocked_off(),
@@ -241,6 +233,23 @@ def run_episode(
     record.update({k: round(v, 5) for k, v in _pose_errors(mission, object_error).items()})
     sim.close()
     return record
+
+
+def mission_outcome(status, success: bool, failure: str | None) -> dict:
+    """The record's outcome fields of a mission's final FetchStatus: success, failure
+    and the phase it happened in, the final phase, time per phase, the grasp."""
+    return {
+        "success": bool(success),
+        "failure": failure,
+        "failure_phase": (
+            status.failure_phase.value
+            if status.failure_phase
+            else (None if success else status.phase.value)
+        ),
+        "final_phase": status.phase.value,
+        "phase_durations_s": status.phase_durations,
+        "grasp": status.grasp,
+    }
 
 
 def run_episode_safe(

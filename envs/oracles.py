@@ -19,6 +19,7 @@ from servo.geometry.se3 import invert, se3_exp, so3_log, transform_points
 from servo.interfaces import (
     CameraFrame,
     Detection,
+    HumanPose,
     ModelTrack,
     SlipState,
     Track2D,
@@ -205,3 +206,29 @@ class OracleSlipMonitor(_Oracle):
             or np.linalg.norm(so3_log(dT[:3, :3])) > self.rotation
         )
         return SlipState(bool(slipping), dT)
+
+
+class OracleHumanTracker(_Oracle):
+    """The HumanTracker protocol from the living room person's ground truth.
+
+    Reports the person's 56 hinge angles [rad] and the positions [m, room frame] of
+    envs.person.PERSON_JOINTS (the studio's joints and the right palm ``rpalm``),
+    with the degradation's noise (per joint, [m]), bias, latency and dropouts (LOST);
+    the frames are not looked at. ConfigError without a person in the scene.
+    """
+
+    def __init__(self, sim, degradation=None, rng=None):
+        if sim.person is None:
+            raise ConfigError("OracleHumanTracker: the scene has no person (SceneConfig.person)")
+        super().__init__(sim, "room0", degradation, rng)
+
+    def update(self, frames: dict) -> HumanPose:
+        from envs.person import PERSON_JOINTS
+
+        person = self.sim.person
+        P, q = self._delayed((person.joint_positions(), person.hinge_angles()))
+        d = self.degradation
+        if self._dropped():
+            return HumanPose(q, P, TrackStatus.LOST, PERSON_JOINTS)
+        P = P + d.bias + self.rng.normal(0.0, d.noise, P.shape) if d.noise or d.bias else P
+        return HumanPose(q, P, TrackStatus.OK, PERSON_JOINTS)

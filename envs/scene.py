@@ -37,6 +37,7 @@ class Scene:
     props: dict[str, Prop]
     cameras: dict[str, str]
     mobile: bool
+    person: bool = False
 
 
 def _compile(root: mjcf.RootElement) -> mjcf.Physics:
@@ -68,6 +69,12 @@ def build_scene(config: SceneConfig) -> Scene:
     for placement in config.props:
         props[placement.name] = prop = Prop(placement.name)
         prop.attach(arena, table_top_z)
-    physics = _compile(arena)
     cameras = {"hand": robot.names.hand_camera, "standalone": "standalone", "external": "external"}
-    return Scene(config, arena, physics, robot, props, cameras, mobile=mobile)
+    if config.person is not None:
+        from envs.person import add_room_cameras, attach_person
+
+        attach_person(arena, tuple(p.body for p in props.values()))
+        cameras.update({name: name for name in add_room_cameras(arena)})
+    physics = _compile(arena)
+    person = config.person is not None
+    return Scene(config, arena, physics, robot, props, cameras, mobile=mobile, person=person)

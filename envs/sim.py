@@ -76,6 +76,13 @@ class Simulation:
         for prop in self.props.values():
             prop.bind(m, self.data)
         self._tex_original = {n: p.texture_view().copy() for n, p in self.props.items()}
+        self.person = None  # envs.person.RoomPerson where the scene has one
+        if self.scene.person:
+            from envs.person import RoomPerson
+
+            self.person = RoomPerson(m, self.data)
+            robot_root = m.body_rootid[self.robot.base_body]
+            self._robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == robot_root)
         self.randomizer = SceneRandomizer(self.config, m.nlight)
         self.appearance = ConditionsState(self.config.conditions, np.random.default_rng(0))
         self._light_factor = 1.0
@@ -128,6 +135,8 @@ class Simulation:
             self.config.conditions, np.random.default_rng([seed, CONDITIONS_STREAM])
         )
         self._dim_lights(1.0)  # an event of the last episode ends with it
+        if self.person is not None:
+            self.person.reset(self.config.person)
         mujoco.mj_forward(m, d)
         self.arm.reset()
         # Let the props settle on the table, then start the clock.
@@ -175,6 +184,8 @@ class Simulation:
         h = m.opt.timestep
         zero = not np.any(command.arm_twist)
         t0 = time.perf_counter()
+        if self.person is not None:
+            self.person.update(self.time)
         for _ in range(self.config.n_substeps):
             qd = np.zeros(6) if zero else self.robot.arm_joint_velocities(command, h)
             self.arm.apply(qd, h)
@@ -237,7 +248,11 @@ class Simulation:
         return np.concatenate([vel[:3] * flip, vel[3:] * flip])
 
     def observe(self, cameras: tuple[str, ...] | None = None) -> Observation:
-        """The robot's sensing now: images of ``cameras`` (default observe_cameras)."""
+        """The robot's sensing now: images of ``cameras`` (default observe_cameras).
+
+        A frame's ``T_base_cam`` is the camera's pose in the robot's base frame, except
+        for the room's cameras (``room0`` ...), calibrated in the room (world) frame.
+        """
         d = self.data
         cams = self.observe_cameras if cameras is None else cameras
         T_world_base = self.T_world_base()
@@ -245,11 +260,13 @@ class Simulation:
         frames = {}
         for name in cams:
             img = self.render(name)
+            T_world_cam = self.T_world_camera(name)
             frames[name] = CameraFrame(
                 name,
                 img,
                 self.camera_model(name),
-                T_base_world @ self.T_world_camera(name),
+                # the room's cameras are calibrated in the room; the others in the base
+                T_world_cam if name.startswith("room") else T_base_world @ T_world_cam,
                 self.time,
             )
         T_world_ee = self.robot.T_world_tcp()
@@ -325,6 +342,29 @@ class Simulation:
             raise ConfigError(f"apply_prop_force: force must be a finite (3,) vector [N], got {f}")
         self.data.xfrc_applied[b, :3] = f
         self.data.xfrc_applied[b, 3:] = 0.0
+
+    def apply_prop_wrench(self, name: str, force_world_n, torque_world_nm) -> None:
+        """apply_prop_force with a torque (3,) [N m] about the centre of mass, world frame."""
+        self.apply_prop_force(name, force_world_n)
+        tau = np.asarray(torque_world_nm, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            raise ConfigError(f"apply_prop_wrench: torque must be a finite (3,) vector, got {tau}")
+        self.data.xfrc_applied[self._prop(name).body_id, 3:] = tau
+
+    def robot_person_contacts(self) -> list[tuple[str, str]]:
+        """(robot geom, person geom) names of the contacts of the last physics step
+        (ground truth); empty without a person."""
+        if self.person is None or self.data.ncon == 0:
+            return []
+        m = self.model
+        pairs = self.data.contact.geom[: self.data.ncon]
+        person = np.isin(pairs, list(self.person.geom_ids))
+        robot = np.isin(pairs, self._robot_geoms)
+        hits = (person[:, 0] & robot[:, 1]) | (person[:, 1] & robot[:, 0])
+        return [
+            tuple(sorted((m.geom(a).name, m.geom(b).name), key=lambda n: n.startswith("person")))
+            for a, b in pairs[hits]
+        ]
 
     def prop_velocity(self, name: str) -> np.ndarray:
         """(6,) linear [m/s] and angular [rad/s] velocity of a prop, world frame (ground truth)."""

@@ -15,7 +15,10 @@ from contextlib import contextmanager
 
 from servo.perception import PROTOCOLS, protocol_methods
 
-PARTS = ("detector", "tracker", "pose_init", "model_tracker", "controller", "render", "physics")
+PARTS = (
+    "detector", "tracker", "pose_init", "model_tracker", "human_tracker",
+    "controller", "render", "physics",
+)  # fmt: skip
 
 
 class Stopwatch:

@@ -38,7 +38,9 @@ class CameraFrame:
         camera: intrinsics and image size.
         T_base_cam: (4, 4) camera pose in the robot base frame, as the robot
             knows it (forward kinematics and hand-eye calibration for the hand
-            camera, extrinsic calibration for a fixed camera).
+            camera, extrinsic calibration for a fixed camera); for the cameras of a
+            room or a capture studio, that watch people, the pose in its own (world)
+            frame.
         t: capture time [s].
         occluders: known bodies in front of the scene, in the camera frame
             (servo.geometry.boxes.OrientedBox), e.g. the robot's own gripper

@@ -29,14 +29,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from servo.errors import ConfigError
-from servo.interfaces import ModelTracker, ObjectDetector, PoseInitializer, Tracker2D
+from servo.interfaces import (
+    HumanTracker,
+    ModelTracker,
+    ObjectDetector,
+    PoseInitializer,
+    Tracker2D,
+)
 
 MODULES = ("detector", "tracker", "pose_init", "model_tracker")
+# The hand-over's: the fetch's and the tracker of the person it hands the object to.
+HANDOVER_MODULES = (*MODULES, "human_tracker")
 PROTOCOLS = {
     "detector": ObjectDetector,
     "tracker": Tracker2D,
     "pose_init": PoseInitializer,
     "model_tracker": ModelTracker,
+    "human_tracker": HumanTracker,
 }
 SOURCES = ("oracle", "vision")
 # Where no eigenspace hypothesis verifies, the pose initialiser searches about the
@@ -181,7 +190,7 @@ def vision_module(module: str, loaders: ModelLoaders) -> object:
     raise ConfigError(f"unknown perception module '{module}'; modules: {', '.join(MODULES)}")
 
 
-def parse_perception(spec: str) -> dict[str, str]:
+def parse_perception(spec: str, modules: tuple[str, ...] = MODULES) -> dict[str, str]:
     """``oracle``, ``vision`` or a comma list -> module -> source.
 
     The list's items are ``MODULE=SOURCE``, a source ``oracle``, ``vision`` or a factory
@@ -194,16 +203,16 @@ def parse_perception(spec: str) -> dict[str, str]:
     if len(bare) > 1 or any(item not in SOURCES for item in bare):
         raise ConfigError(
             f"perception '{spec}': expected 'oracle', 'vision' or MODULE=SOURCE items over "
-            f"{', '.join(MODULES)} (with at most one bare 'oracle' or 'vision')"
+            f"{', '.join(modules)} (with at most one bare 'oracle' or 'vision')"
         )
-    out = dict.fromkeys(MODULES, bare[0] if bare else "oracle")
+    out = dict.fromkeys(modules, bare[0] if bare else "oracle")
     for item in items:
         if item in bare:
             continue
         module, _, source = (s.strip() for s in item.partition("="))
-        if module not in MODULES:
+        if module not in modules:
             raise ConfigError(
-                f"unknown perception module '{module}'; modules: {', '.join(MODULES)}"
+                f"unknown perception module '{module}'; modules: {', '.join(modules)}"
             )
         if source not in SOURCES and not is_factory_reference(source):
             raise ConfigError(

@@ -33,6 +33,8 @@ def tasks() -> dict[str, type]:
     """The task classes by mission name."""
     from envs.tasks.align_track import AlignTrackTask
     from envs.tasks.fetch import FetchTaskConfig
+    from envs.tasks.handover import HandoverTask
     from envs.tasks.slip import SlipTask
 
-    return {cls.mission: cls for cls in (FetchTaskConfig, AlignTrackTask, SlipTask)}
+    classes = (FetchTaskConfig, AlignTrackTask, SlipTask, HandoverTask)
+    return {cls.mission: cls for cls in classes}

@@ -406,8 +406,12 @@ class FetchMission(ModelMission):
             return self._fail(FailureReason.DROPPED)
         moved = invert(self._T_odom_base_lift) @ obs.T_odom_base
         if np.linalg.norm(moved[:2, 3]) >= self.config.drive_away_distance:
-            self._enter(Phase.DONE)
+            self._enter(self._after_drive_away())
             return Command(gripper_closure=1.0)
         return Command(
             base_twist=np.array([-self.config.drive_away_speed, 0.0, 0.0]), gripper_closure=1.0
         )
+
+    def _after_drive_away(self) -> Phase:
+        """The phase that follows the drive away (a mission that goes on overrides it)."""
+        return Phase.DONE

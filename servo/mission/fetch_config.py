@@ -26,6 +26,11 @@ class Phase(enum.Enum):
     GRASP = "grasp"
     LIFT = "lift"
     DRIVE_AWAY = "drive_away"
+    # the hand-over's (servo.mission.handover), after DRIVE_AWAY
+    FIND_PERSON = "find_person"  # the human tracker on the room cameras
+    APPROACH_PERSON = "approach_person"  # the base to a stand-off in front of them
+    OFFER = "offer"  # the held object servoed in front of the moving palm, until pulled
+    RETREAT = "retreat"  # hand opened: arm back, base away
     DONE = "done"
     FAILED = "failed"
 
@@ -39,6 +44,9 @@ class FailureReason(enum.Enum):
     GRASP_MISSED = "grasp_missed"  # the fingers closed on nothing
     DROPPED = "dropped"  # the object left the hand while lifting or driving
     TIMEOUT = "timeout"  # a phase exceeded its time budget
+    PERSON_NOT_FOUND = "person_not_found"  # the human tracker never reported the person
+    PERSON_LOST = "person_lost"  # the person's track lost for too long
+    NOT_TAKEN = "not_taken"  # offered, but no pull felt in time
 
 
 @dataclass(frozen=True)

@@ -34,12 +34,13 @@ def test_every_module_in_vision_builds():
     """``--perception vision`` names the four modules, each of which has a vision
     implementation (the slip monitor is not a perception module)."""
     from envs.episode import build_perception
-    from servo.perception import PROTOCOLS
+    from servo.perception import MODULES, PROTOCOLS
 
     spec = parse_perception("vision")
     assert spec == dict.fromkeys(("detector", "tracker", "pose_init", "model_tracker"), "vision")
     modules = build_perception(None, spec, 0)  # vision modules need no simulator
-    for module, protocol in PROTOCOLS.items():
+    for module in MODULES:
+        protocol = PROTOCOLS[module]
         assert isinstance(getattr(modules, module), protocol)
         assert type(getattr(modules, module)).__module__.startswith("servo.")
     with pytest.raises(ConfigError, match="unknown perception module 'slip'"):

@@ -1,0 +1,194 @@
+"""One seeded hand-over episode: fetch, then give the object to the tracked person.
+
+``run_handover_episode(task, seed, perception)`` is what ``servo eval handover``
+runs for each seed and ``servo demo --mission handover`` replays with a video:
+the fetch's loop (envs.episode) with the person's script (envs.tasks.handover)
+stepping beside the mission, and the human tracker on the room cameras.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+
+import numpy as np
+from tqdm import tqdm
+
+from envs import oracles
+from envs.episode import BAR, build_perception, mission_outcome, timed_step
+from envs.person import ROOM_CAMERAS
+from envs.records import run_recorded
+from envs.robot import planar_transform
+from envs.sim import Simulation
+from envs.status_audit import ModelTrackAudit
+from envs.tasks.handover import HandoverJudge, HandoverTask, PersonScript, handover_scene
+from envs.timing import Stopwatch, TimedModule
+from servo.geometry.se3 import invert
+from servo.mission.fetch import Phase
+from servo.mission.handover import HandoverMission
+from servo.perception import HANDOVER_MODULES, MODULES
+
+AFTER_DONE_S = 3.0  # after the mission's end, the person's take is watched this long [s]
+
+
+def build_human_tracker(sim: Simulation, source: str, seed: int):
+    """The episode's human tracker: the oracle (seeded from the episode seed)."""
+    if source == "oracle":
+        return oracles.OracleHumanTracker(sim, rng=np.random.default_rng([seed, 0x4B]))
+    from servo.errors import ConfigError
+
+    raise ConfigError(
+        f"human_tracker source '{source}': only the oracle runs in the hand-over loop so far"
+    )
+
+
+def run_handover_episode(
+    task: HandoverTask,
+    seed: int,
+    perception: str = "oracle",
+    video: str | None = None,
+    progress: bool = False,
+) -> dict:
+    """Run one hand-over episode; return its record (JSON-serialisable)."""
+    t_wall = time.perf_counter()
+    spec = task.check_perception(perception)
+    scene, draw = handover_scene(task, seed)
+    sim = Simulation(scene, observe_cameras=("hand",))
+    obs = sim.reset(seed)
+    modules = build_perception(sim, {m: spec[m] for m in MODULES}, seed)
+    watch = sim.timing = Stopwatch()
+    timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
+    human = TimedModule(
+        build_human_tracker(sim, spec["human_tracker"], seed), "human_tracker", watch
+    )
+    audit = ModelTrackAudit(timed["model_tracker"])
+    mission = HandoverMission(
+        task.target,
+        timed["detector"],
+        timed["tracker"],
+        timed["pose_init"],
+        audit,
+        human,
+        () if spec["human_tracker"] == "oracle" else tuple(ROOM_CAMERAS),
+        planar_transform(*scene.robot_start),  # the odometry frame in the room
+    )
+    script = PersonScript(sim, task, draw)
+    judge = HandoverJudge(sim, task, script)
+    writer = None
+    if video is not None:
+        from envs.video import Mp4Writer
+
+        writer = Mp4Writer(video, fps=1.0 / scene.control_period)
+    palm_errors: list[float] = []
+    human_calls = 0
+    bar = tqdm(total=task.time_limit, unit="sim s", disable=not progress, bar_format=BAR)
+    done_at = None
+    try:
+        while sim.time < task.time_limit:
+            bar.update(sim.time - bar.n)
+            bar.set_postfix_str(mission.phase.name, refresh=False)
+            seen_before = mission._person_seen_at
+            command = timed_step(mission, obs, watch, HANDOVER_MODULES)
+            audit.judge(invert(sim.T_world_camera("hand")) @ sim.T_world_prop(task.target),
+                        task.target)  # fmt: skip
+            if mission._person_seen_at is not None and mission._person_seen_at != seen_before:
+                palm_errors.append(float(np.linalg.norm(mission.palm_room - sim.person.palm())))
+            if mission.phase in (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER):
+                human_calls += 1
+            script.control()
+            sim.observe_cameras = mission.cameras()
+            obs = sim.step(command)
+            judge.update()
+            if writer is not None:
+                writer.write(_video_frame(sim, obs, mission))
+            if mission.phase is Phase.FAILED or judge.dropped or judge.tug_of_war():
+                break
+            if mission.finished:
+                done_at = sim.time if done_at is None else done_at
+                if judge.taken() or sim.time - done_at > AFTER_DONE_S:
+                    break
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    status = mission.status()
+    judged = judge.failure()
+    mission_failure = status.failure.value if status.failure else None
+    if mission_failure is None and judged == "not_taken" and not mission.finished:
+        judged = "time_limit"
+    failure = mission_failure or judged
+    success = failure is None
+    wall_s = time.perf_counter() - t_wall
+    human_s = watch.seconds.get("human_tracker", 0.0)
+    record = {
+        "seed": seed,
+        "task": "handover",
+        "config": {
+            "target": task.target,
+            "perception": perception,
+            "robot_start": list(scene.robot_start),
+            "props": [asdict(p) for p in scene.props],
+            "person": asdict(scene.person),
+            "take": asdict(draw),
+        },
+        **mission_outcome(status, success, failure),
+        # the palm-object gap when the fingers let go, and the time from the reach [s]
+        "release_gap_m": _round(script.release_gap_m),
+        "reach_to_release_s": _round(
+            None
+            if script.release_t is None or script.reach_t is None
+            else script.release_t - script.reach_t
+        ),
+        "taken": judge.taken(),
+        "held_by_person_s": round(judge.held_by_person_s, 3),
+        "closest_base_to_person_m": _round(judge.closest_m),
+        "robot_person_contacts": len(script.robot_contacts),
+        "robot_person_contact_geoms": sorted({f"{a}|{b}" for a, b in script.robot_contacts})[:5],
+        "palm_error_median_m": _round(float(np.median(palm_errors)) if palm_errors else None),
+        "palm_error_p90_m": _round(float(np.percentile(palm_errors, 90)) if palm_errors else None),
+        "human_tracker_updates": human_calls,
+        "human_tracker_ms_per_update": _round(
+            1000 * human_s / human_calls if human_calls else None
+        ),
+        "knocked_off": judge.knocked_off(),
+        "sim_time_s": round(sim.time, 3),
+        "wall_time_s": round(wall_s, 3),
+        "wall_time_by_part_s": watch.record(wall_s),
+        "model_track_ok": audit.ok,
+        "model_track_ok_wrong": audit.wrong,
+    }
+    sim.close()
+    return record
+
+
+def _round(x: float | None, digits: int = 4) -> float | None:
+    return None if x is None or not math.isfinite(x) else round(float(x), digits)
+
+
+def run_handover_episode_safe(task: HandoverTask, seed: int, perception: str = "oracle") -> dict:
+    """run_handover_episode, but an exception becomes a failed record with its traceback."""
+    config = {"target": task.target, "perception": perception}
+    return run_recorded(
+        "handover", seed, config, lambda: run_handover_episode(task, seed, perception)
+    )
+
+
+def _video_frame(sim: Simulation, obs, mission: HandoverMission) -> np.ndarray:
+    import cv2
+
+    from envs.video import label, side_by_side
+
+    hand = label(obs.frames["hand"].image.copy(), [f"phase: {mission.phase.value}",
+                                                   f"t = {obs.t:5.2f} s"])  # fmt: skip
+    room = sim.render("room0")
+    pose = mission.person
+    if pose is not None:
+        frame_cam = sim.camera_model("room0")
+        T_cam_world = invert(sim.T_world_camera("room0"))
+        P = pose.joint_positions @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+        for (u, v), z, name in zip(frame_cam.project(P), P[:, 2], pose.joint_names, strict=True):
+            if z > 0.05:
+                colour = (255, 60, 60) if name == "rpalm" else (60, 255, 60)
+                cv2.circle(room, (int(round(u)), int(round(v))), 3, colour, -1)
+    return side_by_side(hand, label(room, ["room0: tracked joints, palm in red"]))

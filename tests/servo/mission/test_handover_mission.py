@@ -1,0 +1,246 @@
+"""The hand-over's phases with scripted perception on a kinematic robot (no simulator).
+
+A fake robot integrates the commands exactly (the base's planar twist, the hand's
+twist); a fake human tracker reports a person whose palm the test moves; a fake
+model tracker reports the held object where the hand holds it, displaced once the
+test's person pulls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from servo.geometry.camera import CameraModel
+from servo.geometry.se3 import invert, se3_exp
+from servo.interfaces import CameraFrame, HumanPose, ModelTrack, Observation, TrackStatus
+from servo.mission.fetch import FailureReason, Phase
+from servo.mission.handover import (
+    BODY_JOINTS,
+    HandoverConfig,
+    HandoverMission,
+    _fingers_across,
+)
+
+CAM = CameraModel.from_fovy(1.0, 320, 240)
+DT = 0.04
+T_EE_CAM = se3_exp(np.array([0.0, -0.07, 0.05, 0.0, 0.0, 0.0]))
+TARGET = "rice_package"
+
+
+def planar(x: float, y: float, yaw: float) -> np.ndarray:
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:2, 3] = x, y
+    return T
+
+
+class FakeRobot:
+    """Integrates commands: base twist (vx, vy, wz) in the base frame; hand twist in the
+    hand's frame (relative to the base); the hand camera rides on the hand."""
+
+    def __init__(self) -> None:
+        self.T_odom_base = np.eye(4)
+        self.T_base_ee = np.eye(4)
+        self.T_base_ee[:3, :3] = np.diag([1.0, -1.0, -1.0])  # pointing down, as a top grasp
+        self.T_base_ee[:3, 3] = (0.55, 0.05, 1.05)
+        self.opening = 0.055
+        self.t = 0.0
+
+    def obs(self) -> Observation:
+        frame = CameraFrame(
+            "hand", np.zeros((240, 320, 3), np.uint8), CAM, self.T_base_ee @ T_EE_CAM, self.t
+        )
+        return Observation(
+            self.t,
+            {"hand": frame},
+            np.zeros(6),
+            np.zeros(6),
+            self.opening,
+            0.0,
+            self.T_odom_base.copy(),
+            self.T_base_ee.copy(),
+        )
+
+    def step(self, command) -> None:
+        vx, vy, wz = command.base_twist * DT
+        self.T_odom_base = self.T_odom_base @ planar(vx, vy, wz)
+        self.T_base_ee = self.T_base_ee @ se3_exp(command.arm_twist * DT)
+        if command.gripper_closure == 0.0:
+            self.opening = 0.12
+        self.t = round(self.t + DT, 6)
+
+
+class FakePerson:
+    """A HumanTracker: the person at ``root`` (room frame), palm given by ``palm(t)``,
+    LOST where ``lost(t)``."""
+
+    def __init__(self, robot: FakeRobot, palm, lost=lambda t: False, root=(2.0, 0.3)) -> None:
+        self.robot, self.palm, self.lost = robot, palm, lost
+        self.root = np.array([*root, 1.0])
+
+    def update(self, frames: dict) -> HumanPose:
+        t = self.robot.t
+        names = (*BODY_JOINTS, "rpalm")
+        P = np.array([self.root + [0.0, 0.0, 0.02 * k - 0.1] for k in range(len(BODY_JOINTS))])
+        P = np.vstack([P, self.palm(t)])
+        status = TrackStatus.LOST if self.lost(t) else TrackStatus.OK
+        return HumanPose(np.zeros(56), P, status, names)
+
+
+class HeldObject:
+    """A ModelTracker: the object where the hand holds it, slid by ``pull_m`` along the
+    hand's x once ``pulled(t)``."""
+
+    def __init__(self, robot: FakeRobot, T_ee_obj: np.ndarray, pulled=lambda t: False) -> None:
+        self.robot, self.T_ee_obj, self.pulled = robot, T_ee_obj, pulled
+        self.started = 0
+
+    def start(self, frame, label, T_cam_obj):
+        self.started += 1
+        return self.update(frame)
+
+    def update(self, frame) -> ModelTrack:
+        T = self.T_ee_obj.copy()
+        if self.pulled(self.robot.t):
+            T[0, 3] += 0.03
+        T_cam_obj = invert(T_EE_CAM) @ T
+        return ModelTrack(T_cam_obj, np.eye(6) * 1e-6, TrackStatus.OK)
+
+
+def make(palm, lost=lambda t: False, pulled=lambda t: False, config=None):
+    robot = FakeRobot()
+    mission = HandoverMission(
+        TARGET, None, None, None, None, None, (), np.eye(4), config=config or HandoverConfig()
+    )
+    grasp = mission.grasps[0]
+    mission.model_tracker = HeldObject(robot, invert(grasp.T_obj_ee), pulled)
+    mission.human_tracker = FakePerson(robot, palm, lost)
+    mission.begin_handover(grasp, 0.0)
+    return robot, mission
+
+
+def run(robot, mission, seconds: float, watch=None):
+    phases = [mission.phase]
+    while robot.t < seconds and not mission.finished:
+        command = mission.step(robot.obs())
+        if watch is not None:
+            watch(robot, mission)
+        robot.step(command)
+        if mission.phase is not phases[-1]:
+            phases.append(mission.phase)
+    return phases
+
+
+def palm_ahead(t):
+    """A palm held out 0.45 m in front of the pelvis (towards the robot), swaying."""
+    return np.array([1.55 + 0.02 * math.sin(2 * math.pi * t / 3), 0.15, 1.12])
+
+
+def held_in_odom(robot, mission):
+    T = robot.T_odom_base @ robot.T_base_ee @ mission._T_ee_obj
+    return T[:3, 3]
+
+
+def test_person_found_approached_offered_and_released_on_the_pull():
+    pull_at = {"t": None}
+
+    def watch(robot, mission):  # the person pulls 1 s after the object came near the palm
+        near = np.linalg.norm(held_in_odom(robot, mission) - palm_ahead(robot.t)) < 0.2
+        if near and pull_at["t"] is None:
+            pull_at["t"] = robot.t + 1.0
+
+    def pulled(t):
+        return pull_at["t"] is not None and t > pull_at["t"]
+
+    robot, mission = make(palm_ahead, pulled=pulled)
+    clearances = []
+
+    def watch_all(robot, mission):
+        watch(robot, mission)
+        base = robot.T_odom_base[:2, 3]
+        clearances.append(np.linalg.norm(base - [2.0, 0.3]))
+
+    phases = run(robot, mission, 60.0, watch_all)
+    assert phases == [
+        Phase.FIND_PERSON,
+        Phase.APPROACH_PERSON,
+        Phase.OFFER,
+        Phase.RETREAT,
+        Phase.DONE,
+    ]
+    h = mission.handover
+    assert min(clearances) >= h.base_radius_m + h.min_clearance_m + h.body_radius_m - 0.01
+    assert mission.released_at > pull_at["t"]  # released on the pull, not before
+    assert mission.released_at - pull_at["t"] < 0.5  # ... and soon after it
+
+
+def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_hand():
+    held, offsets = [], []
+
+    def watch(robot, mission):
+        if mission.phase is Phase.OFFER and mission._offer_point is not None:
+            held.append(held_in_odom(robot, mission))
+            offsets.append(held[-1] - palm_ahead(robot.t))
+
+    robot, mission = make(palm_ahead)
+    run(robot, mission, 30.0, watch)
+    assert len(held) > 100, "the object never reached its offer point"
+    h = mission.handover
+    first = np.linalg.norm(offsets[0][:2])
+    # 8 cm in front of the palm, towards the robot (the palm sways 2 cm)
+    assert first == pytest.approx(h.offer_distance_m, abs=0.03)
+    assert offsets[0][0] < 0
+    assert np.ptp(np.array(held), axis=0).max() < 0.01  # then still while the hand sways
+
+
+def test_a_person_who_never_pulls_fails_as_not_taken():
+    robot, mission = make(palm_ahead)
+    run(robot, mission, 80.0)
+    assert mission.failure is FailureReason.NOT_TAKEN
+    assert mission.failure_phase is Phase.OFFER
+    assert mission.released_at is None
+
+
+def test_a_person_never_seen_fails_as_not_found():
+    robot, mission = make(palm_ahead, lost=lambda t: True)
+    run(robot, mission, 30.0)
+    assert mission.failure is FailureReason.PERSON_NOT_FOUND
+    assert robot.t == pytest.approx(mission.handover.timeouts[Phase.FIND_PERSON], abs=0.1)
+
+
+def test_a_track_lost_while_approaching_holds_still_then_fails_as_person_lost():
+    moved_while_lost = []
+
+    def watch(robot, mission):
+        if 2.0 < robot.t < 2.0 + mission.handover.person_lost_s:
+            moved_while_lost.append(robot.T_odom_base[:2, 3].copy())
+
+    robot, mission = make(palm_ahead, lost=lambda t: t > 2.0)
+    run(robot, mission, 30.0, watch)
+    assert mission.failure is FailureReason.PERSON_LOST
+    assert mission.failure_phase is Phase.APPROACH_PERSON
+    assert np.ptp(np.array(moved_while_lost), axis=0).max() < 0.02  # the base held still
+
+
+def test_a_hand_that_moves_away_is_followed_to_its_new_place():
+    def palm(t):  # held out, then moved 0.3 m to the person's side at 20 s
+        return palm_ahead(t) + (np.array([0.0, 0.3, 0.0]) if t > 20.0 else 0.0)
+
+    robot, mission = make(palm)
+    run(robot, mission, 30.0)
+    final = held_in_odom(robot, mission) - palm(robot.t)
+    assert np.linalg.norm(final[:2]) == pytest.approx(mission.handover.offer_distance_m, abs=0.04)
+
+
+def test_the_fingers_are_turned_to_close_across_the_persons_approach():
+    R = np.diag([1.0, -1.0, -1.0]) @ np.array(
+        [[math.cos(0.4), -math.sin(0.4), 0], [math.sin(0.4), math.cos(0.4), 0], [0, 0, 1]]
+    )
+    for u in (np.array([1.0, 0, 0]), np.array([0.6, 0.8, 0.0])):
+        turned = _fingers_across(R, u)
+        assert abs(turned[:, 0] @ u) < 1e-9  # the closing axis perpendicular to u
+        assert np.allclose(turned[:, 2], R[:, 2])  # the approach axis kept
