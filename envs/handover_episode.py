@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from envs import oracles
 from envs.episode import BAR, build_perception, mission_outcome, timed_step
+from envs.latency import DeliveredLate
 from envs.person import ROOM_CAMERAS
 from envs.records import run_recorded
 from envs.robot import planar_transform
@@ -59,8 +60,10 @@ def run_handover_episode(
     modules = build_perception(sim, {m: spec[m] for m in MODULES}, seed)
     watch = sim.timing = Stopwatch()
     timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
-    human = TimedModule(
-        build_human_tracker(sim, spec["human_tracker"], seed), "human_tracker", watch
+    human = DeliveredLate(  # a tracker slower than the control period delivers late
+        TimedModule(build_human_tracker(sim, spec["human_tracker"], seed), "human_tracker", watch),
+        now=lambda: sim.time,
+        period_s=scene.control_period,
     )
     audit = ModelTrackAudit(timed["model_tracker"])
     mission = HandoverMission(
@@ -81,7 +84,7 @@ def run_handover_episode(
 
         writer = Mp4Writer(video, fps=1.0 / scene.control_period)
     palm_errors: list[float] = []
-    human_calls = 0
+    tracking_s = 0.0  # simulated time the mission tracked the person [s]
     bar = tqdm(total=task.time_limit, unit="sim s", disable=not progress, bar_format=BAR)
     done_at = None
     try:
@@ -95,7 +98,7 @@ def run_handover_episode(
             if mission._person_seen_at is not None and mission._person_seen_at != seen_before:
                 palm_errors.append(float(np.linalg.norm(mission.palm_room - sim.person.palm())))
             if mission.phase in (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER):
-                human_calls += 1
+                tracking_s += scene.control_period
             script.control()
             sim.observe_cameras = mission.cameras()
             obs = sim.step(command)
@@ -147,10 +150,11 @@ def run_handover_episode(
         "robot_person_contact_geoms": sorted({f"{a}|{b}" for a, b in script.robot_contacts})[:5],
         "palm_error_median_m": _round(float(np.median(palm_errors)) if palm_errors else None),
         "palm_error_p90_m": _round(float(np.percentile(palm_errors, 90)) if palm_errors else None),
-        "human_tracker_updates": human_calls,
-        "human_tracker_ms_per_update": _round(
-            1000 * human_s / human_calls if human_calls else None
-        ),
+        # the human tracker's own updates, their mean wall time, and the estimates it
+        # delivered per second of simulated tracking (late by its time where slow)
+        "human_tracker_updates": human.updates,
+        "human_tracker_ms_per_update": _round(1000 * human_s / max(human.updates, 1)),
+        "human_tracker_rate_hz": _round(human.delivered / tracking_s if tracking_s else None, 2),
         "knocked_off": judge.knocked_off(),
         "sim_time_s": round(sim.time, 3),
         "wall_time_s": round(wall_s, 3),
