@@ -89,6 +89,8 @@ class HandoverConfig:
         palm_velocity_time_constant_s: low-pass of the palm's velocity for the
             feed-forward [s].
         person_lost_s: the person's track may be lost this long [s].
+        release_clearance_m: the fingers open to the grasp's width and this [m],
+            the closure lowered by ``release_step`` a period until they have.
         retreat_arm_m: how far the hand backs off along its approach axis after the
             release [m], once the fingers have opened for ``open_s`` [s] (then the
             base backs away, at the latest ``back_off_s`` [s] later);
@@ -123,6 +125,8 @@ class HandoverConfig:
     person_lost_s: float = 3.0
     retreat_arm_m: float = 0.12
     open_s: float = 0.5
+    release_clearance_m: float = 0.015
+    release_step: float = 0.1
     back_off_s: float = 1.5
     retreat_base_m: float = 0.4
     retreat_speed: float = 0.15
@@ -223,6 +227,7 @@ class HandoverMission(FetchMission):
         self._offer_point: np.ndarray | None = None  # where the object is held out (odom)
         self._palm_at_offer: np.ndarray | None = None  # the palm then (odom)
         self._best_offer_error, self._improved_at = math.inf, 0.0
+        self._release_closure = 0.0
         self._retreat_from: np.ndarray | None = None
         self._retreat_goal: np.ndarray | None = None
 
@@ -413,7 +418,8 @@ class HandoverMission(FetchMission):
             back[2, 3] = -h.retreat_arm_m  # along -z of the hand: its approach axis
             self._retreat_goal = obs.T_base_ee @ back
             self._enter(Phase.RETREAT)
-            return Command(gripper_closure=0.0, grip_force=force)
+            self._release_closure = 1.0 - h.release_step
+            return Command(gripper_closure=self._release_closure, grip_force=force)
         return Command(
             base_twist=base,
             arm_twist=twist,
@@ -467,14 +473,17 @@ class HandoverMission(FetchMission):
         return self.monitor.update(T_ee_obj).slipping
 
     def _retreat(self, obs: Observation) -> Command:
-        """The fingers open; the hand backs off along its approach axis, out over the
-        object's top (the person holds it between the fingers' paths); then the base
-        backs away."""
+        """The fingers open just clear of the object (``release_clearance_m``: a wide
+        opening sweeps them into the person's wrist); the hand backs off along its
+        approach axis, out over the object's top; then the base backs away."""
         h = self.handover
         since = self._t - self._phase_start
+        if obs.gripper_opening < self.grasp.width + h.release_clearance_m:
+            self._release_closure = max(0.0, self._release_closure - h.release_step)
+        closure = self._release_closure
         twist, e = pbvs_twist(obs.T_base_ee, self._retreat_goal, h.pbvs)
         if since < h.open_s:
-            return Command(gripper_closure=0.0)
+            return Command(gripper_closure=closure)
         base = np.zeros(3)
         if np.linalg.norm(e[:3]) < h.offer_tolerance_m or since > h.open_s + h.back_off_s:
             away = _horizontal_unit(self._retreat_goal[:3, 3])
@@ -482,7 +491,7 @@ class HandoverMission(FetchMission):
         moved = invert(self._retreat_from) @ obs.T_odom_base
         if np.linalg.norm(moved[:2, 3]) >= h.retreat_base_m:
             self._enter(Phase.DONE)
-            return Command(gripper_closure=0.0)
+            return Command(gripper_closure=closure)
         return Command(
-            base_twist=base, arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=0.0
+            base_twist=base, arm_twist=twist, arm_frame=TwistFrame.EE, gripper_closure=closure
         )

@@ -69,8 +69,8 @@ class FakeRobot:
         vx, vy, wz = command.base_twist * DT
         self.T_odom_base = self.T_odom_base @ planar(vx, vy, wz)
         self.T_base_ee = self.T_base_ee @ se3_exp(command.arm_twist * DT)
-        if command.gripper_closure == 0.0:
-            self.opening = 0.12
+        if command.gripper_closure is not None and command.gripper_closure < 1.0:
+            self.opening = max(self.opening, 0.12 * (1.0 - command.gripper_closure))
         self.t = round(self.t + DT, 6)
 
 
@@ -176,6 +176,9 @@ def test_person_found_approached_offered_and_released_on_the_pull():
     assert min(clearances) >= h.base_radius_m + h.min_clearance_m + h.body_radius_m - 0.01
     assert mission.released_at > pull_at["t"]  # released on the pull, not before
     assert mission.released_at - pull_at["t"] < 0.5  # ... and soon after it
+    # the fingers opened just clear of the object, not wide (into the person's wrist)
+    clearance = robot.opening - mission.grasp.width
+    assert mission.handover.release_clearance_m <= clearance < 0.03
 
 
 def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_hand():
