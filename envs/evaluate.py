@@ -125,6 +125,9 @@ def summarise(records: list[dict]) -> dict:
             "p95": float(np.percentile(latencies, 95)),
             "max": float(np.max(latencies)),
         }
+    handovers = [r for r in records if "closest_base_to_person_m" in r]
+    if handovers:  # hand-over: safety, the release and the human tracker
+        extra["handover"] = _handover_summary(handovers)
     return {
         **extra,
         "episodes": n,
@@ -141,6 +144,32 @@ def summarise(records: list[dict]) -> dict:
             "median": float(np.nanmedian(sim)) if n and np.isfinite(sim).any() else None
         },
         "seeds": sorted(r["seed"] for r in records),
+    }
+
+
+def _handover_summary(records: list[dict]) -> dict:
+    """The closest approach of the base to the person over all episodes [m], the episodes
+    with a robot-person contact, the release's gap to the palm [m] and time from the
+    reach [s], and the human tracker's palm error [m] and delivered rate [Hz] (medians
+    over the episodes that have them)."""
+
+    def values(key: str) -> list[float]:
+        return [r[key] for r in records if r.get(key) is not None]
+
+    def median(key: str) -> float | None:
+        v = values(key)
+        return float(np.median(v)) if v else None
+
+    closest = values("closest_base_to_person_m")
+    gaps = values("release_gap_m")
+    return {
+        "closest_base_to_person_m": float(np.min(closest)) if closest else None,
+        "episodes_with_contact": sum(1 for r in records if r.get("robot_person_contacts")),
+        "release_gap_m_median": median("release_gap_m"),
+        "release_gap_m_max": float(np.max(gaps)) if gaps else None,
+        "reach_to_release_s_median": median("reach_to_release_s"),
+        "palm_error_m_median": median("palm_error_median_m"),
+        "human_tracker_rate_hz_median": median("human_tracker_rate_hz"),
     }
 
 
@@ -183,6 +212,38 @@ def format_summary(summary: dict) -> str:
                 f"median {lat['median']:.2f} s, p95 {lat['p95']:.2f} s, max {lat['max']:.2f} s",
             )
         )
+    if "handover" in summary:
+        h = summary["handover"]
+
+        def cm(x):
+            return "-" if x is None else f"{100 * x:.1f} cm"
+
+        rows += [
+            (
+                "closest base-person",
+                f"{cm(h['closest_base_to_person_m'])} (bumper to trunk or legs, all episodes); "
+                f"{h['episodes_with_contact']} episodes with a robot-person contact",
+            ),
+            (
+                "release",
+                f"gap to the palm median {cm(h['release_gap_m_median'])}, max "
+                f"{cm(h['release_gap_m_max'])}; reach to release median "
+                + (
+                    "-"
+                    if h["reach_to_release_s_median"] is None
+                    else f"{h['reach_to_release_s_median']:.1f} s"
+                ),
+            ),
+            (
+                "human tracker",
+                f"palm error median {cm(h['palm_error_m_median'])}, delivered "
+                + (
+                    "-"
+                    if h["human_tracker_rate_hz_median"] is None
+                    else f"{h['human_tracker_rate_hz_median']:.1f} Hz"
+                ),
+            ),
+        ]
     rows += [(f"failure: {k}", str(v)) for k, v in summary["failures"].items()]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

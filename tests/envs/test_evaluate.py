@@ -254,3 +254,30 @@ def test_a_missing_or_malformed_baseline_is_named(tmp_path, content, message):
         path.write_text(content)
     with pytest.raises(ConfigError, match=message):
         ev.baseline_gate({"episodes": 10, "successes": 10}, path)
+
+
+def test_a_handover_summary_gives_the_closest_approach_contacts_and_the_release():
+    def record(seed, closest, contacts, gap, success):
+        return {
+            "seed": seed,
+            "success": success,
+            "failure": None if success else "robot_person_contact",
+            "wall_time_s": 1.0,
+            "closest_base_to_person_m": closest,
+            "robot_person_contacts": contacts,
+            "release_gap_m": gap,
+            "reach_to_release_s": 10.0 + seed,
+            "palm_error_median_m": 0.0,
+            "human_tracker_rate_hz": 25.0,
+        }
+
+    records = [record(0, 0.52, 0, 0.01, True), record(1, 0.47, 3, None, False),
+               record(2, 0.61, 0, 0.03, True)]  # fmt: skip
+    h = ev.summarise(records)["handover"]
+    assert h["closest_base_to_person_m"] == 0.47  # the worst episode's, not a median
+    assert h["episodes_with_contact"] == 1
+    assert h["release_gap_m_median"] == pytest.approx(0.02)  # over the episodes that let go
+    assert h["release_gap_m_max"] == 0.03
+    assert h["reach_to_release_s_median"] == 11.0
+    text = ev.format_summary(ev.summarise(records))
+    assert "47.0 cm" in text and "1 episodes with a robot-person contact" in text
