@@ -18,7 +18,7 @@ from tqdm import tqdm
 from envs import oracles
 from envs.episode import BAR, build_perception, mission_outcome, timed_step
 from envs.latency import DeliveredLate
-from envs.person import ROOM_CAMERAS
+from envs.person import ROOM_CAMERAS, nearest_room_camera
 from envs.records import run_recorded
 from envs.robot import planar_transform
 from envs.sim import Simulation
@@ -50,8 +50,14 @@ def run_handover_episode(
     perception: str = "oracle",
     video: str | None = None,
     progress: bool = False,
+    on_step=None,
 ) -> dict:
-    """Run one hand-over episode; return its record (JSON-serialisable)."""
+    """Run one hand-over episode; return its record (JSON-serialisable).
+
+    ``on_step(sim, obs, mission, script)``, if given, is called after every control step
+    (the simulation, the new observation, the mission, the person's PersonScript): for
+    pictures and custom logs; it must not change the simulation.
+    """
     t_wall = time.perf_counter()
     spec = task.check_perception(perception)
     scene, draw = handover_scene(task, seed)
@@ -105,6 +111,8 @@ def run_handover_episode(
             judge.update()
             if writer is not None:
                 writer.write(_video_frame(sim, obs, mission))
+            if on_step is not None:
+                on_step(sim, obs, mission, script)
             if mission.phase is Phase.FAILED or judge.dropped or judge.tug_of_war():
                 break
             if mission.finished:
@@ -178,21 +186,29 @@ def run_handover_episode_safe(task: HandoverTask, seed: int, perception: str = "
     )
 
 
-def _video_frame(sim: Simulation, obs, mission: HandoverMission) -> np.ndarray:
+def room_view(sim: Simulation, pose, width: int = 320, height: int = 240) -> np.ndarray:
+    """(H, W, 3) the room camera nearest the person, with the joints of ``pose`` (a
+    HumanPose, room frame; None draws nothing) on it, the palm in red."""
     import cv2
 
+    name = nearest_room_camera(sim.person.root_xy())
+    image = sim.render(name, width, height).copy()
+    if pose is not None and len(pose.joint_names):
+        camera = sim.camera_model(name, width, height)
+        T = invert(sim.T_world_camera(name))
+        P = pose.joint_positions @ T[:3, :3].T + T[:3, 3]
+        uv, seen = camera.project_masked(P, near=0.05)
+        for (u, v), in_front, joint in zip(uv, seen, pose.joint_names, strict=True):
+            if in_front:
+                colour = (230, 40, 40) if joint == "rpalm" else (40, 220, 40)
+                cv2.circle(image, (int(round(u)), int(round(v))), 3, colour, -1)
+    return image
+
+
+def _video_frame(sim: Simulation, obs, mission: HandoverMission) -> np.ndarray:
     from envs.video import label, side_by_side
 
-    hand = label(obs.frames["hand"].image.copy(), [f"phase: {mission.phase.value}",
-                                                   f"t = {obs.t:5.2f} s"])  # fmt: skip
-    room = sim.render("room0")
-    pose = mission.person
-    if pose is not None:
-        frame_cam = sim.camera_model("room0")
-        T_cam_world = invert(sim.T_world_camera("room0"))
-        P = pose.joint_positions @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
-        for (u, v), z, name in zip(frame_cam.project(P), P[:, 2], pose.joint_names, strict=True):
-            if z > 0.05:
-                colour = (255, 60, 60) if name == "rpalm" else (60, 255, 60)
-                cv2.circle(room, (int(round(u)), int(round(v))), 3, colour, -1)
-    return side_by_side(hand, label(room, ["room0: tracked joints, palm in red"]))
+    lines = [f"phase: {mission.phase.value}", f"t = {obs.t:5.2f} s"]
+    hand = label(obs.frames["hand"].image.copy(), lines)
+    room = label(room_view(sim, mission.person), ["room camera: tracked joints, palm red"])
+    return side_by_side(hand, room)

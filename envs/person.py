@@ -123,6 +123,12 @@ def attach_person(arena: mjcf.RootElement, prop_bodies: tuple[str, ...] = ()) ->
                 arena.contact.add("exclude", body1=PREFIX + name, body2=prop)
 
 
+def nearest_room_camera(xy) -> str:
+    """The room camera nearest a place on the floor (2,) [m]."""
+    p = np.asarray(xy, dtype=float)[:2]
+    return min(ROOM_CAMERAS, key=lambda n: float(np.linalg.norm(np.array(ROOM_CAMERAS[n][:2]) - p)))
+
+
 def add_room_cameras(arena: mjcf.RootElement) -> tuple[str, ...]:
     """Add the ROOM_CAMERAS to a scene's MJCF; their names."""
     from envs.cameras import mujoco_from_opencv_rotation

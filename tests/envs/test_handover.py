@@ -133,3 +133,26 @@ def test_the_handover_perception_takes_a_human_tracker():
     assert spec["human_tracker"] == "oracle" and spec["detector"] == "vision"
     with pytest.raises(ConfigError, match="human_tracker"):
         TASK.check_perception("oracle,human_tracker=elsewhere")
+
+
+def test_the_room_view_is_the_nearest_camera_with_the_tracked_palm_drawn(scene_and_draw):
+    from envs.handover_episode import room_view
+    from envs.oracles import OracleHumanTracker
+    from envs.person import ROOM_CAMERAS, nearest_room_camera
+
+    for name, eye in ROOM_CAMERAS.items():
+        assert nearest_room_camera(np.array(eye[:2]) * 0.9) == name
+    scene, _ = scene_and_draw
+    sim = Simulation(scene, observe_cameras=())
+    sim.reset(3)
+    pose = OracleHumanTracker(sim).update({})
+    plain, drawn = room_view(sim, None), room_view(sim, pose)
+    red = (drawn[..., 0] > 200) & (drawn[..., 1] < 80) & (drawn[..., 2] < 80)
+    assert red.any() and not np.array_equal(plain, drawn)
+    name = nearest_room_camera(sim.person.root_xy())
+    T = np.linalg.inv(sim.T_world_camera(name))
+    palm = T[:3, :3] @ sim.person.palm() + T[:3, 3]
+    u, v = sim.camera_model(name).project(palm[None])[0]
+    rows, cols = np.nonzero(red)
+    assert np.min(np.hypot(cols - u, rows - v)) < 3  # the red dot on the true palm
+    sim.close()
