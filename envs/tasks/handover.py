@@ -12,10 +12,9 @@ the robot's side is not:
 * when the object's surface is within ``take_gap_m`` of the palm's for
   ``take_dwell_s``, the person grips it: a spring-damper (bounded by the
   person's seeded strength, carrying the object's weight) from the object to
-  its place in the hand at the grip, and draws the hand back towards the body
-  by ``pull_m``;
-* once the fingers let go, the person holds it and, a second later, withdraws
-  the arm.
+  its place in the hand at the grip, drawn back towards the body by
+  ``pull_m``;
+* once the fingers let go, the person holds it and withdraws the arm.
 
 Success (:class:`HandoverJudge`, ground truth): the object taken (held by the
 person, off the robot's fingers, ``taken_hold_s``), released within
@@ -180,7 +179,6 @@ class PersonScript:
     STIFFNESS_N_M, DAMPING_N_S_M = 1500.0, 60.0  # as the slip task's PersonPull
     ROT_STIFFNESS_NM_RAD, ROT_DAMPING_NMS_RAD, MAX_TORQUE_NM = 4.0, 0.3, 3.0
     LET_GO_S = 0.2  # no finger contact this long: the robot has let go [s]
-    WITHDRAW_AFTER_S = 1.0  # the person withdraws the arm this long after [s]
 
     def __init__(self, sim, task: HandoverTask, draw: HandoverDraw) -> None:
         self.sim, self.task, self.draw = sim, task, draw
@@ -228,10 +226,9 @@ class PersonScript:
             if person.reach_blend >= 1.0 and task.take_gap_m / 2 < self.gap_m < task.meet_m:
                 # an object offered near the hand: the hand goes to it
                 step = min(task.meet_speed_m_s * sim.config.control_period, self.gap_m)
-                # to the object's lower part, from the person's side: the forearm rising
-                # behind the hand passes below the fingers on the object's top
-                low = 0.6 * sim.props[self.target].half_height
-                aim = sim.T_world_prop(self.target)[:3, 3] - np.array([0.0, 0.0, low])
+                # to the object's middle, from the person's side: the forearm stays level
+                # behind the hand, away from the fingers on the object's top
+                aim = sim.T_world_prop(self.target)[:3, 3] - np.array([0.0, 0.0, 0.04])
                 towards = aim - person.palm()
                 person.reach_goal = person.reach_goal + step * towards / np.linalg.norm(towards)
             if self.gap_m <= task.take_gap_m:
@@ -240,19 +237,13 @@ class PersonScript:
                     self._grip(t)
             else:
                 self._near_since = None
-        elif self.state is Take.GRIPPING:  # the hand draws the object back
-            pull = min(task.pull_speed_m_s * (t - self.grip_t), self.draw.pull_m)
-            person.reach_goal = self._grip_goal + pull * self._to_body
+        elif self.state is Take.GRIPPING:
             if t - self.finger_contact_t >= self.LET_GO_S:
                 self.state, self.release_t = Take.HOLDING, t
                 self.release_gap_m = self.gap_m
-                self._reach_goal = person.reach_goal.copy()
-        elif self.state is Take.HOLDING:  # the arm withdraws with the object, once the
-            # robot's hand is off it, at the hand's height (not up into the fingers)
-            s = min(1.0, max(0.0, t - self.release_t - self.WITHDRAW_AFTER_S) / 1.5)
-            chest = self._chest()
-            chest[2] = min(chest[2], self._reach_goal[2])
-            person.reach_goal = (1 - s) * self._reach_goal + s * chest
+        elif self.state is Take.HOLDING:  # the arm withdraws with the object
+            s = min(1.0, (t - self.release_t) / 1.5)
+            person.reach_goal = (1 - s) * self._reach_goal + s * self._chest()
 
     def _start_reach(self, t: float) -> None:
         person, d = self.person, self.draw
@@ -288,7 +279,6 @@ class PersonScript:
         to_body = np.array([*self.person.root_xy(), 0.0]) - T_hand[:3, 3]
         to_body[2] = 0.0
         self._to_body = to_body / max(np.linalg.norm(to_body), 1e-6)
-        self._grip_goal = self.person.reach_goal.copy()
         self.state, self.grip_t = Take.GRIPPING, t
 
     def _gap(self) -> float:
@@ -305,8 +295,10 @@ class PersonScript:
         self._contacts(sim)
         if self.state not in (Take.GRIPPING, Take.HOLDING):
             return
+        t = sim.time
+        pull = min(self.task.pull_speed_m_s * (t - self.grip_t), self.draw.pull_m)
         T_goal = self.person.T_world_hand() @ self._T_hand_obj
-        goal = T_goal[:3, 3]
+        goal = T_goal[:3, 3] + pull * self._to_body
         T = sim.T_world_prop(self.target)
         v = sim.prop_velocity(self.target)
         f = self.STIFFNESS_N_M * (goal - T[:3, 3]) - self.DAMPING_N_S_M * v[:3]

@@ -82,9 +82,6 @@ class HandoverConfig:
             there for the hand to come [m]; follow_again_m: a palm that moves this far
             from where it was then is followed again [m]; offer_stall_s:
             an arm that came no nearer by 5 mm for this long holds where it is [s].
-        offer_patience_s, closer_step_m: held still this long [s] and not taken, the
-            object is offered again this much nearer the palm [m] (the person's arm may
-            be at its reach).
         ease_grip_within_m: the object this close to the palm [m]: the grip eases to
             ``offer_grip_force_n`` and the slip monitor starts.
         offer_grip_force_n: the grip while offering [N] (a person can draw the
@@ -122,15 +119,13 @@ class HandoverConfig:
     offer_tolerance_m: float = 0.02
     follow_again_m: float = 0.15
     offer_stall_s: float = 1.0
-    offer_patience_s: float = 2.5
-    closer_step_m: float = 0.02
     ease_grip_within_m: float = 0.3
     offer_grip_force_n: float = 15.0
     palm_velocity_time_constant_s: float = 0.3
     person_lost_s: float = 3.0
     retreat_arm_m: float = 0.12
     open_s: float = 0.5
-    release_clearance_m: float = 0.03
+    release_clearance_m: float = 0.015
     release_step: float = 0.1
     back_off_s: float = 1.5
     retreat_base_m: float = 0.4
@@ -231,8 +226,6 @@ class HandoverMission(FetchMission):
         self._monitoring = False
         self._offer_point: np.ndarray | None = None  # where the object is held out (odom)
         self._palm_at_offer: np.ndarray | None = None  # the palm then (odom)
-        self._offered_still_at = 0.0  # when it was held still there [s]
-        self._closer_m = 0.0  # how much nearer the palm than offer_distance_m [m]
         self._best_offer_error, self._improved_at = math.inf, 0.0
         self._release_closure = 0.0
         self._retreat_from: np.ndarray | None = None
@@ -384,14 +377,11 @@ class HandoverMission(FetchMission):
             palm_then = T_base_odom[:3, :3] @ self._palm_at_offer + T_base_odom[:3, 3]
             if np.linalg.norm(palm - palm_then) > h.follow_again_m:  # the hand went elsewhere
                 self._offer_point = None
-            elif self._t - self._offered_still_at > h.offer_patience_s:  # not taken: closer
-                self._offer_point = None
-                self._closer_m = min(self._closer_m + h.closer_step_m, h.offer_distance_m)
         moving = self._offer_point is None
         if moving:
             # below a palm held high, the hand's wrist keeps out of its way: farther out
             short = min(0.5 * max(0.0, palm[2] + h.offer_height_m - h.max_offer_height_m), 0.08)
-            offer = palm + (h.offer_distance_m + short - self._closer_m) * u
+            offer = palm + (h.offer_distance_m + short) * u
             offer[2] = min(palm[2] + h.offer_height_m, h.max_offer_height_m)
         goal = np.eye(4)
         goal[:3, :3] = self._offer_rotation
@@ -412,7 +402,6 @@ class HandoverMission(FetchMission):
                 held_now = (obs.T_base_ee @ self._T_ee_obj)[:3, 3]
                 self._offer_point = obs.T_odom_base[:3, :3] @ held_now + obs.T_odom_base[:3, 3]
                 self._palm_at_offer = obs.T_odom_base[:3, :3] @ palm + obs.T_odom_base[:3, 3]
-                self._offered_still_at = self._t
                 self._best_offer_error = math.inf
         held = (obs.T_base_ee @ self._T_ee_obj)[:3, 3]
         if self.offered_at is None and np.linalg.norm(held - palm) < h.ease_grip_within_m:
@@ -451,7 +440,7 @@ class HandoverMission(FetchMission):
         body = self._body_in_base(obs)
         near = body[np.argmin(np.linalg.norm(body, axis=1))]
         towards = near / max(np.linalg.norm(near), 1e-6)
-        if np.linalg.norm(near) <= self._clearance_needed() + 0.02 and v @ towards > 0:
+        if np.linalg.norm(near) <= self._clearance_needed() + 0.03 and v @ towards > 0:
             v -= (v @ towards) * towards  # only sideways, not closer
         return np.array([v[0], v[1], 0.0])
 

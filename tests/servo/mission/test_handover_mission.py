@@ -178,33 +178,26 @@ def test_person_found_approached_offered_and_released_on_the_pull():
     assert mission.released_at - pull_at["t"] < 0.5  # ... and soon after it
     # the fingers opened just clear of the object, not wide (into the person's wrist)
     clearance = robot.opening - mission.grasp.width
-    wanted = mission.handover.release_clearance_m
-    assert wanted <= clearance < wanted + 0.015
+    assert mission.handover.release_clearance_m <= clearance < 0.03
 
 
-def test_the_object_is_held_out_in_front_of_the_palm_held_still_then_brought_closer():
-    samples = []  # (t, held position, offset from the palm) while held still
+def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_hand():
+    held, offsets = [], []
 
     def watch(robot, mission):
         if mission.phase is Phase.OFFER and mission._offer_point is not None:
-            held = held_in_odom(robot, mission)
-            samples.append((robot.t, held, held - palm_ahead(robot.t)))
+            held.append(held_in_odom(robot, mission))
+            offsets.append(held[-1] - palm_ahead(robot.t))
 
     robot, mission = make(palm_ahead)
     run(robot, mission, 30.0, watch)
-    assert len(samples) > 100, "the object never reached its offer point"
+    assert len(held) > 100, "the object never reached its offer point"
     h = mission.handover
-    t0 = samples[0][0]
-    first = [s for s in samples if s[0] < t0 + h.offer_patience_s]
-    # 8 cm in front of the palm, towards the robot (the palm sways 2 cm) ...
-    assert np.linalg.norm(first[0][2][:2]) == pytest.approx(h.offer_distance_m, abs=0.03)
-    assert first[0][2][0] < 0
-    # ... held still while the hand sways, for the hand to come ...
-    assert np.ptp(np.array([s[1] for s in first]), axis=0).max() < 0.01
-    # ... and, not taken, offered again nearer the palm, never past it
-    last = np.linalg.norm(samples[-1][2][:2])
-    assert last < np.linalg.norm(first[0][2][:2]) - h.closer_step_m
-    assert samples[-1][2][0] < 0.03
+    first = np.linalg.norm(offsets[0][:2])
+    # 8 cm in front of the palm, towards the robot (the palm sways 2 cm)
+    assert first == pytest.approx(h.offer_distance_m, abs=0.03)
+    assert offsets[0][0] < 0
+    assert np.ptp(np.array(held), axis=0).max() < 0.01  # then still while the hand sways
 
 
 def test_a_person_who_never_pulls_fails_as_not_taken():
@@ -241,13 +234,9 @@ def test_a_hand_that_moves_away_is_followed_to_its_new_place():
         return palm_ahead(t) + (np.array([0.0, 0.3, 0.0]) if t > 20.0 else 0.0)
 
     robot, mission = make(palm)
-    run(robot, mission, 19.9)
-    before = held_in_odom(robot, mission)
     run(robot, mission, 30.0)
-    after = held_in_odom(robot, mission)
-    final = after - palm(robot.t)
-    assert after[1] - before[1] > 0.25  # it went with the hand
-    assert np.linalg.norm(final[:2]) <= mission.handover.offer_distance_m + 0.03
+    final = held_in_odom(robot, mission) - palm(robot.t)
+    assert np.linalg.norm(final[:2]) == pytest.approx(mission.handover.offer_distance_m, abs=0.04)
 
 
 def test_the_fingers_are_turned_to_close_across_the_persons_approach():
