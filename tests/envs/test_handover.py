@@ -131,8 +131,9 @@ def test_one_oracle_handover_hands_the_object_to_the_person():
 def test_the_handover_perception_takes_a_human_tracker():
     spec = TASK.check_perception("vision,human_tracker=oracle")
     assert spec["human_tracker"] == "oracle" and spec["detector"] == "vision"
-    with pytest.raises(ConfigError, match="human_tracker"):
-        TASK.check_perception("oracle,human_tracker=elsewhere")
+    for refused in ("oracle,human_tracker=elsewhere", "vision", "oracle,human_tracker=vision"):
+        with pytest.raises(ConfigError, match="human_tracker"):
+            TASK.check_perception(refused)  # before any episode, not as failed records
 
 
 def test_the_room_view_is_the_nearest_camera_with_the_tracked_palm_drawn(scene_and_draw):
