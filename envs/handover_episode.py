@@ -97,11 +97,11 @@ def run_handover_episode(
         while sim.time < task.time_limit:
             bar.update(sim.time - bar.n)
             bar.set_postfix_str(mission.phase.name, refresh=False)
-            seen_before = mission._person_seen_at
+            seen_before = mission.person_seen_at
             command = timed_step(mission, obs, watch, HANDOVER_MODULES)
             audit.judge(invert(sim.T_world_camera("hand")) @ sim.T_world_prop(task.target),
                         task.target)  # fmt: skip
-            if mission._person_seen_at is not None and mission._person_seen_at != seen_before:
+            if mission.person_seen_at is not None and mission.person_seen_at != seen_before:
                 palm_errors.append(float(np.linalg.norm(mission.palm_room - sim.person.palm())))
             if mission.phase in (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER):
                 tracking_s += scene.control_period

@@ -6,16 +6,17 @@ After the fetch (recognise ... lift, drive away: servo.mission.fetch) the robot
 
 * **find_person**: the human tracker runs on the room's calibrated cameras until it
   reports the person (their joints and right palm, room frame).
-* **approach_person**: the base drives to a stand-off in front of them, chosen so
-  that the object, held where it is, comes to ``offer_distance_m`` in front of the
-  palm; the base never plans closer than ``min_clearance_m`` to the body.
-* **offer**: PBVS with feed-forward [004 eqs. 30–37] keeps the held object
-  ``offer_distance_m`` in front of the tracked palm while the hand moves; once
-  there, the grip eases to ``offer_grip_force_n`` and the visual slip monitor
-  (servo.grasp.VisualSlipMonitor on the model tracker's estimates of the
-  hand-object transform) watches for the person's pull: the slip monitor's
-  ``release`` reaction [004 §6.2] opens the hand.
-* **retreat**: the arm draws back and the base backs away.
+* **approach_person**: the base drives to a stand-off in front of them
+  (``standoff_m`` from the pelvis), never planned nearer than ``min_clearance_m``
+  to the tracked body, while the arm brings the held object near the base.
+* **offer**: PBVS with feed-forward [004 eqs. 30–37] brings the held object
+  ``offer_distance_m`` in front of the tracked palm, then holds it still for the
+  hand to come (following a hand that moves away); near the palm the grip eases to
+  ``offer_grip_force_n`` and the visual slip monitor (servo.grasp.VisualSlipMonitor
+  on the model tracker's estimates of the hand-object transform) watches for the
+  person's pull: the slip monitor's ``release`` reaction [004 §6.2] opens the hand.
+* **retreat**: the fingers open just clear of the object, the hand backs off along
+  its approach axis, the base backs away.
 
 The room cameras' poses are given in the room frame (their calibration), and the
 robot knows where its odometry frame lies in the room (``T_room_odom``: its map
@@ -217,7 +218,7 @@ class HandoverMission(FetchMission):
         self.palm_room: np.ndarray | None = None  # the last tracked palm, room frame [m]
         self.released_at: float | None = None
         self.offered_at: float | None = None
-        self._person_seen_at: float | None = None
+        self.person_seen_at: float | None = None  # the last OK report's time [s]
         self._palm_velocity = np.zeros(3)  # base frame [m/s]
         self._last_palm: tuple[float, np.ndarray] | None = None  # (t, odom position)
         self._offer_rotation: np.ndarray | None = None
@@ -241,12 +242,10 @@ class HandoverMission(FetchMission):
 
     # ------------------------------------------------------------- plumbing
     def cameras(self) -> tuple[str, ...]:
-        """The cameras this mission's next step looks through (only those are rendered)."""
-        if self.phase in (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER):
-            return (self.camera, *self.room_cameras)
-        if self.phase is Phase.DRIVE_AWAY:  # the person is looked for from its end on
-            return (self.camera, *self.room_cameras)
-        return (self.camera,)
+        """The cameras this mission's next step looks through (only those are rendered):
+        the room's from the drive away on (its end's observation is find_person's first)."""
+        watching = (Phase.DRIVE_AWAY, Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER)
+        return (self.camera, *self.room_cameras) if self.phase in watching else (self.camera,)
 
     def step(self, obs: Observation) -> Command:
         if self.phase not in HANDOVER_PHASES:
@@ -291,7 +290,7 @@ class HandoverMission(FetchMission):
             self._palm_velocity = (1 - a) * self._palm_velocity + a * v_base
         self._last_palm = (self._t, palm_odom)
         self.person, self.palm_room = pose, palm
-        self._person_seen_at = self._t
+        self.person_seen_at = self._t
         return True
 
     def _in_base(self, obs: Observation, p_room: np.ndarray) -> np.ndarray:
@@ -299,7 +298,7 @@ class HandoverMission(FetchMission):
         return T_base_room[:3, :3] @ p_room + T_base_room[:3, 3]
 
     def _person_lost(self) -> bool:
-        seen = self._person_seen_at
+        seen = self.person_seen_at
         return seen is None or self._t - seen > self.handover.person_lost_s
 
     def _hold(self, force: float | None = None) -> Command:
