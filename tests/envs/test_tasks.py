@@ -12,7 +12,7 @@ from servo.errors import ConfigError
 def test_every_mission_is_a_task_named_as_on_the_command_line():
     from envs.cli import build_parser
 
-    assert set(tasks()) == {"fetch", "align_track", "slip"}
+    assert set(tasks()) == {"fetch", "align_track", "slip", "handover"}
     for name, cls in tasks().items():
         task = cls()
         assert isinstance(task, Task) and task.mission == name
