@@ -98,21 +98,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _task(args: argparse.Namespace):
-    from envs.tasks.fetch import FetchTaskConfig
+    from envs.tasks.base import task_for
 
-    if getattr(args, "mission", "fetch") == "align_track":
-        from envs.tasks.align_track import AlignTrackTask
-
-        return AlignTrackTask(prop=args.target)
-    if getattr(args, "mission", "fetch") == "slip":
-        from envs.tasks.slip import SlipTask
-
-        return SlipTask(prop=args.target, scenario=args.scenario or "stable")
-    if getattr(args, "mission", "fetch") == "handover":
-        from envs.tasks.handover import HandoverTask
-
-        return HandoverTask(target=args.target, conditions=args.conditions or "clean")
-    return FetchTaskConfig(target=args.target, conditions=args.conditions or "clean")
+    mission = getattr(args, "mission", "fetch")
+    return task_for(mission, args.target, args.conditions, getattr(args, "scenario", None))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:

@@ -18,7 +18,7 @@ from tqdm import tqdm
 from envs import oracles
 from envs.episode import BAR, build_perception, mission_outcome, timed_step
 from envs.latency import DeliveredLate
-from envs.person import ROOM_CAMERAS, nearest_room_camera
+from envs.person import nearest_room_camera
 from envs.records import run_recorded
 from envs.robot import planar_transform
 from envs.sim import Simulation
@@ -33,15 +33,10 @@ from servo.perception import HANDOVER_MODULES, MODULES
 AFTER_DONE_S = 3.0  # after the mission's end, the person's take is watched this long [s]
 
 
-def build_human_tracker(sim: Simulation, source: str, seed: int):
-    """The episode's human tracker: the oracle (seeded from the episode seed)."""
-    if source == "oracle":
-        return oracles.OracleHumanTracker(sim, rng=np.random.default_rng([seed, 0x4B]))
-    from servo.errors import ConfigError
-
-    raise ConfigError(
-        f"human_tracker source '{source}': only the oracle runs in the hand-over loop so far"
-    )
+def build_human_tracker(sim: Simulation, seed: int):
+    """The episode's human tracker: the oracle, seeded from the episode seed (the only
+    source HandoverTask.check_perception lets through so far)."""
+    return oracles.OracleHumanTracker(sim, rng=np.random.default_rng([seed, 0x4B]))
 
 
 def run_handover_episode(
@@ -67,7 +62,7 @@ def run_handover_episode(
     watch = sim.timing = Stopwatch()
     timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
     human = DeliveredLate(  # a tracker slower than the control period delivers late
-        TimedModule(build_human_tracker(sim, spec["human_tracker"], seed), "human_tracker", watch),
+        TimedModule(build_human_tracker(sim, seed), "human_tracker", watch),
         now=lambda: sim.time,
         period_s=scene.control_period,
     )
@@ -79,7 +74,7 @@ def run_handover_episode(
         timed["pose_init"],
         audit,
         human,
-        () if spec["human_tracker"] == "oracle" else tuple(ROOM_CAMERAS),
+        (),  # the oracle human tracker looks at no image: no room camera is rendered
         planar_transform(*scene.robot_start),  # the odometry frame in the room
     )
     script = PersonScript(sim, task, draw)

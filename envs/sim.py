@@ -13,15 +13,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from envs import rendering
-from envs.cameras import camera_id, camera_model, camera_pose_world, mujoco_from_opencv_rotation
+from envs.cameras import camera_id, camera_model, mujoco_from_opencv_rotation
 from envs.conditions import ConditionsState
 from envs.config import SceneConfig
+from envs.ground_truth import GroundTruth
 from envs.props import Prop
 from envs.randomize import SceneRandomizer, hue_shifted
 from envs.robot import planar_transform
@@ -35,17 +35,7 @@ CONDITIONS_STREAM = 0xC0D1  # the appearance conditions' random stream, beside t
 SETTLE_TIME_S = 0.2  # physics run after placing the props, before t = 0
 
 
-@dataclass(frozen=True)
-class Contact:
-    """One active contact (ground truth): geom names, world position [m], normal force [N]."""
-
-    geom1: str
-    geom2: str
-    pos: np.ndarray
-    normal_force: float
-
-
-class Simulation:
+class Simulation(GroundTruth):
     """A seeded scene the robot acts in.
 
     Args:
@@ -329,42 +319,23 @@ class Simulation:
         mujoco.mj_comPos(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
 
-    def apply_prop_force(self, name: str, force_world_n) -> None:
-        """Push a prop with an external force (3,) [N] at its centre of mass, world frame.
+    def apply_prop_force(self, name: str, force_world_n, torque_world_nm=(0.0, 0.0, 0.0)) -> None:
+        """Push a prop with an external force (3,) [N] at its centre of mass and a torque
+        (3,) [N m] about it, world frame.
 
-        The force stays applied through the following steps until changed
-        (zero removes it): a scripted disturbance such as a person pulling
-        the object out of the gripper. Ground-truth side of the simulation.
+        They stay applied through the following steps until changed (zero removes
+        them): a scripted disturbance such as a person pulling the object out of the
+        gripper. Ground-truth side of the simulation.
         """
         b = self._prop(name).body_id
-        f = np.asarray(force_world_n, dtype=float)
-        if f.shape != (3,) or not np.all(np.isfinite(f)):
-            raise ConfigError(f"apply_prop_force: force must be a finite (3,) vector [N], got {f}")
-        self.data.xfrc_applied[b, :3] = f
-        self.data.xfrc_applied[b, 3:] = 0.0
-
-    def apply_prop_wrench(self, name: str, force_world_n, torque_world_nm) -> None:
-        """apply_prop_force with a torque (3,) [N m] about the centre of mass, world frame."""
-        self.apply_prop_force(name, force_world_n)
-        tau = np.asarray(torque_world_nm, dtype=float)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
-            raise ConfigError(f"apply_prop_wrench: torque must be a finite (3,) vector, got {tau}")
-        self.data.xfrc_applied[self._prop(name).body_id, 3:] = tau
-
-    def robot_person_contacts(self) -> list[tuple[str, str]]:
-        """(robot geom, person geom) names of the contacts of the last physics step
-        (ground truth); empty without a person."""
-        if self.person is None or self.data.ncon == 0:
-            return []
-        m = self.model
-        pairs = self.data.contact.geom[: self.data.ncon]
-        person = np.isin(pairs, list(self.person.geom_ids))
-        robot = np.isin(pairs, self._robot_geoms)
-        hits = (person[:, 0] & robot[:, 1]) | (person[:, 1] & robot[:, 0])
-        return [
-            tuple(sorted((m.geom(a).name, m.geom(b).name), key=lambda n: n.startswith("person")))
-            for a, b in pairs[hits]
-        ]
+        wrench = {"force": force_world_n, "torque": torque_world_nm}
+        for what, value in wrench.items():
+            v = np.asarray(value, dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ConfigError(f"apply_prop_force: {what} must be a finite (3,) vector, got {v}")
+            wrench[what] = v
+        self.data.xfrc_applied[b, :3] = wrench["force"]
+        self.data.xfrc_applied[b, 3:] = wrench["torque"]
 
     def prop_velocity(self, name: str) -> np.ndarray:
         """(6,) linear [m/s] and angular [rad/s] velocity of a prop, world frame (ground truth)."""
@@ -414,61 +385,6 @@ class Simulation:
     def table_top_z(self) -> float:
         """Height of the dinner table's top surface [m] (ground truth)."""
         return self._table_top_z
-
-    # ----------------------------------------------------------- ground truth
-    def T_world_base(self) -> np.ndarray:
-        """Ground-truth pose (4, 4) of the robot's base frame in the world."""
-        return self.robot.T_world_base()
-
-    def T_world_camera(self, name: str) -> np.ndarray:
-        """Ground-truth OpenCV camera pose (4, 4) in the world."""
-        self._check_camera(name)
-        return camera_pose_world(self.data, self.camera_ids[name])
-
-    def T_world_prop(self, name: str) -> np.ndarray:
-        """Ground-truth pose (4, 4) of a prop's object frame in the world."""
-        return self._prop(name).T_world_obj()
-
-    def T_world_tcp(self) -> np.ndarray:
-        """Ground-truth pose (4, 4) of the tool centre point in the world."""
-        return self.robot.T_world_tcp()
-
-    @property
-    def prop_names(self) -> tuple[str, ...]:
-        return tuple(self.props)
-
-    def segmentation(
-        self, name: str, width: int | None = None, height: int | None = None
-    ) -> np.ndarray:
-        """(H, W) int: index into prop_names of the prop seen at each pixel, -1 elsewhere."""
-        self._check_camera(name)
-        w, h = self._image_size(name, width, height)
-        seg = self._renderers.render(self.data, self.camera_ids[name], w, h, segmentation=True)
-        geom_ids, obj_types = seg[..., 0], seg[..., 1]
-        lut = np.full(self.model.ngeom + 1, -1, dtype=np.int32)
-        for i, prop in enumerate(self.props.values()):
-            lut[list(prop.geom_ids)] = i
-        labels = lut[np.where(obj_types == int(mujoco.mjtObj.mjOBJ_GEOM), geom_ids, -1)]
-        return labels
-
-    def contacts(self) -> list[Contact]:
-        """Active contacts now (ground truth).
-
-        mj_step leaves no contact list behind, so they are recomputed on a
-        scratch copy of the state: querying never perturbs the trajectory.
-        """
-        m, d = self.model, self._scratch
-        mujoco.mj_copyData(d, m, self.data)
-        mujoco.mj_forward(m, d)
-        out = []
-        force = np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            mujoco.mj_contactForce(m, d, i, force)
-            out.append(
-                Contact(m.geom(c.geom1).name, m.geom(c.geom2).name, c.pos.copy(), float(force[0]))
-            )
-        return out
 
     def close(self) -> None:
         self._renderers.close()

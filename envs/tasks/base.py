@@ -38,3 +38,14 @@ def tasks() -> dict[str, type]:
 
     classes = (FetchTaskConfig, AlignTrackTask, SlipTask, HandoverTask)
     return {cls.mission: cls for cls in classes}
+
+
+def task_for(mission: str, target: str, conditions: str | None = None, scenario: str | None = None):
+    """The task ``servo eval MISSION`` and ``servo demo`` run: the object, and the
+    appearance conditions (fetch, handover) or the slip scenario (slip; default stable)."""
+    cls = tasks()[mission]
+    if mission == "align_track":
+        return cls(prop=target)
+    if mission == "slip":
+        return cls(prop=target, scenario=scenario or "stable")
+    return cls(target=target, conditions=conditions or "clean")

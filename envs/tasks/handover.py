@@ -314,7 +314,7 @@ class PersonScript:
         tn = np.linalg.norm(tau)
         if tn > self.MAX_TORQUE_NM:
             tau *= self.MAX_TORQUE_NM / tn
-        sim.apply_prop_wrench(self.target, f, tau)
+        sim.apply_prop_force(self.target, f, tau)
 
     def _contacts(self, sim) -> None:
         d = sim.data
