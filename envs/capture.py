@@ -351,50 +351,8 @@ class CaptureStudio:
         return inside
 
     def body_model(self) -> BodyModel:
-        """The person's kinematic tree and capsules for a tracker (servo.human.BodyModel).
-
-        The model's geometry, as a tracker adapted to the actor would have
-        it [001 §5], never the simulation's state. Spheres become
-        capsules of zero length; an ellipsoid (the flat hands) a capsule
-        along its longest semi-axis, its radius the geometric mean of the
-        other two.
-        """
-        m = self.model
-        bodies = range(1, m.nbody)
-        ends, radius, owner = [], [], []
-        for g in self._body_geoms:
-            R, p, size = quat_to_matrix(m.geom_quat[g]), m.geom_pos[g], m.geom_size[g]
-            kind = m.geom_type[g]
-            if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                half, r = R[:, 2] * size[1], size[0]
-            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-                half, r = np.zeros(3), size[0]
-            elif kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-                k = int(np.argmax(size[:3]))
-                small = np.sort(size[:3])[:2]
-                r = float(np.sqrt(small[0] * small[1]))  # a flat hand: the mean thickness
-                half = R[:, k] * max(size[k] - r, 0.0)
-            else:
-                raise ConfigError(f"body_model: geom type {kind} not supported")
-            ends.append([p - half, p + half])
-            radius.append(r)
-            owner.append(m.geom_bodyid[g] - 1)
-        hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
-        return BodyModel(
-            body_names=tuple(m.body(b).name for b in bodies),
-            parent=np.array([m.body_parentid[b] - 1 for b in bodies]),
-            offset_pos=m.body_pos[1:].copy(),
-            offset_rot=np.array([quat_to_matrix(m.body_quat[b]) for b in bodies]),
-            joint_names=tuple(m.joint(j).name for j in hinges),
-            joint_body=np.array([m.jnt_bodyid[j] - 1 for j in hinges]),
-            joint_axis=m.jnt_axis[hinges].copy(),
-            joint_qadr=np.array([m.jnt_qposadr[j] for j in hinges]),
-            joint_ref=m.qpos0[[m.jnt_qposadr[j] for j in hinges]].copy(),
-            capsule_body=np.array(owner),
-            capsule_ends=np.array(ends),
-            capsule_radius=np.array(radius),
-            nq=m.nq,
-        )
+        """The person's kinematic tree and capsules for a tracker (humanoid_body_model)."""
+        return humanoid_body_model(self.model)
 
     def close(self) -> None:
         self._renderers.close()
@@ -415,3 +373,51 @@ class OracleHumanTracker:
         q = self.studio.data.qpos
         positions = self.studio.joint_positions()
         return HumanPose(q[7:].copy(), positions, TrackStatus.OK, JOINT_BODIES)
+
+
+def humanoid_body_model(m: mujoco.MjModel) -> BodyModel:
+    """The kinematic tree and capsules of a humanoid_CMU model ``m`` (the body geoms those
+    of its visible geoms) for a tracker (servo.human.BodyModel).
+
+    The model's geometry, as a tracker adapted to the actor would have
+    it [001 §5], never the simulation's state. Spheres become
+    capsules of zero length; an ellipsoid (the flat hands) a capsule
+    along its longest semi-axis, its radius the geometric mean of the
+    other two.
+    """
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0 and m.geom_rgba[g, 3] > 0]
+    bodies = range(1, m.nbody)
+    ends, radius, owner = [], [], []
+    for g in geoms:
+        R, p, size = quat_to_matrix(m.geom_quat[g]), m.geom_pos[g], m.geom_size[g]
+        kind = m.geom_type[g]
+        if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            half, r = R[:, 2] * size[1], size[0]
+        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            half, r = np.zeros(3), size[0]
+        elif kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+            k = int(np.argmax(size[:3]))
+            small = np.sort(size[:3])[:2]
+            r = float(np.sqrt(small[0] * small[1]))  # a flat hand: the mean thickness
+            half = R[:, k] * max(size[k] - r, 0.0)
+        else:
+            raise ConfigError(f"body_model: geom type {kind} not supported")
+        ends.append([p - half, p + half])
+        radius.append(r)
+        owner.append(m.geom_bodyid[g] - 1)
+    hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    return BodyModel(
+        body_names=tuple(m.body(b).name for b in bodies),
+        parent=np.array([m.body_parentid[b] - 1 for b in bodies]),
+        offset_pos=m.body_pos[1:].copy(),
+        offset_rot=np.array([quat_to_matrix(m.body_quat[b]) for b in bodies]),
+        joint_names=tuple(m.joint(j).name for j in hinges),
+        joint_body=np.array([m.jnt_bodyid[j] - 1 for j in hinges]),
+        joint_axis=m.jnt_axis[hinges].copy(),
+        joint_qadr=np.array([m.jnt_qposadr[j] for j in hinges]),
+        joint_ref=m.qpos0[[m.jnt_qposadr[j] for j in hinges]].copy(),
+        capsule_body=np.array(owner),
+        capsule_ends=np.array(ends),
+        capsule_radius=np.array(radius),
+        nq=m.nq,
+    )

@@ -30,13 +30,30 @@ from servo.mission.fetch import Phase
 from servo.mission.handover import HandoverMission
 from servo.perception import HANDOVER_MODULES, MODULES
 
+OK_WRONG_M = 0.10  # a human tracker's OK palm farther than this from the truth is wrong [m]
 AFTER_DONE_S = 3.0  # after the mission's end, the person's take is watched this long [s]
 
 
-def build_human_tracker(sim: Simulation, seed: int):
-    """The episode's human tracker: the oracle, seeded from the episode seed (the only
-    source HandoverTask.check_perception lets through so far)."""
-    return oracles.OracleHumanTracker(sim, rng=np.random.default_rng([seed, 0x4B]))
+def build_human_tracker(sim: Simulation, source: str, seed: int):
+    """(the episode's human tracker, the room cameras it looks through).
+
+    ``oracle``: the posed person's joints (no image rendered for it). ``vision``:
+    [002]'s constrained tracker on the four room cameras as RGB-D sensors
+    (servo.human.constrained.room_tracker.RoomBodyTracker), against the empty room's
+    depth (envs.room_depth), the robot's own links boxed out by its kinematics.
+    """
+    if source == "oracle":
+        return oracles.OracleHumanTracker(sim, rng=np.random.default_rng([seed, 0x4B])), ()
+    from envs.capture import humanoid_body_model
+    from envs.person import ROOM_CAMERAS, humanoid_model
+    from servo.human.common.depth import DepthBackground
+    from servo.human.constrained.room_tracker import RoomBodyTracker
+
+    cameras = tuple(ROOM_CAMERAS)
+    sim.enable_depth(cameras, seed)
+    backgrounds = {n: DepthBackground(sim.room_depth.empty_room(n)) for n in cameras}
+    km = humanoid_model()
+    return RoomBodyTracker(humanoid_body_model(km), km.qpos0, backgrounds, seed=seed), cameras
 
 
 def run_handover_episode(
@@ -61,8 +78,9 @@ def run_handover_episode(
     modules = build_perception(sim, {m: spec[m] for m in MODULES}, seed)
     watch = sim.timing = Stopwatch()
     timed = {m: TimedModule(getattr(modules, m), m, watch) for m in MODULES}
+    human_tracker, room_cameras = build_human_tracker(sim, spec["human_tracker"], seed)
     human = DeliveredLate(  # a tracker slower than the control period delivers late
-        TimedModule(build_human_tracker(sim, seed), "human_tracker", watch),
+        TimedModule(human_tracker, "human_tracker", watch),
         now=lambda: sim.time,
         period_s=scene.control_period,
     )
@@ -74,7 +92,7 @@ def run_handover_episode(
         timed["pose_init"],
         audit,
         human,
-        (),  # the oracle human tracker looks at no image: no room camera is rendered
+        room_cameras,  # none for the oracle: no room camera is rendered for it
         planar_transform(*scene.robot_start),  # the odometry frame in the room
     )
     script = PersonScript(sim, task, draw)
@@ -85,6 +103,7 @@ def run_handover_episode(
 
         writer = Mp4Writer(video, fps=1.0 / scene.control_period)
     palm_errors: list[float] = []
+    ok_wrong = 0  # OK reports of the palm beyond OK_WRONG_M
     tracking_s = 0.0  # simulated time the mission tracked the person [s]
     bar = tqdm(total=task.time_limit, unit="sim s", disable=not progress, bar_format=BAR)
     done_at = None
@@ -98,10 +117,14 @@ def run_handover_episode(
                         task.target)  # fmt: skip
             if mission.person_seen_at is not None and mission.person_seen_at != seen_before:
                 palm_errors.append(float(np.linalg.norm(mission.palm_room - sim.person.palm())))
+                ok_wrong += palm_errors[-1] > OK_WRONG_M
             if mission.phase in (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER):
                 tracking_s += scene.control_period
             script.control()
-            sim.observe_cameras = mission.cameras()
+            cameras = mission.cameras()
+            if human.busy_at(sim.time + scene.control_period):  # it will not look at them
+                cameras = tuple(c for c in cameras if c not in room_cameras)
+            sim.observe_cameras = cameras
             obs = sim.step(command)
             judge.update()
             if writer is not None:
@@ -153,6 +176,9 @@ def run_handover_episode(
         "robot_person_contact_geoms": sorted({f"{a}|{b}" for a, b in script.robot_contacts})[:5],
         "palm_error_median_m": _round(float(np.median(palm_errors)) if palm_errors else None),
         "palm_error_p90_m": _round(float(np.percentile(palm_errors, 90)) if palm_errors else None),
+        # the tracker's OK reports used, and those whose palm was OK_WRONG_M off the truth
+        "human_tracker_ok": len(palm_errors),
+        "human_tracker_ok_wrong": int(ok_wrong),
         # the human tracker's own updates, their mean wall time, and the estimates it
         # delivered per second of simulated tracking (late by its time where slow)
         "human_tracker_updates": human.updates,

@@ -49,6 +49,11 @@ class DeliveredLate:
         self._last: HumanPose | None = None  # the last estimate delivered
         self._pending: tuple[float, HumanPose] | None = None  # (due [s], estimate)
 
+    def busy_at(self, t: float) -> bool:
+        """Whether an update at simulated time ``t`` [s] would find the tracker still busy
+        (it then looks at no frames: the episode need not render them)."""
+        return self._pending is not None and self._pending[0] > t + 1e-9
+
     def update(self, frames: dict) -> HumanPose:
         """The latest estimate delivered by now (LOST, with no joints, before the first)."""
         t = self.now()

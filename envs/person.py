@@ -64,7 +64,7 @@ ROOM_CAMERA_FOVY_DEG = 55.0
 
 
 @functools.cache
-def _humanoid() -> mujoco.MjModel:
+def humanoid_model() -> mujoco.MjModel:
     """humanoid_CMU compiled once (its kinematics and geometry; never stepped)."""
     from dm_control import mujoco as dm_mujoco
     from dm_control.suite import common
@@ -78,8 +78,9 @@ def idle_clip() -> tuple[np.ndarray, float]:
     """The shipped idle motion: qpos (T, 63) of humanoid_CMU and its fps."""
     data = np.load(model_path(IDLE_CLIP))
     qpos, fps = data["qpos"].astype(float), float(data["fps"])
-    if qpos.ndim != 2 or qpos.shape[1] != _humanoid().nq or not np.all(np.isfinite(qpos)):
-        raise ConfigError(f"{IDLE_CLIP}: expected finite (T, {_humanoid().nq}) joint positions")
+    nq = humanoid_model().nq
+    if qpos.ndim != 2 or qpos.shape[1] != nq or not np.all(np.isfinite(qpos)):
+        raise ConfigError(f"{IDLE_CLIP}: expected finite (T, {nq}) joint positions")
     return qpos, fps
 
 
@@ -99,7 +100,7 @@ def attach_person(arena: mjcf.RootElement, prop_bodies: tuple[str, ...] = ()) ->
     """Add the person to a scene's MJCF: clothing materials and one mocap body per
     humanoid_CMU body (named PREFIX + body), its geoms as compiled; the right hand's
     bodies excluded from contacts with ``prop_bodies`` (MJCF body names)."""
-    m = _humanoid()
+    m = humanoid_model()
     for name, spec in CLOTHING_TEXTURES.items():
         arena.asset.add("texture", name=PREFIX + name, type="cube", width=64, height=64, **spec)
         arena.asset.add("material", name=PREFIX + name, texture=PREFIX + name,
@@ -183,7 +184,7 @@ class RoomPerson:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self.model, self.data = model, data
-        self._km = _humanoid()
+        self._km = humanoid_model()
         self._kd = mujoco.MjData(self._km)
         km = self._km
         self._mocap = np.array(

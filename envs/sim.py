@@ -27,6 +27,7 @@ from envs.randomize import SceneRandomizer, hue_shifted
 from envs.robot import planar_transform
 from envs.scene import Scene, build_scene
 from servo.errors import ConfigError
+from servo.geometry.boxes import OrientedBox
 from servo.geometry.camera import CameraModel
 from servo.geometry.se3 import invert
 from servo.interfaces import CameraFrame, Command, Observation
@@ -71,8 +72,8 @@ class Simulation(GroundTruth):
             from envs.person import RoomPerson
 
             self.person = RoomPerson(m, self.data)
-            robot_root = m.body_rootid[self.robot.base_body]
-            self._robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == robot_root)
+        robot_root = m.body_rootid[self.robot.base_body]
+        self._robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == robot_root)
         self.randomizer = SceneRandomizer(self.config, m.nlight)
         self.appearance = ConditionsState(self.config.conditions, np.random.default_rng(0))
         self._light_factor = 1.0
@@ -92,9 +93,21 @@ class Simulation(GroundTruth):
         # A scripted disturbance run before every physics step (e.g. a person
         # pulling a prop with apply_prop_force); None: nothing. reset clears it.
         self.substep_hook: Callable[[Simulation], None] | None = None
+        # envs.room_depth.RoomDepth once enable_depth has named cameras; their frames carry depth
+        self.room_depth = None
+        self.depth_cameras: frozenset[str] = frozenset()
         self.reset(0)
 
     # ------------------------------------------------------------------ setup
+    def enable_depth(self, cameras: tuple[str, ...], seed: int = 0) -> None:
+        """The frames of ``cameras`` (the room's) carry depth from now on (envs.room_depth)."""
+        from envs.room_depth import RoomDepth
+
+        for name in cameras:
+            self._check_camera(name)
+        self.room_depth = self.room_depth or RoomDepth(self, seed)
+        self.depth_cameras = frozenset(cameras)
+
     def _check_camera(self, name: str) -> None:
         if name not in self.scene.cameras:
             raise ConfigError(f"unknown camera '{name}'; cameras: {', '.join(self.scene.cameras)}")
@@ -227,6 +240,27 @@ class Simulation(GroundTruth):
             img = img.astype(np.uint8)
         return img
 
+    def _depth(self, name: str) -> np.ndarray:
+        t0 = time.perf_counter()
+        z = self.room_depth.depth(name)
+        if self.timing is not None:
+            self.timing.seconds["render"] += time.perf_counter() - t0
+        return z
+
+    def _robot_boxes(self, T_world_cam: np.ndarray) -> tuple[OrientedBox, ...]:
+        """The robot's own geoms as boxes (each geom's bounding box) in a camera's frame:
+        what its kinematic model at its measured joint angles and its odometry place
+        (odometry is exact here), for a tracker that looks at the robot from outside."""
+        m, d = self.model, self.data
+        T_cam_world = invert(T_world_cam)
+        boxes = []
+        for g in self._robot_geoms:
+            T = np.eye(4)
+            T[:3, :3] = d.geom_xmat[g].reshape(3, 3)
+            T[:3, 3] = d.geom_xpos[g] + T[:3, :3] @ m.geom_aabb[g, :3]
+            boxes.append(OrientedBox(T_cam_world @ T, np.maximum(m.geom_aabb[g, 3:], 1e-4)))
+        return tuple(boxes)
+
     def _camera_velocity(self, name: str) -> np.ndarray:
         """(6,) (ω, v) of camera ``name`` in its OpenCV frame [rad/s, m/s] (ground truth:
         the image formation's, for the motion blur)."""
@@ -258,6 +292,8 @@ class Simulation(GroundTruth):
                 # the room's cameras are calibrated in the room; the others in the base
                 T_world_cam if name.startswith("room") else T_base_world @ T_world_cam,
                 self.time,
+                occluders=self._robot_boxes(T_world_cam) if name in self.depth_cameras else (),
+                depth=self._depth(name) if name in self.depth_cameras else None,
             )
         T_world_ee = self.robot.T_world_tcp()
         return Observation(

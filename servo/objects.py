@@ -34,6 +34,14 @@ class ObjectModel:
     def height(self) -> float:
         return self.size[2] if self.shape == "box" else self.size[1]
 
+    @property
+    def half_extents(self) -> np.ndarray:
+        """(3,) [m] half the size of the object's bounding box in its frame."""
+        if self.shape == "box":
+            return np.asarray(self.size, dtype=float) / 2
+        r, h = self.size
+        return np.array([r, r, h / 2])
+
     def outline_points(self, n: int = 32) -> np.ndarray:
         """Points (N, 3) [m] whose convex hull is the object: corners or rim samples."""
         if self.shape == "box":

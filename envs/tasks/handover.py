@@ -99,16 +99,15 @@ class HandoverTask(FetchTaskConfig):
             raise ConfigError("HandoverTask: take_gap_m > 0, take_dwell_s >= 0, tug_limit_s > 0")
 
     def check_perception(self, perception: str) -> dict[str, str]:
-        """The fetch's modules and ``human_tracker``, which only the oracle is, so far
-        (a ConfigError before any episode otherwise)."""
+        """The fetch's modules and ``human_tracker``: the oracle or ``vision`` (a
+        ConfigError before any episode otherwise)."""
         from servo.perception import HANDOVER_MODULES, parse_perception
 
         spec = parse_perception(perception, HANDOVER_MODULES)
-        if spec["human_tracker"] != "oracle":
+        if spec["human_tracker"] not in ("oracle", "vision"):
             raise ConfigError(
-                f"human_tracker source '{spec['human_tracker']}': no vision or plug-in human "
-                "tracker runs in the hand-over loop yet; name the oracle, e.g. "
-                "--perception vision,human_tracker=oracle (docs/handover.md)"
+                f"human_tracker source '{spec['human_tracker']}': the hand-over takes the "
+                "oracle or vision (docs/handover.md); no plug-in human tracker yet"
             )
         return spec
 

@@ -26,11 +26,13 @@ registration, as a localisation would give it); nothing else of the room is know
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from servo.control.pbvs import pbvs_error, pbvs_twist
 from servo.errors import ConfigError
+from servo.geometry.boxes import OrientedBox
 from servo.geometry.se3 import invert
 from servo.grasp.slip import VisualSlipMonitor
 from servo.interfaces import (
@@ -48,9 +50,10 @@ from servo.mission.handover_config import HandoverConfig
 __all__ = ["BODY_JOINTS", "HANDOVER_PHASES", "HandoverConfig", "HandoverMission"]
 
 HANDOVER_PHASES = (Phase.FIND_PERSON, Phase.APPROACH_PERSON, Phase.OFFER, Phase.RETREAT)
-PALM = "rpalm"  # the HumanPose joint name of the right palm
+PALM = "rpalm"  # the HumanPose joint name of the right palm, the hand the person reaches with
 ROOT = "root"  # ... and of the pelvis
-# The joints of the trunk, head and legs: the body the base keeps its distance from.
+# The joints of the trunk, head and legs: the body the base keeps its distance from
+# (those of them the tracker reports).
 BODY_JOINTS = ("root", "thorax", "head", "lfemur", "ltibia", "lfoot", "rfemur", "rtibia", "rfoot")
 
 
@@ -178,8 +181,7 @@ class HandoverMission(FetchMission):
 
     def _track_person(self, obs: Observation) -> bool:
         """Update the human tracker; True when it reports the person (OK) this step."""
-        frames = {n: obs.frames[n] for n in self.room_cameras}
-        pose = self.human_tracker.update(frames)
+        pose = self.human_tracker.update(self._room_frames(obs))
         if pose.status is TrackStatus.LOST:
             return False
         palm = pose.positions_of([PALM])[0]
@@ -195,6 +197,20 @@ class HandoverMission(FetchMission):
         self.person, self.palm_room = pose, palm
         self.person_seen_at = self._t
         return True
+
+    def _room_frames(self, obs: Observation) -> dict:
+        """The room cameras' frames of this step (a busy tracker's may be left unrendered:
+        it would not look at them), the held object added to their known occluders: the
+        robot knows its grasp and the object's model, as it knows its own links."""
+        frames = {n: obs.frames[n] for n in self.room_cameras if n in obs.frames}
+        if not frames or self._T_ee_obj is None:
+            return frames
+        T_room_obj = self.T_room_odom @ obs.T_odom_base @ obs.T_base_ee @ self._T_ee_obj
+        held = OrientedBox(T_room_obj, self.model.half_extents)
+        return {
+            n: replace(f, occluders=(*f.occluders, held.moved(invert(f.T_base_cam))))
+            for n, f in frames.items()
+        }
 
     def _in_base(self, obs: Observation, p_room: np.ndarray) -> np.ndarray:
         T_base_room = invert(obs.T_odom_base) @ invert(self.T_room_odom)
@@ -352,8 +368,8 @@ class HandoverMission(FetchMission):
         return h.base_radius_m + h.min_clearance_m + h.body_radius_m
 
     def _body_in_base(self, obs: Observation) -> np.ndarray:
-        """(9, 2) the tracked body joints' horizontal positions in the base frame [m]."""
-        P = self.person.positions_of(BODY_JOINTS)
+        """(K, 2) the tracked body joints' horizontal positions in the base frame [m]."""
+        P = self.person.positions_of([n for n in BODY_JOINTS if n in self.person.joint_names])
         return np.array([self._in_base(obs, p)[:2] for p in P])
 
     def _body_distance(self, obs: Observation, base_xy: np.ndarray) -> float:

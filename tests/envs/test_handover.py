@@ -131,7 +131,9 @@ def test_one_oracle_handover_hands_the_object_to_the_person():
 def test_the_handover_perception_takes_a_human_tracker():
     spec = TASK.check_perception("vision,human_tracker=oracle")
     assert spec["human_tracker"] == "oracle" and spec["detector"] == "vision"
-    for refused in ("oracle,human_tracker=elsewhere", "vision", "oracle,human_tracker=vision"):
+    assert TASK.check_perception("oracle,human_tracker=vision")["human_tracker"] == "vision"
+    assert TASK.check_perception("vision")["human_tracker"] == "vision"
+    for refused in ("oracle,human_tracker=elsewhere", "oracle,human_tracker=my_pkg.mod:make"):
         with pytest.raises(ConfigError, match="human_tracker"):
             TASK.check_perception(refused)  # before any episode, not as failed records
 

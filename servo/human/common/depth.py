@@ -10,6 +10,7 @@ into world points.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -40,7 +41,8 @@ class DepthBackground:
             raise ConfigError(f"empty_depths must be (n, H, W) [m], got {d.shape}")
         self.config = config or DepthBackgroundConfig()
         finite = np.where(np.isfinite(d), d, np.nan)
-        with np.errstate(invalid="ignore"):
+        with warnings.catch_warnings():  # a pixel that never measures: inf below
+            warnings.simplefilter("ignore", RuntimeWarning)
             self.mean = np.nanmean(finite, axis=0) if d.shape[0] else finite[0]
             self.std = np.nanstd(finite, axis=0) if d.shape[0] > 1 else np.zeros(d.shape[1:])
         self.mean = np.where(np.isfinite(self.mean), self.mean, np.inf)

@@ -78,15 +78,22 @@ class FakePerson:
     """A HumanTracker: the person at ``root`` (room frame), palm given by ``palm(t)``,
     LOST where ``lost(t)``."""
 
-    def __init__(self, robot: FakeRobot, palm, lost=lambda t: False, root=(2.0, 0.3)) -> None:
+    def __init__(
+        self, robot: FakeRobot, palm, lost=lambda t: False, root=(2.0, 0.3), extra=None
+    ) -> None:
         self.robot, self.palm, self.lost = robot, palm, lost
         self.root = np.array([*root, 1.0])
+        self.extra = extra  # None: every BODY_JOINT on the pelvis's vertical; else name -> (3,)
 
     def update(self, frames: dict) -> HumanPose:
         t = self.robot.t
-        names = (*BODY_JOINTS, "rpalm")
-        P = np.array([self.root + [0.0, 0.0, 0.02 * k - 0.1] for k in range(len(BODY_JOINTS))])
-        P = np.vstack([P, self.palm(t)])
+        if self.extra is None:
+            names = (*BODY_JOINTS, "rpalm")
+            P = [self.root + [0.0, 0.0, 0.02 * k - 0.1] for k in range(len(BODY_JOINTS))]
+        else:  # an upper-body tracker: the pelvis and what ``extra`` names, no legs
+            names = ("root", *self.extra, "rpalm")
+            P = [self.root, *self.extra.values()]
+        P = np.vstack([*P, self.palm(t)])
         status = TrackStatus.LOST if self.lost(t) else TrackStatus.OK
         return HumanPose(np.zeros(56), P, status, names)
 
@@ -200,6 +207,26 @@ def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_han
     assert np.ptp(np.array(held), axis=0).max() < 0.01  # then still while the hand sways
 
 
+def test_the_base_keeps_clear_of_a_foot_an_upper_body_tracker_reports():
+    """A tracker without legs (the room's vision tracker) reports the pelvis, the thorax
+    and one foot stepped 0.3 m towards the robot: the base keeps its clearance from the
+    foot, and joints it does not report are not asked for."""
+    foot = np.array([1.7, 0.3, 0.1])
+    robot, mission = make(palm_ahead)
+    mission.human_tracker = FakePerson(
+        robot, palm_ahead, extra={"thorax": np.array([2.0, 0.3, 1.3]), "rfoot": foot}
+    )
+    to_foot = []
+
+    def watch(robot, mission):
+        to_foot.append(np.linalg.norm(robot.T_odom_base[:2, 3] - foot[:2]))
+
+    phases = run(robot, mission, 25.0, watch)
+    assert Phase.OFFER in phases
+    h = mission.handover
+    assert min(to_foot) >= h.base_radius_m + h.min_clearance_m + h.body_radius_m - 0.01
+
+
 def test_a_person_who_never_pulls_fails_as_not_taken():
     robot, mission = make(palm_ahead)
     run(robot, mission, 80.0)
@@ -247,3 +274,21 @@ def test_the_fingers_are_turned_to_close_across_the_persons_approach():
         turned = _fingers_across(R, u)
         assert abs(turned[:, 0] @ u) < 1e-9  # the closing axis perpendicular to u
         assert np.allclose(turned[:, 2], R[:, 2])  # the approach axis kept
+
+
+def test_the_room_frames_carry_the_held_object_as_a_known_occluder():
+    """A tracker looking at the person from the room must not take the object the robot
+    holds for the person's hand: the mission boxes it out where its grasp puts it."""
+    robot, mission = make(palm_ahead)
+    mission.room_cameras = ("room0",)
+    T_room_cam = np.eye(4)
+    T_room_cam[:3, 3] = (-2.0, 2.5, 2.4)
+    obs = robot.obs()
+    room = CameraFrame("room0", np.zeros((240, 320, 3), np.uint8), CAM, T_room_cam, robot.t)
+    obs.frames["room0"] = room
+    frames = mission._room_frames(obs)
+    box = frames["room0"].occluders[-1]
+    T_room_obj = mission.T_room_odom @ obs.T_odom_base @ obs.T_base_ee @ mission._T_ee_obj
+    assert np.allclose(T_room_cam @ box.T_frame_box, T_room_obj)
+    assert np.allclose(box.half_size_m, mission.model.half_extents)
+    assert room.occluders == ()  # the observation's own frame is left as it was
