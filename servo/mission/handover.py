@@ -34,6 +34,7 @@ from servo.control.pbvs import pbvs_error, pbvs_twist
 from servo.errors import ConfigError
 from servo.geometry.boxes import OrientedBox
 from servo.geometry.se3 import invert
+from servo.grasp.gripper import gripper_occluders
 from servo.grasp.slip import VisualSlipMonitor
 from servo.interfaces import (
     Command,
@@ -324,7 +325,7 @@ class HandoverMission(FetchMission):
         held = (obs.T_base_ee @ self._T_ee_obj)[:3, 3]
         if self.offered_at is None and np.linalg.norm(held - palm) < h.ease_grip_within_m:
             self.offered_at = self._t  # near the hand: ease the grip, watch for the pull
-            frame = obs.frames[self.camera]
+            frame = self._hand_frame(obs)
             T_cam_obj = invert(frame.T_base_cam) @ obs.T_base_ee @ self._T_ee_obj
             self.model_tracker.start(frame, self.target, T_cam_obj)
             self._monitoring = False
@@ -377,9 +378,16 @@ class HandoverMission(FetchMission):
         to the nearest tracked body joint."""
         return float(np.min(np.linalg.norm(self._body_in_base(obs) - base_xy[:2], axis=1)))
 
+    def _hand_frame(self, obs: Observation):
+        """The hand camera's frame with the gripper as a known occluder (it hides the held
+        object's top and brings edges of its own; servo.grasp.gripper)."""
+        frame = obs.frames[self.camera]
+        T_cam_ee = invert(frame.T_base_cam) @ obs.T_base_ee
+        return replace(frame, occluders=gripper_occluders(T_cam_ee, obs.gripper_opening))
+
     def _pulled(self, obs: Observation) -> bool:
         """The slip monitor on the model tracker's hand-object transform: pulled?"""
-        frame = obs.frames[self.camera]
+        frame = self._hand_frame(obs)
         track = self.model_tracker.update(frame)
         if track.status is TrackStatus.LOST:
             return False

@@ -128,6 +128,19 @@ def test_one_oracle_handover_hands_the_object_to_the_person():
     assert "approach_person" in record["phase_durations_s"]
 
 
+def test_one_handover_with_the_vision_human_tracker_serves_the_tracked_palm():
+    """[002]'s tracker on the room's depth finds the person and follows the palm; the
+    fetch and the release on oracles (the human tracker alone is under test)."""
+    from envs.handover_episode import run_handover_episode
+
+    record = run_handover_episode(TASK, 3, "oracle,human_tracker=vision")
+    assert record["success"], record["failure"]
+    assert record["robot_person_contacts"] == 0
+    assert record["palm_error_median_m"] < 0.04  # the palm served, against the true one
+    assert record["human_tracker_ok_wrong"] <= 0.05 * record["human_tracker_ok"]
+    assert record["human_tracker_updates"] > 10
+
+
 def test_the_handover_perception_takes_a_human_tracker():
     spec = TASK.check_perception("vision,human_tracker=oracle")
     assert spec["human_tracker"] == "oracle" and spec["detector"] == "vision"

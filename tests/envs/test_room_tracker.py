@@ -15,7 +15,8 @@ from servo.errors import ConfigError
 from servo.geometry.boxes import OrientedBox
 from servo.geometry.se3 import transform
 from servo.human.common.depth import DepthBackground
-from servo.human.constrained.room_tracker import ROOM_JOINTS, RoomBodyTracker, _inside_boxes
+from servo.human.constrained.room_points import inside_boxes
+from servo.human.constrained.room_tracker import ROOM_JOINTS, RoomBodyTracker
 from servo.interfaces import Command, TrackStatus
 
 CAMERAS = tuple(ROOM_CAMERAS)
@@ -36,8 +37,8 @@ def room():
 def test_a_point_on_a_box_is_inside_it_and_one_beside_it_is_not():
     box = OrientedBox(transform(np.eye(3), np.array([1.0, 0.0, 0.0])), np.array([0.1, 0.2, 0.3]))
     P = np.array([[1.05, 0.1, -0.25], [1.15, 0.0, 0.0], [1.12, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    assert _inside_boxes(P, (box,), 0.0).tolist() == [True, False, False, False]
-    assert _inside_boxes(P, (box,), 0.03).tolist() == [True, False, True, False]
+    assert inside_boxes(P, (box,), 0.0).tolist() == [True, False, False, False]
+    assert inside_boxes(P, (box,), 0.03).tolist() == [True, False, True, False]
 
 
 def test_the_room_tracker_finds_the_person_and_follows_the_arms(room):
@@ -99,3 +100,22 @@ def test_an_arm_thrown_off_its_points_is_found_again(room):
     for _ in range(tracker.config.search_every + 1):  # one search, one ICP after it
         pose = tracker.update(frames)
     assert np.linalg.norm(pose.positions_of(["rwrist"])[0] - truth["rwrist"]) < 0.05
+
+
+def test_the_start_faces_the_known_bodies_so_left_and_right_come_out_right(room):
+    """A capsule body fits its points turned half a turn as well: the start takes a
+    heading within 90° of the direction to the known bodies (the robot). Told they stand
+    ahead of the person, it gets the shoulders right; behind, it swaps them."""
+    sim, backgrounds, model, q_rest = room
+    frames = sim.observe().frames
+    truth = dict(zip(PERSON_JOINTS, sim.person.joint_positions(), strict=True))
+    tracker = RoomBodyTracker(model, q_rest, backgrounds, seed=3)
+    P = tracker._find(tracker.points(frames))
+    person_xy = np.median(P[:, :2], axis=0)
+    left = truth["lhumerus"] - truth["rhumerus"]
+    ahead = np.cross(left, [0.0, 0.0, 1.0])[:2]  # the person's true facing
+    for towards, right in ((person_xy + ahead, "rhumerus"), (person_xy - ahead, "lhumerus")):
+        tracker._start(P, towards)
+        t = tracker.tracker
+        estimate = t.body.landmarks(t.R, t.p)[5]  # the tracker's right shoulder
+        assert np.linalg.norm(estimate - truth[right]) < 0.06, (towards, right)

@@ -5,30 +5,31 @@ In the capture studio the constrained tracker starts from the clip's first pose;
 room nobody gives it one, and the robot itself walks through the views.
 :class:`RoomBodyTracker` does what a robot has to:
 
-* **the person's points**: every depth view's foreground against its background (the
-  empty room, servo.human.common.depth), less the points on the robot's own known
-  bodies (CameraFrame.occluders: its gripper and the object it holds, placed by its
-  kinematics);
-* **find**: the points binned on a floor grid (``cell_m``), its occupied cells joined
-  into clusters; the person is the largest cluster standing at least ``min_height_m``
-  tall;
+* **the person's points** and **find** (servo.human.constrained.room_points): every
+  depth view's foreground against the empty room's depth, less the points on the known
+  bodies of the frames (CameraFrame.occluders: the robot's links and the object it
+  holds, placed by its kinematics); the person is the largest floor-grid cluster
+  standing at least ``min_height_m`` tall;
 * **start**: the body model standing with its arms lowered, on the cluster's vertical
-  axis, at ``yaw_hypotheses`` headings, each settled by ``start_frames`` frames' worth
-  of the tracker's rounds on these points; the heading whose model explains the points
-  best (the mean point-to-surface distance, each clipped at ``explained_m``) is kept.
-  A capsule body is nearly the same seen from the front and from the back, so the
-  heading may come out half a turn off, left and right swapped: the tracker reports
-  both palms, and a user of it takes the hand that reaches out;
+  axis, at the ``yaw_hypotheses`` headings that face the known bodies (the robot)
+  within 90° — a capsule body explains its points nearly as well turned half a turn,
+  left and right swapped, and as [002 §7] has the person face the stereo head, this
+  start has them face the robot —, each settled by ``start_frames`` frames' worth of
+  the tracker's rounds; the heading whose model explains the points best (the mean
+  point-to-surface distance, each clipped at ``explained_m``) is kept, then each arm's
+  start among ARM_STARTS;
 * **track**: [002]'s tracker (T1, or T2 with a valid-pose SVM) on the points within
-  ``crop_radius_m`` of the tracked torso's vertical axis;
+  ``crop_radius_m`` of the tracked torso's vertical axis, the legs' points left out;
+  every ``search_every`` updates, the arm search (servo.human.constrained.arm_search)
+  brings back an arm the ICP lost;
 * **LOST** when the model no longer explains its points: fewer than ``min_points`` of
   them, or less than ``min_explained`` of them within ``explained_m`` of the model's
   surface, or a torso matched by fewer than ``min_torso_points``; the next update looks
   for the person again.
 
 Reports the upper body's LANDMARKS (servo.human.constrained.limb_icp), ``root`` (the
-pelvis, rigid with the torso) and ``lpalm`` / ``rpalm`` (the hands' centres, rigid with
-the forearms), all in the frames' world (the room).
+pelvis, rigid with the torso), ``lpalm`` / ``rpalm`` (the hands' centres, rigid with the
+forearms) and, where seen, ``lfoot`` / ``rfoot``, all in the frames' world (the room).
 """
 
 from __future__ import annotations
@@ -37,13 +38,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
 from servo.errors import ConfigError
 from servo.human.common.body import BodyModel, closest_on_capsules
-from servo.human.common.depth import DepthBackground, depth_points
-from servo.human.constrained import arm_search
+from servo.human.common.depth import DepthBackground
+from servo.human.constrained import arm_search, room_points
 from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
 from servo.human.constrained.limb_icp import LANDMARKS, UpperBody
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
@@ -84,7 +84,7 @@ class RoomTrackerConfig:
     cell_m: float = 0.1
     min_cell_points: int = 3
     min_height_m: float = 1.3
-    yaw_hypotheses: int = 8
+    yaw_hypotheses: int = 12
     start_frames: int = 2
     crop_radius_m: float = 0.9
     explained_m: float = 0.05
@@ -108,16 +108,6 @@ class RoomTrackerConfig:
             or not 0 < self.min_explained <= 1 or self.min_points < 10
         ):  # fmt: skip
             raise ConfigError(f"RoomTrackerConfig: bad settings {self}")
-
-
-def _inside_boxes(P: np.ndarray, boxes, margin_m: float) -> np.ndarray:
-    """(N,) bool: whether each point (N, 3) lies in one of the boxes (OrientedBox, same
-    frame) grown by margin_m. A depth point on the robot lies on one of its boxes (a
-    ray through a box ends on it), so for depth this is the occlusion test."""
-    T = np.array([b.T_frame_box for b in boxes])  # (B, 4, 4)
-    half = np.array([b.half_size_m for b in boxes]) + margin_m  # (B, 3)
-    local = np.einsum("bji,bnj->bni", T[:, :3, :3], P[None] - T[:, None, :3, 3])
-    return np.any(np.all(np.abs(local) <= half[:, None, :], axis=2), axis=0)
 
 
 class RoomBodyTracker:
@@ -163,21 +153,8 @@ class RoomBodyTracker:
     # ------------------------------------------------------------------ points
     def points(self, frames: dict[str, CameraFrame]) -> np.ndarray:
         """(M, 3) [m]: the foreground points of every depth view, less those on the
-        frames' occluders (grown by occluder_margin_m)."""
-        views = {n: f for n, f in frames.items() if f.depth is not None}
-        if not views:
-            raise ConfigError("RoomBodyTracker needs frames with depth (a room's RGB-D cameras)")
-        out = []
-        for name, f in sorted(views.items()):
-            if name not in self.backgrounds:
-                raise ConfigError(f"RoomBodyTracker: no depth background for view '{name}'")
-            mask = self.backgrounds[name].foreground(f.depth)
-            P = depth_points(f.depth, mask, f.camera, np.eye(4))  # camera frame
-            if f.occluders and len(P):
-                P = P[~_inside_boxes(P, f.occluders, self.config.occluder_margin_m)]
-            T = np.asarray(f.T_base_cam, dtype=float)
-            out.append(P @ T[:3, :3].T + T[:3, 3])
-        return np.concatenate(out) if out else np.zeros((0, 3))
+        frames' occluders (room_points.person_points)."""
+        return room_points.person_points(frames, self.backgrounds, self.config.occluder_margin_m)
 
     # ---------------------------------------------------------------- tracking
     def update(self, frames: dict[str, CameraFrame]) -> HumanPose:
@@ -187,7 +164,7 @@ class RoomBodyTracker:
             person = self._find(P)
             if person is None:
                 return self._lost(t0, "no person")
-            self._start(person)
+            self._start(person, room_points.known_bodies_xy(frames))
             P = self._upper_body(person)
             self._search_arms(P)
         else:
@@ -215,27 +192,17 @@ class RoomBodyTracker:
         return HumanPose(np.zeros(0), np.zeros((0, 3)), TrackStatus.LOST, ())
 
     def _find(self, P: np.ndarray) -> np.ndarray | None:
-        """The points of the largest cluster standing min_height_m tall (None: none)."""
         c = self.config
-        if len(P) < c.min_points:
-            return None
-        cell = np.floor(P[:, :2] / c.cell_m).astype(int)
-        lo = cell.min(axis=0)
-        cell -= lo
-        grid = np.zeros(cell.max(axis=0) + 1, dtype=int)
-        np.add.at(grid, (cell[:, 0], cell[:, 1]), 1)
-        labels, n = ndimage.label(grid >= c.min_cell_points, structure=np.ones((3, 3)))
-        point_label = labels[cell[:, 0], cell[:, 1]]
-        best, best_n = None, c.min_points - 1
-        for k in range(1, n + 1):
-            sel = point_label == k
-            if sel.sum() > best_n and np.percentile(P[sel, 2], 98) >= c.min_height_m:
-                best, best_n = sel, int(sel.sum())
-        return None if best is None else P[best]
+        return room_points.tallest_cluster(P, c.cell_m, c.min_cell_points, c.min_points,
+                                           c.min_height_m)  # fmt: skip
 
-    def _start(self, P: np.ndarray) -> None:
+    def _start(self, P: np.ndarray, facing_xy: np.ndarray | None = None) -> None:
         """The standing model on the cluster's axis: the heading that explains P best with
-        the arms lowered, then each arm's start (ARM_STARTS) that explains them best."""
+        the arms lowered, then each arm's start (ARM_STARTS) that explains them best.
+
+        A capsule body explains its points nearly as well turned half a turn, left and right
+        swapped; as [002 §7] has the person face the stereo head, the start has them face
+        ``facing_xy`` (2,) [m] (the robot: the known bodies in the views) within 90°."""
         c = self.config
         xy = np.median(P[:, :2], axis=0)
         top = float(np.percentile(P[:, 2], 99))
@@ -252,7 +219,8 @@ class RoomBodyTracker:
             turn = Rotation.from_rotvec([0.0, 0.0, 2 * np.pi * k / c.yaw_hypotheses])
             upright = Rotation.from_quat(q[3:7], scalar_first=True)
             q[3:7] = (turn * upright).as_quat(scalar_first=True)
-            candidates.append(q)
+            if facing_xy is None or self._forward(q) @ (facing_xy - xy) > 0:
+                candidates.append(q)
         best = self._best_of(candidates, P)
         for side, sign in (("r", 1.0), ("l", -1.0)):
             candidates = []
@@ -263,6 +231,12 @@ class RoomBodyTracker:
                 candidates.append(q)
             best = self._best_of(candidates, P)
         self.tracker = best[2]
+
+    def _forward(self, q: np.ndarray) -> np.ndarray:
+        """(2,) the horizontal direction the model faces at q: right to left shoulder x up."""
+        pos, _ = self.model.forward(q)
+        left = pos[self.model.body("lhumerus")] - pos[self.model.body("rhumerus")]
+        return np.cross(left, [0.0, 0.0, 1.0])[:2]
 
     def _best_of(self, candidates: list[np.ndarray], P: np.ndarray):
         """(score, q, tracker) of the start pose q (nq,) among candidates whose tracker,

@@ -1,0 +1,80 @@
+"""The person's points in a room's depth views, and where the person stands.
+
+* :func:`person_points`: every depth view's foreground against its background (the
+  empty room, servo.human.common.depth), less the points on the known bodies of the
+  frames (CameraFrame.occluders: the robot's links and what it holds, placed by its
+  kinematics), in the frames' world;
+* :func:`tallest_cluster`: the points binned on a floor grid, the occupied cells joined
+  into clusters, the largest cluster standing tall enough to be a person;
+* :func:`known_bodies_xy`: where the known bodies stand (the robot, for a person who
+  faces it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from servo.errors import ConfigError
+from servo.human.common.depth import DepthBackground, depth_points
+from servo.interfaces import CameraFrame
+
+
+def person_points(
+    frames: dict[str, CameraFrame], backgrounds: dict[str, DepthBackground], margin_m: float
+) -> np.ndarray:
+    """(M, 3) [m]: the foreground points of every depth view (in name order), less those
+    on the frames' occluders grown by margin_m."""
+    views = {n: f for n, f in frames.items() if f.depth is not None}
+    if not views:
+        raise ConfigError("RoomBodyTracker needs frames with depth (a room's RGB-D cameras)")
+    out = []
+    for name, f in sorted(views.items()):
+        if name not in backgrounds:
+            raise ConfigError(f"RoomBodyTracker: no depth background for view '{name}'")
+        mask = backgrounds[name].foreground(f.depth)
+        P = depth_points(f.depth, mask, f.camera, np.eye(4))  # camera frame
+        if f.occluders and len(P):
+            P = P[~inside_boxes(P, f.occluders, margin_m)]
+        T = np.asarray(f.T_base_cam, dtype=float)
+        out.append(P @ T[:3, :3].T + T[:3, 3])
+    return np.concatenate(out)
+
+
+def tallest_cluster(
+    P: np.ndarray, cell_m: float, min_cell_points: int, min_points: int, min_height_m: float
+) -> np.ndarray | None:
+    """The points of the largest floor-grid cluster (cells of cell_m [m] holding at least
+    min_cell_points, 8-connected) with at least min_points whose top (98th percentile of
+    z) reaches min_height_m [m]; None without one."""
+    if len(P) < min_points:
+        return None
+    cell = np.floor(P[:, :2] / cell_m).astype(int)
+    cell -= cell.min(axis=0)
+    grid = np.zeros(cell.max(axis=0) + 1, dtype=int)
+    np.add.at(grid, (cell[:, 0], cell[:, 1]), 1)
+    labels, n = ndimage.label(grid >= min_cell_points, structure=np.ones((3, 3)))
+    point_label = labels[cell[:, 0], cell[:, 1]]
+    best, best_n = None, min_points - 1
+    for k in range(1, n + 1):
+        sel = point_label == k
+        if sel.sum() > best_n and np.percentile(P[sel, 2], 98) >= min_height_m:
+            best, best_n = sel, int(sel.sum())
+    return None if best is None else P[best]
+
+
+def known_bodies_xy(frames: dict[str, CameraFrame]) -> np.ndarray | None:
+    """(2,) [m]: the mean floor position of the frames' known occluders (the robot's links
+    and what it holds), in the frames' world; None without any."""
+    centres = [(f.T_base_cam @ b.T_frame_box)[:2, 3] for f in frames.values() for b in f.occluders]
+    return np.mean(centres, axis=0) if centres else None
+
+
+def inside_boxes(P: np.ndarray, boxes, margin_m: float) -> np.ndarray:
+    """(N,) bool: whether each point (N, 3) lies in one of the boxes (OrientedBox, same
+    frame) grown by margin_m. A depth point on the robot lies on one of its boxes (a
+    ray through a box ends on it), so for depth this is the occlusion test."""
+    T = np.array([b.T_frame_box for b in boxes])  # (B, 4, 4)
+    half = np.array([b.half_size_m for b in boxes]) + margin_m  # (B, 3)
+    local = np.einsum("bji,bnj->bni", T[:, :3, :3], P[None] - T[:, None, :3, 3])
+    return np.any(np.all(np.abs(local) <= half[:, None, :], axis=2), axis=0)
