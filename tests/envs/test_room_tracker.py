@@ -102,20 +102,15 @@ def test_an_arm_thrown_off_its_points_is_found_again(room):
     assert np.linalg.norm(pose.positions_of(["rwrist"])[0] - truth["rwrist"]) < 0.05
 
 
-def test_the_start_faces_the_known_bodies_so_left_and_right_come_out_right(room):
-    """A capsule body fits its points turned half a turn as well: the start takes a
-    heading within 90° of the direction to the known bodies (the robot). Told they stand
-    ahead of the person, it gets the shoulders right; behind, it swaps them."""
+def test_bad_room_tracker_settings_and_no_background_are_refused(room):
+    from servo.human.constrained import RoomTrackerConfig
+
+    for bad in ({"search_every": 0}, {"min_explained": 1.5}, {"yaw_hypotheses": 0}):
+        with pytest.raises(ConfigError, match="RoomTrackerConfig"):
+            RoomTrackerConfig(**bad)
     sim, backgrounds, model, q_rest = room
-    frames = sim.observe().frames
-    truth = dict(zip(PERSON_JOINTS, sim.person.joint_positions(), strict=True))
-    tracker = RoomBodyTracker(model, q_rest, backgrounds, seed=3)
-    P = tracker._find(tracker.points(frames))
-    person_xy = np.median(P[:, :2], axis=0)
-    left = truth["lhumerus"] - truth["rhumerus"]
-    ahead = np.cross(left, [0.0, 0.0, 1.0])[:2]  # the person's true facing
-    for towards, right in ((person_xy + ahead, "rhumerus"), (person_xy - ahead, "lhumerus")):
-        tracker._start(P, towards)
-        t = tracker.tracker
-        estimate = t.body.landmarks(t.R, t.p)[5]  # the tracker's right shoulder
-        assert np.linalg.norm(estimate - truth[right]) < 0.06, (towards, right)
+    with pytest.raises(ConfigError, match="background"):
+        RoomBodyTracker(model, q_rest, {})
+    tracker = RoomBodyTracker(model, q_rest, {"room0": backgrounds["room0"]})
+    with pytest.raises(ConfigError, match="room1"):
+        tracker.update(sim.observe().frames)

@@ -5,9 +5,7 @@
   frames (CameraFrame.occluders: the robot's links and what it holds, placed by its
   kinematics), in the frames' world;
 * :func:`tallest_cluster`: the points binned on a floor grid, the occupied cells joined
-  into clusters, the largest cluster standing tall enough to be a person;
-* :func:`known_bodies_xy`: where the known bodies stand (the robot, for a person who
-  faces it).
+  into clusters, the largest cluster standing tall enough to be a person.
 """
 
 from __future__ import annotations
@@ -61,13 +59,6 @@ def tallest_cluster(
         if sel.sum() > best_n and np.percentile(P[sel, 2], 98) >= min_height_m:
             best, best_n = sel, int(sel.sum())
     return None if best is None else P[best]
-
-
-def known_bodies_xy(frames: dict[str, CameraFrame]) -> np.ndarray | None:
-    """(2,) [m]: the mean floor position of the frames' known occluders (the robot's links
-    and what it holds), in the frames' world; None without any."""
-    centres = [(f.T_base_cam @ b.T_frame_box)[:2, 3] for f in frames.values() for b in f.occluders]
-    return np.mean(centres, axis=0) if centres else None
 
 
 def inside_boxes(P: np.ndarray, boxes, margin_m: float) -> np.ndarray:

@@ -11,13 +11,11 @@ room nobody gives it one, and the robot itself walks through the views.
   holds, placed by its kinematics); the person is the largest floor-grid cluster
   standing at least ``min_height_m`` tall;
 * **start**: the body model standing with its arms lowered, on the cluster's vertical
-  axis, at the ``yaw_hypotheses`` headings that face the known bodies (the robot)
-  within 90° — a capsule body explains its points nearly as well turned half a turn,
-  left and right swapped, and as [002 §7] has the person face the stereo head, this
-  start has them face the robot —, each settled by ``start_frames`` frames' worth of
-  the tracker's rounds; the heading whose model explains the points best (the mean
+  axis, at ``yaw_hypotheses`` headings, each settled by ``start_frames`` frames' worth
+  of the tracker's rounds; the heading whose model explains the points best (the mean
   point-to-surface distance, each clipped at ``explained_m``) is kept, then each arm's
-  start among ARM_STARTS;
+  start among ARM_STARTS. A capsule body explains its points nearly as well turned
+  half a turn, left and right swapped: nothing here tells front from back;
 * **track**: [002]'s tracker (T1, or T2 with a valid-pose SVM) on the points within
   ``crop_radius_m`` of the tracked torso's vertical axis, the legs' points left out;
   every ``search_every`` updates, the arm search (servo.human.constrained.arm_search)
@@ -79,12 +77,17 @@ class RoomTrackerConfig:
     a point within this of the model's surface is explained [m]; min_explained: the
     share of the points that must be; min_points, min_torso_points: the fewest points,
     and torso matches, a track goes on with; occluder_margin_m: the robot's boxes grow
-    by this [m]; tracker: the constrained tracker's settings."""
+    by this [m]; legs_radius_m: below the pelvis, points nearer the axis are the legs'
+    [m]; feet_height_m: points below this are the feet's [m]; search_radius_m,
+    search_points: the arm search looks at up to this many free points this near the
+    shoulder [m]; search_gain_points: a turn must explain this many points more;
+    search_clip_m: the search's distances are clipped here [m]; search_every: the search
+    runs every this many updates; tracker: the constrained tracker's settings."""
 
     cell_m: float = 0.1
     min_cell_points: int = 3
     min_height_m: float = 1.3
-    yaw_hypotheses: int = 12
+    yaw_hypotheses: int = 8
     start_frames: int = 2
     crop_radius_m: float = 0.9
     explained_m: float = 0.05
@@ -106,6 +109,9 @@ class RoomTrackerConfig:
             self.cell_m <= 0 or self.min_height_m <= 0 or self.yaw_hypotheses < 1
             or self.start_frames < 1 or self.crop_radius_m <= 0 or self.explained_m <= 0
             or not 0 < self.min_explained <= 1 or self.min_points < 10
+            or self.legs_radius_m < 0 or self.feet_height_m <= 0 or self.search_radius_m <= 0
+            or self.search_points < 10 or self.search_gain_points < 0 or self.search_clip_m <= 0
+            or self.search_every < 1
         ):  # fmt: skip
             raise ConfigError(f"RoomTrackerConfig: bad settings {self}")
 
@@ -164,7 +170,7 @@ class RoomBodyTracker:
             person = self._find(P)
             if person is None:
                 return self._lost(t0, "no person")
-            self._start(person, room_points.known_bodies_xy(frames))
+            self._start(person)
             P = self._upper_body(person)
             self._search_arms(P)
         else:
@@ -196,13 +202,9 @@ class RoomBodyTracker:
         return room_points.tallest_cluster(P, c.cell_m, c.min_cell_points, c.min_points,
                                            c.min_height_m)  # fmt: skip
 
-    def _start(self, P: np.ndarray, facing_xy: np.ndarray | None = None) -> None:
+    def _start(self, P: np.ndarray) -> None:
         """The standing model on the cluster's axis: the heading that explains P best with
-        the arms lowered, then each arm's start (ARM_STARTS) that explains them best.
-
-        A capsule body explains its points nearly as well turned half a turn, left and right
-        swapped; as [002 §7] has the person face the stereo head, the start has them face
-        ``facing_xy`` (2,) [m] (the robot: the known bodies in the views) within 90°."""
+        the arms lowered, then each arm's start (ARM_STARTS) that explains them best."""
         c = self.config
         xy = np.median(P[:, :2], axis=0)
         top = float(np.percentile(P[:, 2], 99))
@@ -219,8 +221,7 @@ class RoomBodyTracker:
             turn = Rotation.from_rotvec([0.0, 0.0, 2 * np.pi * k / c.yaw_hypotheses])
             upright = Rotation.from_quat(q[3:7], scalar_first=True)
             q[3:7] = (turn * upright).as_quat(scalar_first=True)
-            if facing_xy is None or self._forward(q) @ (facing_xy - xy) > 0:
-                candidates.append(q)
+            candidates.append(q)
         best = self._best_of(candidates, P)
         for side, sign in (("r", 1.0), ("l", -1.0)):
             candidates = []
@@ -231,12 +232,6 @@ class RoomBodyTracker:
                 candidates.append(q)
             best = self._best_of(candidates, P)
         self.tracker = best[2]
-
-    def _forward(self, q: np.ndarray) -> np.ndarray:
-        """(2,) the horizontal direction the model faces at q: right to left shoulder x up."""
-        pos, _ = self.model.forward(q)
-        left = pos[self.model.body("lhumerus")] - pos[self.model.body("rhumerus")]
-        return np.cross(left, [0.0, 0.0, 1.0])[:2]
 
     def _best_of(self, candidates: list[np.ndarray], P: np.ndarray):
         """(score, q, tracker) of the start pose q (nq,) among candidates whose tracker,
