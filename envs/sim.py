@@ -247,19 +247,16 @@ class Simulation(GroundTruth):
             self.timing.seconds["render"] += time.perf_counter() - t0
         return z
 
-    def _robot_boxes(self, T_world_cam: np.ndarray) -> tuple[OrientedBox, ...]:
-        """The robot's own geoms as boxes (each geom's bounding box) in a camera's frame:
-        what its kinematic model at its measured joint angles and its odometry place
-        (odometry is exact here), for a tracker that looks at the robot from outside."""
-        m, d = self.model, self.data
-        T_cam_world = invert(T_world_cam)
-        boxes = []
-        for g in self._robot_geoms:
-            T = np.eye(4)
-            T[:3, :3] = d.geom_xmat[g].reshape(3, 3)
-            T[:3, 3] = d.geom_xpos[g] + T[:3, :3] @ m.geom_aabb[g, :3]
-            boxes.append(OrientedBox(T_cam_world @ T, np.maximum(m.geom_aabb[g, 3:], 1e-4)))
-        return tuple(boxes)
+    def _robot_boxes_world(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's own geoms as boxes (each geom's bounding box), world frame: poses
+        (G, 4, 4) and half extents (G, 3) [m] — what its kinematic model at its measured
+        joint angles and its odometry place (odometry is exact here), for a tracker that
+        looks at the robot from outside."""
+        m, d, g = self.model, self.data, self._robot_geoms
+        T = np.tile(np.eye(4), (len(g), 1, 1))
+        T[:, :3, :3] = d.geom_xmat[g].reshape(-1, 3, 3)
+        T[:, :3, 3] = d.geom_xpos[g] + np.einsum("gij,gj->gi", T[:, :3, :3], m.geom_aabb[g, :3])
+        return T, np.maximum(m.geom_aabb[g, 3:], 1e-4)
 
     def _camera_velocity(self, name: str) -> np.ndarray:
         """(6,) (ω, v) of camera ``name`` in its OpenCV frame [rad/s, m/s] (ground truth:
@@ -282,6 +279,7 @@ class Simulation(GroundTruth):
         T_world_base = self.T_world_base()
         T_base_world = invert(T_world_base)
         frames = {}
+        robot_boxes = self._robot_boxes_world() if self.depth_cameras.intersection(cams) else None
         for name in cams:
             img = self.render(name)
             T_world_cam = self.T_world_camera(name)
@@ -292,7 +290,7 @@ class Simulation(GroundTruth):
                 # the room's cameras are calibrated in the room; the others in the base
                 T_world_cam if name.startswith("room") else T_base_world @ T_world_cam,
                 self.time,
-                occluders=self._robot_boxes(T_world_cam) if name in self.depth_cameras else (),
+                occluders=_boxes_in(robot_boxes, T_world_cam) if name in self.depth_cameras else (),
                 depth=self._depth(name) if name in self.depth_cameras else None,
             )
         T_world_ee = self.robot.T_world_tcp()
@@ -424,3 +422,9 @@ class Simulation(GroundTruth):
 
     def close(self) -> None:
         self._renderers.close()
+
+
+def _boxes_in(boxes: tuple[np.ndarray, np.ndarray], T_world_cam: np.ndarray) -> tuple:
+    """World boxes (poses (G, 4, 4), half extents (G, 3)) as OrientedBoxes in a camera's frame."""
+    T_cam_box = invert(T_world_cam) @ boxes[0]
+    return tuple(OrientedBox(T, h) for T, h in zip(T_cam_box, boxes[1], strict=True))

@@ -3,6 +3,8 @@ cameras' depth, the robot boxed out, LOST when the person is gone."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -78,8 +80,6 @@ def test_the_room_tracker_is_lost_without_the_person_and_needs_depth(room):
 
 
 def _with_depth(frame, depth):
-    from dataclasses import replace
-
     return replace(frame, depth=depth)
 
 

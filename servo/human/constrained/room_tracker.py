@@ -43,7 +43,7 @@ from servo.human.common.body import BodyModel, closest_on_capsules
 from servo.human.common.depth import DepthBackground
 from servo.human.constrained import arm_search, room_points
 from servo.human.constrained.constrained_tracker import ConstrainedBodyTracker, ConstrainedConfig
-from servo.human.constrained.limb_icp import LANDMARKS, UpperBody
+from servo.human.constrained.limb_icp import LANDMARKS, LIMBS, UpperBody
 from servo.interfaces import CameraFrame, HumanPose, TrackStatus
 
 ROOM_JOINTS = (*LANDMARKS, "root", "lpalm", "rpalm")
@@ -362,8 +362,6 @@ class RoomBodyTracker:
     def _rigid_landmarks(self) -> dict[str, tuple[int, np.ndarray]]:
         """name -> (limb index, position in the limb's frame) of root and the palms."""
         m, q = self.model, self.q_stand
-        from servo.human.constrained.limb_icp import LIMBS
-
         limb_names = [name for name, _, _ in LIMBS]
         frame_of = {name: frame for name, frame, _ in LIMBS}
         pos, rot = m.forward(q)
