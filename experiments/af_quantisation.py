@@ -6,7 +6,8 @@ Action fusion ([004 §4.4.2], [004 eqs. 20–25]) moves the prediction by the
 voted direction (8 sectors of 45°) at the voted speed (20 bins of 0.5 px, so
 at most 9.75 px a frame). On the same seeded sequences as
 ``tracking_cues.py`` (the three configurations, occluder, same-coloured
-distractor, target out of view) this script runs AF with the paper's bins and
+distractor, target out of view) this script runs AF on the paper's four cues (no
+correlation filter) with the paper's bins and
 with finer or wider ones, and measures on the paper's bins:
 
 - the motion the vote has to represent: |true centre - prediction| per frame,
@@ -44,7 +45,7 @@ VARIANTS = {
 def run_af(frames, box0, bins: ActionBins, centre, visible):
     """Positions (N, 2), boxes (N, 4), and per tracked frame in view: (required motion
     [px], error of the ideal vote [px], error of AF's measurement [px])."""
-    tracker = CueTracker("AF", "texture", action_bins=bins)
+    tracker = CueTracker("AF", "texture", action_bins=bins, correlation=False)  # the paper's cues
     track = tracker.start(tracking_cues.frame_of(frames[0], 0.0), Detection("t", tuple(box0), 2.0))
     pos, boxes, floor = [track.position], [track.window], []
     for k in range(1, len(frames)):

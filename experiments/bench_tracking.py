@@ -4,7 +4,8 @@
 
 A rendered living-room sequence (moving sensor) at 320x240, the target
 initialised with a 60 x 60 window; every method runs on the same frames on
-one thread. Figures: median and p95 milliseconds per update, rendering excluded;
+one thread (RF with the correlation-filter cue, RF-paper with the paper's four cues).
+Figures: median and p95 milliseconds per update, rendering excluded;
 for the voting tracker also split into tracking frames (the track was OK or
 REACQUIRED before the update) and search frames (it was LOST: the whole image
 is searched), as the sequence has the target out of view for a third of it.
@@ -29,7 +30,8 @@ def time_cue_tracker(method: str, frames, box):
     from servo.interfaces import Detection, TrackStatus
     from servo.tracking import CueTracker
 
-    tracker = CueTracker(method)
+    paper = method == "RF-paper"  # response fusion of the paper's four cues alone
+    tracker = CueTracker("RF" if paper else method, correlation=not paper)
     tracker.start(tc.frame_of(frames[0], 0.0), Detection("target", tuple(box), 2.0))
     times, kinds = [], {"tracking": [], "search": []}
     for k in range(1, len(frames)):
@@ -59,7 +61,7 @@ def main() -> None:
     box = (cu - 30, cv - 30, 60, 60)
     out = {}
     split = {}
-    for m in ("RF", "AF"):
+    for m in ("RF", "RF-paper", "AF"):
         t, split[m] = time_cue_tracker(m, seq.frames, box)
         out[m] = t
     for name, make in tc.opencv_peers().items():

@@ -2,10 +2,12 @@
 whether OK is true) and the edge model tracker on ViSP's model-tracking videos.
 
     python -m experiments.real_video --out runs/real_video [--sequences otb/deer,otb/tiger1]
-        [--width 320] [--methods RF,AF,CSRT,KCF,MIL] [--visp visp_cube,...] [--quick]
+        [--width 320] [--methods RF,AF,CSRT,KCF,MIL] [--starts 3] [--visp visp_cube,...] [--quick]
 
 Runs the project's cue trackers (response fusion RF and action fusion AF [004 §4],
-texture-based weights) and OpenCV's CSRT, KCF and MIL on every OTB-format folder named
+texture-based weights, with the correlation-filter cue; RF-paper: response fusion of the
+paper's four cues alone; correlation: the correlation filter alone) and OpenCV's CSRT,
+KCF and MIL on every OTB-format folder named
 (default: the shared Deer, Tiger1 and MountainBike, resized to ``--width`` px), each
 started on the first frame's true box. Per sequence and method: OTB success (share of
 frames with overlap > 0.5), the success curve's area (AUC), precision at 20 px, the
@@ -13,7 +15,9 @@ median update time [ms/frame] measured in the same run, and the honesty of the s
 of the frames a tracker reports OK (not LOST), the share whose true centre lies inside
 the window it reports. OpenCV's KCF runs with ``detect_thresh`` 0.5 (OpenCV's default):
 below it KCF reports a failure. Writes ``summary.md`` (the table and its means),
-``rows.csv``, the curves ``success.png`` and ``precision.png`` (over all frames of all
+``rows.csv`` (with ``--starts`` 2 or 3, also each method's success from the first box
+moved by 1.5 px, one or two ways, and the mean: how much a figure owes to the exact
+start), the curves ``success.png`` and ``precision.png`` (over all frames of all
 sequences) and ``overlay_<sequence>.png`` (every method's box on four frames).
 
 ``--visp`` (default: the shared tea box, cube and Lego square; ``none`` to skip) names
@@ -56,9 +60,10 @@ from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.tracking import CueTracker
 
 SEQUENCES = ("otb/deer", "otb/tiger1", "otb/mountainbike")
-METHODS = ("RF", "AF", "CSRT", "KCF", "MIL")
+METHODS = ("RF", "RF-paper", "AF", "correlation", "CSRT", "KCF", "MIL")
 KCF_DETECT_THRESH = 0.5  # OpenCV's default: a peak below it is a failure
-COLOURS = {"RF": (220, 40, 40), "AF": (240, 150, 0), "CSRT": (40, 170, 40),
+COLOURS = {"RF": (220, 40, 40), "RF-paper": (250, 120, 160), "AF": (240, 150, 0),
+           "correlation": (0, 190, 190), "CSRT": (40, 170, 40),
            "KCF": (40, 90, 230), "MIL": (160, 60, 200), "truth": (255, 255, 255)}  # fmt: skip
 
 
@@ -80,10 +85,11 @@ def run_method(method: str, frames: np.ndarray, box0: np.ndarray) -> dict:
     n = len(frames)
     boxes, ok, times = np.full((n, 4), np.nan), np.zeros(n, bool), []
     boxes[0], ok[0] = box0, True
-    if method in ("RF", "AF"):
+    if method in ("RF", "RF-paper", "AF", "correlation"):
         h, w = frames.shape[1:3]
         camera = CameraModel.from_fovy(1.0, w, h)
-        tracker = CueTracker(method, "texture")
+        paper = method == "RF-paper"  # response fusion of [004 §4]'s four cues alone
+        tracker = CueTracker("RF" if paper else method, "texture", correlation=not paper)
         tracker.start(CameraFrame("video", frames[0], camera, np.eye(4), 0.0),
                       Detection("target", tuple(box0), 2.0))  # fmt: skip
         for k in range(1, n):
@@ -119,12 +125,23 @@ def ok_truthful(boxes: np.ndarray, ok: np.ndarray, centres: np.ndarray) -> float
     return float(inside[ok].mean()) if ok.any() else float("nan")
 
 
-def evaluate_sequence(seq, methods) -> tuple[list[dict], dict]:
-    """Rows (one per method) and the runs of one sequence."""
+START_OFFSETS_PX = ((0.0, 0.0), (1.5, -1.0), (-1.0, 1.5))  # --starts: the first box moved
+
+
+def evaluate_sequence(seq, methods, starts: int = 1) -> tuple[list[dict], dict]:
+    """Rows (one per method) and the runs of one sequence (from the true first box). With
+    ``starts`` > 1 every method also runs from the first box moved by the next
+    START_OFFSETS_PX, and the rows gain the success from each start and their mean: how
+    much a figure owes to the exact start."""
     rows, runs = [], {}
     for method in methods:
         run = runs[method] = run_method(method, seq.frames, seq.boxes[0])
         s = run["scores"] = otb_scores(run["boxes"], seq.boxes)
+        moved = [
+            otb_scores(run_method(method, seq.frames, seq.boxes[0] + (*d, 0, 0))["boxes"],
+                       seq.boxes)["success"]
+            for d in START_OFFSETS_PX[1:starts]
+        ]  # fmt: skip
         rows.append({
             "sequence": seq.name, "method": method, "frames": len(seq.frames),
             "success": round(s["success"], 3), "auc": round(s["auc"], 3),
@@ -132,7 +149,9 @@ def evaluate_sequence(seq, methods) -> tuple[list[dict], dict]:
             "ok_share": round(float(run["ok"].mean()), 3),
             "ok_centre_inside": round(ok_truthful(run["boxes"], run["ok"], seq.centres), 3),
             "ms_per_frame": round(1000 * float(np.median(run["times"])), 2),
-        })  # fmt: skip
+        } | ({"success_per_start": " / ".join(f"{v:.3f}" for v in [s["success"], *moved]),
+              "success_mean_over_starts": round(float(np.mean([s["success"], *moved])), 3)}
+             if moved else {}))  # fmt: skip
     return rows, runs
 
 
@@ -181,9 +200,14 @@ def main() -> None:
                     help="OTB folders, in the data folder or as paths")  # fmt: skip
     ap.add_argument("--width", type=int, default=320, help="frames resized to this width [px]")
     ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument(
+        "--starts", type=int, default=1, choices=range(1, len(START_OFFSETS_PX) + 1),
+        help="also start from the first box moved 1.5 px (2: one way, 3: two ways)",
+    )  # fmt: skip
     ap.add_argument("--visp", default=",".join(VISP_SEQUENCES),
                     help="ViSP model-tracking folders (data or paths); none: skip")  # fmt: skip
     args = ap.parse_args()
+    cv2.setNumThreads(1)  # the per-frame times on one thread, for every method alike
     names = args.sequences.split(",")
     max_frames = None
     if args.quick:
@@ -207,7 +231,7 @@ def main() -> None:
     for name in names:
         seq = load_otb(folder_of(name), width=args.width, max_frames=max_frames)
         args.out.mkdir(parents=True, exist_ok=True)
-        seq_rows, runs = evaluate_sequence(seq, methods)
+        seq_rows, runs = evaluate_sequence(seq, methods, args.starts)
         rows += seq_rows
         for m in methods:
             all_runs[m].append(runs[m])
@@ -236,6 +260,8 @@ def model_tracking(folders: list[Path], out: Path, max_frames: int | None) -> No
 def summary(rows: list[dict], width: int, methods) -> str:
     """The per-sequence table and the per-method means as Markdown."""
     keys = ("success", "auc", "precision_20px", "ok_share", "ok_centre_inside", "ms_per_frame")
+    if "success_mean_over_starts" in rows[0]:
+        keys = (*keys, "success_mean_over_starts")
     lines = [
         f"# 2-D trackers on real video (OTB, frames {width} px wide)",
         "",
@@ -248,6 +274,11 @@ def summary(rows: list[dict], width: int, methods) -> str:
         + " |"
         for r in rows
     ]
+    if "success_per_start" in rows[0]:
+        lines += ["", "Success from each start (the true first box, then moved by "
+                  + ", ".join(f"({du:+g}, {dv:+g}) px" for du, dv in START_OFFSETS_PX[1:])
+                  + "):", ""]  # fmt: skip
+        lines += [f"- {r['sequence']} {r['method']}: {r['success_per_start']}" for r in rows]
     lines += ["", "Mean over the sequences:", "", "| method | " + " | ".join(keys) + " |",
               "|---|" + "---|" * len(keys)]  # fmt: skip
     for m in methods:

@@ -44,8 +44,9 @@ from servo.interfaces import CameraFrame, Detection, TrackStatus
 from servo.tracking import CueTracker
 from servo.tracking.tracker import COLOUR_FILL
 
-METHODS = ("RF", "AF", "colour", "motion", "ssd")
-LABELS = {"RF": "RF", "AF": "AF", "colour": "Color", "motion": "Diff", "ssd": "SSD"}
+METHODS = ("RF", "RF-paper", "AF", "colour", "motion", "ssd", "correlation")
+LABELS = {"RF": "RF", "RF-paper": "RF (paper's cues)", "AF": "AF", "colour": "Color",
+          "motion": "Diff", "ssd": "SSD", "correlation": "Correlation"}  # fmt: skip
 ATTENTION = 1.5  # window of attention = reported box x this (the CueTracker's margin)
 GRACE_FRAMES = 10
 
@@ -82,7 +83,9 @@ def run_cue_tracker(
     coalitions: a list to append, per frame, response fusion's winning coalition (the
     names of the cues approving of most winning pixels, "+"-joined; "" when no
     measurement was fused), frame 0 included as ""."""
-    tracker = CueTracker(method, weighting, colour_fill=colour_fill)
+    paper = method == "RF-paper"  # response fusion of [004 §4]'s four cues alone
+    tracker = CueTracker("RF" if paper else method, weighting, colour_fill=colour_fill,
+                         correlation=not paper)  # fmt: skip
     track = tracker.start(frame_of(frames[0], 0.0), Detection("target", tuple(box0), 2.0))
     pos, boxes, times = [track.position], [track.window], []
     if coalitions is not None:

@@ -5,18 +5,24 @@ alpha-beta filter predicts the target's image position; the window of
 attention is placed there, sized from the target and its speed; every cue
 responds inside it; the weighting scheme weighs them; response fusion (RF),
 action fusion (AF) or a single cue gives the measurement; the filter
-updates. The target's size follows the spread of its colour response.
+updates.
 
-Loss and recovery [004 §4.4.1]: when the target's colour all but vanishes from
-the window for a few frames (it left the field of view, or is occluded), or
-what is there no longer has the target's colour mix (a same-coloured object
-in front of it or left behind when it moved away), the track is LOST and the
-whole image is searched with the colour selector:
-its blobs, and pairs of blobs that fit in one target (a label splits a
-target's colour in two), are verified against the first appearance at a few
-scales, in pattern (normalised correlation) and colour (chromaticity
-histogram; a same-coloured distractor with another colour mix fails it);
-once the target is found again the track is REACQUIRED there.
+The cues: the paper's four (colour, motion, SSD, intensity variation) and, by default,
+a correlation filter on gradient-orientation features (:mod:`servo.tracking.correlation`;
+``correlation=False`` gives the paper's cues alone, whose size estimate is the spread of
+the colour response). The filter approves of a small lobe about its peak and weighs as
+much as the other four together, so the winners lie in its lobe where the others agree
+with it; its scale filter gives the target's size.
+
+Loss [004 §4.4.1]: when the target's colour all but vanishes from the window for a few
+frames (it left the field of view, or is occluded), or what is there no longer has the
+target's colour mix (a same-coloured object in front of it or left behind when it moved
+away), the track is LOST. With the correlation filter, its flat response is a weak frame
+too, and while it is sure of the target only a colour mix far from the target's is (the
+colour's support and likeness alone would declare losses under the light changes of real
+video). Recovery (:mod:`servo.tracking.recovery`): the filter's response over the whole
+image, then the colour selector's blobs verified against the first appearance; once the
+target is found again the track is REACQUIRED there.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import numpy as np
 
 from servo.errors import ConfigError
 from servo.interfaces import CameraFrame, Detection, Track2D, TrackStatus
+from servo.tracking.correlation import LEARN_CONFIDENCE, TRUST_CONFIDENCE, CorrelationCue
 from servo.tracking.cues import (
     TEMPLATE_UPDATE_FRAMES,
     ColourCue,
@@ -36,6 +43,7 @@ from servo.tracking.cues import (
     fill_gaps,
 )
 from servo.tracking.filter import AlphaBetaFilter
+from servo.tracking.recovery import REACQUIRE_COLOUR, LossRecovery
 from servo.tracking.voting import (
     PAPER_BINS,
     ActionBins,
@@ -43,14 +51,11 @@ from servo.tracking.voting import (
     response_fusion,
 )
 from servo.tracking.weighting import WEIGHTINGS, TextureWeighting
-from servo.tracking.window import Window
+from servo.tracking.window import ATTENTION_MARGIN, Window
 
-METHODS = ("RF", "AF", "colour", "motion", "ssd")
-ATTENTION_MARGIN = 1.5  # window of attention = target size x this, plus the speed
+METHODS = ("RF", "AF", "colour", "motion", "ssd", "correlation")
 LOST_SUPPORT = 0.15  # colour support below this share of the initial one ...
 LOST_FRAMES = 3  # ... for this many frames: LOST
-REACQUIRE_APPEARANCE = 0.5  # likeness to the first appearance a candidate needs ...
-REACQUIRE_COLOUR = 0.65  # ... and colour likeness (a same-coloured distractor has less)
 LOST_APPEARANCE = 0.3  # likeness below which the estimate is weak support ...
 LOST_COLOUR = REACQUIRE_COLOUR  # ... as is a colour likeness below this, against the
 # colour reference: the first appearance's histogram, renewed on the SSD template's cycle
@@ -59,8 +64,9 @@ COLOUR_RENEW_LIKENESS = 0.75
 COLOUR_FILL = 0.5  # response fusion closes gaps in the colour approval under this x size
 RENEW_COLOUR = 0.8  # the SSD template is renewed only when the target's colour fills the
 # new patch this well (share of its first appearance's); occluded patches measure <= 0.72
-MIN_SCALE, MAX_SCALE = 0.7, 1.6  # size of a reacquired target / its first size
-SCALE_STEPS = np.array([0.8, 1.0, 1.25])  # scales tried about the one a blob's area gives
+LOST_COLOUR_SURE = 0.5  # with the correlation filter sure of the target, only a colour
+# likeness below this is weak (a look-alike of another mix measures 0.47; the OTB targets'
+# own under changing light 0.46-0.6 in the worst 1 %)
 APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
 
 
@@ -77,7 +83,7 @@ def chroma_histogram(rgb: np.ndarray) -> np.ndarray:
     return hist.reshape(16, 16) / max(hist.sum(), 1.0)
 
 
-class CueTracker:
+class CueTracker(LossRecovery):
     """Voting-based 2-D tracker.
 
     Args:
@@ -92,6 +98,10 @@ class CueTracker:
             shorter than this fraction of the target's size (:func:`fill_gaps`: a label
             between two coloured bands; default 0.5); 0 leaves the approval as [004 eq. 14]
             gives it.
+        correlation: the correlation-filter cue (:mod:`servo.tracking.correlation`) votes
+            beside the paper's four in RF and AF, its scale filter gives the target's size
+            and its confidence joins the loss test (default True; False: the paper's cues
+            alone, as in [004 Tables 1-2]).
     """
 
     def __init__(
@@ -103,6 +113,7 @@ class CueTracker:
         recover: bool = True,
         action_bins: ActionBins = PAPER_BINS,
         colour_fill: float = COLOUR_FILL,
+        correlation: bool = True,
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"unknown tracking method '{method}'; methods: {', '.join(METHODS)}")
@@ -119,8 +130,12 @@ class CueTracker:
             )
         self.colour_fill = colour_fill
         self.cues = [ColourCue(), MotionCue(), SsdCue(), VariationCue()]
-        self.names = [c.name for c in self.cues]
         self.colour, self.ssd, self.variation = self.cues[0], self.cues[2], self.cues[3]
+        self.correlation: CorrelationCue | None = None
+        if method == "correlation" or (correlation and method in ("RF", "AF")):
+            self.correlation = CorrelationCue()
+            self.cues.append(self.correlation)
+        self.names = [c.name for c in self.cues]
         self.filter: AlphaBetaFilter | None = None
         self.size = np.array([20.0, 20.0])
         self.prev_gray: np.ndarray | None = None
@@ -151,6 +166,8 @@ class CueTracker:
         self.hist0 = chroma_histogram(rgb[target.slices])
         self.hist_ref, self._ref_frames = self.hist0.copy(), 0
         self.variation.train(rgb, target, gray)
+        if self.correlation is not None:
+            self.correlation.train(rgb, target, gray)
         centre = np.array([(target.u0 + target.u1 - 1) / 2, (target.v0 + target.v1 - 1) / 2])
         self.size = np.array([target.shape[1], target.shape[0]], float)
         self.size0 = self.size.copy()
@@ -190,7 +207,7 @@ class CueTracker:
         H, W = gray.shape
         try:
             if self.status is TrackStatus.LOST:
-                if self.recover and self._reacquire(rgb, gray8):
+                if self.recover and self._recover(rgb, gray8):
                     self.status = TrackStatus.REACQUIRED
                 return self._result()
             self.approvals = self.winners = self.predicted = self.measured = None
@@ -215,6 +232,17 @@ class CueTracker:
                 or 0.5 * (ncc + colour_likeness) < LOST_APPEARANCE
                 or colour_likeness < LOST_COLOUR
             )
+            colour_weak = weak
+            if self.correlation is not None:
+                # the filter's flat response makes a frame weak, as does a colour mix that
+                # is not the target's (a look-alike: the filter sees mostly shape); the
+                # colour's support and pattern likeness only while the filter is unsure
+                confidence = self.correlation.confidence()
+                weak = (
+                    confidence < TRUST_CONFIDENCE
+                    or colour_likeness < LOST_COLOUR_SURE
+                    or (weak and confidence < LEARN_CONFIDENCE)
+                )
             self._weak_frames = self._weak_frames + 1 if weak else 0
             if self._weak_frames >= LOST_FRAMES or not self._inside(predicted, W, H):
                 self.status = TrackStatus.LOST
@@ -222,7 +250,11 @@ class CueTracker:
             if z is not None:
                 self.filter.update(z)
             self._renew_colour_reference(rgb, z, weak, colour_likeness)
-            self._update_size(rgb)
+            if self.correlation is not None:
+                self.correlation.learn(rgb, None, corroborated=not colour_weak)
+                self.size = self.correlation.size.copy()
+            else:
+                self._update_size(rgb)
             if self.method in ("RF", "AF", "ssd"):  # the methods that use the SSD cue
                 self._renew_template(rgb, gray, weak)
             self.status = TrackStatus.OK
@@ -301,7 +333,7 @@ class CueTracker:
             return self.ssd.peak
         if self.method == "colour":
             return self.colour.estimate(self._colour_win, win)
-        single = {"motion": self.cues[1]}.get(self.method)
+        single = {"motion": self.cues[1], "correlation": self.correlation}.get(self.method)
         if single is not None:
             r = single.response(rgb, gray, self.prev_gray, win, predicted, vel)
             return single.estimate(r, win)
@@ -345,83 +377,3 @@ class CueTracker:
         measured = np.sqrt(12.0) * np.array([su, sv])  # extent of a uniform blob
         measured = np.clip(measured, 0.7 * self.size, 1.3 * self.size)
         self.size = 0.8 * self.size + 0.2 * measured
-
-    # --------------------------------------------------------------- recovery
-    def _reacquire(self, rgb: np.ndarray, gray8: np.ndarray) -> bool:
-        """Colour selector over the whole image, candidates verified against the
-        first appearance at several scales (the target may come back nearer or
-        farther, and the size estimate from before the loss is not trusted).
-
-        The candidates are the colour blobs and the pairs of blobs that fit in
-        one target (a label between two coloured bands splits a target seen up
-        close into two blobs, neither centred on it).
-        """
-        # The selector runs on every second pixel and row (a quarter of the look-ups; the
-        # candidates are then verified at full resolution).
-        mask = (self.colour.response_of(rgb[::2, ::2]) > 128).astype(np.uint8)
-        # Join the pieces of a printed target (text, stripes) into one blob.
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((4, 4), np.uint8))
-        _, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
-        # back to full-resolution pixels: half-resolution pixel i covers pixels 2i, 2i + 1
-        stats = stats * np.array([2, 2, 2, 2, 4])
-        centroids = 2.0 * centroids + 0.5
-        area0 = self.size0[0] * self.size0[1] * self._support0
-        best, best_score, best_scale = None, REACQUIRE_APPEARANCE, 1.0
-        size_before = self.size.copy()
-        for centre, area in self._candidates(stats, centroids, area0):
-            # the blob's area gives the scale only roughly (closing, shading, the border)
-            scales = np.clip(np.sqrt(area / area0) * SCALE_STEPS, MIN_SCALE, MAX_SCALE)
-            for scale in sorted({round(float(s), 3) for s in scales}):
-                self.size = self.size0 * scale
-                ncc, similarity = self._likeness(rgb, gray8, centre)
-                score = 0.5 * (ncc + similarity)
-                if score > best_score and similarity >= REACQUIRE_COLOUR:
-                    best_score, best_scale = score, scale
-                    best = self._refine(gray8, centre)
-        self.size = self.size0 * best_scale if best is not None else size_before
-        if best is None:
-            return False
-        self.filter.reset(best)
-        self._weak_frames = 0
-        self.ssd.reset()  # "after the target is located a template is initialized" [004 §4.4.2]
-        self.hist_ref, self._ref_frames = self.hist0.copy(), 0
-        self.attention = Window.around(
-            best, self.size * ATTENTION_MARGIN, gray8.shape[1], gray8.shape[0]
-        )
-        return True
-
-    def _candidates(self, stats: np.ndarray, centroids: np.ndarray, area0: float):
-        """Candidate (centre (u, v) [px], area [px^2]): every colour blob, and every
-        pair of blobs whose joint bounding box fits in the target at MAX_SCALE (the
-        pair's area-weighted centroid and summed area); kept when the area is 0.3 to
-        5 times the target's first colour area ``area0``.
-
-        stats, centroids: as cv2.connectedComponentsWithStats returns them (label 0
-        is the background)."""
-        blobs = [
-            (centroids[i], float(stats[i, cv2.CC_STAT_AREA]), stats[i, :4])
-            for i in range(1, len(stats))
-            if stats[i, cv2.CC_STAT_AREA] >= 0.05 * area0
-        ]
-        candidates = [(c, a) for c, a, _ in blobs]
-        largest = self.size0 * MAX_SCALE
-        for i, (ci, ai, bi) in enumerate(blobs):
-            for cj, aj, bj in blobs[i + 1 :]:
-                u0, v0 = min(bi[0], bj[0]), min(bi[1], bj[1])
-                u1 = max(bi[0] + bi[2], bj[0] + bj[2])
-                v1 = max(bi[1] + bi[3], bj[1] + bj[3])
-                if u1 - u0 <= largest[0] and v1 - v0 <= largest[1]:
-                    candidates.append(((ai * ci + aj * cj) / (ai + aj), ai + aj))
-        return [(c, a) for c, a in candidates if 0.3 * area0 <= a <= 5.0 * area0]
-
-    def _refine(self, gray8: np.ndarray, centre) -> np.ndarray:
-        """The template's best match near a candidate blob's centroid."""
-        template = self._scaled_template0()
-        th, tw = template.shape
-        area = Window.around(centre, (tw * 2, th * 2), gray8.shape[1], gray8.shape[0])
-        search = gray8[area.slices]
-        if search.shape[0] < th or search.shape[1] < tw:
-            return np.asarray(centre, float)
-        ncc = cv2.matchTemplate(search, template, cv2.TM_CCOEFF_NORMED)
-        _, _, _, (mu, mv) = cv2.minMaxLoc(ncc)
-        return np.array([area.u0 + mu + (tw - 1) / 2, area.v0 + mv + (th - 1) / 2])

@@ -11,9 +11,14 @@ from collections import deque
 
 import numpy as np
 
-# Texture-based presets ([004 §4.3], scheme 2), by cue name.
-TEXTURED_WEIGHTS = {"colour": 0.25, "motion": 0.3, "ssd": 0.25, "variation": 0.2}
-UNIFORM_REGION_WEIGHTS = {"colour": 0.45, "motion": 0.2, "ssd": 0.15, "variation": 0.2}
+# Texture-based presets ([004 §4.3], scheme 2), by cue name; the correlation filter's
+# (not a cue of the paper's) is added to the paper's four, the weights then normalised:
+# it weighs as much as the four together, so the fused winners lie in its lobe.
+CORRELATION_WEIGHT = 1.0
+TEXTURED_WEIGHTS = {"colour": 0.25, "motion": 0.3, "ssd": 0.25, "variation": 0.2,
+                    "correlation": CORRELATION_WEIGHT}  # fmt: skip
+UNIFORM_REGION_WEIGHTS = {"colour": 0.45, "motion": 0.2, "ssd": 0.15, "variation": 0.2,
+                          "correlation": CORRELATION_WEIGHT}  # fmt: skip
 
 
 def _normalised(w: np.ndarray) -> np.ndarray:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+ATTENTION_MARGIN = 1.5  # window of attention = target size x this (plus the speed, tracking)
+
 
 @dataclass(frozen=True)
 class Window:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.real_video import ok_truthful, run_method
+from experiments.real_video import METHODS, ok_truthful, run_method
 from servo.datasets import DataNotFoundError, data_path, load_otb, otb_scores
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -45,12 +45,17 @@ def test_csrt_holds_the_deer_and_the_scores_say_so():
 def test_quick_run_writes_the_table_curves_and_overlays(tmp_path):
     deer()
     subprocess.run(
-        [sys.executable, "-m", "experiments.real_video", "--quick", "--out", str(tmp_path)],
+        [sys.executable, "-m", "experiments.real_video", "--quick", "--starts", "2",
+         "--out", str(tmp_path)],
         check=True, timeout=600, cwd=ROOT,
     )  # fmt: skip
     rows = list(csv.DictReader((tmp_path / "rows.csv").open()))
-    assert {r["method"] for r in rows} == {"RF", "AF", "CSRT", "KCF", "MIL"}
+    assert {r["method"] for r in rows} == set(METHODS)
     assert all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    for r in rows:  # the success from each of the two starts, and their mean
+        per_start = [float(v) for v in r["success_per_start"].split(" / ")]
+        assert len(per_start) == 2 and per_start[0] == float(r["success"])
+        assert float(r["success_mean_over_starts"]) == pytest.approx(np.mean(per_start), abs=1e-3)
     for name in ("success.png", "precision.png", "overlay_deer.png", "summary.md"):
         assert (tmp_path / name).stat().st_size > 500, name
     # the edge tracker on ViSP's videos (the first 40 frames, the tea box's 39): held in all
@@ -60,16 +65,19 @@ def test_quick_run_writes_the_table_curves_and_overlays(tmp_path):
     assert (tmp_path / "visp_cube.png").stat().st_size > 500
 
 
-# Response fusion's OTB success today (320 px wide, from the first frame's true box):
-# a change that keeps fewer frames than this less 0.05 on a sequence loses it.
-RF_SUCCESS = {"deer": 0.197, "tiger1": 0.472, "mountainbike": 0.421}
+# Response fusion's OTB success today (320 px wide, from the first frame's true box, with
+# the correlation-filter cue): a change that keeps fewer frames than this less 0.05 on a
+# sequence loses it. (The paper's four cues alone keep 0.197, 0.472 and 0.421.)
+RF_SUCCESS = {"deer": 0.986, "tiger1": 0.938, "mountainbike": 0.996}
 
 
 @pytest.mark.parametrize("name", sorted(RF_SUCCESS))
-def test_response_fusion_keeps_what_it_keeps_today_on_real_video(name):
+def test_response_fusion_keeps_what_it_keeps_today_on_real_video_and_its_ok_is_true(name):
     try:
         seq = load_otb(data_path("otb", name), width=320)
     except DataNotFoundError as exc:
         pytest.skip(f"real data: {exc}")
     run = run_method("RF", seq.frames, seq.boxes[0])
     assert otb_scores(run["boxes"], seq.boxes)["success"] >= RF_SUCCESS[name] - 0.05
+    # of the frames it reports OK, the true centre lies inside the reported window in 95 %
+    assert ok_truthful(run["boxes"], run["ok"], seq.centres) >= 0.95
