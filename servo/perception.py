@@ -168,7 +168,12 @@ def vision_module(module: str, loaders: ModelLoaders) -> object:
     if module == "tracker":
         from servo.tracking import CueTracker
 
-        return CueTracker("RF", "texture")  # response fusion, texture-based weights [004 §4.3]
+        # Response fusion of the paper's four cues, texture-based weights [004 §4.3]. Not
+        # the correlation-filter cue: with it the tracker alone fetched 100 of 100 (seeds
+        # 10000-10099) but every module in vision 82 against 97 — its size follows the
+        # vision detector's loose first box, and the transport reads the distance from
+        # the window's height (the paper's cues measure the colour's extent).
+        return CueTracker("RF", "texture", correlation=False)
     if module == "pose_init":
         from servo.pose.initializer import EigenspaceInitializer, edge_verifier
 
