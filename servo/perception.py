@@ -169,10 +169,11 @@ def vision_module(module: str, loaders: ModelLoaders) -> object:
         from servo.tracking import CueTracker
 
         # Response fusion of the paper's four cues, texture-based weights [004 §4.3]. Not
-        # the correlation-filter cue: with it the tracker alone fetched 100 of 100 (seeds
-        # 10000-10099) but every module in vision 82 against 97 — its size follows the
-        # vision detector's loose first box, and the transport reads the distance from
-        # the window's height (the paper's cues measure the colour's extent).
+        # the correlation-filter cue: on seeds 10000-10099 it fetched with the tracker alone
+        # in vision 100 of 100 (the paper's cues 96), but with every module in vision 82
+        # (its size from its scale filter, which keeps the vision detector's loose first
+        # box: the transport reads the distance from the window's height) or 90
+        # (``size_from="colour"``) against the paper's cues' 97.
         return CueTracker("RF", "texture", correlation=False)
     if module == "pose_init":
         from servo.pose.initializer import EigenspaceInitializer, edge_verifier

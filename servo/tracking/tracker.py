@@ -102,6 +102,10 @@ class CueTracker(LossRecovery):
             beside the paper's four in RF and AF, its scale filter gives the target's size
             and its confidence joins the loss test (default True; False: the paper's cues
             alone, as in [004 Tables 1-2]).
+        size_from: where the reported window's size comes from with the filter:
+            ``correlation`` (its scale filter: follows the first box, loose or not) or
+            ``colour`` (the spread of the colour response, as the paper's cues alone: the
+            target's own extent, which the fetch mission reads its distance from).
     """
 
     def __init__(
@@ -114,6 +118,7 @@ class CueTracker(LossRecovery):
         action_bins: ActionBins = PAPER_BINS,
         colour_fill: float = COLOUR_FILL,
         correlation: bool = True,
+        size_from: str = "correlation",
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"unknown tracking method '{method}'; methods: {', '.join(METHODS)}")
@@ -129,6 +134,9 @@ class CueTracker(LossRecovery):
                 f"colour_fill must lie in [0, 1] (a share of the target's size), got {colour_fill}"
             )
         self.colour_fill = colour_fill
+        if size_from not in ("correlation", "colour"):
+            raise ConfigError(f"size_from must be 'correlation' or 'colour', got {size_from!r}")
+        self.size_from = size_from
         self.cues = [ColourCue(), MotionCue(), SsdCue(), VariationCue()]
         self.colour, self.ssd, self.variation = self.cues[0], self.cues[2], self.cues[3]
         self.correlation: CorrelationCue | None = None
@@ -252,6 +260,7 @@ class CueTracker(LossRecovery):
             self._renew_colour_reference(rgb, z, weak, colour_likeness)
             if self.correlation is not None:
                 self.correlation.learn(rgb, None, corroborated=not colour_weak)
+            if self.correlation is not None and self.size_from == "correlation":
                 self.size = self.correlation.size.copy()
             else:
                 self._update_size(rgb)

@@ -5,6 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
+from servo.errors import ConfigError
 from servo.interfaces import Detection, TrackStatus
 from servo.tracking import CueTracker
 from servo.tracking.correlation import (
@@ -149,3 +150,25 @@ def test_response_fusion_keeps_a_grey_target_on_grey_clutter_with_the_filter():
         errors[correlation] = np.array(e)
     assert np.all(errors[True] < 6.0)  # every frame OK and on the target
     assert np.isinf(errors[False]).sum() > 10  # the paper's cues alone lose it
+
+
+def test_a_loose_first_box_stays_loose_with_the_filters_size_not_with_the_colours(scene):
+    """Started on a box half as large again as the target (a vision detector's loose box):
+    the filter's scale follows that box; the colour's extent (``size_from="colour"``, what
+    the fetch mission reads its distance from) comes back to the target's own size."""
+    bg, p = scene
+    centre = np.array([150.0, 110.0])
+    img = compose(bg, p, centre)
+    s = p.shape[0]
+    loose = (centre[0] - 0.75 * s, centre[1] - 0.75 * s, 1.5 * s, 1.5 * s)
+    sizes = {}
+    for size_from in ("correlation", "colour"):
+        tracker = CueTracker("RF", size_from=size_from)
+        tracker.start(frame(img), Detection("target", loose, 2.0))
+        for k in range(1, 30):
+            assert tracker.update(frame(img, 0.04 * k)).status is TrackStatus.OK
+        sizes[size_from] = tracker.size / s
+    assert np.all(sizes["correlation"] > 1.3)
+    assert np.all(np.abs(sizes["colour"] - 1.0) < 0.2)
+    with pytest.raises(ConfigError, match="size_from"):
+        CueTracker("RF", size_from="detector")
