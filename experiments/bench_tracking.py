@@ -28,10 +28,8 @@ def time_cue_tracker(method: str, frames, box):
     import time
 
     from servo.interfaces import Detection, TrackStatus
-    from servo.tracking import CueTracker
 
-    paper = method == "RF-paper"  # response fusion of the paper's four cues alone
-    tracker = CueTracker("RF" if paper else method, correlation=not paper)
+    tracker = tc.cue_tracker(method)
     tracker.start(tc.frame_of(frames[0], 0.0), Detection("target", tuple(box), 2.0))
     times, kinds = [], {"tracking": [], "search": []}
     for k in range(1, len(frames)):
@@ -61,7 +59,7 @@ def main() -> None:
     box = (cu - 30, cv - 30, 60, 60)
     out = {}
     split = {}
-    for m in ("RF", "RF-paper", "AF"):
+    for m in ("RF", tc.PAPER_RF, "AF"):
         t, split[m] = time_cue_tracker(m, seq.frames, box)
         out[m] = t
     for name, make in tc.opencv_peers().items():

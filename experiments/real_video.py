@@ -52,12 +52,12 @@ from experiments.common.visp_tracking import (
     track_visp,
     visp_summary,
 )
+from experiments.tracking_cues import cue_tracker
 from servo.datasets import data_path, load_otb, otb_scores
 from servo.datasets.otb import ERROR_THRESHOLDS_PX, OVERLAP_THRESHOLDS
 from servo.datasets.paths import DataNotFoundError
 from servo.geometry.camera import CameraModel
 from servo.interfaces import CameraFrame, Detection, TrackStatus
-from servo.tracking import CueTracker
 
 SEQUENCES = ("otb/deer", "otb/tiger1", "otb/mountainbike")
 METHODS = ("RF", "RF-paper", "AF", "correlation", "CSRT", "KCF", "MIL")
@@ -88,8 +88,7 @@ def run_method(method: str, frames: np.ndarray, box0: np.ndarray) -> dict:
     if method in ("RF", "RF-paper", "AF", "correlation"):
         h, w = frames.shape[1:3]
         camera = CameraModel.from_fovy(1.0, w, h)
-        paper = method == "RF-paper"  # response fusion of [004 §4]'s four cues alone
-        tracker = CueTracker("RF" if paper else method, "texture", correlation=not paper)
+        tracker = cue_tracker(method)
         tracker.start(CameraFrame("video", frames[0], camera, np.eye(4), 0.0),
                       Detection("target", tuple(box0), 2.0))  # fmt: skip
         for k in range(1, n):

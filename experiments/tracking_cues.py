@@ -47,6 +47,17 @@ from servo.tracking.tracker import COLOUR_FILL
 METHODS = ("RF", "RF-paper", "AF", "colour", "motion", "ssd", "correlation")
 LABELS = {"RF": "RF", "RF-paper": "RF (paper's cues)", "AF": "AF", "colour": "Color",
           "motion": "Diff", "ssd": "SSD", "correlation": "Correlation"}  # fmt: skip
+PAPER_RF = "RF-paper"  # response fusion of [004 §4]'s four cues alone, no correlation filter
+
+
+def cue_tracker(method: str, weighting: str = "texture", **kwargs) -> CueTracker:
+    """The project's cue tracker for a method name of the experiments: a CueTracker
+    method, or PAPER_RF (RF with ``correlation=False``)."""
+    if method == PAPER_RF:
+        return CueTracker("RF", weighting, correlation=False, **kwargs)
+    return CueTracker(method, weighting, **kwargs)
+
+
 ATTENTION = 1.5  # window of attention = reported box x this (the CueTracker's margin)
 GRACE_FRAMES = 10
 
@@ -83,9 +94,7 @@ def run_cue_tracker(
     coalitions: a list to append, per frame, response fusion's winning coalition (the
     names of the cues approving of most winning pixels, "+"-joined; "" when no
     measurement was fused), frame 0 included as ""."""
-    paper = method == "RF-paper"  # response fusion of [004 §4]'s four cues alone
-    tracker = CueTracker("RF" if paper else method, weighting, colour_fill=colour_fill,
-                         correlation=not paper)  # fmt: skip
+    tracker = cue_tracker(method, weighting, colour_fill=colour_fill)
     track = tracker.start(frame_of(frames[0], 0.0), Detection("target", tuple(box0), 2.0))
     pos, boxes, times = [track.position], [track.window], []
     if coalitions is not None:

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import fft
 
 from servo.tracking.cf_features import CELL_PX, patch_features
-from servo.tracking.scale_filter import ScaleFilter
+from servo.tracking.scale_filter import ScaleFilter, parabola_offset
 
 PADDING = 2.0  # the patch is the target's size x (1 + PADDING) (KCF's 1.5)
 PATCH_CELLS = 24  # the padded patch's longer side, resampled to this many cells
@@ -64,11 +64,12 @@ class CorrelationResult:
 
 
 class CorrelationFilter:
-    """KCF with Gaussian kernel on :func:`patch_features`, with scale and aspect search.
+    """KCF with Gaussian kernel on :func:`patch_features`, with DSST's scale filter.
 
-    start(): train on the target's box; locate(): evaluate around a centre at the
-    current size and the :data:`SIZE_STEPS`, returning the best
-    :class:`CorrelationResult`; learn(): interpolate the model at a result's place.
+    start(): train on the target's box; locate(): evaluate about a centre (or the best of
+    several) at the current size, then the scale filter's size, returning a
+    :class:`CorrelationResult`; search(): the best over many patches (after a loss);
+    learn(): interpolate the model at a result's place.
     """
 
     def __init__(self) -> None:
@@ -222,13 +223,8 @@ class CorrelationFilter:
 def _subcell(response: np.ndarray, r: int, c: int) -> tuple[float, float]:
     """Parabolic sub-cell offset (rows, cols) of the peak at (r, c) of a response."""
     rows, cols = response.shape
-
-    def offset(a: float, b: float, c0: float) -> float:
-        d = a - 2 * b + c0
-        return 0.0 if abs(d) < 1e-12 else float(np.clip(0.5 * (a - c0) / d, -0.5, 0.5))
-
-    dr = offset(response[(r - 1) % rows, c], response[r, c], response[(r + 1) % rows, c])
-    dc = offset(response[r, (c - 1) % cols], response[r, c], response[r, (c + 1) % cols])
+    dr = parabola_offset(response[(r - 1) % rows, c], response[r, c], response[(r + 1) % rows, c])
+    dc = parabola_offset(response[r, (c - 1) % cols], response[r, c], response[r, (c + 1) % cols])
     return dr, dc
 
 

@@ -15,6 +15,13 @@ SCALE_MODEL_CELLS = 8  # the scale samples' longer side [cells]
 SCALE_LEARNING_RATE = 0.025  # DSST's
 
 
+def parabola_offset(before: float, peak: float, after: float) -> float:
+    """The vertex's offset in [-0.5, 0.5] samples of the parabola through a peak sample
+    and its two neighbours (0 where they are collinear)."""
+    d = before - 2.0 * peak + after
+    return 0.0 if abs(d) < 1e-12 else float(np.clip(0.5 * (before - after) / d, -0.5, 0.5))
+
+
 class ScaleFilter:
     """DSST's one-dimensional scale filter (Danelljan et al. 2014): the target's box
     sampled at SCALES sizes about the current one, each resampled to one small grid and
@@ -68,12 +75,7 @@ class ScaleFilter:
         response = np.real(fft.ifft((np.conj(self._num) * zf).sum(axis=1) / (self._den + 1e-2)))
         response = fft.fftshift(response)
         i = int(np.argmax(response))
-        if 0 < i < SCALES - 1:  # the parabola through the peak and its neighbours
-            a, b, c = response[i - 1 : i + 2]
-            d = a - 2 * b + c
-            step = 0.0 if abs(d) < 1e-12 else float(np.clip(0.5 * (a - c) / d, -0.5, 0.5))
-        else:
-            step = 0.0
+        step = parabola_offset(*response[i - 1 : i + 2]) if 0 < i < SCALES - 1 else 0.0
         self._kept = (zf, i - SCALES // 2 + step, np.array(centre, float))
         return float(SCALE_STEP ** self._kept[1])
 

@@ -65,8 +65,8 @@ COLOUR_FILL = 0.5  # response fusion closes gaps in the colour approval under th
 RENEW_COLOUR = 0.8  # the SSD template is renewed only when the target's colour fills the
 # new patch this well (share of its first appearance's); occluded patches measure <= 0.72
 LOST_COLOUR_SURE = 0.5  # with the correlation filter sure of the target, only a colour
-# likeness below this is weak (a look-alike of another mix measures 0.47; the OTB targets'
-# own under changing light 0.46-0.6 in the worst 1 %)
+# likeness below this is weak (a same print in another colour mix falls under it: the
+# look-alike test; LOST_COLOUR's 0.65 declared losses under the light changes of OTB video)
 APPROVAL = 127.5  # response above which a cue approves of a pixel (response fusion)
 
 

@@ -6,7 +6,7 @@ from servo.errors import ConfigError
 from servo.interfaces import Detection, TrackStatus
 from servo.tracking import CueTracker
 from servo.tracking.cues import TEMPLATE_MIN_NCC, TEMPLATE_UPDATE_FRAMES
-from servo.tracking.tracker import LOST_FRAMES, REACQUIRE_COLOUR, RENEW_COLOUR
+from servo.tracking.tracker import LOST_COLOUR_SURE, LOST_FRAMES, REACQUIRE_COLOUR, RENEW_COLOUR
 from servo.tracking.window import Window
 
 from .conftest import H, W, compose, frame
@@ -201,6 +201,8 @@ def test_a_same_coloured_look_alike_in_the_targets_place_is_a_loss(scene):
     look_alike[(p[..., 0] > 200) & (p[..., 1] > 160) & (p[..., 2] < 100)] = (190, 190, 190)
     ncc, colour = tracker._likeness(compose(bg, look_alike, c0), _gray(bg, look_alike, c0), c0)
     assert ncc > 0.6 and colour < REACQUIRE_COLOUR  # the pattern alone would not tell
+    # weak even while the correlation filter (which sees mostly shape) is sure of it
+    assert colour < LOST_COLOUR_SURE
     statuses = [
         tracker.update(frame(compose(bg, look_alike, c0), 0.3 + 0.04 * k)).status
         for k in range(LOST_FRAMES)
