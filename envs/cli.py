@@ -115,24 +115,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         f"servo demo: running seed {args.seed} ({args.perception}) -> {args.out}", file=sys.stderr
     )
     t0 = time.perf_counter()
-    if args.mission == "handover":
-        from envs.handover_episode import run_handover_episode
-
-        if args.rerun is not None:
-            raise ServoError("servo demo --mission handover: --rerun records fetch episodes only")
-        record = run_handover_episode(
-            task, args.seed, args.perception, video=str(args.out), progress=True
-        )
-    else:
-        record = run_episode(
-            task,
-            args.seed,
-            args.perception,
-            video=str(args.out),
-            servo=args.servo,
-            progress=True,
-            rerun=None if args.rerun is None else str(args.rerun),
-        )
+    if args.mission != "fetch" and args.rerun is not None:
+        raise ServoError(f"servo demo --mission {args.mission}: --rerun records fetch only")
+    record = run_episode(
+        task,
+        args.seed,
+        args.perception,
+        servo=args.servo,
+        video=str(args.out),
+        progress=True,
+        rerun=None if args.rerun is None else str(args.rerun),
+    )
     if args.rerun is not None:
         record["rerun"] = str(args.rerun)
     record["video"] = str(args.out)
@@ -314,7 +307,16 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--out", type=run_folder, required=True, help=out_help)
 
-    def mission_args(p: argparse.ArgumentParser, servo_default: str | None) -> None:
+    def scenario_arg(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--scenario",
+            default=None,
+            choices=("stable", "pull", "heavy"),
+            help="slip only: a firm grasp (default), a person pulling the object out, or a "
+            "heavy object held too weakly",
+        )
+
+    def mission_args(p: argparse.ArgumentParser) -> None:
         conditions_arg(p)
         p.add_argument(
             "--target",
@@ -334,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--servo",
-            default=servo_default,
+            default=None,
             choices=("pbvs", "ibvs"),
             help="fetch only: the alignment law, position-based [004 §5.4.1] (default) or "
             "image-based on model points [004 §5.4.2]",
@@ -352,12 +354,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument(
         "--mission",
-        choices=("fetch", "handover"),
+        choices=("fetch", "handover", "align_track", "slip"),
         default="fetch",
-        help="fetch (default), or fetch and hand the object to the person in the room "
-        "(the video shows a room view with the tracked joints)",
+        help="fetch (default); handover: fetch and hand the object to the person in the room "
+        "(the video shows a room view with the tracked joints); align_track or slip on the "
+        "pedestal (the video is the tripod camera's)",
     )
-    mission_args(d, "pbvs")
+    scenario_arg(d)
+    mission_args(d)
     d.set_defaults(func=_cmd_demo, parser=d)
 
     e = sub.add_parser("eval", help="many seeded episodes: records, summary, regression gate")
@@ -366,13 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="fetch, handover (fetch, then give it to the person in the room), align_track "
         "(pedestal, moving object) or slip (pedestal, carry and place)",
     )
-    e.add_argument(
-        "--scenario",
-        default=None,
-        choices=("stable", "pull", "heavy"),
-        help="slip only: a firm grasp (default), a person pulling the object out, or a heavy "
-        "object held too weakly",
-    )
+    scenario_arg(e)
     resumes = "run folder; rerunning the same command resumes it (Ctrl-C keeps what finished)"
     run_args(e, 20, 0, "the first seed, >= 0", resumes)
     e.add_argument(
@@ -382,7 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="an earlier run's summary.json (of the same mission): fail if significantly worse",
     )
     e.add_argument("--no-progress", action="store_true")
-    mission_args(e, None)
+    mission_args(e)
     e.set_defaults(func=_cmd_eval, parser=e)
 
     c = sub.add_parser(

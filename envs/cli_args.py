@@ -157,7 +157,7 @@ def check_args(args: argparse.Namespace) -> str | None:
             return problem
     if args.command == "scorecard" and args.ray_address is not None and args.backend != "ray":
         return "argument --ray-address: applies to --backend ray only"
-    if args.command != "eval":
+    if args.command not in ("demo", "eval"):
         return None
     from envs.evaluate import read_baseline
     from envs.tasks.base import tasks
@@ -173,6 +173,8 @@ def check_args(args: argparse.Namespace) -> str | None:
         return f"argument --conditions: applies to fetch, not to {args.mission}"
     if args.scenario is not None and args.mission != "slip":
         return f"argument --scenario: applies to slip, not to {args.mission}"
+    if args.command == "demo":
+        return None
     if args.ray_address is not None and args.backend != "ray":
         return "argument --ray-address: applies to --backend ray only"
     if args.baseline is not None:

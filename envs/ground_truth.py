@@ -82,6 +82,18 @@ class GroundTruth:
             )
         return out
 
+    def fingers_touch(self, prop: str) -> bool:
+        """Whether a finger touched ``prop`` in the last physics step (ground truth)."""
+        d = self.data
+        if d.ncon == 0:
+            return False
+        m = self.model
+        fingers = [m.geom(name).id for name in self.robot.names.finger_joints]  # bear their names
+        pairs = d.contact.geom[: d.ncon]
+        on_finger = np.isin(pairs, fingers)
+        on_prop = pairs == m.geom(self.props[prop].collision_geom).id
+        return bool(np.any((on_finger[:, 0] & on_prop[:, 1]) | (on_finger[:, 1] & on_prop[:, 0])))
+
     def robot_person_contacts(self) -> list[tuple[str, str]]:
         """(robot geom, person geom) names of the contacts of the last physics step
         (ground truth); empty without a person."""

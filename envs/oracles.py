@@ -123,6 +123,22 @@ class OracleDetector(_Oracle):
         return Detection(label, (u0 + e[0], v0 + e[1], w, h), 2.0)
 
 
+class OracleWindowRefiner(_Oracle):
+    """Tightens a window onto the object's true projected box (cut to the image), with
+    the degradation's noise on its corner; None where the object is not in view."""
+
+    def __init__(self, sim, camera="hand", degradation=None, rng=None):
+        super().__init__(sim, camera, degradation, rng)
+
+    def refine(self, frame: CameraFrame, detection: Detection) -> Detection | None:
+        win = self._delayed(self._window(detection.label))
+        if win is None or self._dropped():
+            return None
+        (u0, v0, w, h), _ = win
+        e = self.rng.normal(0, self.degradation.noise, 2) + self.degradation.bias
+        return Detection(detection.label, (u0 + e[0], v0 + e[1], w, h), detection.confidence)
+
+
 class OracleTracker2D(_Oracle):
     """Tracks the projection of the object's centre; LOST when it leaves the image."""
 

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from servo.perception import PROTOCOLS, protocol_methods
 
 PARTS = (
-    "detector", "tracker", "pose_init", "model_tracker", "human_tracker",
+    "detector", "tracker", "pose_init", "model_tracker", "slip_monitor", "human_tracker",
     "controller", "render", "physics",
 )  # fmt: skip
 

@@ -36,11 +36,12 @@ CONFIGS = {
 
 
 def _run(job: tuple) -> dict:
-    from envs.tasks.align_track import AlignTrackTask, run_align_track
+    from envs.episode import run_episode
+    from envs.tasks.align_track import AlignTrackTask
 
     name, seed = job
     perception, feed_forward = CONFIGS[name]
-    record = run_align_track(AlignTrackTask(), seed, perception, feed_forward)
+    record = run_episode(AlignTrackTask(feed_forward=feed_forward), seed, perception)
     record["name"] = name
     return record
 

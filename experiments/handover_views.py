@@ -3,7 +3,7 @@
     python -m experiments.handover_views [--out runs/handover_views] [--seed 3]
                                          [--perception oracle]
 
-Runs one hand-over episode (envs.handover_episode) and, at the moment the person
+Runs one hand-over episode (envs.tasks.handover_episode) and, at the moment the person
 grips the object, writes ``handover.png``: a close view of the hand-over beside the
 room camera nearest the person with the human tracker's joints drawn (palm in red).
 Prints the episode's outcome.
@@ -34,8 +34,9 @@ def _close_view(sim, target: str) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     import cv2
 
-    from envs.handover_episode import room_view, run_handover_episode
+    from envs.episode import run_episode
     from envs.tasks.handover import HandoverTask, Take
+    from envs.tasks.handover_episode import room_view
 
     parser = experiment_parser(
         "handover_views",
@@ -51,13 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     task = HandoverTask()
     saved = {}
 
-    def on_step(sim, obs, mission, script):
-        if script.state is Take.GRIPPING and "picture" not in saved:
+    def on_step(episode, obs):
+        if episode.script.state is Take.GRIPPING and "picture" not in saved:
+            sim = episode.sim
             saved["picture"] = np.hstack(
-                [_close_view(sim, task.target), room_view(sim, mission.person, 480, 360)]
+                [_close_view(sim, task.target), room_view(sim, episode.mission.person, 480, 360)]
             )
 
-    record = run_handover_episode(task, args.seed, args.perception, on_step=on_step)
+    record = run_episode(task, args.seed, args.perception, on_step=on_step)
     if "picture" in saved:
         path = out / "handover.png"
         cv2.imwrite(str(path), cv2.cvtColor(saved["picture"], cv2.COLOR_RGB2BGR))

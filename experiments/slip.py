@@ -40,10 +40,10 @@ SCENARIOS = ("stable", "pull", "heavy")
 
 
 def _run(job: tuple) -> dict:
-    from envs.tasks.slip import SlipTask, run_slip_safe
+    from envs.tasks.slip import SlipTask
 
     scenario, seed, perception, mask = job
-    return run_slip_safe(SlipTask(scenario=scenario, mask_gripper=mask), seed, perception)
+    return SlipTask(scenario=scenario, mask_gripper=mask).run(seed, perception)
 
 
 def summarise(records: list[dict]) -> list[dict]:

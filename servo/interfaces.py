@@ -242,6 +242,13 @@ class ObjectDetector(Protocol):
 
 
 @runtime_checkable
+class WindowRefiner(Protocol):
+    def refine(self, frame: CameraFrame, detection: Detection) -> Detection | None:
+        """The detection with its window tightened onto the whole object it lies on (a
+        window on part of it, close up), or None when there is nothing to tighten onto."""
+
+
+@runtime_checkable
 class Tracker2D(Protocol):
     def start(self, frame: CameraFrame, detection: Detection) -> Track2D:
         """Initialise on a detection."""

@@ -22,7 +22,6 @@ time (the record format of ``servo eval``).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
 from typing import ClassVar
 
@@ -30,38 +29,46 @@ import numpy as np
 
 from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
-from envs.records import run_recorded
+from envs.perception_sources import build_perception
 from envs.sim import Simulation
+from envs.tasks.base import EpisodeTask
+from envs.timing import Stopwatch, TimedModule
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, look_at
-from servo.mission.align_track import AlignPhase, AlignTrackMission, pose_error_m_deg
-from servo.perception import is_factory_reference, plugin_module
+from servo.interfaces import Observation
+from servo.mission.align_track import (
+    AlignPhase,
+    AlignTrackConfig,
+    AlignTrackMission,
+    pose_error_m_deg,
+)
+from servo.perception import TASK_MODULES, Perception, parse_perception
 
 WITHIN_M, WITHIN_DEG = 0.01, 3.0
 CONVERGE_S, HOLD_SHARE = 5.0, 0.9  # success: converged within 5 s, held 90 % of the moving time
 CAMERA_OFFSET_M = np.array([0.0, -0.65, 0.25])  # tripod from the object's start (world)
 
 
-class PedestalTask:
+class PedestalTask(EpisodeTask):
     """The Task methods the pedestal tasks share (align_track, slip): the object is found
-    while it rests, so only the model tracker is not an oracle, and it needs no trained
-    model; there is no alignment law to choose. A subclass gives ``_run(seed, spec)``."""
+    while it rests, so only the model tracker (and the slip monitor, where the task has
+    one) is not an oracle, and it needs no trained model; there is no alignment law to
+    choose."""
 
     servo_laws: ClassVar[tuple[str, ...]] = ()
 
     def check_perception(self, perception: str) -> dict[str, str]:
-        """Only the model tracker may be vision or a plug-in on the pedestal."""
-        return check_perception(perception)
+        """Only the model tracker and the slip monitor may be vision or a plug-in."""
+        return check_perception(perception, TASK_MODULES[self.mission])
 
     def prepare(self, perception: str, progress: bool = True, report=None) -> float:
         """Nothing to train: the pedestal's model tracker needs no learnt model."""
         return 0.0
 
-    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
-        """One run's record."""
-        if servo is not None:
-            raise ConfigError(f"{self.mission}: no alignment law to choose (servo={servo!r})")
-        return self._run(seed, perception)
+    def perception_on(self, sim: Simulation, perception: str, seed: int, salt: int) -> Perception:
+        """The run's modules on the stand-alone camera (the pedestal's vision settings)."""
+        spec = self.check_perception(perception)
+        return build_perception(sim, spec, seed, self.prop, "standalone", self.mission, salt)
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,7 @@ class AlignTrackTask(PedestalTask):
     period_s: float = 8.0
     max_speed_m_s: float = 0.05
     max_turn_rad_s: float = math.radians(15.0)
+    feed_forward: bool = True
 
     def __post_init__(self) -> None:
         if self.prop not in prop_catalog():
@@ -89,8 +97,9 @@ class AlignTrackTask(PedestalTask):
                 f"AlignTrackTask: speeds must be in [0, 0.2] m/s and [0, 1] rad/s, got {self}"
             )
 
-    def _run(self, seed: int, perception: str) -> dict:
-        return run_align_track_safe(self, seed, perception)
+    def episode(self, seed: int, perception: str, servo: str | None, watch: Stopwatch):
+        """One align-and-track run (:class:`AlignTrackEpisode`)."""
+        return AlignTrackEpisode(self, seed, perception, watch)
 
 
 @dataclass(frozen=True)
@@ -145,158 +154,125 @@ def align_track_setup(task: AlignTrackTask, seed: int) -> tuple[SceneConfig, Obj
     return scene, motion
 
 
-def tracking_filter():
-    """The model tracker's pose filter on the pedestal tasks (objects resting, then moving)."""
-    from servo.pose import PoseFilterConfig
-
-    # The object rests, then moves at up to 5 cm/s and 15 deg/s: a velocity
-    # that decays (tau 0.5 s) follows the motion and does not carry the pose
-    # away while the object rests.
-    return PoseFilterConfig(
-        acceleration_m_s2=0.5, angular_acceleration_rad_s2=2.0, velocity_time_constant_s=0.5
-    )
-
-
-def check_perception(perception: str) -> dict:
+def check_perception(perception: str, modules: tuple[str, ...]) -> dict:
     """The perception spec (module -> source) of a pedestal task: only the model tracker
-    is not an oracle there (the object is found while it rests), so ``vision`` means
-    the model tracker in vision; a factory reference may stand for it too."""
-    from envs.episode import parse_perception
-
+    and the slip monitor are not oracles there (the object is found while it rests), so
+    ``vision`` means those in vision; a factory reference may stand for them too."""
+    free = ("model_tracker", "slip_monitor")
     spec = parse_perception(
-        "model_tracker=vision" if perception.strip() == "vision" else perception
+        "model_tracker=vision" if perception.strip() == "vision" else perception, modules
     )
-    if any(spec[m] != "oracle" for m in spec if m != "model_tracker"):
+    if any(spec[m] != "oracle" for m in spec if m not in free):
         raise ConfigError(
-            "the pedestal tasks (align_track, slip) run the model tracker as vision, oracle "
-            "or a plug-in; the detector, 2-D tracker and pose initialiser are oracles there "
-            "(the object is found while it rests), e.g. --perception model_tracker=vision"
+            "the pedestal tasks (align_track, slip) run the model tracker (and slip's slip "
+            "monitor) as vision, oracle or a plug-in; the detector, 2-D tracker and pose "
+            "initialiser are oracles there (the object is found while it rests), e.g. "
+            "--perception model_tracker=vision"
         )
     return spec
 
 
-def pedestal_modules(
-    sim: Simulation, perception: str, rng_seed: list[int], pose_filter=None
-) -> dict:
-    """Detector, pose initialiser (oracles) and model tracker (vision or oracle) on the
-    stand-alone camera; ``pose_filter`` for the edge tracker (default tracking_filter())."""
-    from envs import oracles
+class AlignTrackEpisode:
+    """Run ``seed`` of ``task``: the gripper to the pre-grasp of the resting object, then
+    kept there while the mover pushes and turns it; judged every control step."""
 
-    spec = check_perception(perception)
-    rngs = np.random.default_rng(rng_seed).spawn(3)
-    if is_factory_reference(spec["model_tracker"]):
-        tracker = plugin_module("model_tracker", spec["model_tracker"])
-    elif spec["model_tracker"] == "vision":
-        from servo.pose import EdgeModelTracker, EdgeTrackerConfig
+    def __init__(self, task: AlignTrackTask, seed: int, perception: str, watch: Stopwatch):
+        self.task, self.perception = task, perception
+        self.scene, self.motion = align_track_setup(task, seed)
+        self.sim = Simulation(self.scene, observe_cameras=("standalone",))
+        self.sim.reset(seed)
+        place_tripod(self.sim, task.prop)
+        self.obs = self.sim.observe()
+        modules = task.perception_on(self.sim, perception, seed, 0xA12)
+        self.sim.timing = watch
+        self.modules = modules.modules
+        self.mission = AlignTrackMission.from_perception(
+            task.prop,
+            modules.wrapped(lambda name, m: TimedModule(m, name, watch)),
+            AlignTrackConfig(feed_forward=task.feed_forward),
+        )
+        self.time_limit = task.still_s + task.move_s
+        self.T_world_base = self.sim.T_world_base()
+        self.times: list[float] = []
+        self.err_m: list[float] = []
+        self.err_deg: list[float] = []
+        self.est_m: list[float] = []
+        self.est_deg: list[float] = []
 
-        # The initial pose is exact here (oracle initialiser): no coarse
-        # pyramid level at the start, which can pull it onto the table's grain.
-        config = EdgeTrackerConfig(start_levels=0, filter=pose_filter or tracking_filter())
-        tracker = EdgeModelTracker(config)
-    else:
-        tracker = oracles.OracleModelTracker(sim, "standalone", rng=rngs[2])
-    return {
-        "detector": oracles.OracleDetector(sim, "standalone", rng=rngs[0]),
-        "pose_init": oracles.OraclePoseInitializer(sim, "standalone", rng=rngs[1]),
-        "model_tracker": tracker,
-    }
+    def done(self) -> bool:
+        return self.sim.time >= self.time_limit
 
+    def before_step(self, obs: Observation) -> None:
+        x, y, yaw = self.motion.pose(self.sim.time + self.scene.control_period)
+        self.sim.set_prop_pose(self.task.prop, (x, y), yaw)  # the kinematic mover
 
-def run_align_track(
-    task: AlignTrackTask, seed: int, perception: str = "oracle", feed_forward: bool = True
-) -> dict:
-    """One seeded run; its record (JSON-serialisable) with the error time series."""
-    from servo.mission.align_track import AlignTrackConfig
+    def after_step(self, obs: Observation) -> None:
+        if self.mission.grasp is None:
+            return
+        T_base_obj = invert(self.T_world_base) @ self.sim.T_world_prop(self.task.prop)
+        em, ed = pose_error_m_deg(self.mission.desired_ee(T_base_obj), obs.T_base_ee)
+        self.times.append(round(self.sim.time, 3))
+        self.err_m.append(em)
+        self.err_deg.append(ed)
+        # the estimate the law servoed on (last step's) against the truth now
+        pm, pd = pose_error_m_deg(T_base_obj, self.mission.T_base_obj)
+        self.est_m.append(pm)
+        self.est_deg.append(pd)
 
-    t_wall = time.perf_counter()
-    scene, motion = align_track_setup(task, seed)
-    sim = Simulation(scene, observe_cameras=("standalone",))
-    sim.reset(seed)
-    place_tripod(sim, task.prop)
-    obs = sim.observe()
-    modules = pedestal_modules(sim, perception, [seed, 0xA12])
-    mission = AlignTrackMission(
-        task.prop,
-        modules["detector"],
-        modules["pose_init"],
-        modules["model_tracker"],
-        AlignTrackConfig(feed_forward=feed_forward),
-    )
-    T_world_base = sim.T_world_base()
-    times, err_m, err_deg, est_m, est_deg = [], [], [], [], []
-    try:
-        while sim.time < task.still_s + task.move_s:
-            command = mission.step(obs)
-            x, y, yaw = motion.pose(sim.time + scene.control_period)
-            sim.set_prop_pose(task.prop, (x, y), yaw)  # the kinematic mover
-            obs = sim.step(command)
-            if mission.grasp is None:
-                continue
-            T_base_obj = invert(T_world_base) @ sim.T_world_prop(task.prop)
-            em, ed = pose_error_m_deg(mission.desired_ee(T_base_obj), obs.T_base_ee)
-            times.append(round(sim.time, 3))
-            err_m.append(em)
-            err_deg.append(ed)
-            # the estimate the law servoed on (last step's) against the truth now
-            pm, pd = pose_error_m_deg(T_base_obj, mission.T_base_obj)
-            est_m.append(pm)
-            est_deg.append(pd)
-    finally:
-        sim.close()
-    t, em, ed = np.array(times), np.array(err_m), np.array(err_deg)
-    pm, pd = np.array(est_m), np.array(est_deg)
-    within = (em < WITHIN_M) & (ed < WITHIN_DEG)
-    moving = t > task.still_s
-    first = np.flatnonzero(within)
-    speed, turn = motion.peak_speed()
-    converged = float(t[first[0]]) if len(first) else None
-    share = float(within[moving].mean()) if moving.any() else 0.0
-    success = converged is not None and converged <= CONVERGE_S and share >= HOLD_SHARE
-    record = {
-        "seed": seed,
-        "task": "align_track",
-        "success": bool(success),
-        "failure": None
-        if success
-        else ("not_converged" if converged is None or converged > CONVERGE_S else "not_held"),
-        "failure_phase": None if success else ("align" if converged is None else "track"),
-        "sim_time_s": round(task.still_s + task.move_s, 3),
-        "config": {
-            "task": asdict(task),
-            "perception": perception,
-            "feed_forward": feed_forward,
-            "peak_speed_m_s": round(speed, 4),
-            "peak_turn_deg_s": round(math.degrees(turn), 2),
-        },
-        "converged_s": None if converged is None else round(converged, 3),
-        "moving_mean_mm": round(1000 * float(em[moving].mean()), 2) if moving.any() else None,
-        "moving_p95_mm": round(1000 * float(np.percentile(em[moving], 95)), 2)
-        if moving.any()
-        else None,
-        "moving_mean_deg": round(float(ed[moving].mean()), 3) if moving.any() else None,
-        "moving_p95_deg": round(float(np.percentile(ed[moving], 95)), 3) if moving.any() else None,
-        "moving_within_share": round(share, 4),
-        "object_estimate_mean_mm": round(1000 * float(pm.mean()), 2) if len(pm) else None,
-        "object_estimate_mean_deg": round(float(pd.mean()), 3) if len(pd) else None,
-        "still_estimate_mean_mm": round(1000 * float(pm[~moving].mean()), 2)
-        if (~moving).any()
-        else None,
-        "reinitialisations": mission.reinitialisations,
-        "final_phase": mission.phase.value,
-        "tracking": mission.phase is AlignPhase.TRACK,
-        "series": {
-            "t": times,
-            "err_mm": [round(1000 * e, 2) for e in err_m],
-            "err_deg": [round(e, 3) for e in err_deg],
-        },  # fmt: skip
-        "wall_time_s": round(time.perf_counter() - t_wall, 3),
-    }
-    return record
+    def record(self) -> dict:
+        task, mission = self.task, self.mission
+        t, em, ed = np.array(self.times), np.array(self.err_m), np.array(self.err_deg)
+        pm, pd = np.array(self.est_m), np.array(self.est_deg)
+        within = (em < WITHIN_M) & (ed < WITHIN_DEG)
+        moving = t > task.still_s
+        first = np.flatnonzero(within)
+        speed, turn = self.motion.peak_speed()
+        converged = float(t[first[0]]) if len(first) else None
+        share = float(within[moving].mean()) if moving.any() else 0.0
+        success = converged is not None and converged <= CONVERGE_S and share >= HOLD_SHARE
+        failure = None
+        if not success:
+            failure = "not_converged" if converged is None or converged > CONVERGE_S else "not_held"
 
+        def mean(x, scale=1.0, digits=2):
+            return round(scale * float(x.mean()), digits) if len(x) else None
 
-def run_align_track_safe(task: AlignTrackTask, seed: int, perception: str = "oracle") -> dict:
-    """run_align_track, but an exception becomes a failed record with its traceback."""
-    config = {"task": asdict(task), "perception": perception}
-    return run_recorded(
-        "align_track", seed, config, lambda: run_align_track(task, seed, perception)
-    )
+        def p95(x, scale=1.0, digits=2):
+            return round(scale * float(np.percentile(x, 95)), digits) if len(x) else None
+
+        return {
+            "success": bool(success),
+            "failure": failure,
+            "failure_phase": None if success else ("align" if converged is None else "track"),
+            "config": {
+                "task": asdict(task),
+                "perception": self.perception,
+                "feed_forward": task.feed_forward,
+                "peak_speed_m_s": round(speed, 4),
+                "peak_turn_deg_s": round(math.degrees(turn), 2),
+            },
+            "converged_s": None if converged is None else round(converged, 3),
+            "moving_mean_mm": mean(em[moving], 1000),
+            "moving_p95_mm": p95(em[moving], 1000),
+            "moving_mean_deg": mean(ed[moving], digits=3),
+            "moving_p95_deg": p95(ed[moving], digits=3),
+            "moving_within_share": round(share, 4),
+            "object_estimate_mean_mm": mean(pm, 1000),
+            "object_estimate_mean_deg": mean(pd, digits=3),
+            "still_estimate_mean_mm": mean(pm[~moving], 1000),
+            "reinitialisations": mission.reinitialisations,
+            "final_phase": mission.phase.value,
+            "tracking": mission.phase is AlignPhase.TRACK,
+            "series": {
+                "t": self.times,
+                "err_mm": [round(1000 * e, 2) for e in self.err_m],
+                "err_deg": [round(e, 3) for e in self.err_deg],
+            },  # fmt: skip
+        }
+
+    def video_frame(self, obs: Observation) -> np.ndarray:
+        """The stand-alone camera with the phase and the time."""
+        from envs.video import label
+
+        lines = [f"phase: {self.mission.phase.value}", f"t = {obs.t:5.2f} s"]
+        return label(obs.frames["standalone"].image.copy(), lines)

@@ -1,11 +1,13 @@
 """The interface every task implements, and the tasks by mission name.
 
 A task is a frozen dataclass of what its episodes may look like; with a seed it
-is one episode: ``run(seed, perception, servo)`` builds the scene from the seed,
-the mission from the perception spec, judges the episode on ground truth and
-returns its record (JSON-serialisable; a run that raises becomes a failed record
-with its traceback, so an evaluation goes on). ``servo eval MISSION`` and the
-scorecard see tasks only through this interface.
+is one episode: ``episode(seed, perception, servo, watch)`` builds the scene from
+the seed, the simulation, the perception from the spec and the mission on it, and
+the judge on ground truth (an envs.episode.Episode); the one runner,
+envs.episode.run_episode, steps it and returns its record (JSON-serialisable).
+``run(seed, perception, servo)`` is that record, where a run that raises becomes a
+failed record with its traceback, so an evaluation goes on. ``servo eval MISSION``,
+``servo demo`` and the scorecard see tasks only through this interface.
 """
 
 from __future__ import annotations
@@ -25,8 +27,24 @@ class Task(Protocol):
         """Load or train, before the first episode, the models the perception needs;
         the wall time spent [s] (0 when none)."""
 
+    def episode(self, seed: int, perception: str, servo: str | None, watch):
+        """Episode ``seed`` on the perception spec (an envs.episode.Episode); ``servo`` the
+        alignment law where the task has one; ``watch`` the envs.timing.Stopwatch its
+        modules and simulation time themselves into."""
+
     def run(self, seed: int, perception: str, servo: str | None = None) -> dict:
         """One episode's record; ``servo`` the alignment law where the task has one."""
+
+
+class EpisodeTask:
+    """The ``run`` every task shares: its episode through the one runner, an exception a
+    failed record."""
+
+    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
+        """One episode's record (envs.episode.run_episode_safe)."""
+        from envs.episode import run_episode_safe
+
+        return run_episode_safe(self, seed, perception, servo)
 
 
 def tasks() -> dict[str, type]:

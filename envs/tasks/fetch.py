@@ -28,6 +28,7 @@ from envs.config import (
     footprint_radius,
     footprints_clear,
 )
+from envs.tasks.base import EpisodeTask
 from servo.errors import ConfigError
 from servo.mission.fetch_config import SERVO_LAWS
 
@@ -35,7 +36,7 @@ TABLE_CENTRE_XY = (2.6, 0.0)  # living_room.xml: dinner_table
 
 
 @dataclass(frozen=True)
-class FetchTaskConfig:
+class FetchTaskConfig(EpisodeTask):
     """What a fetch episode may look like.
 
     Attributes:
@@ -89,9 +90,9 @@ class FetchTaskConfig:
 
     def check_perception(self, perception: str) -> dict[str, str]:
         """Every module may be vision, oracle or a plug-in here."""
-        from servo.perception import parse_perception
+        from servo.perception import FETCH_MODULES, parse_perception
 
-        return parse_perception(perception)
+        return parse_perception(perception, FETCH_MODULES)
 
     def prepare(self, perception: str, progress: bool = True, report=None) -> float:
         """Load or train the vision detector's and pose initialiser's models [s]."""
@@ -105,11 +106,11 @@ class FetchTaskConfig:
         say(f"vision models: loading from {cache_dir()} (trained once when missing, then cached)")
         return prepare_vision(self.target, vision, log=say, progress=progress)
 
-    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
-        """One fetch episode's record (``servo``: pbvs, the default, or ibvs)."""
-        from envs.episode import run_episode_safe
+    def episode(self, seed: int, perception: str, servo: str | None, watch):
+        """One fetch episode (envs.tasks.fetch_episode; ``servo``: pbvs, the default, or ibvs)."""
+        from envs.tasks.fetch_episode import FetchEpisode
 
-        return run_episode_safe(self, seed, perception, servo or "pbvs")
+        return FetchEpisode(self, seed, perception, servo or "pbvs", watch)
 
 
 def fetch_scene(task: FetchTaskConfig, seed: int) -> SceneConfig:

@@ -99,8 +99,9 @@ class HandoverTask(FetchTaskConfig):
             raise ConfigError("HandoverTask: take_gap_m > 0, take_dwell_s >= 0, tug_limit_s > 0")
 
     def check_perception(self, perception: str) -> dict[str, str]:
-        """The fetch's modules and ``human_tracker``: the oracle or ``vision`` (a
-        ConfigError before any episode otherwise)."""
+        """The fetch's modules, the slip monitor that feels the person's pull and
+        ``human_tracker``: the oracle or ``vision`` (a ConfigError before any episode
+        otherwise)."""
         from servo.perception import HANDOVER_MODULES, parse_perception
 
         spec = parse_perception(perception, HANDOVER_MODULES)
@@ -111,10 +112,11 @@ class HandoverTask(FetchTaskConfig):
             )
         return spec
 
-    def run(self, seed: int, perception: str = "vision", servo: str | None = None) -> dict:
-        from envs.handover_episode import run_handover_episode_safe
+    def episode(self, seed: int, perception: str, servo: str | None, watch):
+        """One hand-over episode (envs.tasks.handover_episode)."""
+        from envs.tasks.handover_episode import HandoverEpisode
 
-        return run_handover_episode_safe(self, seed, perception)
+        return HandoverEpisode(self, seed, perception, servo, watch)
 
 
 @dataclass(frozen=True)
@@ -205,8 +207,6 @@ class PersonScript:
         prop = sim.props[self.target]
         self._object_geom = m.geom(prop.collision_geom).id
         self._palm_geom = m.geom(PREFIX + "rhand").id
-        # the finger geoms bear their joints' names
-        self._fingers = np.array([m.geom(name).id for name in sim.robot.names.finger_joints])
         self._hand_geoms = {
             g
             for g in self.person.geom_ids
@@ -316,13 +316,9 @@ class PersonScript:
         sim.apply_prop_force(self.target, f, tau)
 
     def _contacts(self, sim) -> None:
-        d = sim.data
-        if d.ncon == 0:
+        if sim.data.ncon == 0:
             return
-        pairs = d.contact.geom[: d.ncon]
-        fingers = np.isin(pairs, self._fingers)
-        obj = pairs == self._object_geom
-        if np.any((fingers[:, 0] & obj[:, 1]) | (fingers[:, 1] & obj[:, 0])):
+        if sim.fingers_touch(self.target):
             self.finger_contact_t = sim.time
         hits = sim.robot_person_contacts()
         if hits:

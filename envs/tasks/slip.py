@@ -38,7 +38,6 @@ record format is that of ``servo eval``.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
 from typing import ClassVar
 
@@ -46,11 +45,12 @@ import numpy as np
 
 from envs.assets import prop_catalog
 from envs.config import PropPlacement, SceneConfig
-from envs.records import run_recorded
 from envs.sim import Simulation
-from envs.tasks.align_track import PedestalTask, pedestal_modules
+from envs.tasks.align_track import PedestalTask
+from envs.timing import Stopwatch, TimedModule
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert, look_at, so3_log
+from servo.interfaces import Observation
 from servo.mission.carry import AFTER_SLIP, CarryConfig, CarryMission, CarryPhase
 
 SCENARIOS = ("stable", "pull", "heavy")
@@ -114,8 +114,9 @@ class SlipTask(PedestalTask):
                 f"[0, 90] deg, got {self}"
             )
 
-    def _run(self, seed: int, perception: str) -> dict:
-        return run_slip_safe(self, seed, perception)
+    def episode(self, seed: int, perception: str, servo: str | None, watch: Stopwatch):
+        """One carry-and-place run (:class:`SlipEpisode`)."""
+        return SlipEpisode(self, seed, perception, watch)
 
 
 @dataclass(frozen=True)
@@ -193,22 +194,6 @@ def slip_setup(task: SlipTask, seed: int) -> tuple[SceneConfig, Disturbance]:
     return scene, d
 
 
-def held_object_filter():
-    """The model tracker's pose filter for an object that rests, then rides in a moving hand.
-
-    The hand starts and stops moving within a control period or two, and a
-    slipping object accelerates at metres per second squared: white
-    acceleration of 3 m/s^2 and 10 rad/s^2 lets the filtered pose follow
-    both (with the align-and-track filter's 0.5 m/s^2 it lags the hand by
-    8 mm when the lift starts, a false slip).
-    """
-    from servo.pose import PoseFilterConfig
-
-    return PoseFilterConfig(
-        acceleration_m_s2=3.0, angular_acceleration_rad_s2=10.0, velocity_time_constant_s=0.5
-    )
-
-
 def _person_pull(sim: Simulation, prop: str, d: Disturbance) -> PersonPull:
     """The person's pull from now: along the pads (gripper y), tilted down, horizontal part kept."""
     y = sim.T_world_tcp()[:3, 1] * d.pull_side
@@ -228,87 +213,131 @@ def _change_mm_deg(T_ee_obj_ref: np.ndarray, T_ee_obj: np.ndarray) -> tuple[np.n
     return 1000 * d, math.degrees(float(angle))
 
 
-def run_slip(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
-    """One seeded run; its record (JSON-serialisable) with the dX, dY, dZ time series."""
-    t_wall = time.perf_counter()
-    scene, dist = slip_setup(task, seed)
-    sim = Simulation(scene, observe_cameras=("standalone",))
-    sim.reset(seed)
-    if dist.mass_kg is not None:
-        sim.set_prop_mass(task.prop, dist.mass_kg)
-    start = sim.T_world_prop(task.prop)[:3, 3]
-    config = CarryConfig(
-        grip_force_n=dist.grip_force_n,
-        on_slip=REACTIONS[task.scenario],
-        mask_gripper=task.mask_gripper,
-    )
-    T_world_base = sim.T_world_base()
-    centre = start + T_world_base[:3, :3] @ (0.5 * np.asarray(config.place_offset_m))
-    centre[2] += 0.05
-    sim.place_camera("standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0)
-    obs = sim.observe()
-    modules = pedestal_modules(sim, perception, [seed, 0x512], held_object_filter())
-    mission = CarryMission(
-        task.prop,
-        modules["detector"],
-        modules["pose_init"],
-        modules["model_tracker"],
-        config=config,
-    )
-    T_ref_true = None  # the true T_ee_obj when the monitor took its reference
-    lifted_at = onset = None
-    series = {"t": [], "true_mm": [], "true_deg": [], "est_mm": [], "est_deg": [], "slip": []}
-    n_samples = 0
-    true_slip_t = None
-    try:
-        end = task.max_time_s
-        while sim.time < end:
-            if mission.finished:
-                if mission.phase not in AFTER_SLIP:
-                    break
-                end = min(end, sim.time + task.after_slip_s)
-            command = mission.step(obs)
-            # the disturbance, scripted on ground truth
-            if task.scenario == "pull" and onset is None:
-                if lifted_at is None and sim.T_world_prop(task.prop)[2, 3] > start[2] + 0.02:
-                    lifted_at = sim.time
-                if lifted_at is not None and sim.time >= lifted_at + dist.pull_delay_s:
-                    onset = sim.time
-                    sim.substep_hook = _person_pull(sim, task.prop, dist)
-            # the judge: the true hand-object change since the monitor's reference, at
-            # the time of the observation the mission just used (before stepping on)
-            if len(mission.samples) > n_samples:
-                T_true = invert(sim.T_world_tcp()) @ sim.T_world_prop(task.prop)
-                if T_ref_true is None:
-                    T_ref_true = T_true
-                for s in mission.samples[n_samples:]:
-                    true_mm, true_deg = _change_mm_deg(T_ref_true, T_true)
-                    series["t"].append(round(s.t, 3))
-                    series["true_mm"].append([round(float(v), 2) for v in true_mm])
-                    series["true_deg"].append(round(true_deg, 3))
-                    if s.T_ee_obj is None:
-                        series["est_mm"].append(None)
-                        series["est_deg"].append(None)
-                    else:  # the estimate against the first grasp's [004 Figs. 18–19]
-                        est_mm, est_deg = _change_mm_deg(mission.T_ee_obj_grasp, s.T_ee_obj)
-                        series["est_mm"].append([round(float(v), 2) for v in est_mm])
-                        series["est_deg"].append(round(est_deg, 3))
-                    series["slip"].append(bool(s.slipping))
-                    if true_slip_t is None and np.linalg.norm(true_mm) > 1000 * TRUE_SLIP_M:
-                        true_slip_t = s.t
-                n_samples = len(mission.samples)
-            obs = sim.step(command)
-        T_world_obj = sim.T_world_prop(task.prop)
-        place_world = start + T_world_base[:3, :3] @ np.asarray(config.place_offset_m)
-        place_error_m = float(np.linalg.norm(T_world_obj[:2, 3] - place_world[:2]))
-        on_table = bool(abs(T_world_obj[2, 3] - start[2]) < 0.01)
-        mass = sim.prop_mass(task.prop)
-    finally:
-        sim.close()
-    return _record(
-        task, seed, perception, dist, mission, series, onset, true_slip_t,
-        place_error_m, on_table, mass, time.perf_counter() - t_wall,
-    )  # fmt: skip
+class SlipStage:
+    """A run's world after the reset: the prop's mass (``heavy``), the stand-alone camera
+    on its tripod facing the carry, where the prop starts and where it is to be put, and
+    the person's pull (``pull``): started on ground truth once the prop is lifted 2 cm,
+    after the drawn delay. Shared by the evaluation's episode and servo/Slip-v0."""
+
+    def __init__(self, sim: Simulation, task: SlipTask, dist: Disturbance, place_offset_m):
+        self.task, self.dist = task, dist
+        if dist.mass_kg is not None:
+            sim.set_prop_mass(task.prop, dist.mass_kg)
+        self.start = sim.T_world_prop(task.prop)[:3, 3]  # [m, world]
+        self.T_world_base = sim.T_world_base()
+        self.place = self.start + self.T_world_base[:3, :3] @ np.asarray(place_offset_m)
+        centre = 0.5 * (self.start + self.place)
+        centre[2] += 0.05
+        sim.place_camera("standalone", look_at(centre + CAMERA_OFFSET_M, centre), fovy_deg=45.0)
+        self.lifted_at: float | None = None
+        self.onset: float | None = None  # when the person began to pull [s]
+
+    def script(self, sim: Simulation) -> None:
+        """Before a physics step: start the pull when its time has come."""
+        if self.task.scenario != "pull" or self.onset is not None:
+            return
+        if self.lifted_at is None and sim.T_world_prop(self.task.prop)[2, 3] > self.start[2] + 0.02:
+            self.lifted_at = sim.time
+        if self.lifted_at is not None and sim.time >= self.lifted_at + self.dist.pull_delay_s:
+            self.onset = sim.time
+            sim.substep_hook = _person_pull(sim, self.task.prop, self.dist)
+
+
+class SlipEpisode:
+    """Run ``seed`` of ``task``: grasp, lift, carry and place the prop while the slip
+    monitor watches, the scenario's disturbance scripted on ground truth."""
+
+    def __init__(self, task: SlipTask, seed: int, perception: str, watch: Stopwatch):
+        self.task, self.perception = task, perception
+        scene, self.dist = slip_setup(task, seed)
+        self.scene = scene
+        self.sim = sim = Simulation(scene, observe_cameras=("standalone",))
+        sim.reset(seed)
+        self.config = CarryConfig(
+            grip_force_n=self.dist.grip_force_n,
+            on_slip=REACTIONS[task.scenario],
+            mask_gripper=task.mask_gripper,
+        )
+        self.stage = SlipStage(sim, task, self.dist, self.config.place_offset_m)
+        self.start = self.stage.start
+        self.obs = sim.observe()
+        modules = task.perception_on(sim, perception, seed, 0x512)
+        sim.timing = watch
+        self.modules = modules.modules
+        self.mission = CarryMission.from_perception(
+            task.prop, modules.wrapped(lambda name, m: TimedModule(m, name, watch)), self.config
+        )
+        self.time_limit = self.end = task.max_time_s
+        self.T_ref_true: np.ndarray | None = None  # the true T_ee_obj at the monitor's reference
+        self.true_slip_t: float | None = None
+        self.series = {
+            "t": [],
+            "true_mm": [],
+            "true_deg": [],
+            "est_mm": [],
+            "est_deg": [],
+            "slip": [],
+        }
+        self.n_samples = 0
+
+    def done(self) -> bool:
+        """At the time limit, or once the mission ended; after a reaction that keeps the
+        object tracked (AFTER_SLIP), ``after_slip_s`` later."""
+        if self.sim.time >= self.end:
+            return True
+        if self.mission.finished:
+            if self.mission.phase not in AFTER_SLIP:
+                return True
+            self.end = min(self.end, self.sim.time + self.task.after_slip_s)
+        return False
+
+    def before_step(self, obs: Observation) -> None:
+        sim, task, mission = self.sim, self.task, self.mission
+        self.stage.script(sim)  # the disturbance, scripted on ground truth
+        # the judge: the true hand-object change since the monitor's reference, at the
+        # time of the observation the mission just used (before stepping on)
+        if len(mission.samples) > self.n_samples:
+            T_true = invert(sim.T_world_tcp()) @ sim.T_world_prop(task.prop)
+            if self.T_ref_true is None:
+                self.T_ref_true = T_true
+            series = self.series
+            for s in mission.samples[self.n_samples :]:
+                true_mm, true_deg = _change_mm_deg(self.T_ref_true, T_true)
+                series["t"].append(round(s.t, 3))
+                series["true_mm"].append([round(float(v), 2) for v in true_mm])
+                series["true_deg"].append(round(true_deg, 3))
+                if s.T_ee_obj is None:
+                    series["est_mm"].append(None)
+                    series["est_deg"].append(None)
+                else:  # the estimate against the first grasp's [004 Figs. 18–19]
+                    est_mm, est_deg = _change_mm_deg(mission.T_ee_obj_grasp, s.T_ee_obj)
+                    series["est_mm"].append([round(float(v), 2) for v in est_mm])
+                    series["est_deg"].append(round(est_deg, 3))
+                series["slip"].append(bool(s.slipping))
+                if self.true_slip_t is None and np.linalg.norm(true_mm) > 1000 * TRUE_SLIP_M:
+                    self.true_slip_t = s.t
+            self.n_samples = len(mission.samples)
+
+    def after_step(self, obs: Observation) -> None:
+        pass
+
+    def record(self) -> dict:
+        T_world_obj = self.sim.T_world_prop(self.task.prop)
+        place_error_m = float(np.linalg.norm(T_world_obj[:2, 3] - self.stage.place[:2]))
+        on_table = bool(abs(T_world_obj[2, 3] - self.start[2]) < 0.01)
+        return _record(
+            self.task, self.perception, self.dist, self.mission, self.series, self.stage.onset,
+            self.true_slip_t, place_error_m, on_table, self.sim.prop_mass(self.task.prop),
+        )  # fmt: skip
+
+    def video_frame(self, obs: Observation) -> np.ndarray:
+        """The stand-alone camera with the phase, the time and the monitor's verdict."""
+        from envs.video import label
+
+        slipping = bool(self.series["slip"] and self.series["slip"][-1])
+        lines = [f"phase: {self.mission.phase.value}", f"t = {obs.t:5.2f} s"]
+        lines.append("slip!" if slipping else "no slip")
+        return label(obs.frames["standalone"].image.copy(), lines)
 
 
 def _verdict(
@@ -332,8 +361,7 @@ def _verdict(
 
 
 def _record(
-    task, seed, perception, dist, mission, series, onset, true_slip_t,
-    place_error_m, on_table, mass, wall_s,
+    task, perception, dist, mission, series, onset, true_slip_t, place_error_m, on_table, mass,
 ) -> dict:  # fmt: skip
     detected_t = mission.slip_t
     placed = mission.phase is CarryPhase.DONE and on_table and place_error_m < PLACED_M
@@ -350,12 +378,9 @@ def _record(
         if s.dT_ee_obj is not None
     ]
     return {
-        "seed": seed,
-        "task": "slip",
         "success": failure is None,
         "failure": failure,
         "failure_phase": None if failure is None else mission.phase.value,
-        "sim_time_s": round(series["t"][-1], 3) if series["t"] else None,
         "config": {
             "task": asdict(task),
             "perception": perception,
@@ -379,11 +404,4 @@ def _record(
         "place_error_mm": round(1000 * place_error_m, 1),
         "phase_durations": mission.durations,
         "series": series,
-        "wall_time_s": round(wall_s, 3),
     }
-
-
-def run_slip_safe(task: SlipTask, seed: int, perception: str = "oracle") -> dict:
-    """run_slip, but an exception becomes a failed record with its traceback."""
-    config = {"task": asdict(task), "perception": perception}
-    return run_recorded("slip", seed, config, lambda: run_slip(task, seed, perception))

@@ -34,6 +34,7 @@ from servo.interfaces import (
     TwistFrame,
 )
 from servo.mission.common import ModelMission
+from servo.perception import Perception
 
 
 class AlignPhase(enum.Enum):
@@ -83,6 +84,14 @@ class AlignTrackMission(ModelMission):
         self._velocity = np.zeros(6)  # object (v, w) in the base frame [m/s, rad/s]
         self._last: tuple[float, np.ndarray] | None = None
         self._lost_since: float | None = None
+
+    @classmethod
+    def from_perception(
+        cls, target: str, perception: Perception, config: AlignTrackConfig | None = None
+    ) -> AlignTrackMission:
+        """The mission on ``perception``'s detector, pose initialiser and model tracker."""
+        p = perception
+        return cls(target, p.detector, p.pose_init, p.model_tracker, config)
 
     @property
     def T_obj_ee_desired(self) -> np.ndarray:

@@ -52,6 +52,7 @@ from servo.interfaces import (
     TwistFrame,
 )
 from servo.mission.common import ModelMission, gripper_settled
+from servo.perception import Perception
 
 SLIP_REACTIONS = ("stop", "release", "tighten")
 
@@ -188,6 +189,15 @@ class CarryMission(ModelMission):
         self._closing_since: float | None = None
         self._openings: list[float] = []
         self._resume = CarryPhase.LIFT  # where CLOSE goes on after its reference
+
+    @classmethod
+    def from_perception(
+        cls, target: str, perception: Perception, config: CarryConfig | None = None
+    ) -> CarryMission:
+        """The mission on ``perception``'s detector, pose initialiser, model tracker and
+        slip monitor (the visual one where it has none)."""
+        p = perception
+        return cls(target, p.detector, p.pose_init, p.model_tracker, p.slip_monitor, config)
 
     @property
     def finished(self) -> bool:

@@ -36,6 +36,7 @@ from servo.interfaces import (
     Tracker2D,
     TrackStatus,
     TwistFrame,
+    WindowRefiner,
 )
 from servo.mission.common import ModelMission, gripper_settled, projected_window
 from servo.mission.fetch_config import (
@@ -45,7 +46,8 @@ from servo.mission.fetch_config import (
     FetchStatus,
     Phase,
 )
-from servo.recognition.segmentation import tighten_window
+from servo.perception import Perception
+from servo.recognition.segmentation import SegmentationRefiner
 
 __all__ = [
     "SERVO_LAWS",
@@ -76,10 +78,15 @@ class FetchMission(ModelMission):
         model_tracker: ModelTracker,
         config: FetchConfig | None = None,
         camera: str = "hand",
+        window_refiner: WindowRefiner | None = None,
     ) -> None:
         super().__init__(target, camera, Phase.RECOGNISE, detector, pose_initializer, model_tracker)
         self.tracker = tracker
         self.config = config or FetchConfig()
+        grow = self.config.tighten_window_grow
+        if window_refiner is None and grow is not None:  # the default: colour segmentation
+            window_refiner = SegmentationRefiner(grow)
+        self.window_refiner = window_refiner
         self.failure: FailureReason | None = None
         self.failure_phase: Phase | None = None
         self.detection: Detection | None = None
@@ -102,6 +109,18 @@ class FetchMission(ModelMission):
         self._opening_history: list[float] = []
         self._confirmed = False  # the model track was OK since its last start
         self._look_again_until: float | None = None  # backing the camera off until [s]
+
+    @classmethod
+    def from_perception(
+        cls, target: str, perception: Perception, config: FetchConfig | None = None
+    ) -> FetchMission:
+        """The mission on ``perception``'s detector, 2-D tracker, pose initialiser, model
+        tracker and window refiner (FetchConfig.tighten_window_grow's where it has none)."""
+        p = perception
+        return cls(
+            target, p.detector, p.tracker, p.pose_init, p.model_tracker, config,
+            window_refiner=p.window_refiner,
+        )  # fmt: skip
 
     # --------------------------------------------------------------- control
     @property
@@ -284,9 +303,8 @@ class FetchMission(ModelMission):
             T_cam_obj = invert(frame.T_base_cam) @ self._T_base_obj_good
             window = projected_window(frame.camera, T_cam_obj, self.model.outline_points(8))
             seed = seed if window is None else Detection(self.target, window, 1.0)
-        grow = self.config.tighten_window_grow
-        window = None if grow is None else tighten_window(frame.image, seed.window, grow)
-        return seed if window is None else Detection(self.target, window, seed.confidence)
+        refined = None if self.window_refiner is None else self.window_refiner.refine(frame, seed)
+        return seed if refined is None else Detection(self.target, refined.window, seed.confidence)
 
     def _align(self, obs: Observation) -> Command:
         """PBVS on the model tracker's pose to the pre-grasp [004 eqs. 30–37].

@@ -47,6 +47,7 @@ from servo.interfaces import (
 )
 from servo.mission.fetch import FailureReason, FetchMission, Phase
 from servo.mission.handover_config import HandoverConfig
+from servo.perception import Perception
 
 __all__ = ["BODY_JOINTS", "HANDOVER_PHASES", "HandoverConfig", "HandoverMission"]
 
@@ -94,6 +95,7 @@ class HandoverMission(FetchMission):
             that needs no images, e.g. an oracle: nothing is rendered for it).
         T_room_odom: (4, 4) the odometry frame in the room.
         slip_monitor: watches the hand-object transform while offering.
+        window_refiner: as FetchMission's.
     """
 
     def __init__(
@@ -109,11 +111,13 @@ class HandoverMission(FetchMission):
         slip_monitor: SlipMonitor | None = None,
         config: HandoverConfig | None = None,
         camera: str = "hand",
+        window_refiner=None,
     ) -> None:
         self.handover = config or HandoverConfig()
         super().__init__(
-            target, detector, tracker, pose_initializer, model_tracker, self.handover.fetch, camera
-        )
+            target, detector, tracker, pose_initializer, model_tracker, self.handover.fetch, camera,
+            window_refiner,
+        )  # fmt: skip
         T = np.asarray(T_room_odom, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ConfigError(f"HandoverMission: T_room_odom must be a finite (4, 4) pose, got {T}")
@@ -138,6 +142,27 @@ class HandoverMission(FetchMission):
         self._release_closure = 0.0
         self._retreat_from: np.ndarray | None = None
         self._retreat_goal: np.ndarray | None = None
+
+    @classmethod
+    def from_perception(
+        cls,
+        target: str,
+        perception: Perception,
+        room_cameras: tuple[str, ...],
+        T_room_odom: np.ndarray,
+        config: HandoverConfig | None = None,
+    ) -> HandoverMission:
+        """The mission on every module of ``perception``: the fetch's, the slip monitor
+        (the visual one where it has none) and the human tracker."""
+        p = perception
+        if p.human_tracker is None:
+            raise ConfigError(
+                "HandoverMission.from_perception: the perception has no human_tracker"
+            )
+        return cls(
+            target, p.detector, p.tracker, p.pose_init, p.model_tracker, p.human_tracker,
+            room_cameras, T_room_odom, p.slip_monitor, config, window_refiner=p.window_refiner,
+        )  # fmt: skip
 
     def begin_handover(self, grasp, t: float) -> None:
         """Skip the fetch: the hand holds the target by ``grasp`` (servo.grasp.Grasp) at

@@ -115,3 +115,21 @@ def _segment(
         return None
     x, y, bw, bh, _ = stats[1 + int(np.argmax(overlap))]
     return (float(x), float(y), float(bw), float(bh)), rect
+
+
+class SegmentationRefiner:
+    """The WindowRefiner protocol by :func:`tighten_window` (GrabCut on the frame's colours)."""
+
+    def __init__(self, grow: float = 3.0) -> None:
+        if not grow >= 1.0:
+            raise ConfigError(f"SegmentationRefiner: grow must be >= 1, got {grow}")
+        self.grow = grow
+
+    def refine(self, frame, detection):
+        """The detection with the tightened window and its confidence, or None."""
+        from servo.interfaces import Detection
+
+        window = tighten_window(frame.image, detection.window, self.grow)
+        if window is None:
+            return None
+        return Detection(detection.label, window, detection.confidence)

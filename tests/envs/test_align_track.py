@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from envs.tasks.align_track import AlignTrackTask, align_track_setup, run_align_track
+from envs.episode import run_episode
+from envs.tasks.align_track import AlignTrackTask, align_track_setup
 from servo.errors import ConfigError
 
 
@@ -35,8 +36,8 @@ def test_bad_task_is_named():
 
 @pytest.mark.render
 def test_feed_forward_keeps_the_pose_a_proportional_law_lags():
-    with_ff = run_align_track(AlignTrackTask(), 0, "oracle", feed_forward=True)
-    without = run_align_track(AlignTrackTask(), 0, "oracle", feed_forward=False)
+    with_ff = run_episode(AlignTrackTask(feed_forward=True), 0, "oracle")
+    without = run_episode(AlignTrackTask(feed_forward=False), 0, "oracle")
     assert with_ff["converged_s"] is not None and with_ff["converged_s"] < 5.0
     assert with_ff["moving_within_share"] > 0.95
     assert with_ff["moving_p95_mm"] < 10.0 and with_ff["moving_p95_deg"] < 3.0

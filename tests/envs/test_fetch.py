@@ -2,9 +2,10 @@
 
 import pytest
 
-from envs.episode import parse_perception, run_episode
+from envs.episode import run_episode
 from envs.tasks.fetch import FetchTaskConfig, fetch_scene
 from servo.errors import ConfigError
+from servo.perception import parse_perception
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 
@@ -31,15 +32,25 @@ def test_perception_specs():
 
 
 def test_every_module_in_vision_builds():
-    """``--perception vision`` names the four modules, each of which has a vision
-    implementation (the slip monitor is not a perception module)."""
-    from envs.episode import build_perception
-    from servo.perception import MODULES, PROTOCOLS
+    """``--perception vision`` names the fetch's four modules, each of which has a vision
+    implementation; the hand-over's spec adds the slip monitor, vision unless named."""
+    from envs.perception_sources import build_perception
+    from servo.perception import HANDOVER_MODULES, MODULES, PROTOCOLS
 
     spec = parse_perception("vision")
     assert spec == dict.fromkeys(("detector", "tracker", "pose_init", "model_tracker"), "vision")
-    modules = build_perception(None, spec, 0)  # vision modules need no simulator
-    for module in MODULES:
+    handover = parse_perception("oracle", HANDOVER_MODULES)
+    assert handover["slip_monitor"] == "vision" and handover["model_tracker"] == "oracle"
+    assert parse_perception("oracle,slip_monitor=oracle", HANDOVER_MODULES)["slip_monitor"] == (
+        "oracle"
+    )
+    # vision modules need no simulator
+    helpers = ("window_refiner", "slip_monitor")
+    modules = build_perception(
+        None, {**spec, **dict.fromkeys(helpers, "vision")}, 0, "rice_package"
+    )
+    assert modules.modules == (*MODULES, *helpers)
+    for module in (*MODULES, *helpers):
         protocol = PROTOCOLS[module]
         assert isinstance(getattr(modules, module), protocol)
         assert type(getattr(modules, module)).__module__.startswith("servo.")

@@ -117,9 +117,9 @@ def test_the_person_grips_an_object_held_near_the_palm_and_pulls_within_strength
 
 
 def test_one_oracle_handover_hands_the_object_to_the_person():
-    from envs.handover_episode import run_handover_episode
+    from envs.episode import run_episode
 
-    record = run_handover_episode(TASK, 3, "oracle")
+    record = run_episode(TASK, 3, "oracle")
     assert record["success"], record["failure"]
     assert record["taken"] and record["robot_person_contacts"] == 0
     assert record["release_gap_m"] <= TASK.take_gap_m
@@ -131,9 +131,9 @@ def test_one_oracle_handover_hands_the_object_to_the_person():
 def test_one_handover_with_the_vision_human_tracker_serves_the_tracked_palm():
     """[002]'s tracker on the room's depth finds the person and follows the palm; the
     fetch and the release on oracles (the human tracker alone is under test)."""
-    from envs.handover_episode import run_handover_episode
+    from envs.episode import run_episode
 
-    record = run_handover_episode(TASK, 3, "oracle,human_tracker=vision")
+    record = run_episode(TASK, 3, "oracle,human_tracker=vision")
     assert record["success"], record["failure"]
     assert record["robot_person_contacts"] == 0
     assert record["palm_error_median_m"] < 0.04  # the palm served, against the true one
@@ -152,9 +152,9 @@ def test_the_handover_perception_takes_a_human_tracker():
 
 
 def test_the_room_view_is_the_nearest_camera_with_the_tracked_palm_drawn(scene_and_draw):
-    from envs.handover_episode import room_view
     from envs.oracles import OracleHumanTracker
     from envs.person import ROOM_CAMERAS, nearest_room_camera
+    from envs.tasks.handover_episode import room_view
 
     for name, eye in ROOM_CAMERAS.items():
         assert nearest_room_camera(np.array(eye[:2]) * 0.9) == name

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from envs.config import PropPlacement, SceneConfig
+from envs.episode import run_episode
 from envs.sim import Simulation
-from envs.tasks.slip import PAD_FRICTION, SlipTask, run_slip, slip_setup
+from envs.tasks.slip import PAD_FRICTION, SlipTask, slip_setup
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert
 from servo.grasp.gripper import gripper_boxes
@@ -107,10 +108,10 @@ def test_servos_gripper_boxes_cover_the_simulated_gripper(sim):
 
 @pytest.mark.render
 def test_oracle_runs_place_a_firm_grasp_and_catch_a_pull():
-    stable = run_slip(SlipTask(scenario="stable"), 0, "oracle")
+    stable = run_episode(SlipTask(scenario="stable"), 0, "oracle")
     assert stable["success"] and stable["placed"] and stable["detected_s"] is None
     assert stable["max_true_mm"] < 2.0 and stable["place_error_mm"] < 5.0
-    pull = run_slip(SlipTask(scenario="pull"), 0, "oracle")
+    pull = run_episode(SlipTask(scenario="pull"), 0, "oracle")
     assert pull["success"] and pull["final_phase"] == "handed_over"
     assert pull["detected_s"] > pull["pull_onset_s"]
     assert pull["latency_s"] <= 0.2 and pull["max_true_mm"] > 30  # the person has it
@@ -118,7 +119,7 @@ def test_oracle_runs_place_a_firm_grasp_and_catch_a_pull():
 
 @pytest.mark.render
 def test_vision_sees_the_heavy_object_slide_and_the_robot_grips_harder():
-    r = run_slip(SlipTask(scenario="heavy"), 1, "model_tracker=vision")
+    r = run_episode(SlipTask(scenario="heavy"), 1, "model_tracker=vision")
     assert r["success"] and r["true_slip_s"] is not None
     assert -0.1 <= r["latency_s"] <= 0.2
     # after gripping harder the object is put down where it should be

@@ -6,6 +6,7 @@ import pytest
 from servo.errors import ConfigError
 from servo.interfaces import Track2D, Tracker2D, TrackStatus
 from servo.perception import (
+    DERIVED,
     MODULES,
     Perception,
     check_module,
@@ -44,6 +45,18 @@ def test_a_spec_names_each_module_source_and_a_bare_item_sets_the_rest():
     ]:
         with pytest.raises(ConfigError, match=words):
             parse_perception(bad)
+
+
+def test_the_refining_modules_are_vision_unless_named():
+    from servo.perception import FETCH_MODULES, HANDOVER_MODULES
+
+    spec = parse_perception("oracle", HANDOVER_MODULES)
+    assert spec["window_refiner"] == spec["slip_monitor"] == "vision"
+    assert {spec[m] for m in HANDOVER_MODULES if m not in DERIVED} == {"oracle"}
+    spec = parse_perception("vision,window_refiner=oracle", FETCH_MODULES)
+    assert spec["window_refiner"] == "oracle" and spec["detector"] == "vision"
+    with pytest.raises(ConfigError, match="unknown perception module 'slip_monitor'"):
+        parse_perception("slip_monitor=oracle", FETCH_MODULES)
 
 
 def test_a_module_missing_a_protocol_method_is_named_with_the_protocol():

@@ -278,6 +278,39 @@ def test_the_track_window_is_tightened_onto_the_object_where_the_detector_finds_
     np.testing.assert_allclose(init.windows[0], (60, 80, 140, 100), atol=2)
 
 
+class BoxRefiner:
+    """A WindowRefiner that answers one fixed box, keeping the detection's confidence."""
+
+    def __init__(self):
+        self.seen = []
+
+    def refine(self, frame, detection):
+        self.seen.append(detection.window)
+        return Detection(detection.label, (10.0, 20.0, 30.0, 40.0), detection.confidence)
+
+
+def test_the_perceptions_window_refiner_is_the_one_the_mission_tightens_with():
+    from servo.perception import Perception
+
+    image = np.zeros((240, 320, 3), np.uint8)
+    frame = CameraFrame("hand", image, CAM, np.eye(4), 0.0)
+    observation = Observation(
+        0.0, {"hand": frame}, np.zeros(6), np.zeros(6), 0.1, 0.0, np.eye(4), np.eye(4)
+    )
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.45]
+    init, refiner = RecordsWindows(T), BoxRefiner()
+    perception = Perception(NeverFinds(), LosesTrack(), init, LosesModelTrack(), refiner)
+    m = FetchMission.from_perception("rice_package", perception)
+    m._enter(Phase.INIT_POSE)
+    m.detection = Detection("rice_package", (90.0, 110.0, 60.0, 40.0), 1.0)
+    m.step(observation)
+    assert refiner.seen == [(90.0, 110.0, 60.0, 40.0)]
+    assert init.windows[0] == (10.0, 20.0, 30.0, 40.0)
+    with pytest.raises(ConfigError, match="is not a WindowRefiner: it lacks refine"):
+        Perception(NeverFinds(), LosesTrack(), init, LosesModelTrack(), object())
+
+
 def test_search_settings_out_of_range_are_named():
     with pytest.raises(ConfigError, match="search_backoff_speed > 0"):
         FetchConfig(search_backoff_speed=0.0)
