@@ -1,16 +1,20 @@
 """Gymnasium environments of the testbed's tasks, registered as ``servo/...-v0``.
 
 ``gymnasium.make("servo/Fetch-v0")`` (the living room: bring the target from the
-dinner table) and ``gymnasium.make("servo/AlignTrack-v0")`` (the pedestal arm keeps
-its gripper at the pre-grasp of an object that moves) build the same scenes, from
-the same seeds, as ``servo eval fetch|align_track``; the reward and the termination
-come from the task's judge on ground truth. ``servo/Scene-v0`` is the bare living
-room (no task: reward 0, truncated at the time limit).
+dinner table), ``gymnasium.make("servo/AlignTrack-v0")`` (the pedestal arm keeps
+its gripper at the pre-grasp of an object that moves) and
+``gymnasium.make("servo/Slip-v0", scenario="stable"|"pull"|"heavy")`` (the pedestal
+arm carries the object 15 cm and puts it down; a person may pull it away, or it is
+heavy) build the same scenes, from the same seeds, as ``servo eval
+fetch|align_track|slip``; the reward and the termination come from the task's
+judge on ground truth. ``servo/Scene-v0`` is the bare living room (no task:
+reward 0, truncated at the time limit).
 
 Action (10,) in [-1, 1]: base twist (vx, vy, wz) in the base frame over
 ``BASE_TWIST_LIMIT``, hand-camera twist (v, w) over ``ARM_TWIST_LIMIT``, gripper
 closure from -1 (open) to 1 (closed); on the pedestal (AlignTrack) (7,), without
-the base twist. Observation: the task camera's image
+the base twist; Slip (8,): AlignTrack's and the grip force bound from -1 (1 N) to 1
+(``GRIPPER_MAX_FORCE``). Observation: the task camera's image
 (H, W, 3) uint8 and proprioception, each bounded by its physics (joint ranges,
 twice the joints' velocity limits, a joint
 without limits wrapped to [-pi, pi], the gripper's travel, the room's extent).
@@ -21,7 +25,13 @@ Rewards:
   F = Φ(s') − Φ(s) [Ng, Harada & Russell 1999], which leaves the optimal policy
   unchanged: Fetch Φ = −(gripper–target distance [m]) + 5 × (target lift [m], capped at
   the task's lift height); AlignTrack Φ = −(position error [m] + 0.05 m/rad × rotation
-  error [rad]) to the pre-grasp.
+  error [rad]) to the pre-grasp; Slip Φ = −(gripper–object distance [m]) − (the object's
+  horizontal distance to its place [m]; not in ``pull``).
+
+Slip's success: ``stable`` and ``heavy``, the object put down on the table within 2 cm
+of its place (15 cm along the base's y from its start) with the fingers off it;
+``pull``, the fingers let go while the person pulls (the object in the person's hand,
+not on the floor). It fails when the object falls below the table top.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from gymnasium import spaces
 
 from envs.config import SceneConfig
 from envs.dm_env_adapter import ARM_TWIST_LIMIT, BASE_TWIST_LIMIT, flat_observation
-from envs.robot import ARM_MAX_VELOCITY, GRIPPER_MAX_CLOSURE
+from envs.robot import ARM_MAX_VELOCITY, GRIPPER_MAX_CLOSURE, GRIPPER_MAX_FORCE
 from envs.sim import Simulation
 from servo.errors import ConfigError
 from servo.geometry.se3 import invert
@@ -46,17 +56,33 @@ LIFT_WEIGHT = 5.0  # Fetch's potential per metre of lift
 ROTATION_WEIGHT_M_RAD = 0.05  # AlignTrack's potential: metres per radian of rotation error
 
 
-def command_from_normalised(action: np.ndarray, mobile: bool = True) -> Command:
+MIN_GRIP_FORCE_N = 1.0  # the grip force bound at action -1 (Slip) [N]
+
+
+def action_size(mobile: bool = True, grip_force: bool = False) -> int:
+    """The action's length: base twist (3, mobile), arm twist (6), closure, grip force."""
+    return (3 if mobile else 0) + 7 + (1 if grip_force else 0)
+
+
+def command_from_normalised(
+    action: np.ndarray, mobile: bool = True, grip_force: bool = False
+) -> Command:
     """A Command from an action in [-1, 1] (clipped into it): (10,) on the mobile base,
-    (7,) = arm twist and gripper on the pedestal (``mobile`` False)."""
-    a = np.clip(np.asarray(action, dtype=float).reshape(10 if mobile else 7), -1.0, 1.0)
+    (7,) = arm twist and gripper on the pedestal (``mobile`` False), and the grip force
+    bound last where ``grip_force`` (from MIN_GRIP_FORCE_N to GRIPPER_MAX_FORCE)."""
+    n = action_size(mobile, grip_force)
+    a = np.clip(np.asarray(action, dtype=float).reshape(n), -1.0, 1.0)
     if not mobile:
         a = np.concatenate([np.zeros(3), a])
+    force = None
+    if grip_force:
+        force = MIN_GRIP_FORCE_N + (a[10] + 1.0) / 2.0 * (GRIPPER_MAX_FORCE - MIN_GRIP_FORCE_N)
     return Command(
         base_twist=a[:3] * BASE_TWIST_LIMIT,
         arm_twist=a[3:9] * ARM_TWIST_LIMIT,
         arm_frame=TwistFrame.CAMERA,
         gripper_closure=float((a[9] + 1.0) / 2.0),
+        grip_force=None if force is None else float(force),
     )
 
 
@@ -67,6 +93,7 @@ class _ServoEnv(gym.Env):
     camera = "hand"
     view = "external"  # what render() shows
     mobile = True  # the action holds a base twist
+    grip_force = False  # the action holds the grip force bound
 
     def __init__(self, reward: str = "sparse", render_mode: str | None = None) -> None:
         if reward not in REWARDS:
@@ -77,15 +104,17 @@ class _ServoEnv(gym.Env):
         self.sim = Simulation(self._scene(0), observe_cameras=(self.camera,))
         self.sim.reset(0)
         self.observation_space = self._observation_space()
-        self.action_space = spaces.Box(-1.0, 1.0, (10 if self.mobile else 7,), np.float32)
+        n = action_size(self.mobile, self.grip_force)
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self._potential = 0.0
 
     # -- what a task defines ----------------------------------------------------------
     def _scene(self, seed: int) -> SceneConfig:
         raise NotImplementedError
 
-    def _start(self, seed: int) -> None:
-        """Set the task's state up after the reset (the judge, the target pose)."""
+    def _start(self, seed: int):
+        """Set the task's state up after the reset (the judge, the target pose); a new
+        Observation where it moved a camera, else None."""
 
     def _before_step(self) -> None:
         """Move what the task moves before the physics step (e.g. the object)."""
@@ -140,13 +169,13 @@ class _ServoEnv(gym.Env):
             self.sim.close()
             self.sim = Simulation(scene, observe_cameras=(self.camera,))
         obs = self.sim.reset(episode_seed)
-        self._start(episode_seed)
+        obs = self._start(episode_seed) or obs
         self._potential = self._judge()[2]
         return self._observation(obs), {"seed": episode_seed}
 
     def step(self, action):
         self._before_step()
-        obs = self.sim.step(command_from_normalised(action, self.mobile))
+        obs = self.sim.step(command_from_normalised(action, self.mobile, self.grip_force))
         success, failed, potential = self._judge()
         reward = float(success)
         if self.reward_kind == "shaped":
@@ -240,7 +269,7 @@ class AlignTrackEnv(_ServoEnv):
         scene, self.motion = align_track_setup(self.task, seed)
         return scene
 
-    def _start(self, seed: int) -> None:
+    def _start(self, seed: int):
         from envs.tasks.align_track import place_tripod
         from servo.grasp import choose_grasp, predefined_grasps
         from servo.objects import object_model
@@ -252,6 +281,7 @@ class AlignTrackEnv(_ServoEnv):
         grasps = predefined_grasps(object_model(self.task.prop))
         grasp = choose_grasp(grasps, T_base_obj, T_base_ee) or grasps[0]
         self.T_obj_ee = grasp.T_obj_pregrasp
+        return self.sim.observe()  # through the camera on its tripod
 
     def _before_step(self) -> None:
         x, y, yaw = self.motion.pose(self.sim.time + self.sim.config.control_period)
@@ -272,3 +302,64 @@ class AlignTrackEnv(_ServoEnv):
     def step(self, action):
         obs, reward, _, truncated, info = super().step(action)
         return obs, reward, False, truncated, info  # holding the pose does not end it
+
+
+class SlipEnv(_ServoEnv):
+    """servo/Slip-v0: the slip task's scene and disturbance per seed (``scenario``:
+    stable, pull or heavy); success and failure as in the module docstring, within the
+    task's ``max_time_s``. The observed camera is the stand-alone tripod's."""
+
+    camera = "standalone"
+    view = "standalone"
+    mobile = False
+    grip_force = True
+
+    def __init__(
+        self,
+        task=None,
+        scenario: str | None = None,
+        reward: str = "sparse",
+        render_mode: str | None = None,
+    ):
+        from envs.tasks.slip import SlipTask
+
+        self.task = task or SlipTask(scenario=scenario or "stable")
+        if scenario is not None and scenario != self.task.scenario:
+            raise ConfigError(
+                f"SlipEnv: scenario {scenario!r} but the task's {self.task.scenario!r}"
+            )
+        self.time_limit_s = float(self.task.max_time_s)
+        super().__init__(reward, render_mode)
+
+    def _scene(self, seed: int) -> SceneConfig:
+        from envs.tasks.slip import slip_setup
+
+        scene, self.dist = slip_setup(self.task, seed)
+        return scene
+
+    def _start(self, seed: int):
+        from envs.tasks.slip import SlipStage
+        from servo.mission.carry import CarryConfig
+
+        self.stage = SlipStage(self.sim, self.task, self.dist, CarryConfig().place_offset_m)
+        return self.sim.observe()  # through the camera on its tripod
+
+    def _before_step(self) -> None:
+        self.stage.script(self.sim)
+
+    def _judge(self) -> tuple[bool, bool, float]:
+        from envs.tasks.slip import PLACED_M
+
+        stage = getattr(self, "stage", None)
+        if stage is None:
+            return False, False, 0.0
+        sim, prop = self.sim, self.task.prop
+        obj = sim.T_world_prop(prop)[:3, 3]
+        free = not sim.fingers_touch(prop)
+        fell = obj[2] < stage.start[2] - 0.05
+        reach = float(np.linalg.norm(sim.T_world_tcp()[:3, 3] - obj))
+        if self.task.scenario == "pull":
+            return stage.onset is not None and free and not fell, bool(fell), -reach
+        off_place = float(np.linalg.norm(obj[:2] - stage.place[:2]))
+        placed = abs(obj[2] - stage.start[2]) < 0.01 and off_place < PLACED_M
+        return bool(placed and free), bool(fell), -reach - off_place

@@ -13,6 +13,7 @@ ENV_IDS = {
     "servo/Scene-v0": "envs.gym_env:SceneEnv",
     "servo/Fetch-v0": "envs.gym_env:FetchEnv",
     "servo/AlignTrack-v0": "envs.gym_env:AlignTrackEnv",
+    "servo/Slip-v0": "envs.gym_env:SlipEnv",
 }
 
 

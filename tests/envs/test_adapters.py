@@ -34,7 +34,9 @@ def test_dm_env_timesteps_follow_their_specs():
     assert env.step(act_spec.generate_value()).first()  # an episode ended: auto reset
 
 
-@pytest.mark.parametrize("env_id", ["servo/Scene-v0", "servo/Fetch-v0", "servo/AlignTrack-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["servo/Scene-v0", "servo/Fetch-v0", "servo/AlignTrack-v0", "servo/Slip-v0"]
+)
 def test_registered_ids_make_and_pass_the_env_checker_without_warnings(env_id):
     import warnings
 
@@ -92,3 +94,38 @@ def test_a_normalised_action_maps_onto_the_twist_limits():
     assert np.allclose(c.arm_twist[[0, 5]], [ARM_TWIST_LIMIT[0], -ARM_TWIST_LIMIT[5]])
     assert c.gripper_closure == 0.0
     assert command_from_normalised(np.full(10, 7.0)).gripper_closure == 1.0  # clipped
+
+
+def test_slip_succeeds_when_the_object_is_put_down_at_its_place_and_fails_when_it_falls():
+    from envs.gym_env import SlipEnv
+
+    env = SlipEnv(scenario="stable", reward="shaped")
+    env.reset(seed=0)
+    sim, prop = env.sim, env.task.prop
+    assert env.action_space.shape == (8,)
+    open_hand = np.zeros(8, np.float32)
+    open_hand[6] = -1.0
+    _, _, terminated, _, info = env.step(open_hand)
+    assert not terminated and not info["success"]  # on its start, 15 cm from its place
+    T = sim.T_world_prop(prop)
+    T[:2, 3] = env.stage.place[:2]
+    sim.place_prop(prop, T)
+    results = [env.step(open_hand) for _ in range(3)]
+    assert results[-1][2] and results[-1][4]["success"] and results[-1][1] >= 1.0
+    env.reset(seed=0)
+    T = sim.T_world_prop(prop)
+    T[2, 3] = 0.1  # on the floor
+    sim.place_prop(prop, T)
+    _, _, terminated, _, info = env.step(open_hand)
+    assert terminated and not info["success"]
+    env.close()
+
+
+def test_the_slip_action_bounds_the_grip_force():
+    from envs.gym_env import MIN_GRIP_FORCE_N, command_from_normalised
+    from envs.robot import GRIPPER_MAX_FORCE
+
+    strong = command_from_normalised(np.r_[np.zeros(7), 1.0], mobile=False, grip_force=True)
+    weak = command_from_normalised(np.r_[np.zeros(7), -1.0], mobile=False, grip_force=True)
+    assert strong.grip_force == GRIPPER_MAX_FORCE and weak.grip_force == MIN_GRIP_FORCE_N
+    assert command_from_normalised(np.zeros(7), mobile=False).grip_force is None
