@@ -259,7 +259,12 @@ def vision_module(module: str, loaders: ModelLoaders, setting: str = "fetch") ->
         motion = PoseFilterConfig(
             acceleration_m_s2=0.3, angular_acceleration_rad_s2=1.5, velocity_time_constant_s=0.25
         )
-        return EdgeModelTracker(EdgeTrackerConfig(filter=motion))
+        # OK only within the health figures of correct tracks at grasping range (chosen
+        # on seeds 40000-40049): a box sliding along the checkered cloth's lines drifts
+        # out of them before the drift rule's 15 degrees (docs/model_tracking.md).
+        return EdgeModelTracker(
+            EdgeTrackerConfig(filter=motion, ok_projection_error_deg=9.0, ok_match_share=0.6)
+        )
     raise ConfigError(
         f"unknown perception module '{module}' in vision; modules: "
         f"{', '.join(m for m in PROTOCOLS if m != 'human_tracker')}"

@@ -98,6 +98,14 @@ class TrackHealth:
             self.confirmed = True
         return ok and self.confirmed
 
+    def in_ok_band(self, match_share: float, projection_error_deg: float) -> bool:
+        """Whether a confirmed frame's figures lie in the band that may report OK
+        (EdgeTrackerConfig.ok_projection_error_deg, ok_match_share)."""
+        c = self.config
+        return (
+            c.ok_projection_error_deg is None or projection_error_deg <= c.ok_projection_error_deg
+        ) and (c.ok_match_share is None or match_share >= c.ok_match_share)
+
     @property
     def given_up(self) -> bool:
         """More than max_coast_frames failed frames in a row: LOST until start()."""

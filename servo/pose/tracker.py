@@ -179,7 +179,8 @@ class EdgeModelTracker:
         self.health.record(confirmed)
         if not m.ok:
             return ModelTrack(m.T_cam_obj, np.eye(6), TrackStatus.LOST)
-        if not confirmed:  # accepted, followed by the filter, not yet trusted
+        if not confirmed or not self.health.in_ok_band(m.match_share, m.projection_error_deg):
+            # accepted, followed by the filter, not (yet, or now) trusted
             T_cam_obj = invert(frame.T_base_cam) @ self.filter.pose
             return ModelTrack(T_cam_obj, m.fit.covariance, TrackStatus.LOST)
         if self.config.keep_polarity:

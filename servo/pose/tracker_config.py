@@ -82,6 +82,14 @@ class EdgeTrackerConfig:
             follows them) and count as failed, so a start that is never confirmed is given
             up after ``max_coast_frames``: a wrong initial pose the refinement cannot pull
             in matches edges, not their directions. None: no confirmation.
+        ok_projection_error_deg, ok_match_share: the band a confirmed frame's health
+            figures must lie in to report OK (projection error at most, matched share at
+            least); outside it the frame is accepted (the filter follows it) but reported
+            LOST: the figures of a pose sliding along edges that line up (a checkered
+            cloth under a box) drift out of the band of correct tracks before the drift
+            rule's ``drift_projection_error_deg``. None: no band. The band depends on the
+            views and the images (close, sharp renders give 2-6° on correct tracks, real
+            video 8-12°): a task sets it from its own correct tracks.
         max_coast_frames: after this many consecutive failed frames (each reported
             LOST, the filter coasting on its prediction) the track stays LOST until
             start() is called again.
@@ -137,6 +145,8 @@ class EdgeTrackerConfig:
     drift_projection_error_deg: float = 15.0
     drift_frames: int = 3
     confirm_projection_error_deg: float | None = 14.0
+    ok_projection_error_deg: float | None = None
+    ok_match_share: float | None = None
     max_coast_frames: int = 5
     max_start_correction_m: float = 0.05
     max_start_correction_deg: float = 30.0
@@ -164,6 +174,13 @@ class EdgeTrackerConfig:
                 "EdgeTrackerConfig: need print_line_weight >= 0, print_line_range_px > 0 and "
                 f"min_print_turn_gain in [0, 1], got {self.print_line_weight}, "
                 f"{self.print_line_range_px}, {self.min_print_turn_gain}"
+            )
+        if (self.ok_projection_error_deg is not None and not self.ok_projection_error_deg > 0) or (
+            self.ok_match_share is not None and not 0 <= self.ok_match_share <= 1
+        ):
+            raise ConfigError(
+                "EdgeTrackerConfig: ok_projection_error_deg must be > 0 and ok_match_share in "
+                f"[0, 1] (or None), got {self.ok_projection_error_deg}, {self.ok_match_share}"
             )
         if not 0 < self.min_range_px <= self.max_range_px:
             raise ConfigError("EdgeTrackerConfig: need 0 < min_range_px <= max_range_px")

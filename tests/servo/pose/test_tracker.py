@@ -185,3 +185,21 @@ def test_an_unconfirmed_start_is_lost_then_given_up(box_sequence):
     assert confirmed.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0]).status is (
         TrackStatus.OK
     )
+
+
+def test_frames_outside_the_ok_band_report_lost_while_the_filter_follows_them(box_sequence):
+    """A band below every frame's projection error: each frame LOST, the reported pose
+    still the followed one (not a coast), the track never given up; a band around the
+    correct frames' figures: each frame OK."""
+    seq = box_sequence
+    strict = EdgeModelTracker(EdgeTrackerConfig(ok_projection_error_deg=0.5))
+    wide = EdgeModelTracker(EdgeTrackerConfig(ok_projection_error_deg=30.0, ok_match_share=0.3))
+    for tracker in (strict, wide):
+        tracker.start(_frame(seq, 0), "rice_package", seq.T_cam_obj[0])
+    for k in range(1, 10):
+        s, w = strict.update(_frame(seq, k)), wide.update(_frame(seq, k))
+        assert s.status is TrackStatus.LOST and w.status is TrackStatus.OK
+        assert np.linalg.norm(s.T_cam_obj[:3, 3] - seq.T_cam_obj[k][:3, 3]) < 0.01
+    assert not strict.health.given_up
+    with pytest.raises(ConfigError, match="ok_match_share in"):
+        EdgeTrackerConfig(ok_match_share=1.5)
