@@ -329,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
             "--perception",
             default="vision",
             help="vision (default: the project's modules on rendered pixels), oracle (ground "
-            "truth), or MODULE=SOURCE items over detector, tracker, pose_init, model_tracker, "
+            "truth), or MODULE=SOURCE items over detector, tracker, pose_init, model_tracker "
+            "(and window_refiner, slip_monitor, human_tracker where the mission has them), "
             "a source being vision, oracle or your factory 'package.module:function' / "
             "'file.py:function'; a bare vision or oracle item sets the unnamed modules "
             "(default oracle), e.g. vision,tracker=examples/csrt_tracker.py:make_tracker",

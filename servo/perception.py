@@ -2,12 +2,13 @@
 
 A mission sees the world through modules, each behind its Protocol
 (servo.interfaces): the object detector, the 2-D tracker, the pose initialiser
-and the model tracker; the slip monitor, which watches the hand-object transform
-the model tracker estimates once the object is held; and, for the hand-over, the
-human tracker. :class:`Perception` holds them, each checked against its Protocol,
-and the missions take it (``FetchMission.from_perception`` and its kin). Which
-modules a task runs is its ``modules`` (:data:`TASK_MODULES`). Where each module
-comes from is a *source*:
+and the model tracker; the window refiner, which tightens a window on part of the
+object onto the whole of it before the pose is initialised from it; the slip
+monitor, which watches the hand-object transform the model tracker estimates once
+the object is held; and, for the hand-over, the human tracker. :class:`Perception`
+holds them, each checked against its Protocol, and the missions take it
+(``FetchMission.from_perception`` and its kin). Which modules a task runs is its
+entry in :data:`TASK_MODULES`. Where each module comes from is a *source*:
 
 * ``vision`` — the project's implementation of [004] with the settings each
   task is tuned with (:func:`vision_module`);
