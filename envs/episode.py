@@ -109,6 +109,8 @@ def run_episode(
     """
     t_wall = time.perf_counter()
     servo = check_servo(task, servo)
+    if rerun is not None and task.mission != "fetch":
+        raise ConfigError(f"{task.mission}: a Rerun recording is made of fetch episodes only")
     watch = Stopwatch()
     episode = task.episode(seed, perception, servo, watch)
     sim = episode.sim

@@ -114,6 +114,8 @@ def test_the_runner_steps_a_task_episode_mission_then_world_and_adds_the_common_
     assert record["calls"] == 6 and record["seed"] == 2 and record["task"] == "coin"
     assert record["sim_time_s"] == 1.0 and record["wall_time_s"] >= 0.0
     assert set(record["wall_time_by_part_s"]) >= {"controller", "render", "physics", "other"}
+    with pytest.raises(ConfigError, match="coin: a Rerun recording is made of fetch"):
+        run_episode(CoinTask(), 2, "oracle", rerun="x.rrd")
     failed = CoinTask().run(4, "oracle")  # an episode that raises is a failed record
     assert failed["failure"] == "exception" and "on its edge" in failed["error"]
     assert failed["config"]["task"] == "coin"
