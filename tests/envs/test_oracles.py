@@ -10,6 +10,7 @@ from envs.oracles import (
     OracleModelTracker,
     OraclePoseInitializer,
     OracleTracker2D,
+    OracleWindowRefiner,
 )
 from envs.sim import Simulation
 from servo.errors import ConfigError
@@ -40,6 +41,18 @@ def test_exact_oracles_return_the_truth(sim):
     assert track.status is TrackStatus.OK
     np.testing.assert_allclose(track.position, uv)
     assert OracleDetector(sim).detect(frame, "teapot") is None  # not in the scene
+
+
+def test_the_window_refiner_oracle_gives_the_whole_objects_box(sim):
+    from servo.interfaces import Detection
+
+    sim.reset(0)
+    full = OracleDetector(sim).detect(None, "rice_package")
+    u0, v0, w, h = full.window
+    part = Detection("rice_package", (u0 + w / 3, v0 + h / 3, w / 3, h / 3), 0.7)
+    refined = OracleWindowRefiner(sim).refine(None, part)
+    np.testing.assert_allclose(refined.window, full.window)
+    assert refined.confidence == 0.7 and refined.label == "rice_package"
 
 
 def test_noise_has_the_configured_spread(sim):
