@@ -87,11 +87,9 @@ class GroundTruth:
         d = self.data
         if d.ncon == 0:
             return False
-        m = self.model
-        fingers = [m.geom(name).id for name in self.robot.names.finger_joints]  # bear their names
         pairs = d.contact.geom[: d.ncon]
-        on_finger = np.isin(pairs, fingers)
-        on_prop = pairs == m.geom(self.props[prop].collision_geom).id
+        on_finger = np.isin(pairs, self._finger_geoms)
+        on_prop = pairs == self.props[prop].geom_ids[1]  # (visual, collision)
         return bool(np.any((on_finger[:, 0] & on_prop[:, 1]) | (on_finger[:, 1] & on_prop[:, 0])))
 
     def robot_person_contacts(self) -> list[tuple[str, str]]:

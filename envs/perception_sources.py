@@ -15,7 +15,6 @@ import numpy as np
 
 from envs import oracles
 from envs.sim import Simulation
-from servo.errors import ConfigError
 from servo.perception import ModelLoaders, Perception, plugin_module, vision_module
 
 # Every episode's oracles draw from one generator per module, spawned from the episode
@@ -99,11 +98,6 @@ def module_from(
         if module == "human_tracker":
             return vision_human_tracker(sim, seed)
         return vision_module(module, LOADERS, setting)
-    if module == "human_tracker":
-        raise ConfigError(
-            f"human_tracker source '{source}': the hand-over takes the oracle or vision "
-            "(docs/handover.md); no plug-in human tracker yet"
-        )
     return plugin_module(module, source)
 
 

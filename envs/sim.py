@@ -74,6 +74,8 @@ class Simulation(GroundTruth):
             self.person = RoomPerson(m, self.data)
         robot_root = m.body_rootid[self.robot.base_body]
         self._robot_geoms = np.flatnonzero(m.body_rootid[m.geom_bodyid] == robot_root)
+        # the finger geoms bear their joints' names
+        self._finger_geoms = np.array([m.geom(n).id for n in self.robot.names.finger_joints])
         self.randomizer = SceneRandomizer(self.config, m.nlight)
         self.appearance = ConditionsState(self.config.conditions, np.random.default_rng(0))
         self._light_factor = 1.0

@@ -16,7 +16,8 @@ from contextlib import contextmanager
 from servo.perception import PROTOCOLS, protocol_methods
 
 PARTS = (
-    "detector", "tracker", "pose_init", "model_tracker", "slip_monitor", "human_tracker",
+    "detector", "tracker", "pose_init", "model_tracker", "window_refiner", "slip_monitor",
+    "human_tracker",
     "controller", "render", "physics",
 )  # fmt: skip
 
