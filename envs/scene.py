@@ -22,6 +22,8 @@ from servo.errors import ModelError
 __all__ = ["ARENAS", "Scene", "build_scene", "load_mjcf", "load_prop"]
 
 ARENAS = {"living_room": "arenas/living_room.xml", "pedestal": "arenas/pedestal_lab.xml"}
+NEAR_CLIP_M = 0.01  # the near clipping plane [m]: a held object lies 4.5 cm from the hand camera
+FAR_CLIP_M = 50.0  # and their far plane [m], beyond any wall of the arenas
 
 
 @dataclass
@@ -42,9 +44,15 @@ class Scene:
 
 def _compile(root: mjcf.RootElement) -> mjcf.Physics:
     try:
-        return mjcf.Physics.from_mjcf_model(root)
+        physics = mjcf.Physics.from_mjcf_model(root)
     except Exception as exc:
         raise ModelError(f"scene '{root.model}' does not compile: {exc}") from exc
+    # MuJoCo's clipping planes are fractions of the model's extent (13.6 m for the
+    # living room): its default near plane, 1 % of it, cut away everything within
+    # 13.6 cm of the hand camera, the held object included. Absolute planes instead.
+    vis_map, extent = physics.model.vis.map, physics.model.stat.extent
+    vis_map.znear, vis_map.zfar = NEAR_CLIP_M / extent, FAR_CLIP_M / extent
+    return physics
 
 
 def build_scene(config: SceneConfig) -> Scene:
