@@ -85,7 +85,7 @@ def test_a_training_view_maps_back_to_its_own_pose(trained):
     for i in (0, 17, 50, 95):
         crop = crop_around(views.images[i], views.windows[i], model.config)
         T, d = model.query(crop, window_size(views.windows[i]))
-        assert d[0] < 1e-6
+        assert d[0] < 1e-5  # float32 rounding; the next nearest view lies beyond 1e-2
         R = rotation_onto_ray(views.camera, views.windows[i, :2] + views.windows[i, 2:] / 2)
         T_back = np.eye(4)
         T_back[:3, :3], T_back[:3, 3] = R @ T[:3, :3], R @ T[:3, 3]
