@@ -42,13 +42,17 @@ def segments_blocked(points_cam: np.ndarray, boxes: tuple[OrientedBox, ...] | li
     """(N,) bool: whether the segment from the camera centre (origin) to each point
     (N, 3) [m, camera frame] passes through any box (boxes in the camera frame).
 
-    A point inside a box is blocked; a box wholly behind the point is not.
+    A point inside a box is blocked; a box wholly behind the point is not; a box that
+    holds the camera centre is the camera's own housing, which it looks out of: it
+    blocks nothing.
     """
     P = np.asarray(points_cam, dtype=float).reshape(-1, 3)
     blocked = np.zeros(len(P), dtype=bool)
     for box in boxes:
         R, c = box.T_frame_box[:3, :3], box.T_frame_box[:3, 3]
         o = R.T @ (-c)  # the camera centre in box coordinates (3,)
+        if np.all(np.abs(o) <= box.half_size_m):
+            continue  # the camera's housing
         d = P @ R  # the segment directions in box coordinates: R^T p (N, 3)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d

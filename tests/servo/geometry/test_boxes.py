@@ -53,6 +53,16 @@ def test_in_front_behind_inside_and_axis_parallel():
     assert not segments_blocked(points, []).any()
 
 
+def test_the_cameras_own_housing_blocks_nothing():
+    """A box round the camera centre (the hand camera's housing) hides nothing the camera
+    looks at; the box in front of it still does."""
+    housing = OrientedBox(transform(np.eye(3), [0.0, 0.01, -0.01]), np.array([0.02, 0.02, 0.02]))
+    box = OrientedBox(transform(np.eye(3), [0.0, 0.0, 0.5]), np.array([0.05, 0.05, 0.05]))
+    points = np.array([[0.0, 0.0, 1.0], [0.2, 0.0, 1.0], [0.0, 0.0, 0.005]])
+    assert segments_blocked(points, [housing]).tolist() == [False, False, False]
+    assert segments_blocked(points, [housing, box]).tolist() == [True, False, False]
+
+
 def test_moved_box_is_the_same_box_in_another_frame(rng):
     box = OrientedBox(transform(so3_exp(rng.normal(size=3)), [0.0, 0.1, 0.5]), np.full(3, 0.04))
     T_new = transform(so3_exp(rng.normal(size=3)), rng.normal(size=3))
