@@ -241,9 +241,11 @@ class Wireframe:
 
         Points are spaced about ``spacing_px`` apart in the image (straight
         edges exactly, by inverting the perspective division along the edge;
-        rims evenly in angle). Edges with a point nearer than ``near_m`` to the
-        camera plane are skipped. ``min_face_width_px``: the narrowest a visible
-        face may be in the image, a number or one per face (F,)
+        rims evenly in angle). Straight edges and printed lines are cut at the plane
+        ``near_m`` in front of the camera (a held object's near corners lie within a few
+        cm of the hand camera; the part of an edge beyond the plane is tracked); rims
+        with a point nearer than ``near_m`` are skipped. ``min_face_width_px``: the
+        narrowest a visible face may be in the image, a number or one per face (F,)
         (:meth:`visible_edges`).
         """
         c_obj = invert(T_cam_obj)[:3, 3]  # the camera centre in the object frame
@@ -253,21 +255,21 @@ class Wireframe:
         if len(index):
             P = transform_points(T_cam_obj, self.vertices)
             # a face's width takes a vertex behind near_m at its placeholder pixel; the
-            # edges through that vertex are dropped below
+            # edges through that vertex are cut at the plane below
             uv, in_front = camera.project_masked(P, near_m)
-            z = P[:, 2]
             widths = self.face_widths_px(uv)
             angles = self.face_angles(c_obj)
             faces_visible = self._visible(angles, max_face_angle, widths, min_face_width_px)
             index = index[self._tracked_edges(angles, faces_visible)]
             front_face = angles < math.pi / 2
             e = self.edges[index]
-            index = index[in_front[e[:, 0]] & in_front[e[:, 1]]]
+            index = index[in_front[e[:, 0]] | in_front[e[:, 1]]]
         if len(index):
             edges = self.edges[index]
             a, b = edges[:, 0], edges[:, 1]
+            A, B, PA, PB = clip_to_near(self.vertices[a], self.vertices[b], P[a], P[b], near_m)
             p, d, edge_of = straight_samples(
-                self.vertices[a], self.vertices[b], uv[a], uv[b], z[a], z[b], spacing_px
+                A, B, camera.project(PA), camera.project(PB), PA[:, 2], PB[:, 2], spacing_px
             )
             pts.append(p)
             tans.append(d)
@@ -291,12 +293,12 @@ class Wireframe:
             lines = np.flatnonzero(faces_visible[self.print_faces])
             A, B = self.print_lines[lines, 0], self.print_lines[lines, 1]
             PA, PB = transform_points(T_cam_obj, A), transform_points(T_cam_obj, B)
-            (uv_a, front_a), (uv_b, front_b) = (camera.project_masked(P, near_m) for P in (PA, PB))
-            front = front_a & front_b
-            lines, A, B, PA, PB = lines[front], A[front], B[front], PA[front], PB[front]
+            front = (PA[:, 2] >= near_m) | (PB[:, 2] >= near_m)
+            lines = lines[front]
+            A, B, PA, PB = clip_to_near(A[front], B[front], PA[front], PB[front], near_m)
             if len(lines):
                 p, d, line_of = straight_samples(
-                    A, B, uv_a[front], uv_b[front], PA[:, 2], PB[:, 2], spacing_px
+                    A, B, camera.project(PA), camera.project(PB), PA[:, 2], PB[:, 2], spacing_px
                 )
                 pts.append(p)
                 tans.append(d)
@@ -315,6 +317,19 @@ class Wireframe:
             np.concatenate(outl),
             faces_visible,
         )
+
+
+def clip_to_near(A, B, PA, PB, near_m: float):
+    """Segments A-B (K, 3) [m, object frame] whose ends lie at PA, PB (K, 3) in the
+    camera frame, cut at the plane z = near_m [m]: the ends behind it moved onto it
+    (A, B, PA, PB of the part in front; every segment must have an end in front)."""
+    za, zb = PA[:, 2], PB[:, 2]
+    dz = zb - za
+    t = np.clip((near_m - za) / np.where(np.abs(dz) > 1e-12, dz, 1.0), 0.0, 1.0)[:, None]
+    cut_a, cut_b = (za < near_m)[:, None], (zb < near_m)[:, None]
+    A2, PA2 = np.where(cut_a, A + t * (B - A), A), np.where(cut_a, PA + t * (PB - PA), PA)
+    B2, PB2 = np.where(cut_b, A + t * (B - A), B), np.where(cut_b, PA + t * (PB - PA), PB)
+    return A2, B2, PA2, PB2
 
 
 def box_wireframe(size: tuple[float, float, float], name: str = "box") -> Wireframe:

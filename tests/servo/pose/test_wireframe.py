@@ -49,6 +49,30 @@ def test_samples_lie_on_visible_edges_and_project_evenly():
         assert 1.5 <= gaps[0] <= 6.0
 
 
+def test_edges_crossing_the_near_plane_are_cut_there_not_dropped():
+    """A box held right in front of the camera, its near corners 2 cm behind the near
+    plane: the edges running away from the camera keep their samples beyond the plane
+    (on the edge, evenly spaced), none nearer than it."""
+    wf = box_wireframe((0.12, 0.05, 0.2))
+    # the box's long axis along the optical axis, its near face 3 cm from the camera
+    T_cam_obj = np.eye(4)
+    T_cam_obj[:3, 3] = [0.0, 0.1, 0.13]  # z from 0.03 to 0.23 m, its y- face seen
+    near = 0.05
+    s = wf.visible_samples(T_cam_obj, CAMERA, 3.0, near_m=near)
+    P = transform_points(T_cam_obj, s.points_obj)
+    assert len(P) and P[:, 2].min() >= near - 1e-9
+    # the four edges along the object's z axis cross the plane: they keep their far part
+    crossing = np.flatnonzero(np.abs(np.diff(wf.vertices[wf.edges][:, :, 2], axis=1))[:, 0] > 0)
+    kept = np.intersect1d(crossing, s.edge_id)
+    assert len(kept) >= 1
+    for e in kept:
+        z = P[s.edge_id == e, 2]
+        assert z.min() < near + 0.02 and z.max() > 0.2  # from near the plane to the far end
+        uv = CAMERA.project(P[s.edge_id == e])
+        gaps = np.linalg.norm(np.diff(uv, axis=0), axis=1)
+        assert np.allclose(gaps, gaps[0], rtol=1e-6)
+
+
 def test_cylinder_limbs_are_tangent_to_the_viewing_rays():
     model = object_model("soda_can")
     wf = wireframe_for(model)
