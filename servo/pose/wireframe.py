@@ -29,6 +29,10 @@ from servo.objects import ObjectModel
 from servo.pose.edge_samples import EdgeSamples, cylinder_samples, straight_samples
 from servo.pose.print_lines import box_print_lines
 
+NEAR_M = (
+    0.01  # the nearest a model point is tracked to the camera plane [m]: the renders' near plane
+)
+
 
 @dataclass(frozen=True)
 class Cylinder:
@@ -234,7 +238,7 @@ class Wireframe:
         camera: CameraModel,
         spacing_px: float,
         max_face_angle: float = math.radians(80.0),
-        near_m: float = 0.05,
+        near_m: float = NEAR_M,
         min_face_width_px: float | np.ndarray = 4.0,
     ) -> EdgeSamples:
         """Points on the visible edges for a camera at ``T_cam_obj`` (4, 4).
