@@ -350,8 +350,8 @@ class HandoverMission(FetchMission):
         held = (obs.T_base_ee @ self._T_ee_obj)[:3, 3]
         if self.offered_at is None and np.linalg.norm(held - palm) < h.ease_grip_within_m:
             self.offered_at = self._t  # near the hand: ease the grip, watch for the pull
-            frame = self._hand_frame(obs)
-            T_cam_obj = invert(frame.T_base_cam) @ obs.T_base_ee @ self._T_ee_obj
+            frame = self._held_frame(obs)
+            T_cam_obj = invert(frame.T_base_cam) @ self._T_ee_obj
             self.model_tracker.start(frame, self.target, T_cam_obj)
             self._monitoring = False
         force = h.offer_grip_force_n if self.offered_at is not None else self.config.grip_force
@@ -403,20 +403,24 @@ class HandoverMission(FetchMission):
         to the nearest tracked body joint."""
         return float(np.min(np.linalg.norm(self._body_in_base(obs) - base_xy[:2], axis=1)))
 
-    def _hand_frame(self, obs: Observation):
-        """The hand camera's frame with the gripper as a known occluder (it hides the held
-        object's top and brings edges of its own; servo.grasp.gripper)."""
+    def _held_frame(self, obs: Observation):
+        """The hand camera's frame as the model tracker sees the held object: the gripper
+        as a known occluder (it hides part of the object and brings edges of its own;
+        servo.grasp.gripper), and the camera placed in the hand's frame (the hand-eye
+        calibration), not the base's: the tracker's filter, which takes its frame's
+        objects to rest, then holds the object still in the hand while the arm moves."""
         frame = obs.frames[self.camera]
-        T_cam_ee = invert(frame.T_base_cam) @ obs.T_base_ee
-        return replace(frame, occluders=gripper_occluders(T_cam_ee, obs.gripper_opening))
+        T_ee_cam = invert(obs.T_base_ee) @ frame.T_base_cam
+        occluders = gripper_occluders(invert(T_ee_cam), obs.gripper_opening)
+        return replace(frame, T_base_cam=T_ee_cam, occluders=occluders)
 
     def _pulled(self, obs: Observation) -> bool:
         """The slip monitor on the model tracker's hand-object transform: pulled?"""
-        frame = self._hand_frame(obs)
+        frame = self._held_frame(obs)
         track = self.model_tracker.update(frame)
         if track.status is TrackStatus.LOST:
             return False
-        T_ee_obj = invert(obs.T_base_ee) @ frame.T_base_cam @ track.T_cam_obj
+        T_ee_obj = frame.T_base_cam @ track.T_cam_obj  # the frame's base is the hand
         if not self._monitoring:
             self.monitor.start(T_ee_obj)
             self._monitoring = True

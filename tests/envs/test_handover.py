@@ -141,6 +141,19 @@ def test_one_handover_with_the_vision_human_tracker_serves_the_tracked_palm():
     assert record["human_tracker_updates"] > 10
 
 
+def test_the_vision_model_tracker_sees_the_held_object_and_the_pull():
+    """The hand camera sees the object it holds (4.5 cm away at the nearest), the edge
+    tracker follows it in the hand, and the slip monitor on its estimates opens the hand
+    when the person pulls: released at the palm, taken, no contact."""
+    from envs.episode import run_episode
+
+    record = run_episode(TASK, 3, "oracle,model_tracker=vision")
+    assert record["success"], record["failure"]
+    assert record["taken"] and record["robot_person_contacts"] == 0
+    assert record["release_gap_m"] <= TASK.take_gap_m
+    assert record["model_track_ok_wrong"] <= 0.02 * record["model_track_ok"]
+
+
 def test_the_handover_perception_takes_a_human_tracker():
     spec = TASK.check_perception("vision,human_tracker=oracle")
     assert spec["human_tracker"] == "oracle" and spec["detector"] == "vision"
