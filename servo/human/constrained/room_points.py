@@ -64,8 +64,18 @@ def tallest_cluster(
 def inside_boxes(P: np.ndarray, boxes, margin_m: float) -> np.ndarray:
     """(N,) bool: whether each point (N, 3) lies in one of the boxes (OrientedBox, same
     frame) grown by margin_m. A depth point on the robot lies on one of its boxes (a
-    ray through a box ends on it), so for depth this is the occlusion test."""
-    T = np.array([b.T_frame_box for b in boxes])  # (B, 4, 4)
-    half = np.array([b.half_size_m for b in boxes]) + margin_m  # (B, 3)
-    local = np.einsum("bji,bnj->bni", T[:, :3, :3], P[None] - T[:, None, :3, 3])
-    return np.any(np.all(np.abs(local) <= half[:, None, :], axis=2), axis=0)
+    ray through a box ends on it), so for depth this is the occlusion test.
+
+    Per box, only the points within its bounding sphere are turned into its frame
+    (a robot link's box holds a small share of a view's points)."""
+    P = np.asarray(P, dtype=float).reshape(-1, 3)
+    inside = np.zeros(len(P), dtype=bool)
+    for box in boxes:
+        half = np.asarray(box.half_size_m) + margin_m
+        R, c = box.T_frame_box[:3, :3], box.T_frame_box[:3, 3]
+        d = P - c
+        near = np.flatnonzero(np.einsum("ij,ij->i", d, d) <= half @ half)
+        if len(near):
+            local = d[near] @ R  # R^T (p - c), row-wise
+            inside[near[np.all(np.abs(local) <= half, axis=1)]] = True
+    return inside
