@@ -101,6 +101,9 @@ class EdgeModelTracker:
     def _start_measure(self, frame: CameraFrame, T: np.ndarray) -> tuple[Measurement, np.ndarray]:
         """The first frame's refinement from T, and the pose it started from (T, or T turned).
 
+        From T, coarse to fine where the object is big enough (start_levels) and on the
+        full image alone, keeping the one with the smaller projection error.
+
         With printed lines, from T and from T turned half-way round its z axis, which
         the box's edges cannot tell from it (an initialiser by appearance or edges
         may return either), keeping the one whose printed lines lie on image edges the
@@ -110,6 +113,10 @@ class EdgeModelTracker:
         c = self.config
         levels = self._start_levels(frame, T)
         given = self.measure(frame, T, c.start_passes, coarse_levels=levels)
+        if levels:  # close up, the blurred print can pull the coarse passes off a good pose
+            fine = self.measure(frame, T, c.start_passes)
+            if fine.ok and (not given.ok or fine.projection_error_deg < given.projection_error_deg):
+                given = fine
         turns = self.wireframe.symmetries
         turns = turns[turns[:, 2, 2] > 0][1:] if len(self.wireframe.print_lines) else turns[:0]
         if not len(turns):
