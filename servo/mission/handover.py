@@ -136,6 +136,7 @@ class HandoverMission(FetchMission):
         self._T_ee_obj: np.ndarray | None = None  # from the grasp
         self._approach_u: np.ndarray | None = None  # odom, from the person towards the robot
         self._monitoring = False
+        self._held_estimate = np.eye(4)  # the held object's last estimate in the hand
         self._offer_point: np.ndarray | None = None  # where the object is held out (odom)
         self._palm_at_offer: np.ndarray | None = None  # the palm then (odom)
         self._best_offer_error, self._improved_at = math.inf, 0.0
@@ -415,12 +416,24 @@ class HandoverMission(FetchMission):
         return replace(frame, T_base_cam=T_ee_cam, occluders=occluders)
 
     def _pulled(self, obs: Observation) -> bool:
-        """The slip monitor on the model tracker's hand-object transform: pulled?"""
+        """The slip monitor on the model tracker's hand-object transform: pulled?
+
+        A track lost while the monitor watches is started again at once, from where the
+        tracker last measured the object if that lies within ``restart_within_m`` of its
+        last estimate in the hand, else from that estimate: a pull moves the object
+        faster than the tracker's motion model lets a held object move, and its frames
+        are refused as outliers just when the object starts to slide."""
         frame = self._held_frame(obs)
         track = self.model_tracker.update(frame)
+        if track.status is TrackStatus.LOST and self._monitoring:
+            T_ee_seen = frame.T_base_cam @ track.T_cam_obj
+            near = np.linalg.norm(T_ee_seen[:3, 3] - self._held_estimate[:3, 3])
+            from_ee = T_ee_seen if near <= self.handover.restart_within_m else self._held_estimate
+            track = self.model_tracker.start(frame, self.target, invert(frame.T_base_cam) @ from_ee)
         if track.status is TrackStatus.LOST:
             return False
         T_ee_obj = frame.T_base_cam @ track.T_cam_obj  # the frame's base is the hand
+        self._held_estimate = T_ee_obj
         if not self._monitoring:
             self.monitor.start(T_ee_obj)
             self._monitoring = True

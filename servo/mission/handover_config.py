@@ -45,6 +45,9 @@ class HandoverConfig:
             ``offer_grip_force_n`` and the slip monitor starts.
         offer_grip_force_n: the grip while offering [N] (a person can draw the
             object out against it).
+        restart_within_m: a held object's track lost while the slip monitor watches
+            starts again from the tracker's last measurement within this distance of
+            its last estimate in the hand [m], else from that estimate.
         palm_velocity_time_constant_s: low-pass of the palm's velocity for the
             feed-forward [s].
         person_lost_s: the person's track may be lost this long [s].
@@ -80,6 +83,7 @@ class HandoverConfig:
     offer_stall_s: float = 1.0
     ease_grip_within_m: float = 0.3
     offer_grip_force_n: float = 15.0
+    restart_within_m: float = 0.03
     palm_velocity_time_constant_s: float = 0.3
     person_lost_s: float = 3.0
     retreat_arm_m: float = 0.12
