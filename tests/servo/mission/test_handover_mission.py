@@ -9,6 +9,7 @@ test's person pulls.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -118,6 +119,26 @@ class HeldObject:
         return ModelTrack(T_cam_obj, np.eye(6) * 1e-6, TrackStatus.OK)
 
 
+class RefusesThePull(HeldObject):
+    """A tracker whose motion model refuses a sliding object: once the pull starts, every
+    update after a start() reports LOST (at the measured, slid pose); a start() there
+    reports it OK."""
+
+    def __init__(self, robot, T_ee_obj, pulled) -> None:
+        super().__init__(robot, T_ee_obj, pulled)
+        self.fresh = False  # the last call was a start()
+
+    def start(self, frame, label, T_cam_obj):
+        self.started += 1
+        self.fresh = True
+        return HeldObject.update(self, frame)
+
+    def update(self, frame) -> ModelTrack:
+        track = HeldObject.update(self, frame)
+        sliding, self.fresh = self.pulled(self.robot.t) and not self.fresh, False
+        return replace(track, status=TrackStatus.LOST) if sliding else track
+
+
 def make(palm, lost=lambda t: False, pulled=lambda t: False, config=None):
     robot = FakeRobot()
     mission = HandoverMission(
@@ -186,6 +207,25 @@ def test_person_found_approached_offered_and_released_on_the_pull():
     # the fingers opened just clear of the object, not wide (into the person's wrist)
     clearance = robot.opening - mission.grasp.width
     assert mission.handover.release_clearance_m <= clearance < 0.03
+
+
+def test_a_held_track_lost_on_the_pull_starts_again_and_the_pull_is_seen():
+    pull_at = {"t": None}
+
+    def pulled(t):
+        return pull_at["t"] is not None and t > pull_at["t"]
+
+    robot, mission = make(palm_ahead)
+    mission.model_tracker = tracker = RefusesThePull(robot, mission._T_ee_obj, pulled)
+
+    def watch(robot, mission):
+        if mission.offered_at is not None and pull_at["t"] is None:
+            pull_at["t"] = robot.t + 1.0
+
+    phases = run(robot, mission, 60.0, watch)
+    assert Phase.RETREAT in phases and mission.released_at > pull_at["t"]
+    assert mission.released_at - pull_at["t"] < 0.5
+    assert tracker.started >= 3  # the offer's start, then one per refused frame
 
 
 def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_hand():
