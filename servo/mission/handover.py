@@ -136,7 +136,9 @@ class HandoverMission(FetchMission):
         self._T_ee_obj: np.ndarray | None = None  # from the grasp
         self._approach_u: np.ndarray | None = None  # odom, from the person towards the robot
         self._monitoring = False
-        self._held_estimate = np.eye(4)  # the held object's last estimate in the hand
+        # the held object's last two estimates in the hand: (t [s], T_ee_obj (4, 4))
+        self._held_estimates: list[tuple[float, np.ndarray]] = []
+        self._coasted = 0  # lost frames since the last OK one that went to the monitor
         self._offer_point: np.ndarray | None = None  # where the object is held out (odom)
         self._palm_at_offer: np.ndarray | None = None  # the palm then (odom)
         self._best_offer_error, self._improved_at = math.inf, 0.0
@@ -418,27 +420,52 @@ class HandoverMission(FetchMission):
     def _pulled(self, obs: Observation) -> bool:
         """The slip monitor on the model tracker's hand-object transform: pulled?
 
-        A track lost while the monitor watches is started again at once, from where the
-        tracker last measured the object if that lies within ``restart_within_m`` of its
-        last estimate in the hand, else from that estimate: a pull moves the object
-        faster than the tracker's motion model lets a held object move, and its frames
-        are refused as outliers just when the object starts to slide."""
+        A pull moves the object faster than the tracker's motion model lets a held object
+        move, and its frames are refused as outliers just when the object starts to
+        slide. So a track lost while the monitor watches is started again at once, from
+        where the tracker last measured the object if that lies within
+        ``restart_within_m`` of where the last two estimates put it now (at rest in the
+        hand, or sliding on at their speed), else from there; and for up to
+        ``coast_frames`` frames after an OK one, a lost track's pose that lies that near
+        still goes to the monitor (consistent with the object's motion in the hand)."""
+        h = self.handover
         frame = self._held_frame(obs)
         track = self.model_tracker.update(frame)
-        if track.status is TrackStatus.LOST and self._monitoring:
-            T_ee_seen = frame.T_base_cam @ track.T_cam_obj
-            near = np.linalg.norm(T_ee_seen[:3, 3] - self._held_estimate[:3, 3])
-            from_ee = T_ee_seen if near <= self.handover.restart_within_m else self._held_estimate
-            track = self.model_tracker.start(frame, self.target, invert(frame.T_base_cam) @ from_ee)
-        if track.status is TrackStatus.LOST:
-            return False
         T_ee_obj = frame.T_base_cam @ track.T_cam_obj  # the frame's base is the hand
-        self._held_estimate = T_ee_obj
+        if track.status is TrackStatus.LOST and self._monitoring:
+            expected = self._held_expected()
+            near = np.linalg.norm(T_ee_obj[:3, 3] - expected[:3, 3]) <= h.restart_within_m
+            from_ee = T_ee_obj if near else expected
+            track = self.model_tracker.start(frame, self.target, invert(frame.T_base_cam) @ from_ee)
+            T_ee_obj = frame.T_base_cam @ track.T_cam_obj
+            near = np.linalg.norm(T_ee_obj[:3, 3] - expected[:3, 3]) <= h.restart_within_m
+            if track.status is TrackStatus.LOST and not (near and self._coasted < h.coast_frames):
+                self._coasted = h.coast_frames  # until the next OK frame
+                return False
+            self._coasted = self._coasted + 1 if track.status is TrackStatus.LOST else 0
+        elif track.status is TrackStatus.LOST:
+            return False
+        else:
+            self._coasted = 0
+        self._held_estimates = [*self._held_estimates[-1:], (self._t, T_ee_obj)]
         if not self._monitoring:
             self.monitor.start(T_ee_obj)
             self._monitoring = True
             return False
         return self.monitor.update(T_ee_obj).slipping
+
+    def _held_expected(self) -> np.ndarray:
+        """(4, 4) where the held object's last two estimates put it in the hand now: the
+        last one moved on at their speed, by ``restart_within_m`` at most."""
+        t1, T1 = self._held_estimates[-1]
+        T = T1.copy()
+        if len(self._held_estimates) == 2:
+            t0, T0 = self._held_estimates[0]
+            step = (T1[:3, 3] - T0[:3, 3]) * (self._t - t1) / max(t1 - t0, 1e-6)
+            reach = np.linalg.norm(step)
+            limit = self.handover.restart_within_m
+            T[:3, 3] += step if reach <= limit else step * limit / reach
+        return T
 
     def _retreat(self, obs: Observation) -> Command:
         """The fingers open just clear of the object (``release_clearance_m``: a wide

@@ -47,7 +47,9 @@ class HandoverConfig:
             object out against it).
         restart_within_m: a held object's track lost while the slip monitor watches
             starts again from the tracker's last measurement within this distance of
-            its last estimate in the hand [m], else from that estimate.
+            where the last two estimates put it in the hand [m], else from there;
+            coast_frames: for up to this many frames after an OK one, a lost track's
+            pose that near still goes to the slip monitor.
         palm_velocity_time_constant_s: low-pass of the palm's velocity for the
             feed-forward [s].
         person_lost_s: the person's track may be lost this long [s].
@@ -84,6 +86,7 @@ class HandoverConfig:
     ease_grip_within_m: float = 0.3
     offer_grip_force_n: float = 15.0
     restart_within_m: float = 0.03
+    coast_frames: int = 2
     palm_velocity_time_constant_s: float = 0.3
     person_lost_s: float = 3.0
     retreat_arm_m: float = 0.12

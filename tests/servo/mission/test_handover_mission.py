@@ -228,6 +228,41 @@ def test_a_held_track_lost_on_the_pull_starts_again_and_the_pull_is_seen():
     assert tracker.started >= 3  # the offer's start, then one per refused frame
 
 
+class LostFarOff(HeldObject):
+    """A tracker that, once watching, reports LOST with a pose 10 cm off (the hand in
+    front of the object, say) every other frame, until the pull."""
+
+    def __init__(self, robot, T_ee_obj, pulled) -> None:
+        super().__init__(robot, T_ee_obj, pulled)
+        self.calls = 0
+
+    def update(self, frame) -> ModelTrack:
+        track = HeldObject.update(self, frame)
+        self.calls += 1
+        if self.calls % 2 or self.pulled(self.robot.t):
+            return track
+        T = track.T_cam_obj.copy()
+        T[:3, 3] += [0.1, 0.0, 0.0]
+        return ModelTrack(T, track.covariance, TrackStatus.LOST)
+
+
+def test_a_lost_track_far_from_the_held_object_is_not_taken_for_a_pull():
+    pull_at = {"t": None}
+
+    def pulled(t):
+        return pull_at["t"] is not None and t > pull_at["t"]
+
+    robot, mission = make(palm_ahead)
+    mission.model_tracker = LostFarOff(robot, mission._T_ee_obj, pulled)
+
+    def watch(robot, mission):
+        if mission.offered_at is not None and pull_at["t"] is None:
+            pull_at["t"] = robot.t + 3.0
+
+    run(robot, mission, 60.0, watch)
+    assert mission.released_at is not None and mission.released_at > pull_at["t"]
+
+
 def test_the_object_is_held_out_in_front_of_the_palm_then_held_still_for_the_hand():
     held, offsets = [], []
 
