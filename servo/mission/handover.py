@@ -424,30 +424,33 @@ class HandoverMission(FetchMission):
         move, and its frames are refused as outliers just when the object starts to
         slide. So a track lost while the monitor watches is started again at once, from
         where the tracker last measured the object if that lies within
-        ``restart_within_m`` of where the last two estimates put it now (at rest in the
-        hand, or sliding on at their speed), else from there; and for up to
-        ``coast_frames`` frames after an OK one, a lost track's pose that lies that near
-        still goes to the monitor (consistent with the object's motion in the hand)."""
+        ``restart_within_m`` of where the last two OK estimates put it now (at rest in
+        the hand, or sliding on at their speed), else from there; and for up to
+        ``coast_frames`` frames after an OK one, where the restart is not OK, the lost
+        track's measurement, if that near, still goes to the monitor (consistent with the
+        object's motion in the hand)."""
         h = self.handover
         frame = self._held_frame(obs)
         track = self.model_tracker.update(frame)
         T_ee_obj = frame.T_base_cam @ track.T_cam_obj  # the frame's base is the hand
-        if track.status is TrackStatus.LOST and self._monitoring:
+        ok = track.status is TrackStatus.OK
+        if not ok and self._monitoring:
             expected = self._held_expected()
             near = np.linalg.norm(T_ee_obj[:3, 3] - expected[:3, 3]) <= h.restart_within_m
-            from_ee = T_ee_obj if near else expected
-            track = self.model_tracker.start(frame, self.target, invert(frame.T_base_cam) @ from_ee)
-            T_ee_obj = frame.T_base_cam @ track.T_cam_obj
-            near = np.linalg.norm(T_ee_obj[:3, 3] - expected[:3, 3]) <= h.restart_within_m
-            if track.status is TrackStatus.LOST and not (near and self._coasted < h.coast_frames):
+            T_cam_from = invert(frame.T_base_cam) @ (T_ee_obj if near else expected)
+            started = self.model_tracker.start(frame, self.target, T_cam_from)
+            if started.status is TrackStatus.OK:
+                ok, T_ee_obj = True, frame.T_base_cam @ started.T_cam_obj
+            elif near and self._coasted < h.coast_frames:  # the measurement itself
+                self._coasted += 1
+            else:
                 self._coasted = h.coast_frames  # until the next OK frame
                 return False
-            self._coasted = self._coasted + 1 if track.status is TrackStatus.LOST else 0
-        elif track.status is TrackStatus.LOST:
+        elif not ok:
             return False
-        else:
+        if ok:  # the motion in the hand is read from OK estimates alone
             self._coasted = 0
-        self._held_estimates = [*self._held_estimates[-1:], (self._t, T_ee_obj)]
+            self._held_estimates = [*self._held_estimates[-1:], (self._t, T_ee_obj)]
         if not self._monitoring:
             self.monitor.start(T_ee_obj)
             self._monitoring = True
