@@ -356,7 +356,7 @@ class HandoverMission(FetchMission):
             frame = self._held_frame(obs)
             T_cam_obj = invert(frame.T_base_cam) @ self._T_ee_obj
             self.model_tracker.start(frame, self.target, T_cam_obj)
-            self._monitoring = False
+            self._monitoring, self._held_estimates = False, []
         force = h.offer_grip_force_n if self.offered_at is not None else self.config.grip_force
         if self.offered_at is not None and self._pulled(obs):
             self.released_at = self._t

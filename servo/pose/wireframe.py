@@ -29,9 +29,8 @@ from servo.objects import ObjectModel
 from servo.pose.edge_samples import EdgeSamples, cylinder_samples, straight_samples
 from servo.pose.print_lines import box_print_lines
 
-NEAR_M = (
-    0.01  # the nearest a model point is tracked to the camera plane [m]: the renders' near plane
-)
+# the nearest a model point is tracked to the camera plane [m]: the renders' near plane
+NEAR_M = 0.01
 
 
 @dataclass(frozen=True)
