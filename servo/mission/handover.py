@@ -34,7 +34,6 @@ from servo.control.pbvs import pbvs_error, pbvs_twist
 from servo.errors import ConfigError
 from servo.geometry.boxes import OrientedBox
 from servo.geometry.se3 import invert
-from servo.grasp.gripper import gripper_occluders
 from servo.grasp.slip import VisualSlipMonitor
 from servo.interfaces import (
     Command,
@@ -47,6 +46,7 @@ from servo.interfaces import (
 )
 from servo.mission.fetch import FailureReason, FetchMission, Phase
 from servo.mission.handover_config import HandoverConfig
+from servo.mission.held_watch import HeldObjectWatch
 from servo.perception import Perception
 
 __all__ = ["BODY_JOINTS", "HANDOVER_PHASES", "HandoverConfig", "HandoverMission"]
@@ -135,10 +135,7 @@ class HandoverMission(FetchMission):
         self._offer_rotation: np.ndarray | None = None
         self._T_ee_obj: np.ndarray | None = None  # from the grasp
         self._approach_u: np.ndarray | None = None  # odom, from the person towards the robot
-        self._monitoring = False
-        # the held object's last two estimates in the hand: (t [s], T_ee_obj (4, 4))
-        self._held_estimates: list[tuple[float, np.ndarray]] = []
-        self._coasted = 0  # lost frames since the last OK one that went to the monitor
+        self._watch: HeldObjectWatch | None = None  # the held object, from the offer on
         self._offer_point: np.ndarray | None = None  # where the object is held out (odom)
         self._palm_at_offer: np.ndarray | None = None  # the palm then (odom)
         self._best_offer_error, self._improved_at = math.inf, 0.0
@@ -353,12 +350,12 @@ class HandoverMission(FetchMission):
         held = (obs.T_base_ee @ self._T_ee_obj)[:3, 3]
         if self.offered_at is None and np.linalg.norm(held - palm) < h.ease_grip_within_m:
             self.offered_at = self._t  # near the hand: ease the grip, watch for the pull
-            frame = self._held_frame(obs)
-            T_cam_obj = invert(frame.T_base_cam) @ self._T_ee_obj
-            self.model_tracker.start(frame, self.target, T_cam_obj)
-            self._monitoring, self._held_estimates = False, []
+            self._watch = HeldObjectWatch(
+                self.model_tracker, self.monitor, self.target, self.camera, h
+            )
+            self._watch.start(obs, self._T_ee_obj)
         force = h.offer_grip_force_n if self.offered_at is not None else self.config.grip_force
-        if self.offered_at is not None and self._pulled(obs):
+        if self._watch is not None and self._watch.pulled(obs, self._t):
             self.released_at = self._t
             self._retreat_from = obs.T_odom_base.copy()
             back = np.eye(4)
@@ -405,70 +402,6 @@ class HandoverMission(FetchMission):
         """The horizontal distance [m] from a base centre at ``base_xy`` (base frame)
         to the nearest tracked body joint."""
         return float(np.min(np.linalg.norm(self._body_in_base(obs) - base_xy[:2], axis=1)))
-
-    def _held_frame(self, obs: Observation):
-        """The hand camera's frame as the model tracker sees the held object: the gripper
-        as a known occluder (it hides part of the object and brings edges of its own;
-        servo.grasp.gripper), and the camera placed in the hand's frame (the hand-eye
-        calibration), not the base's: the tracker's filter, which takes its frame's
-        objects to rest, then holds the object still in the hand while the arm moves."""
-        frame = obs.frames[self.camera]
-        T_ee_cam = invert(obs.T_base_ee) @ frame.T_base_cam
-        occluders = gripper_occluders(invert(T_ee_cam), obs.gripper_opening)
-        return replace(frame, T_base_cam=T_ee_cam, occluders=occluders)
-
-    def _pulled(self, obs: Observation) -> bool:
-        """The slip monitor on the model tracker's hand-object transform: pulled?
-
-        A pull moves the object faster than the tracker's motion model lets a held object
-        move, and its frames are refused as outliers just when the object starts to
-        slide. So a track lost while the monitor watches is started again at once, from
-        where the tracker last measured the object if that lies within
-        ``restart_within_m`` of where the last two OK estimates put it now (at rest in
-        the hand, or sliding on at their speed), else from there; and for up to
-        ``coast_frames`` frames after an OK one, where the restart is not OK, the lost
-        track's measurement, if that near, still goes to the monitor (consistent with the
-        object's motion in the hand)."""
-        h = self.handover
-        frame = self._held_frame(obs)
-        track = self.model_tracker.update(frame)
-        T_ee_obj = frame.T_base_cam @ track.T_cam_obj  # the frame's base is the hand
-        ok = track.status is TrackStatus.OK
-        if not ok and self._monitoring:
-            expected = self._held_expected()
-            near = np.linalg.norm(T_ee_obj[:3, 3] - expected[:3, 3]) <= h.restart_within_m
-            T_cam_from = invert(frame.T_base_cam) @ (T_ee_obj if near else expected)
-            started = self.model_tracker.start(frame, self.target, T_cam_from)
-            if started.status is TrackStatus.OK:
-                ok, T_ee_obj = True, frame.T_base_cam @ started.T_cam_obj
-            elif near and self._coasted < h.coast_frames:  # the measurement itself
-                self._coasted += 1
-            else:
-                self._coasted = h.coast_frames  # until the next OK frame
-                return False
-        elif not ok:
-            return False
-        if ok:  # the motion in the hand is read from OK estimates alone
-            self._coasted = 0
-            self._held_estimates = [*self._held_estimates[-1:], (self._t, T_ee_obj)]
-        if not self._monitoring:
-            self.monitor.start(T_ee_obj)
-            self._monitoring = True
-            return False
-        return self.monitor.update(T_ee_obj).slipping
-
-    def _held_expected(self) -> np.ndarray:
-        """(4, 4) where the held object's last two estimates put it in the hand now: the
-        last one moved on at their speed, by ``restart_within_m`` at most."""
-        t1, T1 = self._held_estimates[-1]
-        T = T1.copy()
-        if len(self._held_estimates) == 2:
-            t0, T0 = self._held_estimates[0]
-            step = (T1[:3, 3] - T0[:3, 3]) * (self._t - t1) / max(t1 - t0, 1e-6)
-            reach = np.linalg.norm(step)
-            limit = self.handover.restart_within_m
-            T[:3, 3] += step if reach <= limit else step * limit / reach
-        return T
 
     def _retreat(self, obs: Observation) -> Command:
         """The fingers open just clear of the object (``release_clearance_m``: a wide
